@@ -1,0 +1,32 @@
+//! One error type for the whole library; the FFI layer maps each variant to a status code.
+
+use thiserror::Error;
+
+/// Everything that can go wrong. No variant is ever produced after output was written.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum Error {
+    #[error("the mesh is empty (vertices: {vertices}, triangles: {triangles})")]
+    EmptyMesh { vertices: usize, triangles: usize },
+    #[error("triangle {triangle} refers to vertex {index}, but the mesh has only {vertex_count} vertices")]
+    IndexOutOfRange { triangle: usize, index: u32, vertex_count: usize },
+    #[error("vertex {vertex} has a non-finite coordinate")]
+    NonFinite { vertex: usize },
+    #[error("every triangle is degenerate (zero area)")]
+    Degenerate,
+    #[error("the mesh encloses no volume (|volume| = {volume:e} relative to its bounding box); the volume-moment alignment of the paper needs a closed solid")]
+    NoVolume { volume: f64 },
+    #[error("the mesh has too few vertices ({vertices}) for watermarking; at least {required} are needed")]
+    TooFewVertices { vertices: usize, required: usize },
+    #[error("the mesh can carry {available} bits with these parameters, but {requested} were requested")]
+    Capacity { requested: usize, available: usize },
+    #[error("the payload has {got} bits, but the parameters ask for {expected}")]
+    PayloadLength { expected: usize, got: usize },
+    #[error("the key is empty")]
+    EmptyKey,
+    #[error("invalid parameter: {0}")]
+    InvalidParameter(&'static str),
+    #[error("the spectral decomposition of a patch did not converge")]
+    EigenFailure,
+}
+
+pub type Result<T> = std::result::Result<T, Error>;

@@ -1,0 +1,245 @@
+//! Section 3, Algorithm 1: trimming by α (eqs. 5-6), κ layers across w2 (eqs. 7-8), patches of
+//! equal area A_p = A_t / N (eq. 9) swept along w1, each triangle's area clipped to its layer.
+
+use crate::align::Frame;
+use crate::mesh::{Mesh, cross, norm, sub};
+
+/// One patch of Algorithm 1.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Patch {
+    /// Layer index i - 1 (0-based).
+    pub layer: usize,
+    /// Position of the patch within its layer's sweep (0-based).
+    pub index_in_layer: usize,
+    /// Vertices kept for the spectral stage, sorted ascending (small disconnected pieces
+    /// already removed).
+    pub vertices: Vec<u32>,
+    /// Area the sweep attributed to the patch (A_p for every full patch).
+    pub swept_area: f64,
+    /// False for the last patch of each layer (line 20 of Algorithm 1) and for patches left
+    /// with too few vertices for a stable spectrum.
+    pub usable: bool,
+}
+
+/// The result of Algorithm 1 on one mesh.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Segmentation {
+    pub patches: Vec<Patch>,
+    /// Patch of each vertex (index into `patches`), or -1 for trimmed or dropped vertices.
+    pub labels: Vec<i32>,
+    /// A_t, the area of the trimmed object.
+    pub trimmed_area: f64,
+    /// A_p = A_t / N.
+    pub target_area: f64,
+}
+
+pub(crate) struct SegmentParams {
+    pub alpha: f64,
+    pub layers: usize,
+    pub patches: usize,
+    pub min_patch_vertices: usize,
+    /// A connected piece of a patch with fewer than this fraction of its vertices is dropped.
+    pub min_piece_fraction: f64,
+}
+
+/// Area of the part of triangle `t` (in frame coordinates) with lo[k] <= t_k <= hi[k] for the
+/// first two axes: Sutherland-Hodgman against at most four axis planes.
+pub(crate) fn clipped_area(t: [[f64; 3]; 3], lo: [f64; 2], hi: [f64; 2]) -> f64 {
+    let inside = |p: &[f64; 3]| p[0] >= lo[0] && p[0] <= hi[0] && p[1] >= lo[1] && p[1] <= hi[1];
+    if t.iter().all(inside) {
+        return 0.5 * norm(cross(sub(t[1], t[0]), sub(t[2], t[0])));
+    }
+    let mut poly: Vec<[f64; 3]> = t.to_vec();
+    for (axis, bound, keep_below) in [(0, lo[0], false), (0, hi[0], true), (1, lo[1], false), (1, hi[1], true)] {
+        if !bound.is_finite() || poly.is_empty() {
+            continue;
+        }
+        let d = |p: &[f64; 3]| if keep_below { bound - p[axis] } else { p[axis] - bound };
+        let mut out = Vec::with_capacity(poly.len() + 2);
+        for i in 0..poly.len() {
+            let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+            let (da, db) = (d(&a), d(&b));
+            if da >= 0.0 {
+                out.push(a);
+            }
+            if (da >= 0.0) != (db >= 0.0) {
+                let s = da / (da - db);
+                out.push([a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]), a[2] + s * (b[2] - a[2])]);
+            }
+        }
+        poly = out;
+    }
+    if poly.len() < 3 {
+        return 0.0;
+    }
+    let mut n = [0.0; 3];
+    for i in 1..poly.len() - 1 {
+        let c = cross(sub(poly[i], poly[0]), sub(poly[i + 1], poly[0]));
+        n = [n[0] + c[0], n[1] + c[1], n[2] + c[2]];
+    }
+    0.5 * norm(n)
+}
+
+/// Algorithm 1 on the mesh with the given positions (the mesh's own, or moved ones).
+pub(crate) fn segment(mesh: &Mesh, positions: &[[f64; 3]], frame: &Frame, sp: &SegmentParams) -> Segmentation {
+    let n = positions.len();
+    let local: Vec<[f64; 3]> = positions.iter().map(|&p| frame.to_local(p)).collect();
+    let tris = mesh.triangles();
+    let tri_local = |f: usize| tris[f].map(|i| local[i as usize]);
+
+    // Eq. 5: the trimming planes along w1.
+    let (mut xmin, mut xmax) = (f64::INFINITY, f64::NEG_INFINITY);
+    for p in &local {
+        xmin = xmin.min(p[0]);
+        xmax = xmax.max(p[0]);
+    }
+    let b_min = (xmax - xmin) * sp.alpha + xmin;
+    let b_max = (xmax - xmin) * (1.0 - sp.alpha) + xmin;
+    // Eq. 6: the trimmed object O_T.
+    let trimmed: Vec<bool> = local.iter().map(|p| p[0] >= b_min && p[0] < b_max).collect();
+    let trimmed_area: f64 = (0..tris.len())
+        .map(|f| clipped_area(tri_local(f), [b_min, f64::NEG_INFINITY], [b_max, f64::INFINITY]))
+        .sum();
+    let target_area = trimmed_area / sp.patches as f64;
+
+    // Eq. 7: κ + 1 layer boundaries across w2, over the trimmed vertices.
+    let (mut ymin, mut ymax) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (p, _) in local.iter().zip(&trimmed).filter(|(_, t)| **t) {
+        ymin = ymin.min(p[1]);
+        ymax = ymax.max(p[1]);
+    }
+    let kappa = sp.layers;
+    let height = (ymax - ymin) / kappa as f64;
+    let bound = |i: usize| if i == 0 { f64::NEG_INFINITY } else if i == kappa { f64::INFINITY } else { ymin + height * i as f64 };
+    // Eq. 8: layer of each trimmed vertex (-1 outside O_T); the top boundary closes the last layer.
+    let layer_of: Vec<i32> = (0..n)
+        .map(|v| {
+            if !trimmed[v] {
+                return -1;
+            }
+            let l = ((local[v][1] - ymin) / height).floor();
+            (if l.is_finite() { l.max(0.0) as usize } else { 0 }).min(kappa - 1) as i32
+        })
+        .collect();
+
+    let mut labels = vec![-1i32; n];
+    let mut patch_layer: Vec<(usize, usize, f64)> = Vec::new(); // (layer, index in layer, swept area)
+    let mut face_stamp = vec![usize::MAX; tris.len()];
+    let mut assigned = vec![false; n];
+    let mut last_of_layer = Vec::with_capacity(kappa);
+    for layer in 0..kappa {
+        let mut order: Vec<u32> = (0..n as u32).filter(|&v| layer_of[v as usize] == layer as i32).collect();
+        // Ascending x; ties (rare) broken by the other coordinates so that re-ordering the
+        // file cannot change the sweep.
+        order.sort_by(|&a, &b| {
+            let (pa, pb) = (local[a as usize], local[b as usize]);
+            pa[0].total_cmp(&pb[0]).then(pa[1].total_cmp(&pb[1])).then(pa[2].total_cmp(&pb[2])).then(a.cmp(&b))
+        });
+        if order.is_empty() {
+            continue;
+        }
+        let lo = [b_min, bound(layer)];
+        let hi = [b_max, bound(layer + 1)];
+        let mut seg = patch_layer.len();
+        let mut index_in_layer = 0;
+        patch_layer.push((layer, index_in_layer, 0.0));
+        let mut acc = 0.0;
+        for &v in &order {
+            let v = v as usize;
+            labels[v] = seg as i32;
+            assigned[v] = true;
+            for &f in mesh.vertex_faces.row(v) {
+                let f = f as usize;
+                if face_stamp[f] == layer {
+                    continue;
+                }
+                // Out-of-layer vertices count as assigned: a face crossing a layer boundary
+                // would otherwise never be counted.
+                if tris[f].iter().all(|&u| layer_of[u as usize] != layer as i32 || assigned[u as usize]) {
+                    face_stamp[f] = layer;
+                    acc += clipped_area(tri_local(f), lo, hi);
+                    if acc > target_area {
+                        patch_layer[seg].2 = target_area;
+                        seg += 1;
+                        index_in_layer += 1;
+                        patch_layer.push((layer, index_in_layer, 0.0));
+                        labels[v] = seg as i32;
+                        acc -= target_area;
+                    }
+                }
+            }
+        }
+        patch_layer[seg].2 = acc;
+        last_of_layer.push(seg);
+    }
+
+    let mut patches: Vec<Patch> = patch_layer
+        .iter()
+        .enumerate()
+        .map(|(i, &(layer, index_in_layer, swept_area))| Patch {
+            layer,
+            index_in_layer,
+            vertices: Vec::new(),
+            swept_area,
+            usable: !last_of_layer.contains(&i),
+        })
+        .collect();
+    for v in 0..n {
+        if labels[v] >= 0 {
+            patches[labels[v] as usize].vertices.push(v as u32);
+        }
+    }
+    for (i, patch) in patches.iter_mut().enumerate() {
+        drop_small_pieces(mesh, &mut labels, i as i32, patch, sp.min_piece_fraction);
+        if patch.vertices.len() < sp.min_patch_vertices {
+            patch.usable = false;
+        }
+    }
+    Segmentation { patches, labels, trimmed_area, target_area }
+}
+
+/// Removes connected pieces of the patch (in its induced subgraph) smaller than `fraction` of
+/// its vertices: watermarking such islands would show (section 3, last paragraph).
+fn drop_small_pieces(mesh: &Mesh, labels: &mut [i32], id: i32, patch: &mut Patch, fraction: f64) {
+    let verts = &patch.vertices;
+    let mut piece = vec![usize::MAX; verts.len()];
+    let local_index = |v: u32| verts.binary_search(&v).ok();
+    let mut sizes = Vec::new();
+    let mut stack = Vec::new();
+    for s in 0..verts.len() {
+        if piece[s] != usize::MAX {
+            continue;
+        }
+        let c = sizes.len();
+        sizes.push(0usize);
+        piece[s] = c;
+        stack.push(s);
+        while let Some(i) = stack.pop() {
+            sizes[c] += 1;
+            for &u in mesh.neighbours.row(verts[i] as usize) {
+                if labels[u as usize] == id {
+                    if let Some(j) = local_index(u) {
+                        if piece[j] == usize::MAX {
+                            piece[j] = c;
+                            stack.push(j);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    if sizes.len() <= 1 {
+        return;
+    }
+    let min = fraction * verts.len() as f64;
+    let keep: Vec<bool> = sizes.iter().map(|&s| s as f64 >= min).collect();
+    let mut kept = Vec::with_capacity(verts.len());
+    for (i, &v) in verts.iter().enumerate() {
+        if keep[piece[i]] {
+            kept.push(v);
+        } else {
+            labels[v as usize] = -1;
+        }
+    }
+    patch.vertices = kept;
+}

@@ -1,0 +1,273 @@
+//! Section 5: one bit per patch in the shape of its cloud of high-frequency coefficients.
+//!
+//! Embedding and detection share `analyse` and `measure`, so they cannot disagree about the
+//! frame, the patches or the bases. The cloud is summarised by its second moment about the
+//! origin, C_h^T C_h = V^T P_h V, instead of the mean-centred covariance of eq. 15: Laplacian
+//! eigenvectors have arbitrary signs, and the mean over coefficients changes with them, while
+//! V^T P_h V depends on the spectral subspace alone.
+
+use crate::align::{self, Frame};
+use crate::error::{Error, Result};
+use crate::key::KeySchedule;
+use crate::mesh::Mesh;
+use crate::params::Params;
+use crate::segment::{self, SegmentParams, Segmentation};
+use crate::spectral::{self, LowBand};
+use faer::Mat;
+use nalgebra::{Matrix3, SymmetricEigen};
+use rayon::prelude::*;
+use std::collections::HashMap;
+use std::sync::Arc;
+
+/// The shared analysis of a mesh: alignment, segmentation and the patches that carry bits.
+#[derive(Debug, Clone)]
+pub struct Analysis {
+    pub frame: Frame,
+    pub segmentation: Segmentation,
+    /// Index (into `segmentation.patches`) of the patch carrying bit i, for i < M.
+    pub carriers: Vec<usize>,
+    /// Usable patches: the capacity in bits.
+    pub capacity: usize,
+}
+
+/// What embedding did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EmbedReport {
+    pub bits: usize,
+    /// Patches modified (one per bit).
+    pub patches_used: usize,
+    /// Usable patches found: the capacity.
+    pub capacity: usize,
+    /// Blind detection on the output, as `detect` will see it: λ1/λ3 per bit.
+    pub ratios: Vec<f64>,
+    /// Smallest margin left: over bit-1 patches min ratio/T, over bit-0 patches min T/ratio.
+    /// Above 1 every bit reads back correctly.
+    pub min_margin: f64,
+    /// Embed-analyse rounds of the closed loop.
+    pub iterations: usize,
+    /// True when the last round left every carrier patch unchanged (an exact fixed point).
+    pub converged: bool,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Embedding {
+    /// Watermarked positions, same order as the input; connectivity is untouched.
+    pub positions: Vec<[f64; 3]>,
+    pub report: EmbedReport,
+}
+
+/// What blind detection read.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detection {
+    pub bits: Vec<bool>,
+    /// λ1/λ3 of each bit's patch (eq. 21): the soft value; bit = ratio > T.
+    pub ratios: Vec<f64>,
+    /// Smallest distance of a ratio from T, as max(ratio/T, T/ratio) >= 1.
+    pub min_margin: f64,
+    pub capacity: usize,
+}
+
+/// The PCA of one patch's high-band cloud (eqs. 15-16 with the second moment about 0).
+struct PatchMeasure {
+    /// P_h V, n × 3.
+    high: Mat<f64>,
+    /// λ1 >= λ2 >= λ3.
+    lambda: [f64; 3],
+    /// Columns: the principal axes, in the order of `lambda`.
+    axes: Matrix3<f64>,
+}
+
+impl PatchMeasure {
+    fn ratio(&self) -> f64 {
+        self.lambda[0] / self.lambda[2]
+    }
+}
+
+fn check_common(mesh: &Mesh, key: &[u8], params: &Params) -> Result<()> {
+    params.validate()?;
+    if key.is_empty() {
+        return Err(Error::EmptyKey);
+    }
+    let required = (params.bits * params.min_patch_vertices).max(4);
+    if mesh.vertex_count() < required {
+        return Err(Error::TooFewVertices { vertices: mesh.vertex_count(), required });
+    }
+    Ok(())
+}
+
+/// Sections 2-3 on the given positions, and the keyed choice of carrier patches.
+pub fn analyse(mesh: &Mesh, positions: &[[f64; 3]], key: &[u8], params: &Params) -> Result<Analysis> {
+    params.validate()?;
+    if key.is_empty() {
+        return Err(Error::EmptyKey);
+    }
+    analyse_with(mesh, positions, &KeySchedule::new(key), params)
+}
+
+fn analyse_with(mesh: &Mesh, positions: &[[f64; 3]], ks: &KeySchedule, params: &Params) -> Result<Analysis> {
+    let frame = align::frame_of(positions, mesh.triangles())?;
+    let sp = SegmentParams {
+        alpha: params.alpha.unwrap_or(ks.alpha),
+        layers: params.layers,
+        patches: params.patches,
+        min_patch_vertices: params.min_patch_vertices,
+        min_piece_fraction: params.min_piece_fraction,
+    };
+    let segmentation = segment::segment(mesh, positions, &frame, &sp);
+    let mut usable: Vec<(u64, usize)> = segmentation
+        .patches
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.usable)
+        .map(|(i, p)| (ks.patch_rank(p.layer, p.index_in_layer), i))
+        .collect();
+    usable.sort_unstable();
+    let capacity = usable.len();
+    if capacity < params.bits {
+        return Err(Error::Capacity { requested: params.bits, available: capacity });
+    }
+    let carriers = usable[..params.bits].iter().map(|&(_, i)| i).collect();
+    Ok(Analysis { frame, segmentation, carriers, capacity })
+}
+
+type BandCache = HashMap<Vec<u32>, Arc<LowBand>>;
+
+/// Section 4 and the PCA of section 5 for every carrier, in parallel; results in bit order.
+fn measure(mesh: &Mesh, positions: &[[f64; 3]], an: &Analysis, params: &Params, cache: &mut BandCache) -> Result<Vec<PatchMeasure>> {
+    let patches = &an.segmentation.patches;
+    let mut missing: Vec<&Vec<u32>> =
+        an.carriers.iter().map(|&c| &patches[c].vertices).filter(|v| !cache.contains_key(*v)).collect();
+    missing.dedup();
+    let fresh: Vec<Result<LowBand>> =
+        missing.par_iter().map(|v| spectral::low_band(mesh, v, params.high_band)).collect();
+    for (v, band) in missing.into_iter().zip(fresh) {
+        cache.insert(v.clone(), Arc::new(band?));
+    }
+    let cache = &*cache;
+    Ok(an
+        .carriers
+        .par_iter()
+        .map(|&c| {
+            let verts = &patches[c].vertices;
+            let band = &cache[verts];
+            let n = verts.len();
+            // Centre first: P_h removes constants anyway, but small numbers keep precision.
+            let mut mean = [0.0; 3];
+            for &v in verts {
+                for k in 0..3 {
+                    mean[k] += positions[v as usize][k];
+                }
+            }
+            let mean = mean.map(|m| m / n as f64);
+            let v = Mat::<f64>::from_fn(n, 3, |i, k| positions[verts[i] as usize][k] - mean[k]);
+            let high = spectral::high_part(band, &v);
+            let s = Matrix3::from_fn(|a, b| (0..n).map(|i| high[(i, a)] * high[(i, b)]).sum::<f64>());
+            let eig = SymmetricEigen::new(s);
+            let mut order = [0usize, 1, 2];
+            order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+            let lambda = order.map(|k| eig.eigenvalues[k].max(0.0));
+            let axes = Matrix3::from_columns(&order.map(|k| eig.eigenvectors.column(k).into_owned()));
+            PatchMeasure { high, lambda, axes }
+        })
+        .collect())
+}
+
+fn margin(bit: bool, ratio: f64, t: f64) -> f64 {
+    if bit { ratio / t } else { t / ratio }
+}
+
+fn carried_bits(ks: &KeySchedule, payload: &[bool]) -> Vec<bool> {
+    ks.scramble(payload.len()).iter().zip(payload).map(|(s, b)| s ^ b).collect()
+}
+
+/// Eqs. 17-20 in closed form: V' = V + P_h V (M - I), M = U diag(1, s2, s3) U^T with
+/// s_k = sqrt(λ1 / (K λk)) (eq. 19; K = 1 for a bit of 0).
+fn apply(positions: &mut [[f64; 3]], verts: &[u32], m: &PatchMeasure, k: f64) {
+    let l1 = m.lambda[0];
+    let floor = l1 * 1e-12; // a flat high band cannot be inflated without bound
+    let s = [1.0, (l1 / (k * m.lambda[1].max(floor))).sqrt(), (l1 / (k * m.lambda[2].max(floor))).sqrt()];
+    let u = &m.axes;
+    let mut dm = Matrix3::<f64>::zeros();
+    for a in 0..3 {
+        for b in 0..3 {
+            dm[(a, b)] = (0..3).map(|j| u[(a, j)] * (s[j] - 1.0) * u[(b, j)]).sum();
+        }
+    }
+    for (i, &v) in verts.iter().enumerate() {
+        let p = &mut positions[v as usize];
+        for b in 0..3 {
+            p[b] += (0..3).map(|a| m.high[(i, a)] * dm[(a, b)]).sum::<f64>();
+        }
+    }
+}
+
+/// Embeds `payload` (length M = `params.bits`) with `key`.
+///
+/// A straight implementation does not read its own output back: moving the vertices changes
+/// the areas the segmentation sweeps, so the re-segmented watermarked mesh has other patches.
+/// The embedding is therefore a closed loop on the output: analyse the current positions,
+/// embed into the patches found, and repeat until a round finds the same carrier patches as
+/// the previous one (a fixed point: detection then sees exactly the enforced ratios). The
+/// Laplacian bases depend on connectivity only, so a patch that keeps its vertices reuses its
+/// decomposition. The report comes from the same analysis `detect` runs.
+pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Result<Embedding> {
+    check_common(mesh, key, params)?;
+    if payload.len() != params.bits {
+        return Err(Error::PayloadLength { expected: params.bits, got: payload.len() });
+    }
+    let ks = KeySchedule::new(key);
+    let carried = carried_bits(&ks, payload);
+    let mut cache = BandCache::new();
+    let mut current = mesh.positions().to_vec();
+    let mut previous: Option<Vec<Vec<u32>>> = None;
+    let mut best: Option<(f64, Vec<[f64; 3]>, Vec<f64>, usize)> = None;
+    let mut capacity = 0;
+    for round in 0..=params.max_iterations {
+        let an = analyse_with(mesh, &current, &ks, params)?;
+        capacity = an.capacity;
+        let measures = measure(mesh, &current, &an, params, &mut cache)?;
+        let sets: Vec<Vec<u32>> = an.carriers.iter().map(|&c| an.segmentation.patches[c].vertices.clone()).collect();
+        if round > 0 {
+            let ratios: Vec<f64> = measures.iter().map(PatchMeasure::ratio).collect();
+            let m = carried.iter().zip(&ratios).map(|(&b, &r)| margin(b, r, params.threshold)).fold(f64::INFINITY, f64::min);
+            let fixed = previous.as_ref() == Some(&sets);
+            if best.as_ref().is_none_or(|b| m > b.0) {
+                best = Some((m, current.clone(), ratios, round));
+            }
+            if fixed || round == params.max_iterations {
+                let (min_margin, positions, ratios, iterations) = best.expect("set above");
+                return Ok(Embedding {
+                    positions,
+                    report: EmbedReport {
+                        bits: params.bits,
+                        patches_used: params.bits,
+                        capacity,
+                        ratios,
+                        min_margin,
+                        iterations,
+                        converged: fixed && iterations == round,
+                    },
+                });
+            }
+        }
+        for ((&c, m), &bit) in an.carriers.iter().zip(&measures).zip(&carried) {
+            let k = if bit { params.strength } else { 1.0 };
+            apply(&mut current, &an.segmentation.patches[c].vertices, m, k);
+        }
+        previous = Some(sets);
+    }
+    unreachable!("the loop returns at round max_iterations (capacity {capacity})")
+}
+
+/// Blind detection (section 5.2): reads `params.bits` bits with `key`, without the original.
+pub fn detect(mesh: &Mesh, key: &[u8], params: &Params) -> Result<Detection> {
+    check_common(mesh, key, params)?;
+    let ks = KeySchedule::new(key);
+    let an = analyse_with(mesh, mesh.positions(), &ks, params)?;
+    let measures = measure(mesh, mesh.positions(), &an, params, &mut BandCache::new())?;
+    let ratios: Vec<f64> = measures.iter().map(PatchMeasure::ratio).collect();
+    let raw: Vec<bool> = ratios.iter().map(|&r| r > params.threshold).collect();
+    let bits = carried_bits(&ks, &raw);
+    let min_margin = ratios.iter().map(|&r| margin(r > params.threshold, r, params.threshold)).fold(f64::INFINITY, f64::min);
+    Ok(Detection { bits, ratios, min_margin, capacity: an.capacity })
+}

@@ -1,0 +1,100 @@
+//! Helpers shared by the integration tests: the shared meshes and seeded transforms.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+pub fn shared_mesh_path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes").join(name)
+}
+
+/// Loads a shared mesh through tobj (positions and triangles).
+pub fn load(name: &str) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+    let (models, _) = tobj::load_obj(
+        shared_mesh_path(name),
+        &tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() },
+    )
+    .unwrap_or_else(|e| panic!("cannot load {name}: {e}"));
+    let mut positions = Vec::new();
+    let mut triangles = Vec::new();
+    for m in models {
+        let base = positions.len() as u32;
+        positions.extend(m.mesh.positions.chunks(3).map(|c| [c[0] as f64, c[1] as f64, c[2] as f64]));
+        triangles.extend(m.mesh.indices.chunks(3).map(|c| [base + c[0], base + c[1], base + c[2]]));
+    }
+    (positions, triangles)
+}
+
+/// Small deterministic generator (SplitMix64) for test transforms.
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+        z ^ (z >> 31)
+    }
+    pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    pub fn normal(&mut self) -> f64 {
+        let (u, v) = (self.uniform().max(1e-300), self.uniform());
+        (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
+    }
+    pub fn bits(&mut self, n: usize) -> Vec<bool> {
+        (0..n).map(|_| self.next_u64() & 1 == 1).collect()
+    }
+    /// A uniformly random rotation (from a random unit quaternion).
+    pub fn rotation(&mut self) -> [[f64; 3]; 3] {
+        let q: Vec<f64> = (0..4).map(|_| self.normal()).collect();
+        let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let (w, x, y, z) = (q[0] / n, q[1] / n, q[2] / n, q[3] / n);
+        [
+            [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
+            [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
+            [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+        ]
+    }
+}
+
+pub fn apply(r: &[[f64; 3]; 3], s: f64, t: [f64; 3], p: [f64; 3]) -> [f64; 3] {
+    let mut o = [0.0; 3];
+    for i in 0..3 {
+        o[i] = s * (r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2]) + t[i];
+    }
+    o
+}
+
+/// Random rotation, translation and uniform scale plus a random re-ordering of vertices and
+/// faces (and of the corners within each face, keeping orientation).
+pub fn similarity_and_shuffle(rng: &mut Rng, p: &[[f64; 3]], t: &[[u32; 3]]) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+    let r = rng.rotation();
+    let s = 0.2 + 5.0 * rng.uniform();
+    let tr = [rng.normal(), rng.normal(), rng.normal()];
+    let mut perm: Vec<usize> = (0..p.len()).collect();
+    for i in (1..perm.len()).rev() {
+        perm.swap(i, (rng.next_u64() % (i as u64 + 1)) as usize);
+    }
+    let mut new_index = vec![0u32; p.len()];
+    let mut np = vec![[0.0; 3]; p.len()];
+    for (new, &old) in perm.iter().enumerate() {
+        new_index[old] = new as u32;
+        np[new] = apply(&r, s, tr, p[old]);
+    }
+    let mut nt: Vec<[u32; 3]> = t
+        .iter()
+        .map(|f| {
+            let f = f.map(|i| new_index[i as usize]);
+            match rng.next_u64() % 3 {
+                0 => f,
+                1 => [f[1], f[2], f[0]],
+                _ => [f[2], f[0], f[1]],
+            }
+        })
+        .collect();
+    for i in (1..nt.len()).rev() {
+        nt.swap(i, (rng.next_u64() % (i as u64 + 1)) as usize);
+    }
+    (np, nt)
+}
