@@ -19,6 +19,7 @@
 
 pub mod align;
 mod error;
+pub mod ffi;
 mod key;
 mod mesh;
 mod params;

@@ -26,6 +26,9 @@ pub struct Params {
     pub min_patch_vertices: usize,
     /// Connected pieces of a patch smaller than this fraction of it are dropped (section 3).
     pub min_piece_fraction: f64,
+    /// Umbrella smoothing steps on a copy of the mesh before Algorithm 1 sweeps it (0: the
+    /// paper's raw areas). Beyond the paper: the cut then ignores the watermark's own change.
+    pub segment_smoothing: usize,
 }
 
 impl Default for Params {
@@ -41,6 +44,7 @@ impl Default for Params {
             max_iterations: 8,
             min_patch_vertices: 16,
             min_piece_fraction: 0.1,
+            segment_smoothing: 10,
         }
     }
 }
@@ -84,6 +88,9 @@ impl Params {
         }
         if !(0.0..=1.0).contains(&self.min_piece_fraction) {
             return Err(bad("min_piece_fraction must lie in [0, 1]"));
+        }
+        if self.segment_smoothing > 1000 {
+            return Err(bad("segment_smoothing must be at most 1000"));
         }
         Ok(())
     }

@@ -40,6 +40,38 @@ pub(crate) struct SegmentParams {
     pub min_patch_vertices: usize,
     /// A connected piece of a patch with fewer than this fraction of its vertices is dropped.
     pub min_piece_fraction: f64,
+    /// Umbrella smoothing steps (λ = 1/2) applied to a copy of the positions before the sweep.
+    pub smoothing: usize,
+}
+
+/// Low-pass copy of the positions that the segmentation sweeps instead of the raw ones.
+///
+/// The watermark lives in the top of each patch's spectrum; areas and sort keys taken after a
+/// few umbrella steps barely see it, so the watermarked mesh is cut where the original was.
+/// The raw areas of eq. 9 move by about a percent under embedding, and through the cumulative
+/// sweep that shifts nearly every patch boundary (measured: 64 of 64 carriers changed).
+pub(crate) fn low_pass(mesh: &Mesh, positions: &[[f64; 3]], steps: usize) -> Vec<[f64; 3]> {
+    let mut cur = positions.to_vec();
+    let mut next = cur.clone();
+    for _ in 0..steps {
+        for (v, out) in next.iter_mut().enumerate() {
+            let nb = mesh.neighbours.row(v);
+            if nb.is_empty() {
+                *out = cur[v];
+                continue;
+            }
+            let mut m = [0.0; 3];
+            for &u in nb {
+                for k in 0..3 {
+                    m[k] += cur[u as usize][k];
+                }
+            }
+            let inv = 1.0 / nb.len() as f64;
+            *out = [0, 1, 2].map(|k| 0.5 * cur[v][k] + 0.5 * m[k] * inv);
+        }
+        std::mem::swap(&mut cur, &mut next);
+    }
+    cur
 }
 
 /// Area of the part of triangle `t` (in frame coordinates) with lo[k] <= t_k <= hi[k] for the
@@ -83,7 +115,8 @@ pub(crate) fn clipped_area(t: [[f64; 3]; 3], lo: [f64; 2], hi: [f64; 2]) -> f64 
 /// Algorithm 1 on the mesh with the given positions (the mesh's own, or moved ones).
 pub(crate) fn segment(mesh: &Mesh, positions: &[[f64; 3]], frame: &Frame, sp: &SegmentParams) -> Segmentation {
     let n = positions.len();
-    let local: Vec<[f64; 3]> = positions.iter().map(|&p| frame.to_local(p)).collect();
+    let smooth = low_pass(mesh, positions, sp.smoothing);
+    let local: Vec<[f64; 3]> = smooth.iter().map(|&p| frame.to_local(p)).collect();
     let tris = mesh.triangles();
     let tri_local = |f: usize| tris[f].map(|i| local[i as usize]);
 

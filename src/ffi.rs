@@ -1,0 +1,774 @@
+//! C ABI: a thin layer that converts plain buffers, validates them and calls the Rust API.
+//!
+//! Conventions (after meshoptimizer and rustls-ffi):
+//! - buffers are caller-owned; nothing allocated here crosses the boundary and nothing is
+//!   retained after a call returns;
+//! - positions are `vertex_count` xyz triples of `double` or `float`, `stride` bytes apart
+//!   (stride >= 3 * sizeof(T)), with no alignment requirement; triangles are tightly packed
+//!   `uint32_t` triples;
+//! - every function returns an `SmStatus` and writes its outputs only on `SM_OK`: on any
+//!   failure the caller's output buffers are left exactly as they were;
+//! - every function catches Rust panics and reports them as `SM_ERR_PANIC`, because unwinding
+//!   into C is undefined behaviour;
+//! - there is no global mutable state: every function may be called from any number of
+//!   threads at once, provided the output buffers of concurrent calls do not overlap.
+
+use crate::{Error, Mesh, Params};
+use std::ffi::{c_char, c_int};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+
+/// Result of every `sm_` call. `SM_OK` is 0; every other value is a failure, after which no
+/// output was written. `sm_status_message` describes each value.
+#[allow(non_camel_case_types)]
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SmStatus {
+    /// Success.
+    SM_OK = 0,
+    /// A required pointer is NULL (a buffer may be NULL only when its count is 0).
+    SM_ERR_NULL_POINTER = 1,
+    /// A count or stride is invalid, or count * stride overflows the address space.
+    SM_ERR_BAD_COUNT = 2,
+    /// A triangle refers to a vertex index >= vertex_count.
+    SM_ERR_INDEX_OUT_OF_RANGE = 3,
+    /// A vertex coordinate is NaN or infinite.
+    SM_ERR_NON_FINITE = 4,
+    /// Every triangle has zero area.
+    SM_ERR_DEGENERATE = 5,
+    /// The mesh encloses no volume (open or flat): the alignment needs a closed solid.
+    SM_ERR_NO_VOLUME = 6,
+    /// The mesh has too few vertices for the requested number of bits.
+    SM_ERR_TOO_FEW_VERTICES = 7,
+    /// The mesh has fewer usable patches than the requested number of bits.
+    SM_ERR_CAPACITY = 8,
+    /// The payload length differs from `SmParams.bits`.
+    SM_ERR_PAYLOAD_LENGTH = 9,
+    /// The key is empty.
+    SM_ERR_EMPTY_KEY = 10,
+    /// A field of `SmParams` is out of range, a payload byte is neither 0 nor 1, or the mesh
+    /// is too large for 32-bit indices.
+    SM_ERR_INVALID_PARAMETER = 11,
+    /// The spectral decomposition of a patch did not converge.
+    SM_ERR_EIGEN_FAILURE = 12,
+    /// An output buffer has fewer elements than the call must write.
+    SM_ERR_BUFFER_TOO_SMALL = 13,
+    /// The mesh has no vertices or no triangles.
+    SM_ERR_EMPTY_MESH = 14,
+    /// An internal error (a caught Rust panic); please report it.
+    SM_ERR_PANIC = 15,
+}
+
+use SmStatus::*;
+
+impl From<Error> for SmStatus {
+    fn from(e: Error) -> SmStatus {
+        // Exhaustive on purpose: a new Error variant must be given a status here.
+        match e {
+            Error::EmptyMesh { .. } => SM_ERR_EMPTY_MESH,
+            Error::IndexOutOfRange { .. } => SM_ERR_INDEX_OUT_OF_RANGE,
+            Error::NonFinite { .. } => SM_ERR_NON_FINITE,
+            Error::Degenerate => SM_ERR_DEGENERATE,
+            Error::NoVolume { .. } => SM_ERR_NO_VOLUME,
+            Error::TooFewVertices { .. } => SM_ERR_TOO_FEW_VERTICES,
+            Error::Capacity { .. } => SM_ERR_CAPACITY,
+            Error::PayloadLength { .. } => SM_ERR_PAYLOAD_LENGTH,
+            Error::EmptyKey => SM_ERR_EMPTY_KEY,
+            Error::InvalidParameter(_) => SM_ERR_INVALID_PARAMETER,
+            Error::EigenFailure => SM_ERR_EIGEN_FAILURE,
+        }
+    }
+}
+
+/// Parameters of the method, shared by embedding and detection: both must use the same
+/// values. Obtain the paper's preset from `sm_params_default`, then change fields.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SmParams {
+    /// N, number of patches of equal area (paper: 70).
+    pub patches: usize,
+    /// κ, layers across the second principal axis (paper: 2); 1 <= layers <= patches.
+    pub layers: usize,
+    /// M, payload bits; one patch carries one bit (paper: 64).
+    pub bits: usize,
+    /// K, the ratio λ1/λk enforced for a bit of 1 (paper: 15); finite, > 1.
+    pub strength: f64,
+    /// T, detection threshold on λ1/λ3 (paper: 2.25); 1 < T < K.
+    pub threshold: f64,
+    /// Fraction of each patch spectrum, from the top, that carries the bit (paper: 0.7).
+    pub high_band: f64,
+    /// α, the trimming fraction of the alignment in [0, 0.5); NaN or negative lets the key
+    /// choose it in [0.05, 0.15) (the default).
+    pub alpha: f64,
+    /// Most embed-analyse rounds of the closed embedding loop, 1..=100 (default 8).
+    pub max_iterations: usize,
+    /// Patches with fewer vertices are never modified nor read; >= 8 (default 16).
+    pub min_patch_vertices: usize,
+    /// Connected pieces of a patch smaller than this fraction of it are dropped, in [0, 1]
+    /// (default 0.1).
+    pub min_piece_fraction: f64,
+}
+
+impl From<&Params> for SmParams {
+    fn from(p: &Params) -> SmParams {
+        SmParams {
+            patches: p.patches,
+            layers: p.layers,
+            bits: p.bits,
+            strength: p.strength,
+            threshold: p.threshold,
+            high_band: p.high_band,
+            alpha: p.alpha.unwrap_or(f64::NAN),
+            max_iterations: p.max_iterations,
+            min_patch_vertices: p.min_patch_vertices,
+            min_piece_fraction: p.min_piece_fraction,
+        }
+    }
+}
+
+impl SmParams {
+    fn to_params(&self) -> Params {
+        // `..Params::default()` keeps this compiling, with defaults, when Params grows.
+        #[allow(clippy::needless_update)]
+        Params {
+            patches: self.patches,
+            layers: self.layers,
+            bits: self.bits,
+            strength: self.strength,
+            threshold: self.threshold,
+            high_band: self.high_band,
+            alpha: (self.alpha >= 0.0).then_some(self.alpha),
+            max_iterations: self.max_iterations,
+            min_patch_vertices: self.min_patch_vertices,
+            min_piece_fraction: self.min_piece_fraction,
+            ..Params::default()
+        }
+    }
+}
+
+/// What `sm_embed` did.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SmEmbedReport {
+    /// Bits embedded (= `SmParams.bits`).
+    pub bits: usize,
+    /// Patches modified, one per bit.
+    pub patches_used: usize,
+    /// Usable patches found on the mesh: the capacity in bits.
+    pub capacity: usize,
+    /// Embed-analyse rounds of the closed loop that produced the output.
+    pub iterations: usize,
+    /// Smallest detection margin on the output (max(ratio/T, T/ratio) on the correct side of
+    /// T); above 1 every bit reads back correctly from the unmodified output.
+    pub min_margin: f64,
+    /// Nonzero when the last round was an exact fixed point of the loop.
+    pub converged: u8,
+}
+
+/// Volume moments and the aligned frame of a closed mesh, in the mesh's units.
+/// Orientation-corrected: an inward-wound mesh gives the same values as the same mesh wound
+/// outwards, except `signed_volume`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SmMoments {
+    /// Enclosed volume, >= 0 (units^3).
+    pub volume: f64,
+    /// Volume as wound in the input; negative when faces wind inwards.
+    pub signed_volume: f64,
+    /// Centre of mass of the enclosed solid.
+    pub centre: [f64; 3],
+    /// Second-order central moments: second[i][j] = ∫ (x_i - c_i)(x_j - c_j) dV (units^5),
+    /// symmetric.
+    pub second: [[f64; 3]; 3],
+    /// Rows are the aligned frame's unit axes w1, w2, w3 (right-handed, by decreasing
+    /// eigenvalue of `second`, signs fixed by third-order moments).
+    pub axes: [[f64; 3]; 3],
+    /// Eigenvalues of `second`, decreasing, matching the rows of `axes`.
+    pub eigenvalues: [f64; 3],
+}
+
+/// Runs `f`, turning a panic into `SM_ERR_PANIC` so that no unwind reaches C.
+fn guard(f: impl FnOnce() -> Result<(), SmStatus>) -> SmStatus {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(Ok(())) => SM_OK,
+        Ok(Err(s)) => s,
+        Err(_) => SM_ERR_PANIC,
+    }
+}
+
+/// One coordinate type of a position buffer.
+trait Coord: Copy {
+    fn to_f64(self) -> f64;
+    fn from_f64(x: f64) -> Self;
+}
+
+impl Coord for f64 {
+    fn to_f64(self) -> f64 {
+        self
+    }
+    fn from_f64(x: f64) -> f64 {
+        x
+    }
+}
+
+impl Coord for f32 {
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+    fn from_f64(x: f64) -> f32 {
+        x as f32
+    }
+}
+
+/// Checks that `count` elements of `elem` bytes, `stride` bytes apart, fit the address space.
+fn check_extent(
+    ptr_is_null: bool,
+    count: usize,
+    stride: usize,
+    elem: usize,
+) -> Result<(), SmStatus> {
+    if stride < elem {
+        return Err(SM_ERR_BAD_COUNT);
+    }
+    // Rust pointer offsets must stay within isize::MAX bytes of one allocation.
+    match count.checked_mul(stride) {
+        Some(bytes) if bytes <= isize::MAX as usize => {}
+        _ => return Err(SM_ERR_BAD_COUNT),
+    }
+    if ptr_is_null && count > 0 {
+        return Err(SM_ERR_NULL_POINTER);
+    }
+    Ok(())
+}
+
+/// Copies strided positions out of the caller's buffer. Raw unaligned reads, never a Rust
+/// reference, so the same memory may be written afterwards (in-place embedding).
+unsafe fn read_positions<T: Coord>(ptr: *const T, count: usize, stride: usize) -> Vec<[f64; 3]> {
+    let base = ptr as *const u8;
+    (0..count)
+        .map(|i| {
+            // SAFETY: the caller guarantees `count` records of `stride` bytes at `ptr`, and
+            // check_extent ruled out overflow.
+            let p = unsafe { base.add(i * stride) } as *const T;
+            [0, 1, 2].map(|k| unsafe { p.add(k).read_unaligned() }.to_f64())
+        })
+        .collect()
+}
+
+/// Writes xyz of each position into the caller's strided buffer; bytes between records are
+/// left alone (other vertex attributes survive).
+unsafe fn write_positions<T: Coord>(ptr: *mut T, stride: usize, positions: &[[f64; 3]]) {
+    let base = ptr as *mut u8;
+    for (i, v) in positions.iter().enumerate() {
+        // SAFETY: as in read_positions; the output has the input's layout.
+        let p = unsafe { base.add(i * stride) } as *mut T;
+        for (k, &x) in v.iter().enumerate() {
+            unsafe { p.add(k).write_unaligned(T::from_f64(x)) };
+        }
+    }
+}
+
+unsafe fn read_triangles(ptr: *const u32, count: usize) -> Vec<[u32; 3]> {
+    (0..count)
+        .map(|t| [0, 1, 2].map(|k| unsafe { ptr.add(3 * t + k).read_unaligned() }))
+        .collect()
+}
+
+/// The validated inputs common to every mesh function, copied out of the caller's buffers.
+struct MeshInput {
+    positions: Vec<[f64; 3]>,
+    triangles: Vec<[u32; 3]>,
+}
+
+unsafe fn mesh_input<T: Coord>(
+    positions: *const T,
+    vertex_count: usize,
+    stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+) -> Result<MeshInput, SmStatus> {
+    check_extent(
+        positions.is_null(),
+        vertex_count,
+        stride,
+        3 * size_of::<T>(),
+    )?;
+    let index_bytes = triangle_count.checked_mul(3).ok_or(SM_ERR_BAD_COUNT)?;
+    check_extent(
+        indices.is_null(),
+        index_bytes,
+        size_of::<u32>(),
+        size_of::<u32>(),
+    )?;
+    Ok(MeshInput {
+        positions: unsafe { read_positions(positions, vertex_count, stride) },
+        triangles: unsafe { read_triangles(indices, triangle_count) },
+    })
+}
+
+unsafe fn read_key<'a>(key: *const u8, key_length: usize) -> Result<&'a [u8], SmStatus> {
+    if key_length > isize::MAX as usize {
+        return Err(SM_ERR_BAD_COUNT);
+    }
+    if key_length == 0 {
+        return Err(SM_ERR_EMPTY_KEY);
+    }
+    if key.is_null() {
+        return Err(SM_ERR_NULL_POINTER);
+    }
+    // SAFETY: the caller guarantees `key_length` readable bytes; the key is only read.
+    Ok(unsafe { std::slice::from_raw_parts(key, key_length) })
+}
+
+unsafe fn read_params(params: *const SmParams) -> Params {
+    if params.is_null() {
+        Params::default()
+    } else {
+        // SAFETY: a non-NULL params pointer points to an SmParams; read unaligned to demand
+        // nothing of the caller's struct placement.
+        unsafe { params.read_unaligned() }.to_params()
+    }
+}
+
+/// Fills `*out` with the paper's preset (N = 70, κ = 2, M = 64, K = 15, T = 2.25, top 70 %,
+/// α chosen by the key). Returns SM_OK, or SM_ERR_NULL_POINTER if `out` is NULL.
+/// Thread safe.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_params_default(out: *mut SmParams) -> SmStatus {
+    guard(|| {
+        if out.is_null() {
+            return Err(SM_ERR_NULL_POINTER);
+        }
+        // SAFETY: non-NULL and, per the contract, pointing to writable SmParams.
+        unsafe { out.write_unaligned(SmParams::from(&Params::default())) };
+        Ok(())
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+unsafe fn embed_impl<T: Coord>(
+    vertex_positions: *const T,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    key: *const u8,
+    key_length: usize,
+    payload: *const u8,
+    payload_bits: usize,
+    params: *const SmParams,
+    out_positions: *mut T,
+    out_report: *mut SmEmbedReport,
+) -> SmStatus {
+    guard(|| {
+        let input = unsafe {
+            mesh_input(
+                vertex_positions,
+                vertex_count,
+                vertex_positions_stride,
+                indices,
+                triangle_count,
+            )?
+        };
+        if out_positions.is_null() && vertex_count > 0 {
+            return Err(SM_ERR_NULL_POINTER);
+        }
+        let key = unsafe { read_key(key, key_length)? };
+        check_extent(payload.is_null(), payload_bits, 1, 1)?;
+        let payload: Vec<bool> = (0..payload_bits)
+            .map(|i| match unsafe { payload.add(i).read() } {
+                0 => Ok(false),
+                1 => Ok(true),
+                _ => Err(SM_ERR_INVALID_PARAMETER),
+            })
+            .collect::<Result<_, _>>()?;
+        let params = unsafe { read_params(params) };
+        let mesh = Mesh::new(&input.positions, &input.triangles)?;
+        let marked = crate::embed(&mesh, key, &payload, &params)?;
+        // Everything is computed and owned by now, so the output may alias the input.
+        unsafe { write_positions(out_positions, vertex_positions_stride, &marked.positions) };
+        if !out_report.is_null() {
+            let r = &marked.report;
+            let report = SmEmbedReport {
+                bits: r.bits,
+                patches_used: r.patches_used,
+                capacity: r.capacity,
+                iterations: r.iterations,
+                min_margin: r.min_margin,
+                converged: r.converged as u8,
+            };
+            unsafe { out_report.write_unaligned(report) };
+        }
+        Ok(())
+    })
+}
+
+/// Embeds a payload into a triangle mesh with double-precision positions.
+///
+/// - `vertex_positions`: `vertex_count` records, `vertex_positions_stride` bytes apart
+///   (>= 24, no alignment required), each starting with x, y, z as `double`, in any unit.
+/// - `indices`: `triangle_count` * 3 vertex indices, tightly packed, each < vertex_count.
+///   The mesh must be a closed solid (it must enclose a volume).
+/// - `key`: `key_length` (> 0) arbitrary secret bytes; detection needs the same key.
+/// - `payload`: `payload_bits` bytes, each 0 or 1; `payload_bits` must equal `params->bits`.
+/// - `params`: NULL for `sm_params_default`; detection needs the same parameters.
+/// - `out_positions`: receives the watermarked positions in the input's layout (same count
+///   and stride); only the 3 coordinates of each record are written, other bytes of the
+///   record are left alone. It may be `vertex_positions` itself (in-place embedding):
+///   everything is computed before the first write. Connectivity is unchanged.
+/// - `out_report`: optional (may be NULL), receives what embedding did.
+///
+/// Returns SM_OK, or SM_ERR_NULL_POINTER, SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH,
+/// SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE, SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME,
+/// SM_ERR_TOO_FEW_VERTICES, SM_ERR_CAPACITY, SM_ERR_PAYLOAD_LENGTH, SM_ERR_EMPTY_KEY,
+/// SM_ERR_INVALID_PARAMETER, SM_ERR_EIGEN_FAILURE, SM_ERR_PANIC; on failure nothing is
+/// written. The call takes seconds on meshes of tens of thousands of vertices and uses the
+/// library's internal worker threads. Thread safe: concurrent calls share no state (their
+/// output buffers must not overlap). No memory is retained after return.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_embed(
+    vertex_positions: *const f64,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    key: *const u8,
+    key_length: usize,
+    payload: *const u8,
+    payload_bits: usize,
+    params: *const SmParams,
+    out_positions: *mut f64,
+    out_report: *mut SmEmbedReport,
+) -> SmStatus {
+    unsafe {
+        embed_impl(
+            vertex_positions,
+            vertex_count,
+            vertex_positions_stride,
+            indices,
+            triangle_count,
+            key,
+            key_length,
+            payload,
+            payload_bits,
+            params,
+            out_positions,
+            out_report,
+        )
+    }
+}
+
+/// `sm_embed` for single-precision positions: each record starts with x, y, z as `float`
+/// (stride >= 12 bytes). Computation is in double precision; the output is rounded to
+/// `float` and written in the input's layout. Same arguments, statuses and guarantees as
+/// `sm_embed`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_embed_f32(
+    vertex_positions: *const f32,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    key: *const u8,
+    key_length: usize,
+    payload: *const u8,
+    payload_bits: usize,
+    params: *const SmParams,
+    out_positions: *mut f32,
+    out_report: *mut SmEmbedReport,
+) -> SmStatus {
+    unsafe {
+        embed_impl(
+            vertex_positions,
+            vertex_count,
+            vertex_positions_stride,
+            indices,
+            triangle_count,
+            key,
+            key_length,
+            payload,
+            payload_bits,
+            params,
+            out_positions,
+            out_report,
+        )
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+unsafe fn detect_impl<T: Coord>(
+    vertex_positions: *const T,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    key: *const u8,
+    key_length: usize,
+    params: *const SmParams,
+    bit_count: usize,
+    out_bits: *mut u8,
+    out_ratios: *mut f64,
+    out_min_margin: *mut f64,
+) -> SmStatus {
+    guard(|| {
+        let input = unsafe {
+            mesh_input(
+                vertex_positions,
+                vertex_count,
+                vertex_positions_stride,
+                indices,
+                triangle_count,
+            )?
+        };
+        let key = unsafe { read_key(key, key_length)? };
+        check_extent(out_bits.is_null(), bit_count, 1, 1)?;
+        check_extent(false, bit_count, size_of::<f64>(), size_of::<f64>())?;
+        let params = unsafe { read_params(params) };
+        params.validate()?;
+        if bit_count < params.bits {
+            return Err(SM_ERR_BUFFER_TOO_SMALL);
+        }
+        let mesh = Mesh::new(&input.positions, &input.triangles)?;
+        let found = crate::detect(&mesh, key, &params)?;
+        for (i, (&b, &r)) in found.bits.iter().zip(&found.ratios).enumerate() {
+            unsafe {
+                out_bits.add(i).write(b as u8);
+                if !out_ratios.is_null() {
+                    out_ratios.add(i).write_unaligned(r);
+                }
+            }
+        }
+        if !out_min_margin.is_null() {
+            unsafe { out_min_margin.write_unaligned(found.min_margin) };
+        }
+        Ok(())
+    })
+}
+
+/// Blind detection: reads `params->bits` bits from a mesh with double-precision positions,
+/// without the original.
+///
+/// - mesh arguments and `key` as in `sm_embed` (the mesh may have been edited, but it must
+///   still be a closed solid);
+/// - `params`: NULL for `sm_params_default`; must equal the embedding parameters;
+/// - `bit_count`: the length, in elements, of `out_bits` and of `out_ratios`; at least
+///   `params->bits`. Exactly `params->bits` elements are written, the rest are left alone;
+/// - `out_bits`: receives one byte per bit, 0 or 1;
+/// - `out_ratios`: optional (may be NULL), receives per bit the patch's λ1/λ3, the soft
+///   value: the bit is 1 when it exceeds `params->threshold` (before descrambling by key);
+/// - `out_min_margin`: optional (may be NULL), receives the smallest max(ratio/T, T/ratio)
+///   over the bits, >= 1: how close the weakest bit is to flipping.
+///
+/// Returns SM_OK, or SM_ERR_NULL_POINTER, SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH,
+/// SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE, SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME,
+/// SM_ERR_TOO_FEW_VERTICES, SM_ERR_CAPACITY, SM_ERR_EMPTY_KEY, SM_ERR_INVALID_PARAMETER,
+/// SM_ERR_EIGEN_FAILURE, SM_ERR_BUFFER_TOO_SMALL, SM_ERR_PANIC; on failure nothing is
+/// written. Thread safe; no memory is retained after return.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_detect(
+    vertex_positions: *const f64,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    key: *const u8,
+    key_length: usize,
+    params: *const SmParams,
+    bit_count: usize,
+    out_bits: *mut u8,
+    out_ratios: *mut f64,
+    out_min_margin: *mut f64,
+) -> SmStatus {
+    unsafe {
+        detect_impl(
+            vertex_positions,
+            vertex_count,
+            vertex_positions_stride,
+            indices,
+            triangle_count,
+            key,
+            key_length,
+            params,
+            bit_count,
+            out_bits,
+            out_ratios,
+            out_min_margin,
+        )
+    }
+}
+
+/// `sm_detect` for single-precision positions (x, y, z as `float`, stride >= 12 bytes).
+/// Same arguments, statuses and guarantees as `sm_detect`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_detect_f32(
+    vertex_positions: *const f32,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    key: *const u8,
+    key_length: usize,
+    params: *const SmParams,
+    bit_count: usize,
+    out_bits: *mut u8,
+    out_ratios: *mut f64,
+    out_min_margin: *mut f64,
+) -> SmStatus {
+    unsafe {
+        detect_impl(
+            vertex_positions,
+            vertex_count,
+            vertex_positions_stride,
+            indices,
+            triangle_count,
+            key,
+            key_length,
+            params,
+            bit_count,
+            out_bits,
+            out_ratios,
+            out_min_margin,
+        )
+    }
+}
+
+unsafe fn moments_impl<T: Coord>(
+    vertex_positions: *const T,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    out: *mut SmMoments,
+) -> SmStatus {
+    guard(|| {
+        let input = unsafe {
+            mesh_input(
+                vertex_positions,
+                vertex_count,
+                vertex_positions_stride,
+                indices,
+                triangle_count,
+            )?
+        };
+        if out.is_null() {
+            return Err(SM_ERR_NULL_POINTER);
+        }
+        let mesh = Mesh::new(&input.positions, &input.triangles)?;
+        let m = crate::volume_moments(&mesh)?;
+        let f = crate::frame(&mesh)?;
+        let moments = SmMoments {
+            volume: m.volume,
+            signed_volume: m.signed_volume,
+            centre: m.centre,
+            second: m.second,
+            axes: f.axes,
+            eigenvalues: f.eigenvalues,
+        };
+        unsafe { out.write_unaligned(moments) };
+        Ok(())
+    })
+}
+
+/// Volume moments and aligned frame of a closed triangle mesh with double-precision
+/// positions (mesh arguments as in `sm_embed`), written to `*out`. Cheap: linear in the
+/// triangle count.
+///
+/// Returns SM_OK, or SM_ERR_NULL_POINTER, SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH,
+/// SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE, SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME,
+/// SM_ERR_INVALID_PARAMETER (mesh too large for 32-bit indices), SM_ERR_PANIC; on failure
+/// `*out` is not written. Thread safe.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_volume_moments(
+    vertex_positions: *const f64,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    out: *mut SmMoments,
+) -> SmStatus {
+    unsafe {
+        moments_impl(
+            vertex_positions,
+            vertex_count,
+            vertex_positions_stride,
+            indices,
+            triangle_count,
+            out,
+        )
+    }
+}
+
+/// `sm_volume_moments` for single-precision positions (x, y, z as `float`, stride >= 12
+/// bytes); the moments are computed in double precision. Same statuses and guarantees.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_volume_moments_f32(
+    vertex_positions: *const f32,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    out: *mut SmMoments,
+) -> SmStatus {
+    unsafe {
+        moments_impl(
+            vertex_positions,
+            vertex_count,
+            vertex_positions_stride,
+            indices,
+            triangle_count,
+            out,
+        )
+    }
+}
+
+/// A static, NUL-terminated English description of a status value; never NULL, never to be
+/// freed. Takes an int rather than SmStatus so that any value, even one this version does
+/// not know, is safe to pass (unknown values give "unknown status"). Thread safe.
+#[unsafe(no_mangle)]
+pub extern "C" fn sm_status_message(status: c_int) -> *const c_char {
+    let s: &'static [u8] = match status {
+        0 => b"success\0",
+        1 => b"a required pointer is NULL\0",
+        2 => b"invalid count or stride, or count * stride overflows\0",
+        3 => b"a triangle refers to a vertex index out of range\0",
+        4 => b"a vertex coordinate is NaN or infinite\0",
+        5 => b"every triangle is degenerate (zero area)\0",
+        6 => b"the mesh encloses no volume; a closed solid is needed\0",
+        7 => b"the mesh has too few vertices for the requested bits\0",
+        8 => b"the mesh has fewer usable patches than requested bits\0",
+        9 => b"the payload length differs from params.bits\0",
+        10 => b"the key is empty\0",
+        11 => b"invalid parameter or payload value\0",
+        12 => b"the spectral decomposition of a patch did not converge\0",
+        13 => b"an output buffer is too small\0",
+        14 => b"the mesh has no vertices or no triangles\0",
+        15 => b"internal error (caught panic)\0",
+        _ => b"unknown status\0",
+    };
+    s.as_ptr() as *const c_char
+}
+
+/// The library version, a static NUL-terminated string such as "0.1.0"; never to be freed.
+/// Thread safe.
+#[unsafe(no_mangle)]
+pub extern "C" fn sm_version() -> *const c_char {
+    concat!(env!("CARGO_PKG_VERSION"), "\0").as_ptr() as *const c_char
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn panics_become_a_status() {
+        let s = guard(|| panic!("boom"));
+        assert_eq!(s, SM_ERR_PANIC);
+    }
+
+    #[test]
+    fn every_status_has_a_message() {
+        for s in 0..=SM_ERR_PANIC as c_int {
+            let m = unsafe { std::ffi::CStr::from_ptr(sm_status_message(s)) };
+            assert_ne!(m.to_str().unwrap(), "unknown status");
+        }
+    }
+}
