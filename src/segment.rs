@@ -14,7 +14,8 @@ pub struct Patch {
     /// Vertices kept for the spectral stage, sorted ascending (small disconnected pieces
     /// already removed).
     pub vertices: Vec<u32>,
-    /// Area the sweep attributed to the patch (A_p for every full patch).
+    /// Clipped area of the faces the sweep counted while this patch was growing (A_p up to
+    /// the residue carried in and the overshoot of its last face).
     pub swept_area: f64,
     /// False for the last patch of each layer (line 20 of Algorithm 1) and for patches left
     /// with too few vertices for a stable spectrum.
@@ -190,9 +191,10 @@ pub(crate) fn segment(mesh: &Mesh, positions: &[[f64; 3]], frame: &Frame, sp: &S
                 // would otherwise never be counted.
                 if tris[f].iter().all(|&u| layer_of[u as usize] != layer as i32 || assigned[u as usize]) {
                     face_stamp[f] = layer;
-                    acc += clipped_area(tri_local(f), lo, hi);
+                    let a_in = clipped_area(tri_local(f), lo, hi);
+                    acc += a_in;
+                    patch_layer[seg].2 += a_in;
                     if acc > target_area {
-                        patch_layer[seg].2 = target_area;
                         seg += 1;
                         index_in_layer += 1;
                         patch_layer.push((layer, index_in_layer, 0.0));
@@ -202,7 +204,6 @@ pub(crate) fn segment(mesh: &Mesh, positions: &[[f64; 3]], frame: &Frame, sp: &S
                 }
             }
         }
-        patch_layer[seg].2 = acc;
         last_of_layer.push(seg);
     }
 
@@ -275,4 +276,26 @@ fn drop_small_pieces(mesh: &Mesh, labels: &mut [i32], id: i32, patch: &mut Patch
         }
     }
     patch.vertices = kept;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::clipped_area;
+
+    #[test]
+    fn clipped_triangle_areas_are_exact() {
+        // Right triangle (0,0)-(2,0)-(0,2), area 2, tilted out of the plane by z = x.
+        let t = [[0.0, 0.0, 0.0], [2.0, 0.0, 2.0], [0.0, 2.0, 0.0]];
+        let tilt = 2f64.sqrt();
+        let inf = f64::INFINITY;
+        assert!((clipped_area(t, [-inf, -inf], [inf, inf]) - 2.0 * tilt).abs() < 1e-12);
+        // x <= 1 keeps the trapezoid of planar area 2 - 0.5.
+        assert!((clipped_area(t, [-inf, -inf], [1.0, inf]) - 1.5 * tilt).abs() < 1e-12);
+        // x >= 1 keeps the corner triangle of planar area 0.5.
+        assert!((clipped_area(t, [1.0, -inf], [inf, inf]) - 0.5 * tilt).abs() < 1e-12);
+        // The unit square [0,1]^2 lies wholly inside: planar area 1.
+        assert!((clipped_area(t, [0.0, 0.0], [1.0, 1.0]) - tilt).abs() < 1e-12);
+        // Disjoint slab.
+        assert_eq!(clipped_area(t, [3.0, -inf], [4.0, inf]), 0.0);
+    }
 }

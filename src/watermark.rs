@@ -232,11 +232,6 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
             let ratios: Vec<f64> = measures.iter().map(PatchMeasure::ratio).collect();
             let m = carried.iter().zip(&ratios).map(|(&b, &r)| margin(b, r, params.threshold)).fold(f64::INFINITY, f64::min);
             let fixed = previous.as_ref() == Some(&sets);
-            if std::env::var_os("SM_DEBUG").is_some() {
-                let changed = previous.as_ref().map_or(0, |p| p.iter().zip(&sets).filter(|(a, b)| a != b).count());
-                let wrong = carried.iter().zip(&ratios).filter(|(b, r)| **b != (**r > params.threshold)).count();
-                eprintln!("round {round}: changed carriers {changed}, margin {m:.3}, wrong {wrong}");
-            }
             if best.as_ref().is_none_or(|b| m > b.0) {
                 best = Some((m, current.clone(), ratios, round));
             }
