@@ -42,7 +42,11 @@ impl Frame {
     #[inline]
     pub fn to_local(&self, p: [f64; 3]) -> [f64; 3] {
         let d = sub(p, self.centre);
-        [dot(self.axes[0], d), dot(self.axes[1], d), dot(self.axes[2], d)]
+        [
+            dot(self.axes[0], d),
+            dot(self.axes[1], d),
+            dot(self.axes[2], d),
+        ]
     }
 }
 
@@ -51,7 +55,9 @@ impl Frame {
 
 #[inline]
 fn h3(a: f64, b: f64, c: f64) -> f64 {
-    a * a * a + b * b * b + c * c * c
+    a * a * a
+        + b * b * b
+        + c * c * c
         + a * a * (b + c)
         + b * b * (a + c)
         + c * c * (a + b)
@@ -92,7 +98,9 @@ pub(crate) fn moments_of(p: &[[f64; 3]], tris: &[[u32; 3]]) -> Result<VolumeMome
             m1[i] += v * (a[i] + b[i] + c[i]) / 4.0;
             for j in i..3 {
                 // ∫ x_i x_j over the tetrahedron: V/20 (Σ_k p_ki p_kj + Σ_k p_ki Σ_k p_kj).
-                let s = a[i] * a[j] + b[i] * b[j] + c[i] * c[j]
+                let s = a[i] * a[j]
+                    + b[i] * b[j]
+                    + c[i] * c[j]
                     + (a[i] + b[i] + c[i]) * (a[j] + b[j] + c[j]);
                 m2[i][j] += v * s / 20.0;
             }
@@ -102,7 +110,9 @@ pub(crate) fn moments_of(p: &[[f64; 3]], tris: &[[u32; 3]]) -> Result<VolumeMome
     let bbox = diag[0].max(diag[1]).max(diag[2]);
     // The volume must be a real fraction of the bounding box's, or the centre is noise.
     if !(m0.abs() > 1e-9 * bbox * bbox * bbox) {
-        return Err(Error::NoVolume { volume: m0 / (bbox * bbox * bbox) });
+        return Err(Error::NoVolume {
+            volume: m0 / (bbox * bbox * bbox),
+        });
     }
     let sign = m0.signum();
     let vol = m0.abs();
@@ -116,7 +126,12 @@ pub(crate) fn moments_of(p: &[[f64; 3]], tris: &[[u32; 3]]) -> Result<VolumeMome
             second[j][i] = s;
         }
     }
-    Ok(VolumeMoments { volume: vol, signed_volume: m0, centre: [o[0] + c[0], o[1] + c[1], o[2] + c[2]], second })
+    Ok(VolumeMoments {
+        volume: vol,
+        signed_volume: m0,
+        centre: [o[0] + c[0], o[1] + c[1], o[2] + c[2]],
+        second,
+    })
 }
 
 /// Eq. 4 and the uniqueness constraints of section 2.
@@ -152,11 +167,23 @@ pub(crate) fn frame_of(p: &[[f64; 3]], tris: &[[u32; 3]]) -> Result<Frame> {
         m030 = -m030;
     }
     let eigenvalues = [0, 1, 2].map(|k| eig.eigenvalues[order[k]]);
-    Ok(Frame { centre: m.centre, axes, eigenvalues, m300, m030 })
+    Ok(Frame {
+        centre: m.centre,
+        axes,
+        eigenvalues,
+        m300,
+        m030,
+    })
 }
 
 /// M300 and M030 of the mesh expressed in the frame (centre, axes).
-fn third_order(p: &[[f64; 3]], tris: &[[u32; 3]], centre: [f64; 3], axes: &[[f64; 3]; 3], sign: f64) -> (f64, f64) {
+fn third_order(
+    p: &[[f64; 3]],
+    tris: &[[u32; 3]],
+    centre: [f64; 3],
+    axes: &[[f64; 3]; 3],
+    sign: f64,
+) -> (f64, f64) {
     let local = |i: u32| {
         let d = sub(p[i as usize], centre);
         [dot(axes[0], d), dot(axes[1], d), dot(axes[2], d)]
@@ -170,4 +197,3 @@ fn third_order(p: &[[f64; 3]], tris: &[[u32; 3]], centre: [f64; 3], axes: &[[f64
     }
     (sign * m300, sign * m030)
 }
-

@@ -7,17 +7,29 @@ use thiserror::Error;
 pub enum Error {
     #[error("the mesh is empty (vertices: {vertices}, triangles: {triangles})")]
     EmptyMesh { vertices: usize, triangles: usize },
-    #[error("triangle {triangle} refers to vertex {index}, but the mesh has only {vertex_count} vertices")]
-    IndexOutOfRange { triangle: usize, index: u32, vertex_count: usize },
+    #[error(
+        "triangle {triangle} refers to vertex {index}, but the mesh has only {vertex_count} vertices"
+    )]
+    IndexOutOfRange {
+        triangle: usize,
+        index: u32,
+        vertex_count: usize,
+    },
     #[error("vertex {vertex} has a non-finite coordinate")]
     NonFinite { vertex: usize },
     #[error("every triangle is degenerate (zero area)")]
     Degenerate,
-    #[error("the mesh encloses no volume (|volume| = {volume:e} relative to its bounding box); the volume-moment alignment of the paper needs a closed solid")]
+    #[error(
+        "the mesh encloses no volume (|volume| = {volume:e} relative to its bounding box); the volume-moment alignment of the paper needs a closed solid"
+    )]
     NoVolume { volume: f64 },
-    #[error("the mesh has too few vertices ({vertices}) for watermarking; at least {required} are needed")]
+    #[error(
+        "the mesh has too few vertices ({vertices}) for watermarking; at least {required} are needed"
+    )]
     TooFewVertices { vertices: usize, required: usize },
-    #[error("the mesh can carry {available} bits with these parameters, but {requested} were requested")]
+    #[error(
+        "the mesh can carry {available} bits with these parameters, but {requested} were requested"
+    )]
     Capacity { requested: usize, available: usize },
     #[error("the payload has {got} bits, but the parameters ask for {expected}")]
     PayloadLength { expected: usize, got: usize },

@@ -22,7 +22,10 @@ impl KeySchedule {
         let seed: [u8; 32] = h.finalize().into();
         let mut rng = ChaCha20Rng::from_seed(derive(&seed, b"alpha"));
         let u = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-        KeySchedule { seed, alpha: 0.05 + 0.1 * u }
+        KeySchedule {
+            seed,
+            alpha: 0.05 + 0.1 * u,
+        }
     }
 
     /// Keyed rank of the patch (layer, index in layer): patches carry bits in ascending rank.

@@ -48,7 +48,10 @@ impl<'a> Mesh<'a> {
     /// Validates the buffers and builds the vertex-face and vertex-vertex adjacency.
     pub fn new(positions: &'a [[f64; 3]], triangles: &'a [[u32; 3]]) -> Result<Mesh<'a>> {
         if positions.is_empty() || triangles.is_empty() {
-            return Err(Error::EmptyMesh { vertices: positions.len(), triangles: triangles.len() });
+            return Err(Error::EmptyMesh {
+                vertices: positions.len(),
+                triangles: triangles.len(),
+            });
         }
         if positions.len() > u32::MAX as usize || triangles.len() > (u32::MAX / 3) as usize {
             return Err(Error::InvalidParameter("mesh too large for 32-bit indices"));
@@ -58,7 +61,11 @@ impl<'a> Mesh<'a> {
         for (t, tri) in triangles.iter().enumerate() {
             for &i in tri {
                 if i as usize >= n {
-                    return Err(Error::IndexOutOfRange { triangle: t, index: i, vertex_count: n });
+                    return Err(Error::IndexOutOfRange {
+                        triangle: t,
+                        index: i,
+                        vertex_count: n,
+                    });
                 }
             }
         }
@@ -75,17 +82,26 @@ impl<'a> Mesh<'a> {
                 [(a, f), (b, f), (c, f)]
                     .into_iter()
                     .enumerate()
-                    .filter(move |&(k, (v, _))| (k != 1 || v != a) && (k != 2 || (v != a && v != b)))
+                    .filter(move |&(k, (v, _))| {
+                        (k != 1 || v != a) && (k != 2 || (v != a && v != b))
+                    })
                     .map(|(_, p)| p)
             }),
         );
         let edges = triangles.iter().flat_map(|t| {
             let [a, b, c] = *t;
-            [(a, b), (b, a), (b, c), (c, b), (c, a), (a, c)].into_iter().filter(|(x, y)| x != y)
+            [(a, b), (b, a), (b, c), (c, b), (c, a), (a, c)]
+                .into_iter()
+                .filter(|(x, y)| x != y)
         });
         let mut neighbours = Csr::from_pairs(n, edges);
         dedup_rows(&mut neighbours);
-        Ok(Mesh { positions, triangles, vertex_faces, neighbours })
+        Ok(Mesh {
+            positions,
+            triangles,
+            vertex_faces,
+            neighbours,
+        })
     }
 
     pub fn positions(&self) -> &'a [[f64; 3]] {
@@ -106,7 +122,10 @@ impl<'a> Mesh<'a> {
 }
 
 pub(crate) fn validate_positions(positions: &[[f64; 3]]) -> Result<()> {
-    match positions.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+    match positions
+        .iter()
+        .position(|p| !p.iter().all(|c| c.is_finite()))
+    {
         Some(v) => Err(Error::NonFinite { vertex: v }),
         None => Ok(()),
     }
@@ -136,7 +155,11 @@ pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 
 #[inline]
 pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 #[inline]

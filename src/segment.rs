@@ -83,11 +83,22 @@ pub(crate) fn clipped_area(t: [[f64; 3]; 3], lo: [f64; 2], hi: [f64; 2]) -> f64 
         return 0.5 * norm(cross(sub(t[1], t[0]), sub(t[2], t[0])));
     }
     let mut poly: Vec<[f64; 3]> = t.to_vec();
-    for (axis, bound, keep_below) in [(0, lo[0], false), (0, hi[0], true), (1, lo[1], false), (1, hi[1], true)] {
+    for (axis, bound, keep_below) in [
+        (0, lo[0], false),
+        (0, hi[0], true),
+        (1, lo[1], false),
+        (1, hi[1], true),
+    ] {
         if !bound.is_finite() || poly.is_empty() {
             continue;
         }
-        let d = |p: &[f64; 3]| if keep_below { bound - p[axis] } else { p[axis] - bound };
+        let d = |p: &[f64; 3]| {
+            if keep_below {
+                bound - p[axis]
+            } else {
+                p[axis] - bound
+            }
+        };
         let mut out = Vec::with_capacity(poly.len() + 2);
         for i in 0..poly.len() {
             let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
@@ -97,7 +108,11 @@ pub(crate) fn clipped_area(t: [[f64; 3]; 3], lo: [f64; 2], hi: [f64; 2]) -> f64 
             }
             if (da >= 0.0) != (db >= 0.0) {
                 let s = da / (da - db);
-                out.push([a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]), a[2] + s * (b[2] - a[2])]);
+                out.push([
+                    a[0] + s * (b[0] - a[0]),
+                    a[1] + s * (b[1] - a[1]),
+                    a[2] + s * (b[2] - a[2]),
+                ]);
             }
         }
         poly = out;
@@ -114,7 +129,12 @@ pub(crate) fn clipped_area(t: [[f64; 3]; 3], lo: [f64; 2], hi: [f64; 2]) -> f64 
 }
 
 /// Algorithm 1 on the mesh with the given positions (the mesh's own, or moved ones).
-pub(crate) fn segment(mesh: &Mesh, positions: &[[f64; 3]], frame: &Frame, sp: &SegmentParams) -> Segmentation {
+pub(crate) fn segment(
+    mesh: &Mesh,
+    positions: &[[f64; 3]],
+    frame: &Frame,
+    sp: &SegmentParams,
+) -> Segmentation {
     let n = positions.len();
     let smooth = low_pass(mesh, positions, sp.smoothing);
     let local: Vec<[f64; 3]> = smooth.iter().map(|&p| frame.to_local(p)).collect();
@@ -130,9 +150,18 @@ pub(crate) fn segment(mesh: &Mesh, positions: &[[f64; 3]], frame: &Frame, sp: &S
     let b_min = (xmax - xmin) * sp.alpha + xmin;
     let b_max = (xmax - xmin) * (1.0 - sp.alpha) + xmin;
     // Eq. 6: the trimmed object O_T.
-    let trimmed: Vec<bool> = local.iter().map(|p| p[0] >= b_min && p[0] < b_max).collect();
+    let trimmed: Vec<bool> = local
+        .iter()
+        .map(|p| p[0] >= b_min && p[0] < b_max)
+        .collect();
     let trimmed_area: f64 = (0..tris.len())
-        .map(|f| clipped_area(tri_local(f), [b_min, f64::NEG_INFINITY], [b_max, f64::INFINITY]))
+        .map(|f| {
+            clipped_area(
+                tri_local(f),
+                [b_min, f64::NEG_INFINITY],
+                [b_max, f64::INFINITY],
+            )
+        })
         .sum();
     let target_area = trimmed_area / sp.patches as f64;
 
@@ -144,7 +173,15 @@ pub(crate) fn segment(mesh: &Mesh, positions: &[[f64; 3]], frame: &Frame, sp: &S
     }
     let kappa = sp.layers;
     let height = (ymax - ymin) / kappa as f64;
-    let bound = |i: usize| if i == 0 { f64::NEG_INFINITY } else if i == kappa { f64::INFINITY } else { ymin + height * i as f64 };
+    let bound = |i: usize| {
+        if i == 0 {
+            f64::NEG_INFINITY
+        } else if i == kappa {
+            f64::INFINITY
+        } else {
+            ymin + height * i as f64
+        }
+    };
     // Eq. 8: layer of each trimmed vertex (-1 outside O_T); the top boundary closes the last layer.
     let layer_of: Vec<i32> = (0..n)
         .map(|v| {
@@ -152,7 +189,12 @@ pub(crate) fn segment(mesh: &Mesh, positions: &[[f64; 3]], frame: &Frame, sp: &S
                 return -1;
             }
             let l = ((local[v][1] - ymin) / height).floor();
-            (if l.is_finite() { l.max(0.0) as usize } else { 0 }).min(kappa - 1) as i32
+            (if l.is_finite() {
+                l.max(0.0) as usize
+            } else {
+                0
+            })
+            .min(kappa - 1) as i32
         })
         .collect();
 
@@ -162,12 +204,18 @@ pub(crate) fn segment(mesh: &Mesh, positions: &[[f64; 3]], frame: &Frame, sp: &S
     let mut assigned = vec![false; n];
     let mut last_of_layer = Vec::with_capacity(kappa);
     for layer in 0..kappa {
-        let mut order: Vec<u32> = (0..n as u32).filter(|&v| layer_of[v as usize] == layer as i32).collect();
+        let mut order: Vec<u32> = (0..n as u32)
+            .filter(|&v| layer_of[v as usize] == layer as i32)
+            .collect();
         // Ascending x; ties (rare) broken by the other coordinates so that re-ordering the
         // file cannot change the sweep.
         order.sort_by(|&a, &b| {
             let (pa, pb) = (local[a as usize], local[b as usize]);
-            pa[0].total_cmp(&pb[0]).then(pa[1].total_cmp(&pb[1])).then(pa[2].total_cmp(&pb[2])).then(a.cmp(&b))
+            pa[0]
+                .total_cmp(&pb[0])
+                .then(pa[1].total_cmp(&pb[1]))
+                .then(pa[2].total_cmp(&pb[2]))
+                .then(a.cmp(&b))
         });
         if order.is_empty() {
             continue;
@@ -189,7 +237,10 @@ pub(crate) fn segment(mesh: &Mesh, positions: &[[f64; 3]], frame: &Frame, sp: &S
                 }
                 // Out-of-layer vertices count as assigned: a face crossing a layer boundary
                 // would otherwise never be counted.
-                if tris[f].iter().all(|&u| layer_of[u as usize] != layer as i32 || assigned[u as usize]) {
+                if tris[f]
+                    .iter()
+                    .all(|&u| layer_of[u as usize] != layer as i32 || assigned[u as usize])
+                {
                     face_stamp[f] = layer;
                     let a_in = clipped_area(tri_local(f), lo, hi);
                     acc += a_in;
@@ -229,7 +280,12 @@ pub(crate) fn segment(mesh: &Mesh, positions: &[[f64; 3]], frame: &Frame, sp: &S
             patch.usable = false;
         }
     }
-    Segmentation { patches, labels, trimmed_area, target_area }
+    Segmentation {
+        patches,
+        labels,
+        trimmed_area,
+        target_area,
+    }
 }
 
 /// Removes connected pieces of the patch (in its induced subgraph) smaller than `fraction` of

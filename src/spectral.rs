@@ -51,11 +51,20 @@ pub(crate) fn low_band(mesh: &Mesh, vertices: &[u32], high_band: f64) -> Result<
     let params = Default::default();
     let req = evd::self_adjoint_evd_scratch::<f64>(n, ComputeEigenvectors::Yes, Par::Seq, params);
     let mut buf = MemBuffer::new(req);
-    evd::self_adjoint_evd(l.as_ref(), s.as_mut(), Some(u.as_mut()), Par::Seq, MemStack::new(&mut buf), params)
-        .map_err(|_| Error::EigenFailure)?;
+    evd::self_adjoint_evd(
+        l.as_ref(),
+        s.as_mut(),
+        Some(u.as_mut()),
+        Par::Seq,
+        MemStack::new(&mut buf),
+        params,
+    )
+    .map_err(|_| Error::EigenFailure)?;
     let nl = low_count(n, high_band);
     // Eigenvalues come in ascending order: the first columns are the low frequencies.
-    Ok(LowBand { q: u.subcols(0, nl).to_owned() })
+    Ok(LowBand {
+        q: u.subcols(0, nl).to_owned(),
+    })
 }
 
 /// P_h V for the patch coordinates `v` (n × 3, already centred): the high-band part.
@@ -74,7 +83,11 @@ mod tests {
         for j in 0..h {
             for i in 0..w {
                 let (x, y) = (i as f64, j as f64);
-                p.push([x, y, (0.7 * x).sin() * (1.3 * y).cos() + 0.1 * ((i * 7 + j * 3) % 5) as f64]);
+                p.push([
+                    x,
+                    y,
+                    (0.7 * x).sin() * (1.3 * y).cos() + 0.1 * ((i * 7 + j * 3) % 5) as f64,
+                ]);
             }
         }
         let mut t = Vec::new();
@@ -97,7 +110,10 @@ mod tests {
         let n32 = n as u32;
         // Degenerate faces [i, i+1, i+1] give the path edges; one real face keeps the mesh
         // valid, on vertices outside the subgraph 1..n taken below.
-        let t: Vec<[u32; 3]> = (0..n32 - 1).map(|i| [i, i + 1, i + 1]).chain([[0, n32, n32 + 1]]).collect();
+        let t: Vec<[u32; 3]> = (0..n32 - 1)
+            .map(|i| [i, i + 1, i + 1])
+            .chain([[0, n32, n32 + 1]])
+            .collect();
         let mesh = Mesh::new(&p, &t).unwrap();
         let verts: Vec<u32> = (1..n as u32).collect();
         let l = laplacian(&mesh, &verts);

@@ -90,13 +90,21 @@ fn check_common(mesh: &Mesh, key: &[u8], params: &Params) -> Result<()> {
     }
     let required = (params.bits * params.min_patch_vertices).max(4);
     if mesh.vertex_count() < required {
-        return Err(Error::TooFewVertices { vertices: mesh.vertex_count(), required });
+        return Err(Error::TooFewVertices {
+            vertices: mesh.vertex_count(),
+            required,
+        });
     }
     Ok(())
 }
 
 /// Sections 2-3 on the given positions, and the keyed choice of carrier patches.
-pub fn analyse(mesh: &Mesh, positions: &[[f64; 3]], key: &[u8], params: &Params) -> Result<Analysis> {
+pub fn analyse(
+    mesh: &Mesh,
+    positions: &[[f64; 3]],
+    key: &[u8],
+    params: &Params,
+) -> Result<Analysis> {
     params.validate()?;
     if key.is_empty() {
         return Err(Error::EmptyKey);
@@ -104,7 +112,12 @@ pub fn analyse(mesh: &Mesh, positions: &[[f64; 3]], key: &[u8], params: &Params)
     analyse_with(mesh, positions, &KeySchedule::new(key), params)
 }
 
-fn analyse_with(mesh: &Mesh, positions: &[[f64; 3]], ks: &KeySchedule, params: &Params) -> Result<Analysis> {
+fn analyse_with(
+    mesh: &Mesh,
+    positions: &[[f64; 3]],
+    ks: &KeySchedule,
+    params: &Params,
+) -> Result<Analysis> {
     let frame = align::frame_of(positions, mesh.triangles())?;
     let sp = SegmentParams {
         alpha: params.alpha.unwrap_or(ks.alpha),
@@ -125,22 +138,42 @@ fn analyse_with(mesh: &Mesh, positions: &[[f64; 3]], ks: &KeySchedule, params: &
     usable.sort_unstable();
     let capacity = usable.len();
     if capacity < params.bits {
-        return Err(Error::Capacity { requested: params.bits, available: capacity });
+        return Err(Error::Capacity {
+            requested: params.bits,
+            available: capacity,
+        });
     }
     let carriers = usable[..params.bits].iter().map(|&(_, i)| i).collect();
-    Ok(Analysis { frame, segmentation, carriers, capacity })
+    Ok(Analysis {
+        frame,
+        segmentation,
+        carriers,
+        capacity,
+    })
 }
 
 type BandCache = HashMap<Vec<u32>, Arc<LowBand>>;
 
 /// Section 4 and the PCA of section 5 for every carrier, in parallel; results in bit order.
-fn measure(mesh: &Mesh, positions: &[[f64; 3]], an: &Analysis, params: &Params, cache: &mut BandCache) -> Result<Vec<PatchMeasure>> {
+fn measure(
+    mesh: &Mesh,
+    positions: &[[f64; 3]],
+    an: &Analysis,
+    params: &Params,
+    cache: &mut BandCache,
+) -> Result<Vec<PatchMeasure>> {
     let patches = &an.segmentation.patches;
-    let mut missing: Vec<&Vec<u32>> =
-        an.carriers.iter().map(|&c| &patches[c].vertices).filter(|v| !cache.contains_key(*v)).collect();
+    let mut missing: Vec<&Vec<u32>> = an
+        .carriers
+        .iter()
+        .map(|&c| &patches[c].vertices)
+        .filter(|v| !cache.contains_key(*v))
+        .collect();
     missing.dedup();
-    let fresh: Vec<Result<LowBand>> =
-        missing.par_iter().map(|v| spectral::low_band(mesh, v, params.high_band)).collect();
+    let fresh: Vec<Result<LowBand>> = missing
+        .par_iter()
+        .map(|v| spectral::low_band(mesh, v, params.high_band))
+        .collect();
     for (v, band) in missing.into_iter().zip(fresh) {
         cache.insert(v.clone(), Arc::new(band?));
     }
@@ -162,12 +195,14 @@ fn measure(mesh: &Mesh, positions: &[[f64; 3]], an: &Analysis, params: &Params, 
             let mean = mean.map(|m| m / n as f64);
             let v = Mat::<f64>::from_fn(n, 3, |i, k| positions[verts[i] as usize][k] - mean[k]);
             let high = spectral::high_part(band, &v);
-            let s = Matrix3::from_fn(|a, b| (0..n).map(|i| high[(i, a)] * high[(i, b)]).sum::<f64>());
+            let s =
+                Matrix3::from_fn(|a, b| (0..n).map(|i| high[(i, a)] * high[(i, b)]).sum::<f64>());
             let eig = SymmetricEigen::new(s);
             let mut order = [0usize, 1, 2];
             order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
             let lambda = order.map(|k| eig.eigenvalues[k].max(0.0));
-            let axes = Matrix3::from_columns(&order.map(|k| eig.eigenvectors.column(k).into_owned()));
+            let axes =
+                Matrix3::from_columns(&order.map(|k| eig.eigenvectors.column(k).into_owned()));
             PatchMeasure { high, lambda, axes }
         })
         .collect())
@@ -178,7 +213,11 @@ fn margin(bit: bool, ratio: f64, t: f64) -> f64 {
 }
 
 fn carried_bits(ks: &KeySchedule, payload: &[bool]) -> Vec<bool> {
-    ks.scramble(payload.len()).iter().zip(payload).map(|(s, b)| s ^ b).collect()
+    ks.scramble(payload.len())
+        .iter()
+        .zip(payload)
+        .map(|(s, b)| s ^ b)
+        .collect()
 }
 
 /// Eqs. 17-20 in closed form: V' = V + P_h V (M - I), M = U diag(1, s2, s3) U^T with
@@ -186,7 +225,11 @@ fn carried_bits(ks: &KeySchedule, payload: &[bool]) -> Vec<bool> {
 fn apply(positions: &mut [[f64; 3]], verts: &[u32], m: &PatchMeasure, k: f64) {
     let l1 = m.lambda[0];
     let floor = l1 * 1e-12; // a flat high band cannot be inflated without bound
-    let s = [1.0, (l1 / (k * m.lambda[1].max(floor))).sqrt(), (l1 / (k * m.lambda[2].max(floor))).sqrt()];
+    let s = [
+        1.0,
+        (l1 / (k * m.lambda[1].max(floor))).sqrt(),
+        (l1 / (k * m.lambda[2].max(floor))).sqrt(),
+    ];
     let u = &m.axes;
     let mut dm = Matrix3::<f64>::zeros();
     for a in 0..3 {
@@ -214,7 +257,10 @@ fn apply(positions: &mut [[f64; 3]], verts: &[u32], m: &PatchMeasure, k: f64) {
 pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Result<Embedding> {
     check_common(mesh, key, params)?;
     if payload.len() != params.bits {
-        return Err(Error::PayloadLength { expected: params.bits, got: payload.len() });
+        return Err(Error::PayloadLength {
+            expected: params.bits,
+            got: payload.len(),
+        });
     }
     let ks = KeySchedule::new(key);
     let carried = carried_bits(&ks, payload);
@@ -227,10 +273,18 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
         let an = analyse_with(mesh, &current, &ks, params)?;
         capacity = an.capacity;
         let measures = measure(mesh, &current, &an, params, &mut cache)?;
-        let sets: Vec<Vec<u32>> = an.carriers.iter().map(|&c| an.segmentation.patches[c].vertices.clone()).collect();
+        let sets: Vec<Vec<u32>> = an
+            .carriers
+            .iter()
+            .map(|&c| an.segmentation.patches[c].vertices.clone())
+            .collect();
         if round > 0 {
             let ratios: Vec<f64> = measures.iter().map(PatchMeasure::ratio).collect();
-            let m = carried.iter().zip(&ratios).map(|(&b, &r)| margin(b, r, params.threshold)).fold(f64::INFINITY, f64::min);
+            let m = carried
+                .iter()
+                .zip(&ratios)
+                .map(|(&b, &r)| margin(b, r, params.threshold))
+                .fold(f64::INFINITY, f64::min);
             let fixed = previous.as_ref() == Some(&sets);
             if best.as_ref().is_none_or(|b| m > b.0) {
                 best = Some((m, current.clone(), ratios, round));
@@ -269,6 +323,14 @@ pub fn detect(mesh: &Mesh, key: &[u8], params: &Params) -> Result<Detection> {
     let ratios: Vec<f64> = measures.iter().map(PatchMeasure::ratio).collect();
     let raw: Vec<bool> = ratios.iter().map(|&r| r > params.threshold).collect();
     let bits = carried_bits(&ks, &raw);
-    let min_margin = ratios.iter().map(|&r| margin(r > params.threshold, r, params.threshold)).fold(f64::INFINITY, f64::min);
-    Ok(Detection { bits, ratios, min_margin, capacity: an.capacity })
+    let min_margin = ratios
+        .iter()
+        .map(|&r| margin(r > params.threshold, r, params.threshold))
+        .fold(f64::INFINITY, f64::min);
+    Ok(Detection {
+        bits,
+        ratios,
+        min_margin,
+        capacity: an.capacity,
+    })
 }

@@ -11,10 +11,24 @@ fn rel(a: f64, b: f64, scale: f64) -> f64 {
 fn box_mesh(a: f64, b: f64, c: f64, o: [f64; 3]) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
     let mut p = Vec::new();
     for i in 0..8 {
-        p.push([o[0] + a * (i & 1) as f64, o[1] + b * ((i >> 1) & 1) as f64, o[2] + c * ((i >> 2) & 1) as f64]);
+        p.push([
+            o[0] + a * (i & 1) as f64,
+            o[1] + b * ((i >> 1) & 1) as f64,
+            o[2] + c * ((i >> 2) & 1) as f64,
+        ]);
     }
-    let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
-    let t = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
+    let quads = [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ];
+    let t = quads
+        .iter()
+        .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+        .collect();
     (p, t)
 }
 
@@ -26,7 +40,11 @@ fn ellipsoid(a: f64, b: f64, c: f64, rings: usize, segs: usize) -> (Vec<[f64; 3]
         let th = PI * i as f64 / rings as f64;
         for j in 0..segs {
             let ph = 2.0 * PI * j as f64 / segs as f64;
-            p.push([a * th.sin() * ph.cos(), b * th.sin() * ph.sin(), c * th.cos()]);
+            p.push([
+                a * th.sin() * ph.cos(),
+                b * th.sin() * ph.sin(),
+                c * th.cos(),
+            ]);
         }
     }
     p.push([0.0, 0.0, -c]);
@@ -55,14 +73,22 @@ fn box_moments_are_analytic() {
     assert!(rel(m.volume, v, v) < 1e-12, "volume {}", m.volume);
     for k in 0..3 {
         let want = o[k] + [a, b, c][k] / 2.0;
-        assert!((m.centre[k] - want).abs() < 1e-12 * 10.0, "centre {:?}", m.centre);
+        assert!(
+            (m.centre[k] - want).abs() < 1e-12 * 10.0,
+            "centre {:?}",
+            m.centre
+        );
     }
     // Central second moments of a box: V·side²/12 on the diagonal, 0 elsewhere.
     let diag = [v * a * a / 12.0, v * b * b / 12.0, v * c * c / 12.0];
     for i in 0..3 {
         for j in 0..3 {
             let want = if i == j { diag[i] } else { 0.0 };
-            assert!(rel(m.second[i][j], want, diag[2]) < 1e-10, "second[{i}][{j}] = {}", m.second[i][j]);
+            assert!(
+                rel(m.second[i][j], want, diag[2]) < 1e-10,
+                "second[{i}][{j}] = {}",
+                m.second[i][j]
+            );
         }
     }
 }
@@ -113,14 +139,25 @@ fn ellipsoid_moments_are_analytic() {
         for j in 0..3 {
             let want = if i == j { d[i] } else { 0.0 };
             let scale = if i == j { d[i] } else { d[0] };
-            assert!(rel(m.second[i][j], want, scale) < 1e-3, "second[{i}][{j}] {} vs {want}", m.second[i][j]);
+            assert!(
+                rel(m.second[i][j], want, scale) < 1e-3,
+                "second[{i}][{j}] {} vs {want}",
+                m.second[i][j]
+            );
         }
     }
 }
 
-fn assert_same_frame(f: &spectralmark::Frame, g: &spectralmark::Frame, r: &[[f64; 3]; 3], tol: f64) {
+fn assert_same_frame(
+    f: &spectralmark::Frame,
+    g: &spectralmark::Frame,
+    r: &[[f64; 3]; 3],
+    tol: f64,
+) {
     for i in 0..3 {
-        let rotated: Vec<f64> = (0..3).map(|k| (0..3).map(|j| r[k][j] * f.axes[i][j]).sum()).collect();
+        let rotated: Vec<f64> = (0..3)
+            .map(|k| (0..3).map(|j| r[k][j] * f.axes[i][j]).sum())
+            .collect();
         let cos: f64 = (0..3).map(|k| rotated[k] * g.axes[i][k]).sum();
         assert!(cos > 1.0 - tol, "axis {i}: cos {cos}");
     }
@@ -144,7 +181,10 @@ fn frame_is_invariant_under_similarity_and_reordering() {
             g.axes[0][2] * g.axes[1][0] - g.axes[0][0] * g.axes[1][2],
             g.axes[0][0] * g.axes[1][1] - g.axes[0][1] * g.axes[1][0],
         ];
-        assert!((0..3).all(|k| (w3[k] - g.axes[2][k]).abs() < 1e-12), "right-handed");
+        assert!(
+            (0..3).all(|k| (w3[k] - g.axes[2][k]).abs() < 1e-12),
+            "right-handed"
+        );
     }
 }
 
@@ -152,10 +192,16 @@ fn frame_is_invariant_under_similarity_and_reordering() {
 fn inside_out_mesh_gets_the_frame_of_the_outward_one() {
     let (p, t) = load("horse.obj");
     let inward = Mesh::new(&p, &t).unwrap();
-    assert!(volume_moments(&inward).unwrap().signed_volume < 0.0, "horse.obj winds inward");
+    assert!(
+        volume_moments(&inward).unwrap().signed_volume < 0.0,
+        "horse.obj winds inward"
+    );
     let flipped: Vec<[u32; 3]> = t.iter().map(|f| [f[0], f[2], f[1]]).collect();
     let outward = Mesh::new(&p, &flipped).unwrap();
-    let (mi, mo) = (volume_moments(&inward).unwrap(), volume_moments(&outward).unwrap());
+    let (mi, mo) = (
+        volume_moments(&inward).unwrap(),
+        volume_moments(&outward).unwrap(),
+    );
     assert!(mo.signed_volume > 0.0);
     assert!(rel(mi.volume, mo.volume, mo.volume) < 1e-12);
     let (fi, fo) = (frame(&inward).unwrap(), frame(&outward).unwrap());
@@ -182,7 +228,12 @@ fn mirrored_mesh_still_gets_a_right_handed_frame_with_positive_third_moments() {
 
 #[test]
 fn flat_sheet_is_refused_as_having_no_volume() {
-    let p = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]];
+    let p = vec![
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [1.0, 1.0, 0.0],
+    ];
     let t = vec![[0, 1, 2], [1, 3, 2]];
     let mesh = Mesh::new(&p, &t).unwrap();
     assert!(matches!(volume_moments(&mesh), Err(Error::NoVolume { .. })));

@@ -23,7 +23,11 @@ fn round_trips(name: &str, seed: u64) {
             "{name} #{trial}: rounds {} converged {} margin {:.3} capacity {}; detect margin {:.3}",
             r.iterations, r.converged, r.min_margin, r.capacity, d.min_margin
         );
-        assert_eq!(errors(&d.bits, &payload), 0, "{name} #{trial}: blind detection");
+        assert_eq!(
+            errors(&d.bits, &payload),
+            0,
+            "{name} #{trial}: blind detection"
+        );
         assert!(r.min_margin > 1.0);
         // The report is the detector's own view of the output.
         assert_eq!(r.ratios, d.ratios);
@@ -31,7 +35,11 @@ fn round_trips(name: &str, seed: u64) {
         let (q, u) = similarity_and_shuffle(&mut rng, &out.positions, &t);
         let moved = Mesh::new(&q, &u).unwrap();
         let d2 = detect(&moved, key.as_bytes(), &params).unwrap();
-        assert_eq!(errors(&d2.bits, &payload), 0, "{name} #{trial}: after similarity + re-ordering");
+        assert_eq!(
+            errors(&d2.bits, &payload),
+            0,
+            "{name} #{trial}: after similarity + re-ordering"
+        );
     }
 }
 
@@ -75,10 +83,18 @@ fn output_is_bit_identical_with_one_thread_and_with_all() {
     let mesh = Mesh::new(&p, &t).unwrap();
     let params = Params::default();
     let payload = Rng(5).bits(params.bits);
-    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     let a = one.install(|| embed(&mesh, b"determinism", &payload, &params).unwrap());
     let b = embed(&mesh, b"determinism", &payload, &params).unwrap();
-    let bits = |e: &spectralmark::Embedding| e.positions.iter().flat_map(|p| p.map(f64::to_bits)).collect::<Vec<u64>>();
+    let bits = |e: &spectralmark::Embedding| {
+        e.positions
+            .iter()
+            .flat_map(|p| p.map(f64::to_bits))
+            .collect::<Vec<u64>>()
+    };
     assert_eq!(bits(&a), bits(&b));
     assert_eq!(a.report, b.report);
     let marked = Mesh::new(&a.positions, &t).unwrap();
@@ -101,16 +117,28 @@ fn the_watermark_moves_vertices_only_slightly() {
         }
     }
     let diag = (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt();
-    let rms = (p.iter().zip(&out.positions).map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>()).sum::<f64>()
+    let rms = (p
+        .iter()
+        .zip(&out.positions)
+        .map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>())
+        .sum::<f64>()
         / p.len() as f64)
         .sqrt();
-    println!("vertex RMS displacement / bbox diagonal = {:.2e}", rms / diag);
+    println!(
+        "vertex RMS displacement / bbox diagonal = {:.2e}",
+        rms / diag
+    );
     assert!(rms > 0.0 && rms / diag < 5e-3, "rms/diag = {}", rms / diag);
 }
 
 fn tetra() -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
     (
-        vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+        ],
         vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
     )
 }
@@ -122,11 +150,21 @@ fn bad_input_gets_its_own_error() {
     assert!(matches!(Mesh::new(&p, &[]), Err(Error::EmptyMesh { .. })));
     let mut bad_t = t.clone();
     bad_t[2][1] = 4;
-    assert_eq!(Mesh::new(&p, &bad_t).unwrap_err(), Error::IndexOutOfRange { triangle: 2, index: 4, vertex_count: 4 });
+    assert_eq!(
+        Mesh::new(&p, &bad_t).unwrap_err(),
+        Error::IndexOutOfRange {
+            triangle: 2,
+            index: 4,
+            vertex_count: 4
+        }
+    );
     for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
         let mut q = p.clone();
         q[3][1] = bad;
-        assert_eq!(Mesh::new(&q, &t).unwrap_err(), Error::NonFinite { vertex: 3 });
+        assert_eq!(
+            Mesh::new(&q, &t).unwrap_err(),
+            Error::NonFinite { vertex: 3 }
+        );
     }
     let degenerate = vec![[0, 0, 1], [1, 2, 2], [3, 3, 3]];
     assert_eq!(Mesh::new(&p, &degenerate).unwrap_err(), Error::Degenerate);
@@ -136,31 +174,77 @@ fn bad_input_gets_its_own_error() {
     let params = Params::default();
     let payload = vec![true; params.bits];
     let small = Mesh::new(&p, &t).unwrap();
-    assert!(matches!(embed(&small, b"k", &payload, &params), Err(Error::TooFewVertices { vertices: 4, .. })));
-    assert!(matches!(detect(&small, b"k", &params), Err(Error::TooFewVertices { vertices: 4, .. })));
+    assert!(matches!(
+        embed(&small, b"k", &payload, &params),
+        Err(Error::TooFewVertices { vertices: 4, .. })
+    ));
+    assert!(matches!(
+        detect(&small, b"k", &params),
+        Err(Error::TooFewVertices { vertices: 4, .. })
+    ));
 
     let (bp, bt) = load("spot.obj");
     let spot = Mesh::new(&bp, &bt).unwrap();
-    assert_eq!(embed(&spot, b"k", &payload[..10], &params).unwrap_err(), Error::PayloadLength { expected: 64, got: 10 });
-    assert_eq!(embed(&spot, b"", &payload, &params).unwrap_err(), Error::EmptyKey);
+    assert_eq!(
+        embed(&spot, b"k", &payload[..10], &params).unwrap_err(),
+        Error::PayloadLength {
+            expected: 64,
+            got: 10
+        }
+    );
+    assert_eq!(
+        embed(&spot, b"", &payload, &params).unwrap_err(),
+        Error::EmptyKey
+    );
     assert_eq!(detect(&spot, b"", &params).unwrap_err(), Error::EmptyKey);
     // More bits than usable patches: N = 70 patches leave at most 70 - κ usable.
     let greedy = Params { bits: 69, ..params };
     match embed(&spot, b"k", &vec![false; 69], &greedy) {
-        Err(Error::Capacity { requested: 69, available }) => assert!(available < 69),
+        Err(Error::Capacity {
+            requested: 69,
+            available,
+        }) => assert!(available < 69),
         other => panic!("expected a capacity error, got {other:?}"),
     }
-    assert!(matches!(detect(&spot, b"k", &greedy), Err(Error::Capacity { requested: 69, .. })));
+    assert!(matches!(
+        detect(&spot, b"k", &greedy),
+        Err(Error::Capacity { requested: 69, .. })
+    ));
     for bad in [
-        Params { strength: 1.0, ..params },
-        Params { threshold: 20.0, ..params },
-        Params { high_band: 1.0, ..params },
-        Params { alpha: Some(0.5), ..params },
-        Params { layers: 0, ..params },
+        Params {
+            strength: 1.0,
+            ..params
+        },
+        Params {
+            threshold: 20.0,
+            ..params
+        },
+        Params {
+            high_band: 1.0,
+            ..params
+        },
+        Params {
+            alpha: Some(0.5),
+            ..params
+        },
+        Params {
+            layers: 0,
+            ..params
+        },
         Params { bits: 0, ..params },
     ] {
-        assert!(matches!(detect(&spot, b"k", &bad), Err(Error::InvalidParameter(_))), "{bad:?}");
+        assert!(
+            matches!(detect(&spot, b"k", &bad), Err(Error::InvalidParameter(_))),
+            "{bad:?}"
+        );
     }
     // Every error carries a readable message.
-    assert!(Error::Capacity { requested: 69, available: 60 }.to_string().contains("60"));
+    assert!(
+        Error::Capacity {
+            requested: 69,
+            available: 60
+        }
+        .to_string()
+        .contains("60")
+    );
 }

@@ -4,22 +4,38 @@
 use std::path::PathBuf;
 
 pub fn shared_mesh_path(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/meshes")
+        .join(name)
 }
 
 /// Loads a shared mesh through tobj (positions and triangles).
 pub fn load(name: &str) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
     let (models, _) = tobj::load_obj(
         shared_mesh_path(name),
-        &tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() },
+        &tobj::LoadOptions {
+            triangulate: true,
+            single_index: false,
+            ..Default::default()
+        },
     )
     .unwrap_or_else(|e| panic!("cannot load {name}: {e}"));
     let mut positions = Vec::new();
     let mut triangles = Vec::new();
     for m in models {
         let base = positions.len() as u32;
-        positions.extend(m.mesh.positions.chunks(3).map(|c| [c[0] as f64, c[1] as f64, c[2] as f64]));
-        triangles.extend(m.mesh.indices.chunks(3).map(|c| [base + c[0], base + c[1], base + c[2]]));
+        positions.extend(
+            m.mesh
+                .positions
+                .chunks(3)
+                .map(|c| [c[0] as f64, c[1] as f64, c[2] as f64]),
+        );
+        triangles.extend(
+            m.mesh
+                .indices
+                .chunks(3)
+                .map(|c| [base + c[0], base + c[1], base + c[2]]),
+        );
     }
     (positions, triangles)
 }
@@ -51,9 +67,21 @@ impl Rng {
         let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
         let (w, x, y, z) = (q[0] / n, q[1] / n, q[2] / n, q[3] / n);
         [
-            [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
-            [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
-            [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+            [
+                1.0 - 2.0 * (y * y + z * z),
+                2.0 * (x * y - w * z),
+                2.0 * (x * z + w * y),
+            ],
+            [
+                2.0 * (x * y + w * z),
+                1.0 - 2.0 * (x * x + z * z),
+                2.0 * (y * z - w * x),
+            ],
+            [
+                2.0 * (x * z - w * y),
+                2.0 * (y * z + w * x),
+                1.0 - 2.0 * (x * x + y * y),
+            ],
         ]
     }
 }
@@ -68,7 +96,11 @@ pub fn apply(r: &[[f64; 3]; 3], s: f64, t: [f64; 3], p: [f64; 3]) -> [f64; 3] {
 
 /// Random rotation, translation and uniform scale plus a random re-ordering of vertices and
 /// faces (and of the corners within each face, keeping orientation).
-pub fn similarity_and_shuffle(rng: &mut Rng, p: &[[f64; 3]], t: &[[u32; 3]]) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+pub fn similarity_and_shuffle(
+    rng: &mut Rng,
+    p: &[[f64; 3]],
+    t: &[[u32; 3]],
+) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
     let r = rng.rotation();
     let s = 0.2 + 5.0 * rng.uniform();
     let tr = [rng.normal(), rng.normal(), rng.normal()];

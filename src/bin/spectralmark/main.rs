@@ -7,7 +7,11 @@ use spectralmark::{Mesh, Params};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "spectralmark", version, about = "Blind spectral watermarking of triangle meshes (Luo et al. 2009)")]
+#[command(
+    name = "spectralmark",
+    version,
+    about = "Blind spectral watermarking of triangle meshes (Luo et al. 2009)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -51,6 +55,15 @@ impl MethodArgs {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Embed a 64-bit payload into the bundled Stanford bunny, write it, read it back blindly.
+    Demo {
+        /// Mesh to use instead of the bundled bunny.
+        #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/data/bunny.obj"))]
+        mesh: String,
+        /// Where to write the watermarked mesh.
+        #[arg(long, default_value = "bunny-marked.obj")]
+        output: String,
+    },
     /// Watermark IN and write OUT (only vertex positions change).
     Embed {
         input: String,
@@ -88,7 +101,9 @@ fn hex_to_bits(hex: &str) -> Result<Vec<bool>, String> {
     }
     let mut bits = Vec::with_capacity(hex.len() * 4);
     for c in hex.chars() {
-        let d = c.to_digit(16).ok_or_else(|| format!("'{c}' is not a hex digit"))?;
+        let d = c
+            .to_digit(16)
+            .ok_or_else(|| format!("'{c}' is not a hex digit"))?;
         bits.extend((0..4).rev().map(|b| (d >> b) & 1 == 1));
     }
     Ok(bits)
@@ -105,32 +120,109 @@ fn bits_to_hex(bits: &[bool]) -> String {
 
 fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
-        Command::Embed { input, output, key, payload, method } => {
+        Command::Demo { mesh, output } => {
+            let (key, payload) = ("spectralmark demo key", "5a17c0de2026beef");
+            let bits = hex_to_bits(payload)?;
+            let file = obj::read(&mesh)?;
+            let m =
+                Mesh::new(&file.positions, &file.triangles).map_err(|e| format!("{mesh}: {e}"))?;
+            println!(
+                "mesh      {mesh}: {} vertices, {} triangles",
+                m.vertex_count(),
+                m.triangle_count()
+            );
+            let params = Params::default();
+            let t0 = std::time::Instant::now();
+            let out = spectralmark::embed(&m, key.as_bytes(), &bits, &params)
+                .map_err(|e| e.to_string())?;
+            let r = &out.report;
+            println!(
+                "embed     {payload} into {} of {} usable patches in {:.2} s ({} round(s), smallest margin {:.3})",
+                r.patches_used,
+                r.capacity,
+                t0.elapsed().as_secs_f64(),
+                r.iterations,
+                r.min_margin
+            );
+            std::fs::write(&output, obj::rewrite(&file, &out.positions))
+                .map_err(|e| format!("cannot write {output}: {e}"))?;
+            let back = obj::read(&output)?;
+            let m2 = Mesh::new(&back.positions, &back.triangles).map_err(|e| e.to_string())?;
+            let t1 = std::time::Instant::now();
+            let d =
+                spectralmark::detect(&m2, key.as_bytes(), &params).map_err(|e| e.to_string())?;
+            let errors = bits.iter().zip(&d.bits).filter(|(a, b)| a != b).count();
+            println!(
+                "detect    {} from {output} (blind) in {:.2} s: {errors} bit errors of {}, smallest margin {:.3}",
+                bits_to_hex(&d.bits),
+                t1.elapsed().as_secs_f64(),
+                bits.len(),
+                d.min_margin
+            );
+            if errors > 0 {
+                return Err(format!("{errors} bit errors"));
+            }
+            Ok(())
+        }
+        Command::Embed {
+            input,
+            output,
+            key,
+            payload,
+            method,
+        } => {
             let bits = hex_to_bits(&payload)?;
             let file = obj::read(&input)?;
-            let mesh = Mesh::new(&file.positions, &file.triangles).map_err(|e| format!("{input}: {e}"))?;
+            let mesh =
+                Mesh::new(&file.positions, &file.triangles).map_err(|e| format!("{input}: {e}"))?;
             let params = method.params(bits.len());
-            let out = spectralmark::embed(&mesh, key.as_bytes(), &bits, &params).map_err(|e| format!("{input}: {e}"))?;
-            std::fs::write(&output, obj::rewrite(&file, &out.positions)).map_err(|e| format!("cannot write {output}: {e}"))?;
+            let out = spectralmark::embed(&mesh, key.as_bytes(), &bits, &params)
+                .map_err(|e| format!("{input}: {e}"))?;
+            std::fs::write(&output, obj::rewrite(&file, &out.positions))
+                .map_err(|e| format!("cannot write {output}: {e}"))?;
             let r = &out.report;
             eprintln!(
                 "embedded {} bits into {} of {} usable patches; smallest margin {:.3} after {} round(s){}",
-                r.bits, r.patches_used, r.capacity, r.min_margin, r.iterations,
-                if r.min_margin > 1.0 { "" } else { " (WARNING: some bits will not read back)" }
+                r.bits,
+                r.patches_used,
+                r.capacity,
+                r.min_margin,
+                r.iterations,
+                if r.min_margin > 1.0 {
+                    ""
+                } else {
+                    " (WARNING: some bits will not read back)"
+                }
             );
             Ok(())
         }
-        Command::Detect { input, key, bits, expect, json, method } => {
+        Command::Detect {
+            input,
+            key,
+            bits,
+            expect,
+            json,
+            method,
+        } => {
             let file = obj::read(&input)?;
-            let mesh = Mesh::new(&file.positions, &file.triangles).map_err(|e| format!("{input}: {e}"))?;
+            let mesh =
+                Mesh::new(&file.positions, &file.triangles).map_err(|e| format!("{input}: {e}"))?;
             let expect = expect.map(|h| hex_to_bits(&h)).transpose()?;
             let bits = expect.as_ref().map_or(bits, Vec::len);
-            let d = spectralmark::detect(&mesh, key.as_bytes(), &method.params(bits)).map_err(|e| format!("{input}: {e}"))?;
-            let errors = expect.as_ref().map(|e| e.iter().zip(&d.bits).filter(|(a, b)| a != b).count());
+            let d = spectralmark::detect(&mesh, key.as_bytes(), &method.params(bits))
+                .map_err(|e| format!("{input}: {e}"))?;
+            let errors = expect
+                .as_ref()
+                .map(|e| e.iter().zip(&d.bits).filter(|(a, b)| a != b).count());
             let hex = bits_to_hex(&d.bits);
             if json {
                 let ratios: Vec<String> = d.ratios.iter().map(|r| format!("{r:?}")).collect();
-                let mut s = format!("{{\"payload\":\"{hex}\",\"bits\":{},\"ratios\":[{}],\"min_margin\":{:?}", d.bits.len(), ratios.join(","), d.min_margin);
+                let mut s = format!(
+                    "{{\"payload\":\"{hex}\",\"bits\":{},\"ratios\":[{}],\"min_margin\":{:?}",
+                    d.bits.len(),
+                    ratios.join(","),
+                    d.min_margin
+                );
                 if let Some(e) = errors {
                     s += &format!(",\"bit_errors\":{e}");
                 }
@@ -150,7 +242,10 @@ fn run(cli: Cli) -> Result<(), String> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     if cli.threads > 0 {
-        if let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(cli.threads).build_global() {
+        if let Err(e) = rayon::ThreadPoolBuilder::new()
+            .num_threads(cli.threads)
+            .build_global()
+        {
             eprintln!("spectralmark: cannot set threads: {e}");
             return ExitCode::from(2);
         }

@@ -12,10 +12,20 @@ pub struct ObjFile {
 
 fn parse_index(tok: &str, count: usize, line: usize) -> Result<u32, String> {
     let first = tok.split('/').next().unwrap_or("");
-    let i: i64 = first.parse().map_err(|_| format!("line {line}: bad face index '{tok}'"))?;
-    let idx = if i > 0 { i - 1 } else if i < 0 { count as i64 + i } else { -1 };
+    let i: i64 = first
+        .parse()
+        .map_err(|_| format!("line {line}: bad face index '{tok}'"))?;
+    let idx = if i > 0 {
+        i - 1
+    } else if i < 0 {
+        count as i64 + i
+    } else {
+        -1
+    };
     if idx < 0 || idx >= count as i64 {
-        return Err(format!("line {line}: face index {i} out of range ({count} vertices so far)"));
+        return Err(format!(
+            "line {line}: face index {i} out of range ({count} vertices so far)"
+        ));
     }
     Ok(idx as u32)
 }
@@ -38,10 +48,14 @@ pub fn read(path: &str) -> Result<ObjFile, String> {
                 positions.push(c);
             }
             Some("f") => {
-                let idx: Vec<u32> =
-                    it.map(|t| parse_index(t, positions.len(), ln + 1)).collect::<Result<_, _>>()?;
+                let idx: Vec<u32> = it
+                    .map(|t| parse_index(t, positions.len(), ln + 1))
+                    .collect::<Result<_, _>>()?;
                 if idx.len() < 3 {
-                    return Err(format!("{path}:{}: face with fewer than 3 vertices", ln + 1));
+                    return Err(format!(
+                        "{path}:{}: face with fewer than 3 vertices",
+                        ln + 1
+                    ));
                 }
                 for k in 1..idx.len() - 1 {
                     triangles.push([idx[0], idx[k], idx[k + 1]]);
@@ -50,7 +64,11 @@ pub fn read(path: &str) -> Result<ObjFile, String> {
             _ => {}
         }
     }
-    Ok(ObjFile { text, positions, triangles })
+    Ok(ObjFile {
+        text,
+        positions,
+        triangles,
+    })
 }
 
 /// The input text with the xyz of the i-th `v` line replaced by `positions[i]`, written with
@@ -72,7 +90,11 @@ pub fn rewrite(obj: &ObjFile, positions: &[[f64; 3]]) -> String {
             }
             let p = positions[vi];
             vi += 1;
-            let _ = write!(out, "{indent}v {:?} {:?} {:?}{rest}{ending}", p[0], p[1], p[2]);
+            let _ = write!(
+                out,
+                "{indent}v {:?} {:?} {:?}{rest}{ending}",
+                p[0], p[1], p[2]
+            );
         } else {
             out.push_str(piece);
         }

@@ -1,0 +1,101 @@
+//! The command-line tool: embed then detect, JSON output, and an OBJ rewrite that keeps
+//! every line but the vertex coordinates.
+mod common;
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_spectralmark"))
+}
+
+#[test]
+fn embed_then_detect_keeps_the_file_and_reads_the_payload() {
+    let dir = std::env::temp_dir().join(format!("sm-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // Decorate a shared mesh with lines a rewrite must keep: comments, a group, a normal,
+    // a vertex colour and a quad-free face list in its original order.
+    let src = std::fs::read_to_string(common::shared_mesh_path("rocker-arm.obj")).unwrap();
+    let mut text = String::from("# provenance comment\nmtllib none.mtl\ng part\nvn 0 0 1\n");
+    let mut first_v = true;
+    for line in src.lines() {
+        if first_v && line.starts_with("v ") {
+            text += &format!("{line} 0.5 0.25 1\n");
+            first_v = false;
+        } else {
+            text += line;
+            text.push('\n');
+        }
+    }
+    let input = dir.join("in.obj");
+    let output = dir.join("out.obj");
+    std::fs::write(&input, &text).unwrap();
+    let st = bin()
+        .args([
+            "embed",
+            input.to_str().unwrap(),
+            output.to_str().unwrap(),
+            "--key",
+            "cli key",
+            "--payload",
+            "0123456789abcdef",
+        ])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let out = std::fs::read_to_string(&output).unwrap();
+    let (a, b): (Vec<&str>, Vec<&str>) = (text.lines().collect(), out.lines().collect());
+    assert_eq!(a.len(), b.len());
+    let mut moved = 0;
+    for (x, y) in a.iter().zip(&b) {
+        if x.starts_with("v ") {
+            let (xs, ys): (Vec<&str>, Vec<&str>) = (
+                x.split_whitespace().collect(),
+                y.split_whitespace().collect(),
+            );
+            assert_eq!(xs.len(), ys.len(), "vertex colours kept");
+            assert_eq!(xs[4..], ys[4..]);
+            moved += (xs[1..4] != ys[1..4]) as usize;
+        } else {
+            assert_eq!(x, y, "non-vertex lines are kept byte for byte");
+        }
+    }
+    assert!(moved > 1000, "{moved} vertices moved");
+
+    let res = bin()
+        .args([
+            "detect",
+            output.to_str().unwrap(),
+            "--key",
+            "cli key",
+            "--expect",
+            "0123456789abcdef",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(res.status.success());
+    let json = String::from_utf8(res.stdout).unwrap();
+    assert!(json.contains("\"payload\":\"0123456789abcdef\""), "{json}");
+    assert!(json.contains("\"bit_errors\":0"), "{json}");
+    assert_eq!(
+        json.matches(',').count() >= 64,
+        true,
+        "one ratio per bit: {json}"
+    );
+
+    // Bad input: a clear message and a failing exit code, no output file.
+    let missing = dir.join("missing.obj");
+    let res = bin()
+        .args([
+            "embed",
+            "/nonexistent.obj",
+            missing.to_str().unwrap(),
+            "--key",
+            "k",
+        ])
+        .output()
+        .unwrap();
+    assert!(!res.status.success());
+    assert!(String::from_utf8_lossy(&res.stderr).contains("cannot read"));
+    assert!(!missing.exists());
+    std::fs::remove_dir_all(&dir).ok();
+}
