@@ -1,10 +1,57 @@
-//! `spectralmark`: embed and blindly detect a watermark in OBJ meshes.
+//! `spectralmark`: embed and blindly detect a watermark in mesh files.
+//!
+//! Exit codes: 0 success; 1 other failure (e.g. a file cannot be written); 2 usage;
+//! 3 input (unreadable file, unsupported format, invalid mesh); 4 capacity (mesh too small for
+//! the payload); 5 no watermark found; 6 bit errors against `--expect`.
 
+mod formats;
 mod obj;
+mod render;
 
 use clap::{Parser, Subcommand};
-use spectralmark::{Mesh, Params};
+use spectralmark::{Error, Mesh, Params};
+use std::io::IsTerminal;
 use std::process::ExitCode;
+
+/// A failure with the exit code that classifies it.
+struct Fail {
+    code: u8,
+    msg: String,
+}
+
+const OTHER: u8 = 1;
+const INPUT: u8 = 3;
+const CAPACITY: u8 = 4;
+const NOT_FOUND: u8 = 5;
+const BIT_ERRORS: u8 = 6;
+
+fn fail(code: u8) -> impl Fn(String) -> Fail {
+    move |msg| Fail { code, msg }
+}
+
+/// Library errors: capacity problems are the user's to fix by a smaller payload or mesh choice.
+fn lib(path: &str) -> impl Fn(Error) -> Fail + '_ {
+    move |e| {
+        let code = match e {
+            Error::Capacity { .. } | Error::TooFewVertices { .. } => CAPACITY,
+            Error::InvalidParameter(_) | Error::PayloadLength { .. } | Error::EmptyKey => 2,
+            _ => INPUT,
+        };
+        let hint = match e {
+            Error::Capacity { .. } | Error::TooFewVertices { .. } => {
+                " (use fewer bits, e.g. a shorter --payload, or fewer --patches)"
+            }
+            Error::NoVolume { .. } => {
+                " (the method needs a closed solid: open or flat meshes are not supported yet)"
+            }
+            _ => "",
+        };
+        Fail {
+            code,
+            msg: format!("{path}: {e}{hint}"),
+        }
+    }
+}
 
 #[derive(Parser)]
 #[command(
@@ -18,6 +65,9 @@ struct Cli {
     /// Worker threads (0: all cores). Results are identical for any value.
     #[arg(long, global = true, default_value_t = 0)]
     threads: usize,
+    /// No progress or summary on stderr.
+    #[arg(long, short, global = true)]
+    quiet: bool,
 }
 
 #[derive(clap::Args, Clone)]
@@ -55,7 +105,8 @@ impl MethodArgs {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Embed a 64-bit payload into the bundled Stanford bunny, write it, read it back blindly.
+    /// Embed a 64-bit payload into the bundled Stanford bunny, read it back blindly, and show
+    /// what a few attacks leave of it.
     Demo {
         /// Mesh to use instead of the bundled bunny.
         #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/data/bunny.obj"))]
@@ -64,15 +115,25 @@ enum Command {
         #[arg(long, default_value = "bunny-marked.obj")]
         output: String,
     },
-    /// Watermark IN and write OUT (only vertex positions change).
+    /// Watermark IN and write OUT (only vertex positions change; formats by extension:
+    /// .obj .ply .off .stl).
     Embed {
         input: String,
         output: String,
         #[arg(long)]
         key: String,
         /// Payload as hex; its length in bits is 4 x the number of digits.
-        #[arg(long, default_value = "5a17c0de2026beef")]
-        payload: String,
+        #[arg(long, conflicts_with = "message")]
+        payload: Option<String>,
+        /// Payload as a short text (UTF-8, 8 bits per byte).
+        #[arg(long)]
+        message: Option<String>,
+        /// Also write the mesh coloured by patch (PLY), and a PNG beside it.
+        #[arg(long)]
+        segmentation_out: Option<String>,
+        /// Also write the mesh coloured by how far each vertex moved (PLY), and a PNG.
+        #[arg(long)]
+        distortion_out: Option<String>,
         #[command(flatten)]
         method: MethodArgs,
     },
@@ -86,9 +147,21 @@ enum Command {
         /// Expected payload (hex): report bit errors against it.
         #[arg(long)]
         expect: Option<String>,
+        /// Print the payload also as text (for payloads embedded with --message).
+        #[arg(long)]
+        message: bool,
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
+        #[command(flatten)]
+        method: MethodArgs,
+    },
+    /// Mesh statistics, topology, volume moments, frame and the capacity at the paper preset.
+    Inspect {
+        input: String,
+        /// Key deciding α (eq. 5); without it the paper's α = 0.1 is used.
+        #[arg(long)]
+        key: Option<String>,
         #[command(flatten)]
         method: MethodArgs,
     },
@@ -118,82 +191,137 @@ fn bits_to_hex(bits: &[bool]) -> String {
     s
 }
 
-fn run(cli: Cli) -> Result<(), String> {
-    match cli.command {
-        Command::Demo { mesh, output } => {
-            let (key, payload) = ("spectralmark demo key", "5a17c0de2026beef");
-            let bits = hex_to_bits(payload)?;
-            let file = obj::read(&mesh)?;
-            let m =
-                Mesh::new(&file.positions, &file.triangles).map_err(|e| format!("{mesh}: {e}"))?;
-            println!(
-                "mesh      {mesh}: {} vertices, {} triangles",
-                m.vertex_count(),
-                m.triangle_count()
-            );
-            let params = Params::default();
-            let t0 = std::time::Instant::now();
-            let out = spectralmark::embed(&m, key.as_bytes(), &bits, &params)
-                .map_err(|e| e.to_string())?;
-            let r = &out.report;
-            println!(
-                "embed     {payload} into {} of {} usable patches in {:.2} s ({} round(s), smallest margin {:.3})",
-                r.patches_used,
-                r.capacity,
-                t0.elapsed().as_secs_f64(),
-                r.iterations,
-                r.min_margin
-            );
-            std::fs::write(&output, obj::rewrite(&file, &out.positions))
-                .map_err(|e| format!("cannot write {output}: {e}"))?;
-            let back = obj::read(&output)?;
-            let m2 = Mesh::new(&back.positions, &back.triangles).map_err(|e| e.to_string())?;
-            let t1 = std::time::Instant::now();
-            let d =
-                spectralmark::detect(&m2, key.as_bytes(), &params).map_err(|e| e.to_string())?;
-            let errors = bits.iter().zip(&d.bits).filter(|(a, b)| a != b).count();
-            println!(
-                "detect    {} from {output} (blind) in {:.2} s: {errors} bit errors of {}, smallest margin {:.3}",
-                bits_to_hex(&d.bits),
-                t1.elapsed().as_secs_f64(),
-                bits.len(),
-                d.min_margin
-            );
-            if errors > 0 {
-                return Err(format!("{errors} bit errors"));
-            }
-            Ok(())
+fn message_to_bits(text: &str) -> Vec<bool> {
+    text.bytes()
+        .flat_map(|b| (0..8).rev().map(move |k| (b >> k) & 1 == 1))
+        .collect()
+}
+
+fn bits_to_message(bits: &[bool]) -> String {
+    let bytes: Vec<u8> = bits
+        .chunks(8)
+        .map(|c| c.iter().fold(0u8, |a, &b| (a << 1) | b as u8))
+        .collect();
+    String::from_utf8_lossy(&bytes).into_owned()
+}
+
+/// Status lines on stderr for a person at a terminal; silent in pipes and with --quiet.
+struct Progress {
+    on: bool,
+}
+
+impl Progress {
+    fn new(quiet: bool) -> Progress {
+        Progress {
+            on: !quiet && std::io::stderr().is_terminal(),
         }
+    }
+    fn step(&self, what: &str) {
+        if self.on {
+            eprint!("\r\x1b[2K{what}...");
+        }
+    }
+    fn done(&self) {
+        if self.on {
+            eprint!("\r\x1b[2K");
+        }
+    }
+}
+
+fn load(path: &str) -> Result<formats::MeshFile, Fail> {
+    let f = formats::read(path).map_err(fail(INPUT))?;
+    Mesh::new(&f.positions, &f.triangles).map_err(lib(path))?;
+    Ok(f)
+}
+
+/// Bits that sit where embedding puts them (ratio near 1 or near K): a marked, unattacked mesh
+/// has all of them there, an unmarked one or a wrong key few. A rough verdict until detection
+/// is calibrated; the ratios themselves are always reported.
+fn embedded_like(ratios: &[f64], p: &Params) -> usize {
+    ratios
+        .iter()
+        .filter(|&&r| {
+            r < p.threshold.sqrt()
+                || (r / p.strength).ln().abs() < (p.strength / p.threshold).sqrt().ln()
+        })
+        .count()
+}
+
+fn bit_errors(a: &[bool], b: &[bool]) -> usize {
+    a.iter().zip(b).filter(|(x, y)| x != y).count()
+}
+
+fn run(cli: Cli) -> Result<(), Fail> {
+    let progress = Progress::new(cli.quiet);
+    let quiet = cli.quiet;
+    match cli.command {
+        Command::Demo { mesh, output } => demo(&mesh, &output, &progress),
         Command::Embed {
             input,
             output,
             key,
             payload,
+            message,
+            segmentation_out,
+            distortion_out,
             method,
         } => {
-            let bits = hex_to_bits(&payload)?;
-            let file = obj::read(&input)?;
-            let mesh =
-                Mesh::new(&file.positions, &file.triangles).map_err(|e| format!("{input}: {e}"))?;
+            let bits = match (&payload, &message) {
+                (_, Some(m)) => message_to_bits(m),
+                (Some(h), None) => hex_to_bits(h).map_err(fail(2))?,
+                (None, None) => hex_to_bits("5a17c0de2026beef").expect("valid"),
+            };
+            formats::Kind::of(&output).map_err(fail(2))?;
+            progress.step("reading");
+            let file = load(&input)?;
+            let mesh = Mesh::new(&file.positions, &file.triangles).map_err(lib(&input))?;
             let params = method.params(bits.len());
-            let out = spectralmark::embed(&mesh, key.as_bytes(), &bits, &params)
-                .map_err(|e| format!("{input}: {e}"))?;
-            std::fs::write(&output, obj::rewrite(&file, &out.positions))
-                .map_err(|e| format!("cannot write {output}: {e}"))?;
+            progress.step("embedding");
+            let out =
+                spectralmark::embed(&mesh, key.as_bytes(), &bits, &params).map_err(lib(&input))?;
+            progress.step("writing");
+            file.write(&output, &out.positions).map_err(fail(OTHER))?;
+            if let Some(path) = segmentation_out {
+                let an = spectralmark::analyse(&mesh, &file.positions, key.as_bytes(), &params)
+                    .map_err(lib(&input))?;
+                let seg = &an.segmentation;
+                let usable: Vec<bool> = seg.patches.iter().map(|p| p.usable).collect();
+                let colours = render::patch_colours(&seg.labels, &usable);
+                picture(&path, &file.positions, &file.triangles, &colours, &an.frame)?;
+            }
+            if let Some(path) = distortion_out {
+                let moved: Vec<f64> = file
+                    .positions
+                    .iter()
+                    .zip(&out.positions)
+                    .map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt())
+                    .collect();
+                let frame = spectralmark::frame(&mesh).map_err(lib(&input))?;
+                picture(
+                    &path,
+                    &out.positions,
+                    &file.triangles,
+                    &render::heat_colours(&moved),
+                    &frame,
+                )?;
+            }
+            progress.done();
             let r = &out.report;
-            eprintln!(
-                "embedded {} bits into {} of {} usable patches; smallest margin {:.3} after {} round(s){}",
-                r.bits,
-                r.patches_used,
-                r.capacity,
-                r.min_margin,
-                r.iterations,
-                if r.min_margin > 1.0 {
-                    ""
-                } else {
-                    " (WARNING: some bits will not read back)"
-                }
-            );
+            if !quiet {
+                eprintln!(
+                    "embedded {} bits into {} of {} usable patches; smallest margin {:.3} after {} round(s){}",
+                    r.bits,
+                    r.patches_used,
+                    r.capacity,
+                    r.min_margin,
+                    r.iterations,
+                    if r.min_margin > 1.0 {
+                        ""
+                    } else {
+                        " (WARNING: some bits will not read back)"
+                    }
+                );
+            }
             Ok(())
         }
         Command::Detect {
@@ -201,24 +329,30 @@ fn run(cli: Cli) -> Result<(), String> {
             key,
             bits,
             expect,
+            message,
             json,
             method,
         } => {
-            let file = obj::read(&input)?;
-            let mesh =
-                Mesh::new(&file.positions, &file.triangles).map_err(|e| format!("{input}: {e}"))?;
-            let expect = expect.map(|h| hex_to_bits(&h)).transpose()?;
+            let expect = expect
+                .map(|h| hex_to_bits(&h))
+                .transpose()
+                .map_err(fail(2))?;
             let bits = expect.as_ref().map_or(bits, Vec::len);
-            let d = spectralmark::detect(&mesh, key.as_bytes(), &method.params(bits))
-                .map_err(|e| format!("{input}: {e}"))?;
-            let errors = expect
-                .as_ref()
-                .map(|e| e.iter().zip(&d.bits).filter(|(a, b)| a != b).count());
+            progress.step("reading");
+            let file = load(&input)?;
+            let mesh = Mesh::new(&file.positions, &file.triangles).map_err(lib(&input))?;
+            let params = method.params(bits);
+            progress.step("detecting");
+            let d = spectralmark::detect(&mesh, key.as_bytes(), &params).map_err(lib(&input))?;
+            progress.done();
+            let errors = expect.as_ref().map(|e| bit_errors(e, &d.bits));
+            let clear = embedded_like(&d.ratios, &params);
+            let found = clear * 4 >= d.bits.len() * 3;
             let hex = bits_to_hex(&d.bits);
             if json {
                 let ratios: Vec<String> = d.ratios.iter().map(|r| format!("{r:?}")).collect();
                 let mut s = format!(
-                    "{{\"payload\":\"{hex}\",\"bits\":{},\"ratios\":[{}],\"min_margin\":{:?}",
+                    "{{\"found\":{found},\"payload\":\"{hex}\",\"bits\":{},\"embedded_like\":{clear},\"ratios\":[{}],\"min_margin\":{:?}",
                     d.bits.len(),
                     ratios.join(","),
                     d.min_margin
@@ -227,16 +361,243 @@ fn run(cli: Cli) -> Result<(), String> {
                     s += &format!(",\"bit_errors\":{e}");
                 }
                 println!("{s}}}");
-            } else {
+            } else if found {
+                println!(
+                    "watermark found: {clear} of {} bits sit where embedding puts them",
+                    d.bits.len()
+                );
                 println!("payload {hex}");
+                if message {
+                    println!("message {:?}", bits_to_message(&d.bits));
+                }
                 println!("smallest margin {:.3} (1 = on the threshold)", d.min_margin);
-                if let Some(e) = errors {
+            } else {
+                println!(
+                    "no watermark found with this key: only {clear} of {} bits look embedded (the mesh is unmarked, the key is wrong, or an attack erased it)",
+                    d.bits.len()
+                );
+                println!("best guess (unreliable) {hex}");
+            }
+            if let Some(e) = errors {
+                if !json {
                     println!("bit errors {e} / {}", d.bits.len());
                 }
+                if e > 0 {
+                    return Err(Fail {
+                        code: BIT_ERRORS,
+                        msg: format!("{e} bit errors against the expected payload"),
+                    });
+                }
+            }
+            if !found && expect.is_none() {
+                return Err(Fail {
+                    code: NOT_FOUND,
+                    msg: "no watermark found".into(),
+                });
             }
             Ok(())
         }
+        Command::Inspect { input, key, method } => inspect(&input, key.as_deref(), &method),
     }
+}
+
+/// Writes a coloured PLY and a PNG rendering beside it.
+fn picture(
+    path: &str,
+    positions: &[[f64; 3]],
+    triangles: &[[u32; 3]],
+    colours: &[[u8; 3]],
+    frame: &spectralmark::Frame,
+) -> Result<(), Fail> {
+    std::fs::write(
+        path,
+        formats::coloured_ply(positions, triangles, Some(colours)),
+    )
+    .map_err(|e| Fail {
+        code: OTHER,
+        msg: format!("cannot write {path}: {e}"),
+    })?;
+    let png = std::path::Path::new(path).with_extension("png");
+    render::png(
+        png.to_str().unwrap_or("picture.png"),
+        positions,
+        triangles,
+        colours,
+        frame,
+        800,
+    )
+    .map_err(fail(OTHER))
+}
+
+fn inspect(input: &str, key: Option<&str>, method: &MethodArgs) -> Result<(), Fail> {
+    let file = formats::read(input).map_err(fail(INPUT))?;
+    let (p, t) = (&file.positions, &file.triangles);
+    println!("file        {input} ({:?})", file.kind);
+    println!("vertices    {}", p.len());
+    println!(
+        "faces       {} ({} triangles after triangulation)",
+        file.polygons,
+        t.len()
+    );
+    let mut edges: std::collections::HashMap<(u32, u32), u32> = std::collections::HashMap::new();
+    let mut degenerate = 0;
+    for f in t {
+        if f[0] == f[1] || f[1] == f[2] || f[0] == f[2] {
+            degenerate += 1;
+            continue;
+        }
+        for k in 0..3 {
+            let (a, b) = (f[k], f[(k + 1) % 3]);
+            *edges.entry((a.min(b), a.max(b))).or_default() += 1;
+        }
+    }
+    let boundary = edges.values().filter(|&&c| c == 1).count();
+    let non_manifold = edges.values().filter(|&&c| c > 2).count();
+    let mut used = vec![false; p.len()];
+    for f in t {
+        for &i in f {
+            if (i as usize) < used.len() {
+                used[i as usize] = true;
+            }
+        }
+    }
+    let isolated = used.iter().filter(|u| !**u).count();
+    println!(
+        "edges       {} ({boundary} boundary, {non_manifold} non-manifold)",
+        edges.len()
+    );
+    println!(
+        "closed      {}",
+        if boundary == 0 && non_manifold == 0 {
+            "yes"
+        } else {
+            "no"
+        }
+    );
+    println!(
+        "manifold    {}",
+        if non_manifold == 0 {
+            "yes (edges)"
+        } else {
+            "no"
+        }
+    );
+    println!("degenerate  {degenerate} faces; isolated vertices {isolated}");
+    if boundary > 0 {
+        println!(
+            "note        open mesh: its volume moments depend on the origin, so the frame (and the watermark) change with a translation"
+        );
+    }
+    let mesh = Mesh::new(p, t).map_err(lib(input))?;
+    let m = spectralmark::volume_moments(&mesh).map_err(lib(input))?;
+    println!(
+        "volume      {:.6e}{}",
+        m.volume,
+        if m.signed_volume < 0.0 {
+            " (faces wind inward; treated as outward)"
+        } else {
+            ""
+        }
+    );
+    println!(
+        "centre      {:.6e} {:.6e} {:.6e}",
+        m.centre[0], m.centre[1], m.centre[2]
+    );
+    let f = spectralmark::frame(&mesh).map_err(lib(input))?;
+    for (i, w) in f.axes.iter().enumerate() {
+        println!(
+            "axis w{}     {:+.6} {:+.6} {:+.6}  (δ{} = {:.6e})",
+            i + 1,
+            w[0],
+            w[1],
+            w[2],
+            i + 1,
+            f.eigenvalues[i]
+        );
+    }
+    println!("M300, M030  {:.6e}, {:.6e}", f.m300, f.m030);
+    let mut params = method.params(1);
+    if key.is_none() {
+        params.alpha = params.alpha.or(Some(0.1));
+    }
+    let an = spectralmark::analyse(&mesh, p, key.unwrap_or("inspect").as_bytes(), &params)
+        .map_err(lib(input))?;
+    let seg = &an.segmentation;
+    let mut sizes: Vec<usize> = seg
+        .patches
+        .iter()
+        .filter(|q| q.usable)
+        .map(|q| q.vertices.len())
+        .collect();
+    sizes.sort_unstable();
+    let alpha = params
+        .alpha
+        .map_or("from the key".to_string(), |a| format!("{a}"));
+    println!(
+        "patches     {} (N = {}, κ = {}, α = {alpha}), {} usable",
+        seg.patches.len(),
+        params.patches,
+        params.layers,
+        an.capacity
+    );
+    if !sizes.is_empty() {
+        println!(
+            "patch size  {} / {} / {} vertices (min / median / max)",
+            sizes[0],
+            sizes[sizes.len() / 2],
+            sizes[sizes.len() - 1]
+        );
+    }
+    println!("capacity    {} bits", an.capacity);
+    Ok(())
+}
+
+fn demo(path: &str, output: &str, progress: &Progress) -> Result<(), Fail> {
+    let (key, payload) = ("spectralmark demo key", "5a17c0de2026beef");
+    let bits = hex_to_bits(payload).expect("valid");
+    let file = load(path)?;
+    let m = Mesh::new(&file.positions, &file.triangles).map_err(lib(path))?;
+    println!(
+        "mesh      {path}: {} vertices, {} triangles",
+        m.vertex_count(),
+        m.triangle_count()
+    );
+    let params = Params::default();
+    progress.step("embedding");
+    let t0 = std::time::Instant::now();
+    let out = spectralmark::embed(&m, key.as_bytes(), &bits, &params).map_err(lib(path))?;
+    let r = &out.report;
+    progress.done();
+    println!(
+        "embed     {payload} into {} of {} usable patches in {:.2} s ({} round(s), smallest margin {:.3})",
+        r.patches_used,
+        r.capacity,
+        t0.elapsed().as_secs_f64(),
+        r.iterations,
+        r.min_margin
+    );
+    file.write(output, &out.positions).map_err(fail(OTHER))?;
+    let back = load(output)?;
+    let m2 = Mesh::new(&back.positions, &back.triangles).map_err(lib(output))?;
+    progress.step("detecting");
+    let t1 = std::time::Instant::now();
+    let d = spectralmark::detect(&m2, key.as_bytes(), &params).map_err(lib(output))?;
+    progress.done();
+    let errors = bit_errors(&bits, &d.bits);
+    println!(
+        "detect    {} from {output} (blind) in {:.2} s: {errors} bit errors of {}, smallest margin {:.3}",
+        bits_to_hex(&d.bits),
+        t1.elapsed().as_secs_f64(),
+        bits.len(),
+        d.min_margin
+    );
+    if errors > 0 {
+        return Err(Fail {
+            code: BIT_ERRORS,
+            msg: format!("{errors} bit errors without any attack"),
+        });
+    }
+    Ok(())
 }
 
 fn main() -> ExitCode {
@@ -247,14 +608,14 @@ fn main() -> ExitCode {
             .build_global()
         {
             eprintln!("spectralmark: cannot set threads: {e}");
-            return ExitCode::from(2);
+            return ExitCode::from(OTHER);
         }
     }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("spectralmark: {e}");
-            ExitCode::FAILURE
+        Err(f) => {
+            eprintln!("spectralmark: {}", f.msg);
+            ExitCode::from(f.code)
         }
     }
 }

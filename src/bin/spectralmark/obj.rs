@@ -8,6 +8,8 @@ pub struct ObjFile {
     pub text: String,
     pub positions: Vec<[f64; 3]>,
     pub triangles: Vec<[u32; 3]>,
+    /// Faces in the file before triangulation.
+    pub polygons: usize,
 }
 
 fn parse_index(tok: &str, count: usize, line: usize) -> Result<u32, String> {
@@ -30,8 +32,8 @@ fn parse_index(tok: &str, count: usize, line: usize) -> Result<u32, String> {
     Ok(idx as u32)
 }
 
-pub fn read(path: &str) -> Result<ObjFile, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {path}: {e}"))?;
+pub fn parse(text: String) -> Result<ObjFile, String> {
+    let mut polygons = 0;
     let mut positions = Vec::new();
     let mut triangles = Vec::new();
     for (ln, line) in text.lines().enumerate() {
@@ -43,7 +45,7 @@ pub fn read(path: &str) -> Result<ObjFile, String> {
                     *k = it
                         .next()
                         .and_then(|s| s.parse().ok())
-                        .ok_or_else(|| format!("{path}:{}: bad vertex line", ln + 1))?;
+                        .ok_or_else(|| format!("line {}: bad vertex line", ln + 1))?;
                 }
                 positions.push(c);
             }
@@ -52,11 +54,9 @@ pub fn read(path: &str) -> Result<ObjFile, String> {
                     .map(|t| parse_index(t, positions.len(), ln + 1))
                     .collect::<Result<_, _>>()?;
                 if idx.len() < 3 {
-                    return Err(format!(
-                        "{path}:{}: face with fewer than 3 vertices",
-                        ln + 1
-                    ));
+                    return Err(format!("line {}: face with fewer than 3 vertices", ln + 1));
                 }
+                polygons += 1;
                 for k in 1..idx.len() - 1 {
                     triangles.push([idx[0], idx[k], idx[k + 1]]);
                 }
@@ -68,6 +68,7 @@ pub fn read(path: &str) -> Result<ObjFile, String> {
         text,
         positions,
         triangles,
+        polygons,
     })
 }
 

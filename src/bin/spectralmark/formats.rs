@@ -1,0 +1,539 @@
+//! Mesh files by extension: OBJ, PLY (ASCII and binary, through ply-rs-bw), OFF, STL (ASCII
+//! and binary). Each reader keeps what it read so that a rewrite changes vertex positions and
+//! nothing else; polygons are fan-triangulated for the analysis only.
+
+use crate::obj::{self, ObjFile};
+use ply_rs_bw::parser::Parser;
+use ply_rs_bw::ply::{DefaultElement, Ply, Property};
+use ply_rs_bw::writer::Writer;
+use std::fmt::Write as _;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    Obj,
+    Ply,
+    Off,
+    Stl,
+}
+
+impl Kind {
+    pub fn of(path: &str) -> Result<Kind, String> {
+        let ext = std::path::Path::new(path)
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
+        match ext.as_str() {
+            "obj" => Ok(Kind::Obj),
+            "ply" => Ok(Kind::Ply),
+            "off" => Ok(Kind::Off),
+            "stl" => Ok(Kind::Stl),
+            _ => Err(format!(
+                "{path}: unsupported format '.{ext}' (use .obj, .ply, .off or .stl)"
+            )),
+        }
+    }
+}
+
+enum Source {
+    Obj(ObjFile),
+    Ply(Box<Ply<DefaultElement>>),
+    Off(String),
+    Stl(Stl),
+}
+
+/// A mesh as read from a file, with what is needed to write it back losslessly.
+pub struct MeshFile {
+    pub kind: Kind,
+    pub positions: Vec<[f64; 3]>,
+    pub triangles: Vec<[u32; 3]>,
+    /// Polygons in the file (before triangulation).
+    pub polygons: usize,
+    source: Source,
+}
+
+pub fn read(path: &str) -> Result<MeshFile, String> {
+    let kind = Kind::of(path)?;
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read {path}: {e}"))?;
+    let bad = |e: String| format!("{path}: {e}");
+    match kind {
+        Kind::Obj => {
+            let o = obj::parse(String::from_utf8_lossy(&bytes).into_owned()).map_err(bad)?;
+            Ok(MeshFile {
+                kind,
+                positions: o.positions.clone(),
+                triangles: o.triangles.clone(),
+                polygons: o.polygons,
+                source: Source::Obj(o),
+            })
+        }
+        Kind::Ply => {
+            let ply = Parser::<DefaultElement>::new()
+                .read_ply(&mut &bytes[..])
+                .map_err(|e| bad(format!("bad PLY: {e}")))?;
+            let (positions, triangles, polygons) = ply_geometry(&ply).map_err(bad)?;
+            Ok(MeshFile {
+                kind,
+                positions,
+                triangles,
+                polygons,
+                source: Source::Ply(Box::new(ply)),
+            })
+        }
+        Kind::Off => {
+            let text = String::from_utf8_lossy(&bytes).into_owned();
+            let (positions, triangles, polygons) = off_geometry(&text).map_err(bad)?;
+            Ok(MeshFile {
+                kind,
+                positions,
+                triangles,
+                polygons,
+                source: Source::Off(text),
+            })
+        }
+        Kind::Stl => {
+            let stl = Stl::parse(&bytes).map_err(bad)?;
+            let polygons = stl.corners.len();
+            Ok(MeshFile {
+                kind,
+                positions: stl.welded.clone(),
+                triangles: stl.corners.clone(),
+                polygons,
+                source: Source::Stl(stl),
+            })
+        }
+    }
+}
+
+impl MeshFile {
+    /// The file's bytes with the vertex positions replaced, everything else kept.
+    pub fn rewrite(&self, positions: &[[f64; 3]]) -> Result<Vec<u8>, String> {
+        match &self.source {
+            Source::Obj(o) => Ok(obj::rewrite(o, positions).into_bytes()),
+            Source::Ply(p) => {
+                let mut ply = (**p).clone();
+                for (el, p) in ply
+                    .payload
+                    .get_mut("vertex")
+                    .expect("checked on read")
+                    .iter_mut()
+                    .zip(positions)
+                {
+                    for (name, &c) in ["x", "y", "z"].iter().zip(p) {
+                        // f32 files stay f32: the nearest f32 is what a binary f32 file can hold.
+                        let v = el.get_mut(*name).expect("checked on read");
+                        *v = match v {
+                            Property::Float(_) => Property::Float(c as f32),
+                            _ => Property::Double(c),
+                        };
+                    }
+                }
+                let mut out = Vec::new();
+                Writer::new()
+                    .write_ply(&mut out, &mut ply)
+                    .map_err(|e| format!("cannot encode PLY: {e}"))?;
+                Ok(out)
+            }
+            Source::Off(text) => Ok(off_rewrite(text, positions).into_bytes()),
+            Source::Stl(s) => Ok(s.rewrite(positions)),
+        }
+    }
+
+    /// Writes `positions` to `path`: a lossless rewrite when the format is the input's, a
+    /// plain positions-and-triangles file otherwise.
+    pub fn write(&self, path: &str, positions: &[[f64; 3]]) -> Result<(), String> {
+        let kind = Kind::of(path)?;
+        let bytes = if kind == self.kind {
+            self.rewrite(positions)?
+        } else {
+            plain(kind, positions, &self.triangles)
+        };
+        std::fs::write(path, bytes).map_err(|e| format!("cannot write {path}: {e}"))
+    }
+}
+
+/// A minimal file of the given kind (used across formats and for pictures of patches).
+pub fn plain(kind: Kind, positions: &[[f64; 3]], triangles: &[[u32; 3]]) -> Vec<u8> {
+    let mut s = String::new();
+    match kind {
+        Kind::Obj => {
+            for p in positions {
+                let _ = writeln!(s, "v {:?} {:?} {:?}", p[0], p[1], p[2]);
+            }
+            for t in triangles {
+                let _ = writeln!(s, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1);
+            }
+        }
+        Kind::Off => {
+            let _ = writeln!(s, "OFF\n{} {} 0", positions.len(), triangles.len());
+            for p in positions {
+                let _ = writeln!(s, "{:?} {:?} {:?}", p[0], p[1], p[2]);
+            }
+            for t in triangles {
+                let _ = writeln!(s, "3 {} {} {}", t[0], t[1], t[2]);
+            }
+        }
+        Kind::Ply => return coloured_ply(positions, triangles, None),
+        Kind::Stl => {
+            let stl = Stl::from_indexed(positions, triangles);
+            return stl.rewrite(positions);
+        }
+    }
+    s.into_bytes()
+}
+
+/// An ASCII PLY with optional per-vertex colours (pictures of patches and distortion).
+pub fn coloured_ply(
+    positions: &[[f64; 3]],
+    triangles: &[[u32; 3]],
+    colours: Option<&[[u8; 3]]>,
+) -> Vec<u8> {
+    let mut s = format!(
+        "ply\nformat ascii 1.0\ncomment written by spectralmark\nelement vertex {}\nproperty double x\nproperty double y\nproperty double z\n",
+        positions.len()
+    );
+    if colours.is_some() {
+        s += "property uchar red\nproperty uchar green\nproperty uchar blue\n";
+    }
+    let _ = write!(
+        s,
+        "element face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        triangles.len()
+    );
+    for (i, p) in positions.iter().enumerate() {
+        let _ = write!(s, "{:?} {:?} {:?}", p[0], p[1], p[2]);
+        if let Some(c) = colours {
+            let _ = write!(s, " {} {} {}", c[i][0], c[i][1], c[i][2]);
+        }
+        s.push('\n');
+    }
+    for t in triangles {
+        let _ = writeln!(s, "3 {} {} {}", t[0], t[1], t[2]);
+    }
+    s.into_bytes()
+}
+
+fn prop_f64(p: &Property) -> Option<f64> {
+    Some(match p {
+        Property::Float(v) => *v as f64,
+        Property::Double(v) => *v,
+        Property::Char(v) => *v as f64,
+        Property::UChar(v) => *v as f64,
+        Property::Short(v) => *v as f64,
+        Property::UShort(v) => *v as f64,
+        Property::Int(v) => *v as f64,
+        Property::UInt(v) => *v as f64,
+        _ => return None,
+    })
+}
+
+fn prop_indices(p: &Property) -> Option<Vec<i64>> {
+    Some(match p {
+        Property::ListChar(v) => v.iter().map(|&x| x as i64).collect(),
+        Property::ListUChar(v) => v.iter().map(|&x| x as i64).collect(),
+        Property::ListShort(v) => v.iter().map(|&x| x as i64).collect(),
+        Property::ListUShort(v) => v.iter().map(|&x| x as i64).collect(),
+        Property::ListInt(v) => v.iter().map(|&x| x as i64).collect(),
+        Property::ListUInt(v) => v.iter().map(|&x| x as i64).collect(),
+        _ => return None,
+    })
+}
+
+fn fan(poly: &[i64], count: usize, tris: &mut Vec<[u32; 3]>, what: &str) -> Result<(), String> {
+    if poly.len() < 3 {
+        return Err(format!("{what} with fewer than 3 vertices"));
+    }
+    if let Some(&bad) = poly.iter().find(|&&i| i < 0 || i as usize >= count) {
+        return Err(format!(
+            "{what} refers to vertex {bad}, but there are {count}"
+        ));
+    }
+    for k in 1..poly.len() - 1 {
+        tris.push([poly[0] as u32, poly[k] as u32, poly[k + 1] as u32]);
+    }
+    Ok(())
+}
+
+fn ply_geometry(
+    ply: &Ply<DefaultElement>,
+) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]>, usize), String> {
+    let verts = ply
+        .payload
+        .get("vertex")
+        .ok_or("PLY has no 'vertex' element")?;
+    let mut positions = Vec::with_capacity(verts.len());
+    for (i, v) in verts.iter().enumerate() {
+        let mut p = [0.0; 3];
+        for (k, name) in ["x", "y", "z"].iter().enumerate() {
+            p[k] = v
+                .get(*name)
+                .and_then(prop_f64)
+                .ok_or_else(|| format!("PLY vertex {i} has no numeric '{name}'"))?;
+        }
+        positions.push(p);
+    }
+    let mut triangles = Vec::new();
+    let faces = ply.payload.get("face").map(Vec::as_slice).unwrap_or(&[]);
+    for (i, f) in faces.iter().enumerate() {
+        let idx = f
+            .get("vertex_indices")
+            .or_else(|| f.get("vertex_index"))
+            .and_then(prop_indices)
+            .ok_or_else(|| format!("PLY face {i} has no vertex_indices list"))?;
+        fan(
+            &idx,
+            positions.len(),
+            &mut triangles,
+            &format!("PLY face {i}"),
+        )?;
+    }
+    Ok((positions, triangles, faces.len()))
+}
+
+/// OFF data lines: comments (#) and blank lines skipped, with their byte ranges.
+fn off_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
+    let mut start = 0;
+    text.split_inclusive('\n').filter_map(move |piece| {
+        let at = start;
+        start += piece.len();
+        let body = piece.split('#').next().unwrap_or("").trim();
+        (!body.is_empty()).then_some((at, body))
+    })
+}
+
+fn off_geometry(text: &str) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]>, usize), String> {
+    let mut lines = off_lines(text).map(|(_, l)| l);
+    let first = lines.next().ok_or("empty OFF file")?;
+    let mut head: Vec<&str> = first.split_whitespace().collect();
+    if !head.first().is_some_and(|h| h.ends_with("OFF")) {
+        return Err("OFF file does not start with 'OFF'".into());
+    }
+    head.remove(0);
+    if head.is_empty() {
+        head = lines
+            .next()
+            .ok_or("OFF file has no counts")?
+            .split_whitespace()
+            .collect();
+    }
+    let num = |s: Option<&&str>| {
+        s.and_then(|s| s.parse::<usize>().ok())
+            .ok_or("bad OFF counts")
+    };
+    let (nv, nf) = (num(head.first())?, num(head.get(1))?);
+    let mut positions = Vec::with_capacity(nv);
+    for i in 0..nv {
+        let l = lines
+            .next()
+            .ok_or_else(|| format!("OFF ends before vertex {i}"))?;
+        let c: Vec<f64> = l
+            .split_whitespace()
+            .take(3)
+            .map(|t| t.parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| format!("bad OFF vertex {i}"))?;
+        if c.len() < 3 {
+            return Err(format!("OFF vertex {i} has fewer than 3 coordinates"));
+        }
+        positions.push([c[0], c[1], c[2]]);
+    }
+    let mut triangles = Vec::new();
+    for i in 0..nf {
+        let l = lines
+            .next()
+            .ok_or_else(|| format!("OFF ends before face {i}"))?;
+        let t: Vec<i64> = l
+            .split_whitespace()
+            .map(|t| t.parse::<i64>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| format!("bad OFF face {i}"))?;
+        let n = *t.first().ok_or_else(|| format!("empty OFF face {i}"))? as usize;
+        if t.len() < n + 1 {
+            return Err(format!("OFF face {i} lists fewer than {n} vertices"));
+        }
+        fan(&t[1..=n], nv, &mut triangles, &format!("OFF face {i}"))?;
+    }
+    Ok((positions, triangles, nf))
+}
+
+fn off_rewrite(text: &str, positions: &[[f64; 3]]) -> String {
+    // The vertex lines are the data lines after the header (and the counts line if separate).
+    let data: Vec<(usize, &str)> = off_lines(text).collect();
+    let first_tokens = data[0].1.split_whitespace().count();
+    let skip = if first_tokens > 1 { 1 } else { 2 };
+    let mut out = String::with_capacity(text.len() + text.len() / 4);
+    let mut cursor = 0;
+    for (k, p) in positions.iter().enumerate() {
+        let (at, _) = data[skip + k];
+        let line_end = text[at..].find('\n').map_or(text.len(), |e| at + e);
+        let line = &text[at..line_end];
+        // Replace the first three tokens, keep indentation, colours and comments.
+        let indent = line.len() - line.trim_start().len();
+        let mut rest = line.trim_start();
+        for _ in 0..3 {
+            rest = rest.trim_start();
+            rest = &rest[rest.find(char::is_whitespace).unwrap_or(rest.len())..];
+        }
+        out.push_str(&text[cursor..at + indent]);
+        let _ = write!(out, "{:?} {:?} {:?}{rest}", p[0], p[1], p[2]);
+        cursor = line_end;
+    }
+    out.push_str(&text[cursor..]);
+    out
+}
+
+/// STL keeps one vertex per facet corner; corners with identical coordinates are welded for
+/// the analysis, and each corner is written back from its welded vertex.
+struct Stl {
+    binary: bool,
+    /// Binary: the 80-byte header and each facet's 2 attribute bytes. ASCII: the solid name.
+    header: Vec<u8>,
+    attributes: Vec<[u8; 2]>,
+    welded: Vec<[f64; 3]>,
+    corners: Vec<[u32; 3]>,
+}
+
+impl Stl {
+    fn parse(bytes: &[u8]) -> Result<Stl, String> {
+        let is_binary = bytes.len() >= 84 && {
+            let n = u32::from_le_bytes(bytes[80..84].try_into().expect("4 bytes")) as usize;
+            84 + n * 50 == bytes.len()
+        };
+        let mut raw: Vec<[[f32; 3]; 3]> = Vec::new();
+        let mut attributes = Vec::new();
+        let header;
+        if is_binary {
+            header = bytes[..80].to_vec();
+            let n = u32::from_le_bytes(bytes[80..84].try_into().expect("4 bytes")) as usize;
+            for f in 0..n {
+                let rec = &bytes[84 + 50 * f..84 + 50 * (f + 1)];
+                let fl = |k: usize| {
+                    f32::from_le_bytes(rec[4 * k..4 * k + 4].try_into().expect("4 bytes"))
+                };
+                raw.push([
+                    [fl(3), fl(4), fl(5)],
+                    [fl(6), fl(7), fl(8)],
+                    [fl(9), fl(10), fl(11)],
+                ]);
+                attributes.push([rec[48], rec[49]]);
+            }
+        } else {
+            let text = std::str::from_utf8(bytes).map_err(|_| "STL is neither binary nor ASCII")?;
+            let first = text.lines().next().unwrap_or("");
+            if !first.trim_start().starts_with("solid") {
+                return Err(
+                    "STL is neither a valid binary file nor ASCII starting with 'solid'".into(),
+                );
+            }
+            header = first.trim().as_bytes().to_vec();
+            let mut corner = Vec::with_capacity(3);
+            for l in text.lines() {
+                let mut it = l.split_whitespace();
+                if it.next() == Some("vertex") {
+                    let c: Vec<f32> = it
+                        .take(3)
+                        .map(|t| t.parse::<f32>())
+                        .collect::<Result<_, _>>()
+                        .map_err(|_| format!("bad STL vertex line '{l}'"))?;
+                    if c.len() != 3 {
+                        return Err(format!("bad STL vertex line '{l}'"));
+                    }
+                    corner.push([c[0], c[1], c[2]]);
+                    if corner.len() == 3 {
+                        raw.push([corner[0], corner[1], corner[2]]);
+                        corner.clear();
+                    }
+                }
+            }
+        }
+        let mut index = std::collections::HashMap::new();
+        let mut welded = Vec::new();
+        let corners = raw
+            .iter()
+            .map(|f| {
+                f.map(|c| {
+                    *index.entry(c.map(f32::to_bits)).or_insert_with(|| {
+                        welded.push(c.map(|x| x as f64));
+                        (welded.len() - 1) as u32
+                    })
+                })
+            })
+            .collect();
+        Ok(Stl {
+            binary: is_binary,
+            header,
+            attributes,
+            welded,
+            corners,
+        })
+    }
+
+    fn from_indexed(positions: &[[f64; 3]], triangles: &[[u32; 3]]) -> Stl {
+        let mut header = b"binary STL written by spectralmark".to_vec();
+        header.resize(80, b' ');
+        Stl {
+            binary: true,
+            header,
+            attributes: vec![[0, 0]; triangles.len()],
+            welded: positions.to_vec(),
+            corners: triangles.to_vec(),
+        }
+    }
+
+    fn rewrite(&self, positions: &[[f64; 3]]) -> Vec<u8> {
+        // Facet normals follow from the moved corners; STL stores f32.
+        let normal = |f: &[u32; 3]| {
+            let [a, b, c] = f.map(|i| positions[i as usize]);
+            let (u, v) = (
+                [b[0] - a[0], b[1] - a[1], b[2] - a[2]],
+                [c[0] - a[0], c[1] - a[1], c[2] - a[2]],
+            );
+            let n = [
+                u[1] * v[2] - u[2] * v[1],
+                u[2] * v[0] - u[0] * v[2],
+                u[0] * v[1] - u[1] * v[0],
+            ];
+            let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+            if l > 0.0 {
+                n.map(|x| (x / l) as f32)
+            } else {
+                [0.0; 3]
+            }
+        };
+        if self.binary {
+            let mut out = self.header.clone();
+            out.extend((self.corners.len() as u32).to_le_bytes());
+            for (f, attr) in self.corners.iter().zip(&self.attributes) {
+                for x in normal(f) {
+                    out.extend(x.to_le_bytes());
+                }
+                for &i in f {
+                    for x in positions[i as usize] {
+                        out.extend((x as f32).to_le_bytes());
+                    }
+                }
+                out.extend(attr);
+            }
+            out
+        } else {
+            let name = String::from_utf8_lossy(&self.header).into_owned();
+            let mut s = format!("{name}\n");
+            for f in &self.corners {
+                let n = normal(f);
+                let _ = writeln!(
+                    s,
+                    "  facet normal {:?} {:?} {:?}\n    outer loop",
+                    n[0], n[1], n[2]
+                );
+                for &i in f {
+                    let p = positions[i as usize].map(|x| x as f32);
+                    let _ = writeln!(s, "      vertex {:?} {:?} {:?}", p[0], p[1], p[2]);
+                }
+                s += "    endloop\n  endfacet\n";
+            }
+            let end = name.trim_start().strip_prefix("solid").unwrap_or("").trim();
+            let _ = writeln!(s, "endsolid {end}");
+            s.into_bytes()
+        }
+    }
+}
