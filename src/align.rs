@@ -1,19 +1,37 @@
 //! Section 2: robust object alignment by volume moments (eqs. 1-4).
 //!
-//! Each triangle and the origin span a tetrahedron whose signed moments are summed (eq. 2 and
-//! its higher-order siblings). The sums are taken about the vertex mean, not the file's origin,
-//! so that a mesh far from the origin loses no precision; for a closed mesh the result does not
-//! depend on that choice.
+//! Each triangle and a reference point span a tetrahedron whose signed moments are summed
+//! (eq. 2 and its higher-order siblings). Beyond the paper, so that any mesh gets a frame that
+//! does not depend on where its origin is:
+//! - each boundary loop is closed virtually by a fan to the loop's centroid (for the moments
+//!   only, never written out), which makes the sums translation invariant for open meshes;
+//! - moments are summed over connected parts, each with its own orientation: a part whose
+//!   signed volume is negative counts as inside out and is flipped;
+//! - a mesh that encloses (almost) no volume, such as a flat sheet, falls back to area-weighted
+//!   surface moments, and says so in `basis`.
+//!
+//! The sums are taken about the vertex mean, not the file's origin, so that a mesh far from the
+//! origin loses no precision.
 
 use crate::error::{Error, Result};
-use crate::mesh::{Mesh, cross, dot, sub};
+use crate::mesh::{Mesh, cross, dot, norm, sub};
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
-/// Volume moments of a closed triangle mesh, orientation-corrected: an inside-out mesh
-/// (negative signed volume) gives the same numbers as the same mesh wound outwards.
+/// Which moments define the frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MomentBasis {
+    /// Volume moments of the (virtually closed) solid, as in the paper.
+    Volume,
+    /// Area-weighted surface moments: the mesh encloses almost no volume.
+    Surface,
+}
+
+/// Moments of a triangle mesh, orientation-corrected per part: an inside-out part (negative
+/// signed volume) gives the same numbers as the same part wound outwards. With
+/// `basis == Surface`, `volume` is the surface area and the moments are area integrals.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VolumeMoments {
-    /// Enclosed volume M000, always >= 0.
+    /// Enclosed volume M000 (>= 0), boundary loops closed by fans; the area for `Surface`.
     pub volume: f64,
     /// Signed volume as wound in the input (negative: faces wind inwards).
     pub signed_volume: f64,
@@ -21,6 +39,7 @@ pub struct VolumeMoments {
     pub centre: [f64; 3],
     /// Second-order central moments ∫ (x - μ)(x - μ)^T dV (eq. 3 taken about μ).
     pub second: [[f64; 3]; 3],
+    pub basis: MomentBasis,
 }
 
 /// The unique aligned frame of section 2: centre, principal axes by decreasing eigenvalue,
@@ -35,6 +54,7 @@ pub struct Frame {
     /// Third-order moments M300 and M030 in the aligned frame (both >= 0 by construction).
     pub m300: f64,
     pub m030: f64,
+    pub basis: MomentBasis,
 }
 
 impl Frame {
@@ -50,9 +70,9 @@ impl Frame {
     }
 }
 
-/// Complete homogeneous symmetric polynomial of degree 3 in (a, b, c): the integral of x^n over
-/// the origin tetrahedron is V·n!·3!/(n+3)!·h_n, i.e. V/20·h_3 here (eq. 2 gives V/10·h_2).
-
+/// Complete homogeneous symmetric polynomial of degree 3 in (a, b, c). Over a d-simplex,
+/// ∫ x^n = Vol·n!·d!/(n+d)!·h_n of the corner values: V/20·h_3 for the origin tetrahedron
+/// (eq. 2 gives V/10·h_2), A/10·h_3 for a triangle.
 #[inline]
 fn h3(a: f64, b: f64, c: f64) -> f64 {
     a * a * a
@@ -64,83 +84,226 @@ fn h3(a: f64, b: f64, c: f64) -> f64 {
         + a * b * c
 }
 
-fn vertex_mean(p: &[[f64; 3]]) -> [f64; 3] {
-    let mut s = [0.0; 3];
-    for v in p {
+/// Weights of one simplex for moments of order 0..3: (weight, 1/denominators) such that
+/// M_1 = w Σp / d1, M_2 = w (Σ p p^T + Σp Σp^T) / d2, M_3 = w h_3 / d3.
+#[derive(Clone, Copy)]
+struct Rule {
+    d1: f64,
+    d2: f64,
+    d3: f64,
+}
+
+const TETRA: Rule = Rule {
+    d1: 4.0,
+    d2: 20.0,
+    d3: 20.0,
+};
+const TRIANGLE: Rule = Rule {
+    d1: 3.0,
+    d2: 12.0,
+    d3: 10.0,
+};
+
+/// Calls `f(weight, a, b, c)` for every simplex of the chosen basis, with corner positions
+/// given by `at` (already relative to a reference point). For volumes the weight is the signed
+/// tetrahedron volume times the part's orientation, and boundary loops are closed by fans.
+fn for_each_simplex(
+    mesh: &Mesh,
+    p: &[[f64; 3]],
+    at: &dyn Fn([f64; 3]) -> [f64; 3],
+    basis: MomentBasis,
+    part_sign: &[f64],
+    f: &mut dyn FnMut(f64, [f64; 3], [f64; 3], [f64; 3]),
+) {
+    let tris = &mesh.welded;
+    match basis {
+        MomentBasis::Surface => {
+            for t in tris {
+                let [a, b, c] = t.map(|i| at(p[i as usize]));
+                f(0.5 * norm(cross(sub(b, a), sub(c, a))), a, b, c);
+            }
+        }
+        MomentBasis::Volume => {
+            for (t, &part) in tris.iter().zip(&mesh.face_part) {
+                let [a, b, c] = t.map(|i| at(p[i as usize]));
+                f(
+                    part_sign[part as usize] * dot(a, cross(b, c)) / 6.0,
+                    a,
+                    b,
+                    c,
+                );
+            }
+            let centroids = loop_centroids(mesh, p);
+            for e in &mesh.boundary {
+                // The face runs a→b, so the closing fan runs b→a.
+                let (c, b, a) = (
+                    at(centroids[e.lp as usize]),
+                    at(p[e.b as usize]),
+                    at(p[e.a as usize]),
+                );
+                f(
+                    part_sign[e.part as usize] * dot(c, cross(b, a)) / 6.0,
+                    c,
+                    b,
+                    a,
+                );
+            }
+        }
+    }
+}
+
+/// Mean of the distinct vertices of each boundary loop.
+fn loop_centroids(mesh: &Mesh, p: &[[f64; 3]]) -> Vec<[f64; 3]> {
+    let loops = mesh.topology().boundary_loops;
+    let mut sum = vec![[0.0; 3]; loops];
+    let mut count = vec![0usize; loops];
+    // Every loop vertex starts exactly one boundary edge in a manifold loop; at pinched
+    // vertices it starts several, which only reweights the (still interior) fan apex.
+    for e in &mesh.boundary {
+        let v = p[e.a as usize];
+        let s = &mut sum[e.lp as usize];
         for k in 0..3 {
             s[k] += v[k];
         }
+        count[e.lp as usize] += 1;
     }
-    s.map(|x| x / p.len() as f64)
+    sum.iter()
+        .zip(&count)
+        .map(|(s, &c)| s.map(|x| x / c as f64))
+        .collect()
+}
+
+fn reference(mesh: &Mesh, p: &[[f64; 3]]) -> ([f64; 3], f64) {
+    let (mut s, mut n) = ([0.0; 3], 0usize);
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for (_, q) in p.iter().enumerate().filter(|(v, _)| mesh.in_use[*v]) {
+        n += 1;
+        for k in 0..3 {
+            s[k] += q[k];
+            lo[k] = lo[k].min(q[k]);
+            hi[k] = hi[k].max(q[k]);
+        }
+    }
+    let d = sub(hi, lo);
+    (s.map(|x| x / n as f64), d[0].max(d[1]).max(d[2]))
+}
+
+/// Signed volume of each part (boundary loops closed), and the orientation sign of each.
+fn part_signs(mesh: &Mesh, p: &[[f64; 3]], o: [f64; 3]) -> (Vec<f64>, f64) {
+    let ones = vec![1.0; mesh.topology().parts];
+    let mut vol = vec![0.0; ones.len()];
+    let rel = |q: [f64; 3]| sub(q, o);
+    let tris = &mesh.welded;
+    for (t, &part) in tris.iter().zip(&mesh.face_part) {
+        let [a, b, c] = t.map(|i| rel(p[i as usize]));
+        vol[part as usize] += dot(a, cross(b, c)) / 6.0;
+    }
+    let centroids = loop_centroids(mesh, p);
+    for e in &mesh.boundary {
+        let (c, b, a) = (
+            rel(centroids[e.lp as usize]),
+            rel(p[e.b as usize]),
+            rel(p[e.a as usize]),
+        );
+        vol[e.part as usize] += dot(c, cross(b, a)) / 6.0;
+    }
+    let signed: f64 = vol.iter().sum();
+    (
+        vol.iter()
+            .map(|&v| if v < 0.0 { -1.0 } else { 1.0 })
+            .collect(),
+        signed,
+    )
 }
 
 /// Eqs. 1-3: volume, centre and second-order central moments.
 pub fn volume_moments(mesh: &Mesh) -> Result<VolumeMoments> {
-    moments_of(mesh.positions(), mesh.triangles())
+    moments_with_signs(mesh, mesh.positions()).map(|(m, _)| m)
 }
 
-pub(crate) fn moments_of(p: &[[f64; 3]], tris: &[[u32; 3]]) -> Result<VolumeMoments> {
-    let o = vertex_mean(p);
-    let (mut m0, mut m1, mut m2) = (0.0f64, [0.0f64; 3], [[0.0f64; 3]; 3]);
-    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-    for v in p {
-        for k in 0..3 {
-            lo[k] = lo[k].min(v[k]);
-            hi[k] = hi[k].max(v[k]);
-        }
-    }
-    for t in tris {
-        let [a, b, c] = t.map(|i| sub(p[i as usize], o));
-        let det = dot(a, cross(b, c));
-        let v = det / 6.0;
-        m0 += v;
-        for i in 0..3 {
-            m1[i] += v * (a[i] + b[i] + c[i]) / 4.0;
-            for j in i..3 {
-                // ∫ x_i x_j over the tetrahedron: V/20 (Σ_k p_ki p_kj + Σ_k p_ki Σ_k p_kj).
-                let s = a[i] * a[j]
-                    + b[i] * b[j]
-                    + c[i] * c[j]
-                    + (a[i] + b[i] + c[i]) * (a[j] + b[j] + c[j]);
-                m2[i][j] += v * s / 20.0;
+/// The moments and the part orientation signs used for them.
+fn moments_with_signs(mesh: &Mesh, p: &[[f64; 3]]) -> Result<(VolumeMoments, Vec<f64>)> {
+    let (o, bbox) = reference(mesh, p);
+    let (signs, signed_volume) = part_signs(mesh, p, o);
+    let rel = |q: [f64; 3]| sub(q, o);
+    let accumulate = |basis: MomentBasis| {
+        let rule = if basis == MomentBasis::Volume {
+            TETRA
+        } else {
+            TRIANGLE
+        };
+        let (mut m0, mut m1, mut m2) = (0.0f64, [0.0f64; 3], [[0.0f64; 3]; 3]);
+        for_each_simplex(mesh, p, &rel, basis, &signs, &mut |w, a, b, c| {
+            m0 += w;
+            for i in 0..3 {
+                let si = a[i] + b[i] + c[i];
+                m1[i] += w * si / rule.d1;
+                for j in i..3 {
+                    let s = a[i] * a[j] + b[i] * b[j] + c[i] * c[j] + si * (a[j] + b[j] + c[j]);
+                    m2[i][j] += w * s / rule.d2;
+                }
             }
-        }
-    }
-    let diag = sub(hi, lo);
-    let bbox = diag[0].max(diag[1]).max(diag[2]);
-    // The volume must be a real fraction of the bounding box's, or the centre is noise.
-    if !(m0.abs() > 1e-9 * bbox * bbox * bbox) {
-        return Err(Error::NoVolume {
-            volume: m0 / (bbox * bbox * bbox),
         });
+        (m0, m1, m2)
+    };
+    let (mut basis, mut sums) = (MomentBasis::Volume, accumulate(MomentBasis::Volume));
+    let area: f64 = mesh
+        .welded
+        .iter()
+        .map(|t| {
+            0.5 * norm(cross(
+                sub(p[t[1] as usize], p[t[0] as usize]),
+                sub(p[t[2] as usize], p[t[0] as usize]),
+            ))
+        })
+        .sum();
+    // Isoperimetric quotient 36πV²/A³ (1 for a ball, 0 for a sheet): below 1e-6 the volume is
+    // too thin for its centre and axes to mean anything.
+    if 36.0 * std::f64::consts::PI * sums.0 * sums.0 < 1e-6 * area * area * area {
+        basis = MomentBasis::Surface;
+        sums = accumulate(MomentBasis::Surface);
     }
-    let sign = m0.signum();
-    let vol = m0.abs();
+    let (m0, m1, m2) = sums;
+    if !(m0 > 1e-300 && bbox > 0.0) {
+        return Err(Error::NoVolume { volume: m0 });
+    }
     let c = m1.map(|x| x / m0);
     let mut second = [[0.0; 3]; 3];
     for i in 0..3 {
         for j in i..3 {
-            // Parallel-axis shift from the vertex mean to μ; the sign undoes inward winding.
-            let s = sign * m2[i][j] - vol * c[i] * c[j];
+            // Parallel-axis shift from the vertex mean to μ.
+            let s = m2[i][j] - m0 * c[i] * c[j];
             second[i][j] = s;
             second[j][i] = s;
         }
     }
-    Ok(VolumeMoments {
-        volume: vol,
-        signed_volume: m0,
+    let m = VolumeMoments {
+        volume: m0,
+        signed_volume,
         centre: [o[0] + c[0], o[1] + c[1], o[2] + c[2]],
         second,
-    })
+        basis,
+    };
+    Ok((m, signs))
+}
+
+/// Moments of moved `positions` on the connectivity of `mesh`.
+pub(crate) fn moments_at(mesh: &Mesh, positions: &[[f64; 3]]) -> Result<VolumeMoments> {
+    moments_with_signs(mesh, positions).map(|(m, _)| m)
+}
+
+/// Moments of raw buffers (validated and analysed on the spot).
+pub(crate) fn moments_of(positions: &[[f64; 3]], triangles: &[[u32; 3]]) -> Result<VolumeMoments> {
+    moments_at(&Mesh::new(positions, triangles)?, positions)
 }
 
 /// Eq. 4 and the uniqueness constraints of section 2.
 pub fn frame(mesh: &Mesh) -> Result<Frame> {
-    frame_of(mesh.positions(), mesh.triangles())
+    frame_of(mesh, mesh.positions())
 }
 
-pub(crate) fn frame_of(p: &[[f64; 3]], tris: &[[u32; 3]]) -> Result<Frame> {
-    let m = moments_of(p, tris)?;
+pub(crate) fn frame_of(mesh: &Mesh, p: &[[f64; 3]]) -> Result<Frame> {
+    let (m, signs) = moments_with_signs(mesh, p)?;
     let psi = Matrix3::from_fn(|i, j| m.second[i][j]);
     let eig = SymmetricEigen::new(psi);
     let mut order = [0usize, 1, 2];
@@ -152,8 +315,20 @@ pub(crate) fn frame_of(p: &[[f64; 3]], tris: &[[u32; 3]]) -> Result<Frame> {
     // third-order sign test below would be blind to it.
     let w3 = w1.cross(&w2);
     let mut axes = [w1, w2, w3].map(|w| [w[0], w[1], w[2]]);
-    let sign = m.signed_volume.signum();
-    let (mut m300, mut m030) = third_order(p, tris, m.centre, &axes, sign);
+    let (mut m300, mut m030) = (0.0, 0.0);
+    let rule = if m.basis == MomentBasis::Volume {
+        TETRA
+    } else {
+        TRIANGLE
+    };
+    let local = |q: [f64; 3]| {
+        let d = sub(q, m.centre);
+        [dot(axes[0], d), dot(axes[1], d), dot(axes[2], d)]
+    };
+    for_each_simplex(mesh, p, &local, m.basis, &signs, &mut |w, a, b, c| {
+        m300 += w * h3(a[0], b[0], c[0]) / rule.d3;
+        m030 += w * h3(a[1], b[1], c[1]) / rule.d3;
+    });
     if m300 < 0.0 {
         // A half-turn about w2 negates x (and z), keeping the frame right-handed.
         axes[0] = axes[0].map(|x| -x);
@@ -173,27 +348,6 @@ pub(crate) fn frame_of(p: &[[f64; 3]], tris: &[[u32; 3]]) -> Result<Frame> {
         eigenvalues,
         m300,
         m030,
+        basis: m.basis,
     })
-}
-
-/// M300 and M030 of the mesh expressed in the frame (centre, axes).
-fn third_order(
-    p: &[[f64; 3]],
-    tris: &[[u32; 3]],
-    centre: [f64; 3],
-    axes: &[[f64; 3]; 3],
-    sign: f64,
-) -> (f64, f64) {
-    let local = |i: u32| {
-        let d = sub(p[i as usize], centre);
-        [dot(axes[0], d), dot(axes[1], d), dot(axes[2], d)]
-    };
-    let (mut m300, mut m030) = (0.0, 0.0);
-    for t in tris {
-        let [a, b, c] = t.map(local);
-        let v = dot(a, cross(b, c)) / 6.0;
-        m300 += v * h3(a[0], b[0], c[0]) / 20.0;
-        m030 += v * h3(a[1], b[1], c[1]) / 20.0;
-    }
-    (sign * m300, sign * m030)
 }

@@ -39,6 +39,10 @@ pub enum Error {
     InvalidParameter(&'static str),
     #[error("the spectral decomposition of a patch did not converge")]
     EigenFailure,
+    #[error(
+        "the watermark would not read back: {wrong} of {bits} bits flip when the marked mesh is analysed again (flat or too irregular patches; try fewer bits or patches)"
+    )]
+    Unstable { wrong: usize, bits: usize },
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

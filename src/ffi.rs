@@ -13,12 +13,13 @@
 //! - there is no global mutable state: every function may be called from any number of
 //!   threads at once, provided the output buffers of concurrent calls do not overlap.
 
-use crate::{Error, Mesh, Params};
+use crate::{Error, Mesh, MomentBasis, Params};
 use std::ffi::{c_char, c_int};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
 /// Result of every `sm_` call. `SM_OK` is 0; every other value is a failure, after which no
-/// output was written. `sm_status_message` describes each value.
+/// output was written. `sm_status_message` describes each value. Values never change meaning;
+/// new ones are appended.
 #[allow(non_camel_case_types)]
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -35,7 +36,7 @@ pub enum SmStatus {
     SM_ERR_NON_FINITE = 4,
     /// Every triangle has zero area.
     SM_ERR_DEGENERATE = 5,
-    /// The mesh encloses no volume (open or flat): the alignment needs a closed solid.
+    /// The mesh has neither a volume nor an area that could define the aligned frame.
     SM_ERR_NO_VOLUME = 6,
     /// The mesh has too few vertices for the requested number of bits.
     SM_ERR_TOO_FEW_VERTICES = 7,
@@ -56,6 +57,9 @@ pub enum SmStatus {
     SM_ERR_EMPTY_MESH = 14,
     /// An internal error (a caught Rust panic); please report it.
     SM_ERR_PANIC = 15,
+    /// The watermark would not read back from the marked mesh (flat or too irregular
+    /// patches); nothing was written. Fewer bits or patches may work.
+    SM_ERR_UNSTABLE = 16,
 }
 
 use SmStatus::*;
@@ -75,6 +79,7 @@ impl From<Error> for SmStatus {
             Error::EmptyKey => SM_ERR_EMPTY_KEY,
             Error::InvalidParameter(_) => SM_ERR_INVALID_PARAMETER,
             Error::EigenFailure => SM_ERR_EIGEN_FAILURE,
+            Error::Unstable { .. } => SM_ERR_UNSTABLE,
         }
     }
 }
@@ -164,7 +169,19 @@ pub struct SmEmbedReport {
     pub converged: u8,
 }
 
-/// Volume moments and the aligned frame of a closed mesh, in the mesh's units.
+/// Which moments define the aligned frame.
+#[allow(non_camel_case_types)]
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SmMomentBasis {
+    /// Volume moments of the solid (boundary loops of an open mesh closed virtually by fans),
+    /// as in the paper.
+    SM_BASIS_VOLUME = 0,
+    /// Area-weighted surface moments: the mesh encloses almost no volume (a sheet).
+    SM_BASIS_SURFACE = 1,
+}
+
+/// Volume moments and the aligned frame of a mesh, in the mesh's units.
 /// Orientation-corrected: an inward-wound mesh gives the same values as the same mesh wound
 /// outwards, except `signed_volume`.
 #[repr(C)]
@@ -174,7 +191,7 @@ pub struct SmMoments {
     pub volume: f64,
     /// Volume as wound in the input; negative when faces wind inwards.
     pub signed_volume: f64,
-    /// Centre of mass of the enclosed solid.
+    /// Centre of mass of the solid (of the surface for SM_BASIS_SURFACE).
     pub centre: [f64; 3],
     /// Second-order central moments: second[i][j] = ∫ (x_i - c_i)(x_j - c_j) dV (units^5),
     /// symmetric.
@@ -184,6 +201,8 @@ pub struct SmMoments {
     pub axes: [[f64; 3]; 3],
     /// Eigenvalues of `second`, decreasing, matching the rows of `axes`.
     pub eigenvalues: [f64; 3],
+    /// SM_BASIS_SURFACE: `volume` is the surface area and the moments are area integrals.
+    pub basis: SmMomentBasis,
 }
 
 /// Runs `f`, turning a panic into `SM_ERR_PANIC` so that no unwind reaches C.
@@ -305,7 +324,9 @@ unsafe fn mesh_input<T: Coord>(
     })
 }
 
-unsafe fn read_key<'a>(key: *const u8, key_length: usize) -> Result<&'a [u8], SmStatus> {
+/// Copies the key, so that no Rust reference into caller memory outlives the read (the caller
+/// may hand in overlapping buffers; only raw reads and writes touch them).
+unsafe fn read_key(key: *const u8, key_length: usize) -> Result<Vec<u8>, SmStatus> {
     if key_length > isize::MAX as usize {
         return Err(SM_ERR_BAD_COUNT);
     }
@@ -315,8 +336,8 @@ unsafe fn read_key<'a>(key: *const u8, key_length: usize) -> Result<&'a [u8], Sm
     if key.is_null() {
         return Err(SM_ERR_NULL_POINTER);
     }
-    // SAFETY: the caller guarantees `key_length` readable bytes; the key is only read.
-    Ok(unsafe { std::slice::from_raw_parts(key, key_length) })
+    // SAFETY: the caller guarantees `key_length` readable bytes.
+    Ok(unsafe { std::slice::from_raw_parts(key, key_length) }.to_vec())
 }
 
 unsafe fn read_params(params: *const SmParams) -> Params {
@@ -383,7 +404,7 @@ unsafe fn embed_impl<T: Coord>(
             .collect::<Result<_, _>>()?;
         let params = unsafe { read_params(params) };
         let mesh = Mesh::new(&input.positions, &input.triangles)?;
-        let marked = crate::embed(&mesh, key, &payload, &params)?;
+        let marked = crate::embed(&mesh, &key, &payload, &params)?;
         // Everything is computed and owned by now, so the output may alias the input.
         unsafe { write_positions(out_positions, vertex_positions_stride, &marked.positions) };
         if !out_report.is_null() {
@@ -407,7 +428,8 @@ unsafe fn embed_impl<T: Coord>(
 /// - `vertex_positions`: `vertex_count` records, `vertex_positions_stride` bytes apart
 ///   (>= 24, no alignment required), each starting with x, y, z as `double`, in any unit.
 /// - `indices`: `triangle_count` * 3 vertex indices, tightly packed, each < vertex_count.
-///   The mesh must be a closed solid (it must enclose a volume).
+///   The mesh should be a solid; open meshes are closed virtually for the alignment, and a
+///   sheet falls back to surface moments (see `SmMoments.basis`).
 /// - `key`: `key_length` (> 0) arbitrary secret bytes; detection needs the same key.
 /// - `payload`: `payload_bits` bytes, each 0 or 1; `payload_bits` must equal `params->bits`.
 /// - `params`: NULL for `sm_params_default`; detection needs the same parameters.
@@ -420,8 +442,8 @@ unsafe fn embed_impl<T: Coord>(
 /// Returns SM_OK, or SM_ERR_NULL_POINTER, SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH,
 /// SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE, SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME,
 /// SM_ERR_TOO_FEW_VERTICES, SM_ERR_CAPACITY, SM_ERR_PAYLOAD_LENGTH, SM_ERR_EMPTY_KEY,
-/// SM_ERR_INVALID_PARAMETER, SM_ERR_EIGEN_FAILURE, SM_ERR_PANIC; on failure nothing is
-/// written. The call takes seconds on meshes of tens of thousands of vertices and uses the
+/// SM_ERR_INVALID_PARAMETER, SM_ERR_EIGEN_FAILURE, SM_ERR_UNSTABLE, SM_ERR_PANIC; on failure
+/// nothing is written. The call takes seconds on meshes of tens of thousands of vertices and uses the
 /// library's internal worker threads. Thread safe: concurrent calls share no state (their
 /// output buffers must not overlap). No memory is retained after return.
 #[unsafe(no_mangle)]
@@ -528,7 +550,7 @@ unsafe fn detect_impl<T: Coord>(
             return Err(SM_ERR_BUFFER_TOO_SMALL);
         }
         let mesh = Mesh::new(&input.positions, &input.triangles)?;
-        let found = crate::detect(&mesh, key, &params)?;
+        let found = crate::detect(&mesh, &key, &params)?;
         for (i, (&b, &r)) in found.bits.iter().zip(&found.ratios).enumerate() {
             unsafe {
                 out_bits.add(i).write(b as u8);
@@ -548,7 +570,7 @@ unsafe fn detect_impl<T: Coord>(
 /// without the original.
 ///
 /// - mesh arguments and `key` as in `sm_embed` (the mesh may have been edited, but it must
-///   still be a closed solid);
+///   still be a solid);
 /// - `params`: NULL for `sm_params_default`; must equal the embedding parameters;
 /// - `bit_count`: the length, in elements, of `out_bits` and of `out_ratios`; at least
 ///   `params->bits`. Exactly `params->bits` elements are written, the rest are left alone;
@@ -662,15 +684,21 @@ unsafe fn moments_impl<T: Coord>(
             second: m.second,
             axes: f.axes,
             eigenvalues: f.eigenvalues,
+            basis: match m.basis {
+                MomentBasis::Volume => SmMomentBasis::SM_BASIS_VOLUME,
+                MomentBasis::Surface => SmMomentBasis::SM_BASIS_SURFACE,
+            },
         };
         unsafe { out.write_unaligned(moments) };
         Ok(())
     })
 }
 
-/// Volume moments and aligned frame of a closed triangle mesh with double-precision
-/// positions (mesh arguments as in `sm_embed`), written to `*out`. Cheap: linear in the
-/// triangle count.
+/// Volume moments and aligned frame of a triangle mesh with double-precision positions (mesh
+/// arguments as in `sm_embed`), written to `*out`: the alignment `sm_embed` and `sm_detect`
+/// use. Parts wound inside out are flipped, boundary loops are closed virtually by fans, and
+/// a mesh enclosing almost no volume gets surface moments (`out->basis`). Cheap: linear in
+/// the triangle count.
 ///
 /// Returns SM_OK, or SM_ERR_NULL_POINTER, SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH,
 /// SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE, SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME,
@@ -725,25 +753,30 @@ pub unsafe extern "C" fn sm_volume_moments_f32(
 /// not know, is safe to pass (unknown values give "unknown status"). Thread safe.
 #[unsafe(no_mangle)]
 pub extern "C" fn sm_status_message(status: c_int) -> *const c_char {
-    let s: &'static [u8] = match status {
-        0 => b"success\0",
-        1 => b"a required pointer is NULL\0",
-        2 => b"invalid count or stride, or count * stride overflows\0",
-        3 => b"a triangle refers to a vertex index out of range\0",
-        4 => b"a vertex coordinate is NaN or infinite\0",
-        5 => b"every triangle is degenerate (zero area)\0",
-        6 => b"the mesh encloses no volume; a closed solid is needed\0",
-        7 => b"the mesh has too few vertices for the requested bits\0",
-        8 => b"the mesh has fewer usable patches than requested bits\0",
-        9 => b"the payload length differs from params.bits\0",
-        10 => b"the key is empty\0",
-        11 => b"invalid parameter or payload value\0",
-        12 => b"the spectral decomposition of a patch did not converge\0",
-        13 => b"an output buffer is too small\0",
-        14 => b"the mesh has no vertices or no triangles\0",
-        15 => b"internal error (caught panic)\0",
-        _ => b"unknown status\0",
-    };
+    // Cannot panic; guarded all the same so that no export can unwind into C.
+    let s: &'static [u8] = catch_unwind(|| -> &'static [u8] {
+        match status {
+            0 => b"success\0",
+            1 => b"a required pointer is NULL\0",
+            2 => b"invalid count or stride, or count * stride overflows\0",
+            3 => b"a triangle refers to a vertex index out of range\0",
+            4 => b"a vertex coordinate is NaN or infinite\0",
+            5 => b"every triangle is degenerate (zero area)\0",
+            6 => b"the mesh encloses no volume; a closed solid is needed\0",
+            7 => b"the mesh has too few vertices for the requested bits\0",
+            8 => b"the mesh has fewer usable patches than requested bits\0",
+            9 => b"the payload length differs from params.bits\0",
+            10 => b"the key is empty\0",
+            11 => b"invalid parameter or payload value\0",
+            12 => b"the spectral decomposition of a patch did not converge\0",
+            13 => b"an output buffer is too small\0",
+            14 => b"the mesh has no vertices or no triangles\0",
+            15 => b"internal error (caught panic)\0",
+            16 => b"the watermark would not read back from the marked mesh\0",
+            _ => b"unknown status\0",
+        }
+    })
+    .unwrap_or(b"internal error (caught panic)\0");
     s.as_ptr() as *const c_char
 }
 
@@ -751,7 +784,8 @@ pub extern "C" fn sm_status_message(status: c_int) -> *const c_char {
 /// Thread safe.
 #[unsafe(no_mangle)]
 pub extern "C" fn sm_version() -> *const c_char {
-    concat!(env!("CARGO_PKG_VERSION"), "\0").as_ptr() as *const c_char
+    let v: &'static str = catch_unwind(|| concat!(env!("CARGO_PKG_VERSION"), "\0")).unwrap_or("\0");
+    v.as_ptr() as *const c_char
 }
 
 #[cfg(test)]
@@ -766,7 +800,7 @@ mod tests {
 
     #[test]
     fn every_status_has_a_message() {
-        for s in 0..=SM_ERR_PANIC as c_int {
+        for s in 0..=SM_ERR_UNSTABLE as c_int {
             let m = unsafe { std::ffi::CStr::from_ptr(sm_status_message(s)) };
             assert_ne!(m.to_str().unwrap(), "unknown status");
         }

@@ -18,7 +18,10 @@
 //! ```
 
 pub mod align;
+pub mod cho;
 mod error;
+#[cfg(feature = "eval")]
+pub mod eval;
 pub mod ffi;
 mod key;
 mod mesh;
@@ -27,9 +30,9 @@ pub mod segment;
 mod spectral;
 pub mod watermark;
 
-pub use align::{Frame, VolumeMoments, frame, volume_moments};
+pub use align::{Frame, MomentBasis, VolumeMoments, frame, volume_moments};
 pub use error::{Error, Result};
-pub use mesh::Mesh;
+pub use mesh::{Mesh, Topology};
 pub use params::Params;
 pub use segment::{Patch, Segmentation};
 pub use watermark::{Analysis, Detection, EmbedReport, Embedding, analyse, detect, embed};

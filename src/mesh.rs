@@ -34,18 +34,92 @@ impl Csr {
     }
 }
 
+/// How the mesh is put together, as the analysis sees it (see `Mesh::topology`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Topology {
+    /// Connected parts (through shared, welded vertices).
+    pub parts: usize,
+    /// Boundary loops (connected sets of edges used by one face): 0 for a closed mesh.
+    pub boundary_loops: usize,
+    pub boundary_edges: usize,
+    /// Edges used by more than two faces.
+    pub non_manifold_edges: usize,
+    /// Vertices at exactly the position of an earlier vertex, welded for the adjacency.
+    pub welded_duplicates: usize,
+    /// Vertices no face uses (ignored by the analysis, never moved).
+    pub isolated_vertices: usize,
+    /// Faces with a repeated vertex or zero area (no area, no moments).
+    pub degenerate_faces: usize,
+}
+
+/// A boundary edge a→b as wound in its face, with its part and boundary loop.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct BoundaryEdge {
+    pub a: u32,
+    pub b: u32,
+    pub part: u32,
+    pub lp: u32,
+}
+
 /// A triangle mesh checked once: every index in range, every coordinate finite, at least one
 /// triangle with non-zero area. Positions are f64 xyz, triangles are u32 vertex triples.
+///
+/// Coincident vertices are welded for the analysis (the surface is not torn apart where a file
+/// splits vertices for normals or UVs); the file's vertices are all kept and welded copies
+/// always move together.
 #[derive(Debug, Clone)]
 pub struct Mesh<'a> {
     positions: &'a [[f64; 3]],
     triangles: &'a [[u32; 3]],
+    /// Representative (lowest index at the same position) of each vertex.
+    pub(crate) rep: Vec<u32>,
+    /// Triangles over representatives.
+    pub(crate) welded: Vec<[u32; 3]>,
+    /// True for representatives that some face uses: the vertices the analysis works on.
+    pub(crate) in_use: Vec<bool>,
+    /// Part of each face.
+    pub(crate) face_part: Vec<u32>,
+    pub(crate) boundary: Vec<BoundaryEdge>,
     pub(crate) vertex_faces: Csr,
     pub(crate) neighbours: Csr,
+    topology: Topology,
+}
+
+fn find(parent: &mut [u32], mut x: u32) -> u32 {
+    while parent[x as usize] != x {
+        parent[x as usize] = parent[parent[x as usize] as usize];
+        x = parent[x as usize];
+    }
+    x
+}
+
+fn union(parent: &mut [u32], a: u32, b: u32) {
+    let (ra, rb) = (find(parent, a), find(parent, b));
+    if ra != rb {
+        // The smaller root wins, so labels do not depend on the order of unions.
+        let (lo, hi) = (ra.min(rb), ra.max(rb));
+        parent[hi as usize] = lo;
+    }
+}
+
+/// Dense labels 0.. for the roots of `parent` over `items`, in order of first appearance.
+fn compact(parent: &mut [u32], items: impl Iterator<Item = u32>) -> (Vec<u32>, usize) {
+    let mut id = vec![u32::MAX; parent.len()];
+    let mut labels = Vec::new();
+    let mut count = 0;
+    for x in items {
+        let r = find(parent, x) as usize;
+        if id[r] == u32::MAX {
+            id[r] = count;
+            count += 1;
+        }
+        labels.push(id[r]);
+    }
+    (labels, count as usize)
 }
 
 impl<'a> Mesh<'a> {
-    /// Validates the buffers and builds the vertex-face and vertex-vertex adjacency.
+    /// Validates the buffers and builds the adjacency, parts and boundary loops.
     pub fn new(positions: &'a [[f64; 3]], triangles: &'a [[u32; 3]]) -> Result<Mesh<'a>> {
         if positions.is_empty() || triangles.is_empty() {
             return Err(Error::EmptyMesh {
@@ -69,13 +143,45 @@ impl<'a> Mesh<'a> {
                 }
             }
         }
-        let any_area = triangles.iter().any(|t| triangle_area(positions, t) > 0.0);
-        if !any_area {
+        let degenerate_faces = triangles
+            .iter()
+            .filter(|t| !(triangle_area(positions, t) > 0.0))
+            .count();
+        if degenerate_faces == triangles.len() {
             return Err(Error::Degenerate);
         }
+
+        let mut first_at = std::collections::HashMap::with_capacity(n);
+        // +0.0 folds -0.0 into 0.0: the same point either way.
+        let rep: Vec<u32> = (0..n)
+            .map(|v| {
+                *first_at
+                    .entry(positions[v].map(|c| (c + 0.0).to_bits()))
+                    .or_insert(v as u32)
+            })
+            .collect();
+        let welded_duplicates = rep
+            .iter()
+            .enumerate()
+            .filter(|&(v, &r)| r as usize != v)
+            .count();
+        let welded: Vec<[u32; 3]> = triangles
+            .iter()
+            .map(|t| t.map(|i| rep[i as usize]))
+            .collect();
+        let mut in_use = vec![false; n];
+        for t in &welded {
+            for &i in t {
+                in_use[i as usize] = true;
+            }
+        }
+        let isolated_vertices = (0..n)
+            .filter(|&v| rep[v] as usize == v && !in_use[v])
+            .count();
+
         let vertex_faces = Csr::from_pairs(
             n,
-            triangles.iter().enumerate().flat_map(|(f, t)| {
+            welded.iter().enumerate().flat_map(|(f, t)| {
                 // A vertex repeated in a degenerate face is listed once.
                 let [a, b, c] = *t;
                 let f = f as u32;
@@ -88,7 +194,7 @@ impl<'a> Mesh<'a> {
                     .map(|(_, p)| p)
             }),
         );
-        let edges = triangles.iter().flat_map(|t| {
+        let edges = welded.iter().flat_map(|t| {
             let [a, b, c] = *t;
             [(a, b), (b, a), (b, c), (c, b), (c, a), (a, c)]
                 .into_iter()
@@ -96,11 +202,72 @@ impl<'a> Mesh<'a> {
         });
         let mut neighbours = Csr::from_pairs(n, edges);
         dedup_rows(&mut neighbours);
+
+        // Parts: faces connected through shared vertices.
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        for t in &welded {
+            union(&mut parent, t[0], t[1]);
+            union(&mut parent, t[1], t[2]);
+        }
+        let (face_part, parts) = compact(&mut parent, welded.iter().map(|t| t[0]));
+
+        // Boundary: undirected edges used by exactly one face, kept in that face's winding.
+        let mut uses: std::collections::HashMap<(u32, u32), (u32, u32, u32)> =
+            std::collections::HashMap::new();
+        for (f, t) in welded.iter().enumerate() {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                if a != b {
+                    let e = uses.entry((a.min(b), a.max(b))).or_insert((0, 0, 0));
+                    e.0 += 1;
+                    if e.0 == 1 {
+                        (e.1, e.2) = (a, f as u32);
+                    }
+                }
+            }
+        }
+        let non_manifold_edges = uses.values().filter(|u| u.0 > 2).count();
+        let mut open: Vec<(u32, u32, u32)> = uses
+            .iter()
+            .filter(|(_, u)| u.0 == 1)
+            .map(|(&(lo, hi), &(_, a, f))| if a == lo { (lo, hi, f) } else { (hi, lo, f) })
+            .collect();
+        open.sort_unstable();
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        for &(a, b, _) in &open {
+            union(&mut parent, a, b);
+        }
+        let (loops, boundary_loops) = compact(&mut parent, open.iter().map(|e| e.0));
+        let boundary = open
+            .iter()
+            .zip(loops)
+            .map(|(&(a, b, f), lp)| BoundaryEdge {
+                a,
+                b,
+                part: face_part[f as usize],
+                lp,
+            })
+            .collect::<Vec<_>>();
+        let topology = Topology {
+            parts,
+            boundary_loops,
+            boundary_edges: boundary.len(),
+            non_manifold_edges,
+            welded_duplicates,
+            isolated_vertices,
+            degenerate_faces,
+        };
         Ok(Mesh {
             positions,
             triangles,
+            rep,
+            welded,
+            in_use,
+            face_part,
+            boundary,
             vertex_faces,
             neighbours,
+            topology,
         })
     }
 
@@ -118,6 +285,20 @@ impl<'a> Mesh<'a> {
 
     pub fn triangle_count(&self) -> usize {
         self.triangles.len()
+    }
+
+    /// Parts, holes, non-manifold edges, welded duplicates, isolated vertices, degenerate faces.
+    pub fn topology(&self) -> Topology {
+        self.topology
+    }
+
+    /// Gives welded copies the position of their representative (after moving the latter).
+    pub(crate) fn sync_welded(&self, positions: &mut [[f64; 3]]) {
+        for (v, &r) in self.rep.iter().enumerate() {
+            if r as usize != v {
+                positions[v] = positions[r as usize];
+            }
+        }
     }
 }
 

@@ -138,21 +138,24 @@ pub(crate) fn segment(
     let n = positions.len();
     let smooth = low_pass(mesh, positions, sp.smoothing);
     let local: Vec<[f64; 3]> = smooth.iter().map(|&p| frame.to_local(p)).collect();
-    let tris = mesh.triangles();
+    // Welded triangles: duplicates of a vertex are one vertex for the sweep.
+    let tris = &mesh.welded;
     let tri_local = |f: usize| tris[f].map(|i| local[i as usize]);
 
     // Eq. 5: the trimming planes along w1.
     let (mut xmin, mut xmax) = (f64::INFINITY, f64::NEG_INFINITY);
-    for p in &local {
+    for (p, _) in local.iter().zip(&mesh.in_use).filter(|(_, u)| **u) {
         xmin = xmin.min(p[0]);
         xmax = xmax.max(p[0]);
     }
     let b_min = (xmax - xmin) * sp.alpha + xmin;
     let b_max = (xmax - xmin) * (1.0 - sp.alpha) + xmin;
     // Eq. 6: the trimmed object O_T.
+    // Eq. 6: the trimmed object O_T; welded copies and vertices no face uses take no part.
     let trimmed: Vec<bool> = local
         .iter()
-        .map(|p| p[0] >= b_min && p[0] < b_max)
+        .zip(&mesh.in_use)
+        .map(|(p, &used)| used && p[0] >= b_min && p[0] < b_max)
         .collect();
     let trimmed_area: f64 = (0..tris.len())
         .map(|f| {
@@ -270,7 +273,8 @@ pub(crate) fn segment(
         })
         .collect();
     for v in 0..n {
-        if labels[v] >= 0 {
+        // Only representatives enter a patch: the spectral graph is over welded vertices.
+        if labels[v] >= 0 && mesh.rep[v] as usize == v {
             patches[labels[v] as usize].vertices.push(v as u32);
         }
     }
@@ -279,6 +283,10 @@ pub(crate) fn segment(
         if patch.vertices.len() < sp.min_patch_vertices {
             patch.usable = false;
         }
+    }
+    for v in 0..n {
+        // Welded copies carry their representative's label.
+        labels[v] = labels[mesh.rep[v] as usize];
     }
     Segmentation {
         patches,

@@ -118,7 +118,7 @@ fn analyse_with(
     ks: &KeySchedule,
     params: &Params,
 ) -> Result<Analysis> {
-    let frame = align::frame_of(positions, mesh.triangles())?;
+    let frame = align::frame_of(mesh, positions)?;
     let sp = SegmentParams {
         alpha: params.alpha.unwrap_or(ks.alpha),
         layers: params.layers,
@@ -291,6 +291,19 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
             }
             if fixed || round == params.max_iterations {
                 let (min_margin, positions, ratios, iterations) = best.expect("set above");
+                // Never a silent wrong answer: if even the best round does not read back,
+                // refuse rather than hand out a mesh whose payload is lost.
+                let wrong = carried
+                    .iter()
+                    .zip(&ratios)
+                    .filter(|&(&b, &r)| b != (r > params.threshold))
+                    .count();
+                if wrong > 0 {
+                    return Err(Error::Unstable {
+                        wrong,
+                        bits: params.bits,
+                    });
+                }
                 return Ok(Embedding {
                     positions,
                     report: EmbedReport {
@@ -309,6 +322,7 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
             let k = if bit { params.strength } else { 1.0 };
             apply(&mut current, &an.segmentation.patches[c].vertices, m, k);
         }
+        mesh.sync_welded(&mut current);
         previous = Some(sets);
     }
     unreachable!("the loop returns at round max_iterations (capacity {capacity})")

@@ -227,14 +227,23 @@ fn mirrored_mesh_still_gets_a_right_handed_frame_with_positive_third_moments() {
 }
 
 #[test]
-fn flat_sheet_is_refused_as_having_no_volume() {
+fn flat_sheet_falls_back_to_surface_moments() {
+    // A unit square in z = 0: no volume, so area moments define the frame.
     let p = vec![
         [0.0, 0.0, 0.0],
-        [1.0, 0.0, 0.0],
+        [2.0, 0.0, 0.0],
         [0.0, 1.0, 0.0],
-        [1.0, 1.0, 0.0],
+        [2.0, 1.0, 0.0],
     ];
     let t = vec![[0, 1, 2], [1, 3, 2]];
     let mesh = Mesh::new(&p, &t).unwrap();
-    assert!(matches!(volume_moments(&mesh), Err(Error::NoVolume { .. })));
+    let m = volume_moments(&mesh).unwrap();
+    assert_eq!(m.basis, spectralmark::MomentBasis::Surface);
+    assert!((m.volume - 2.0).abs() < 1e-12, "area {}", m.volume);
+    assert!((m.centre[0] - 1.0).abs() < 1e-12 && (m.centre[1] - 0.5).abs() < 1e-12);
+    // ∫ (x - 1)² dA over [0,2]x[0,1] = 2/3; ∫ (y - 1/2)² dA = 1/6.
+    assert!((m.second[0][0] - 2.0 / 3.0).abs() < 1e-12, "{:?}", m.second);
+    assert!((m.second[1][1] - 1.0 / 6.0).abs() < 1e-12);
+    let f = frame(&mesh).unwrap();
+    assert!((f.axes[0][0].abs() - 1.0).abs() < 1e-12 && (f.axes[2][2].abs() - 1.0).abs() < 1e-12);
 }

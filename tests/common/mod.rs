@@ -130,3 +130,57 @@ pub fn similarity_and_shuffle(
     }
     (np, nt)
 }
+
+/// UV ellipsoid with semi-axes (a, b, c), `rings` x `segs` quads, wound outwards.
+pub fn ellipsoid(
+    a: f64,
+    b: f64,
+    c: f64,
+    rings: usize,
+    segs: usize,
+) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+    use std::f64::consts::PI;
+    let mut p = vec![[0.0, 0.0, c]];
+    for i in 1..rings {
+        let th = PI * i as f64 / rings as f64;
+        for j in 0..segs {
+            let ph = 2.0 * PI * j as f64 / segs as f64;
+            p.push([
+                a * th.sin() * ph.cos(),
+                b * th.sin() * ph.sin(),
+                c * th.cos(),
+            ]);
+        }
+    }
+    p.push([0.0, 0.0, -c]);
+    let id = |i: usize, j: usize| (1 + (i - 1) * segs + j % segs) as u32;
+    let mut t = Vec::new();
+    for j in 0..segs {
+        t.push([0, id(1, j), id(1, j + 1)]);
+        t.push([(p.len() - 1) as u32, id(rings - 1, j + 1), id(rings - 1, j)]);
+    }
+    for i in 1..rings - 1 {
+        for j in 0..segs {
+            t.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+            t.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+        }
+    }
+    (p, t)
+}
+
+/// Appends mesh `b` to mesh `a`.
+pub fn merge(a: &mut (Vec<[f64; 3]>, Vec<[u32; 3]>), b: &(Vec<[f64; 3]>, Vec<[u32; 3]>)) {
+    let base = a.0.len() as u32;
+    a.0.extend_from_slice(&b.0);
+    a.1.extend(b.1.iter().map(|t| t.map(|i| i + base)));
+}
+
+/// Moves every vertex by a deterministic pseudo-random amount up to `amp` per coordinate.
+pub fn roughen(p: &mut [[f64; 3]], amp: f64, seed: u64) {
+    let mut r = Rng(seed);
+    for v in p {
+        for c in v.iter_mut() {
+            *c += amp * (2.0 * r.uniform() - 1.0);
+        }
+    }
+}
