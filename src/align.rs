@@ -287,16 +287,6 @@ fn moments_with_signs(mesh: &Mesh, p: &[[f64; 3]]) -> Result<(VolumeMoments, Vec
     Ok((m, signs))
 }
 
-/// Moments of moved `positions` on the connectivity of `mesh`.
-pub(crate) fn moments_at(mesh: &Mesh, positions: &[[f64; 3]]) -> Result<VolumeMoments> {
-    moments_with_signs(mesh, positions).map(|(m, _)| m)
-}
-
-/// Moments of raw buffers (validated and analysed on the spot).
-pub(crate) fn moments_of(positions: &[[f64; 3]], triangles: &[[u32; 3]]) -> Result<VolumeMoments> {
-    moments_at(&Mesh::new(positions, triangles)?, positions)
-}
-
 /// Eq. 4 and the uniqueness constraints of section 2.
 pub fn frame(mesh: &Mesh) -> Result<Frame> {
     frame_of(mesh, mesh.positions())

@@ -439,56 +439,39 @@ fn inspect(input: &str, key: Option<&str>, method: &MethodArgs) -> Result<(), Fa
         file.polygons,
         t.len()
     );
-    let mut edges: std::collections::HashMap<(u32, u32), u32> = std::collections::HashMap::new();
-    let mut degenerate = 0;
-    for f in t {
-        if f[0] == f[1] || f[1] == f[2] || f[0] == f[2] {
-            degenerate += 1;
-            continue;
-        }
-        for k in 0..3 {
-            let (a, b) = (f[k], f[(k + 1) % 3]);
-            *edges.entry((a.min(b), a.max(b))).or_default() += 1;
-        }
-    }
-    let boundary = edges.values().filter(|&&c| c == 1).count();
-    let non_manifold = edges.values().filter(|&&c| c > 2).count();
-    let mut used = vec![false; p.len()];
-    for f in t {
-        for &i in f {
-            if (i as usize) < used.len() {
-                used[i as usize] = true;
-            }
-        }
-    }
-    let isolated = used.iter().filter(|u| !**u).count();
-    println!(
-        "edges       {} ({boundary} boundary, {non_manifold} non-manifold)",
-        edges.len()
-    );
+    let mesh = Mesh::new(p, t).map_err(lib(input))?;
+    let topo = mesh.topology();
+    println!("parts       {}", topo.parts);
     println!(
         "closed      {}",
-        if boundary == 0 && non_manifold == 0 {
-            "yes"
+        if topo.boundary_edges == 0 {
+            "yes".to_string()
         } else {
-            "no"
+            format!(
+                "no: {} boundary loops ({} edges), closed virtually by fans for the moments",
+                topo.boundary_loops, topo.boundary_edges
+            )
         }
     );
     println!(
         "manifold    {}",
-        if non_manifold == 0 {
-            "yes (edges)"
+        if topo.non_manifold_edges == 0 {
+            "yes (edges)".to_string()
         } else {
-            "no"
+            format!(
+                "no: {} edges with more than two faces (analysed as they are)",
+                topo.non_manifold_edges
+            )
         }
     );
-    println!("degenerate  {degenerate} faces; isolated vertices {isolated}");
-    if boundary > 0 {
-        println!(
-            "note        open mesh: its volume moments depend on the origin, so the frame (and the watermark) change with a translation"
-        );
-    }
-    let mesh = Mesh::new(p, t).map_err(lib(input))?;
+    println!(
+        "duplicates  {} vertices coincide with an earlier one (welded for the analysis, moved together)",
+        topo.welded_duplicates
+    );
+    println!(
+        "degenerate  {} faces (no area, no moments); isolated vertices {} (never moved)",
+        topo.degenerate_faces, topo.isolated_vertices
+    );
     let m = spectralmark::volume_moments(&mesh).map_err(lib(input))?;
     println!(
         "volume      {:.6e}{}",
@@ -601,6 +584,12 @@ fn demo(path: &str, output: &str, progress: &Progress) -> Result<(), Fail> {
 }
 
 fn main() -> ExitCode {
+    // A closed pipe (`spectralmark inspect x.obj | head`) ends the tool quietly, as for any
+    // Unix filter, instead of a panic on the next print.
+    // SAFETY: restoring the default disposition of one signal before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     if cli.threads > 0 {
         if let Err(e) = rayon::ThreadPoolBuilder::new()
