@@ -580,6 +580,45 @@ fn demo(path: &str, output: &str, progress: &Progress) -> Result<(), Fail> {
             msg: format!("{errors} bit errors without any attack"),
         });
     }
+    use spectralmark::eval::attacks::{Attack, SMOOTH_LAMBDA};
+    let attacks = [
+        Attack::Similarity,
+        Attack::Reorder,
+        Attack::Noise(0.001),
+        Attack::Noise(0.003),
+        Attack::Quantize(10),
+        Attack::Quantize(8),
+        Attack::Smooth {
+            lambda: SMOOTH_LAMBDA,
+            iterations: 5,
+        },
+        Attack::Simplify(0.9),
+    ];
+    println!();
+    println!(
+        "{:<34} {:>10} {:>8}",
+        "attack (then blind detection)", "bit errors", "BER"
+    );
+    for (i, attack) in attacks.iter().enumerate() {
+        progress.step(&format!("attack: {attack}"));
+        let (q, u) = attack.apply(&out.positions, &file.triangles, 1000 + i as u64);
+        let row = Mesh::new(&q, &u).map_err(|e| e.to_string()).and_then(|am| {
+            spectralmark::detect(&am, key.as_bytes(), &params).map_err(|e| e.to_string())
+        });
+        progress.done();
+        match row {
+            Ok(d) => {
+                let e = bit_errors(&bits, &d.bits);
+                let count = format!("{e} / {}", bits.len());
+                println!(
+                    "{:<34} {count:>10} {:>8.3}",
+                    attack.to_string(),
+                    e as f64 / bits.len() as f64
+                );
+            }
+            Err(e) => println!("{:<34} {:>10} ({e})", attack.to_string(), "-"),
+        }
+    }
     Ok(())
 }
 
