@@ -1,0 +1,510 @@
+//! Seeded attacks of the 3D mesh watermarking benchmark of Wang, Lavoué, Denis, Baskurt, He
+//! (SMI 2010): noise, smoothing, quantisation, simplification, similarity transform,
+//! re-ordering, cropping and subdivision.
+//!
+//! Every attack is a pure function of the positions, the triangles, its level and a seed; the
+//! same inputs give bit-identical outputs. Attacks that keep the connectivity return the
+//! triangles unchanged.
+
+use rand_chacha::ChaCha20Rng;
+use rand_chacha::rand_core::{Rng, SeedableRng};
+use std::collections::HashMap;
+use std::fmt;
+
+type Positions = Vec<[f64; 3]>;
+type Triangles = Vec<[u32; 3]>;
+
+/// One attack at one level.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Attack {
+    /// Additive noise, uniform in [-a, a] per coordinate; the level is a as a fraction of the
+    /// mean distance from the vertices to their centroid (0.001 = 0.10 %).
+    Noise(f64),
+    /// Uniform umbrella smoothing v += λ (mean of neighbours − v), `iterations` times.
+    Smooth { lambda: f64, iterations: usize },
+    /// Coordinate quantisation to this many bits per axis over the bounding box.
+    Quantize(u32),
+    /// Quadric edge-collapse simplification (meshoptimizer) keeping this fraction of faces.
+    Simplify(f64),
+    /// Random rotation, translation and uniform scale.
+    Similarity,
+    /// Random re-ordering of vertices, faces and the corners within each face.
+    Reorder,
+    /// Removal of this fraction of the surface area from one side, along a random direction.
+    Crop(f64),
+    /// One step of midpoint subdivision (each triangle into 4).
+    Subdivide,
+}
+
+/// λ of the benchmark's smoothing levels.
+pub const SMOOTH_LAMBDA: f64 = 0.1;
+
+impl Attack {
+    /// Applies the attack; `seed` drives every random choice.
+    pub fn apply(&self, pos: &[[f64; 3]], tris: &[[u32; 3]], seed: u64) -> (Positions, Triangles) {
+        match *self {
+            Attack::Noise(a) => (noise(pos, a, seed), tris.to_vec()),
+            Attack::Smooth { lambda, iterations } => {
+                (smooth(pos, tris, lambda, iterations), tris.to_vec())
+            }
+            Attack::Quantize(b) => (quantize(pos, b), tris.to_vec()),
+            Attack::Simplify(keep) => simplify(pos, tris, keep),
+            Attack::Similarity => (random_similarity(seed).apply_all(pos), tris.to_vec()),
+            Attack::Reorder => reorder(pos, tris, seed),
+            Attack::Crop(fraction) => crop(pos, tris, fraction, seed),
+            Attack::Subdivide => subdivide(pos, tris),
+        }
+    }
+
+    /// The attack family, e.g. "noise" (one line per family in plots).
+    pub fn family(&self) -> &'static str {
+        match self {
+            Attack::Noise(_) => "noise",
+            Attack::Smooth { .. } => "smoothing",
+            Attack::Quantize(_) => "quantisation",
+            Attack::Simplify(_) => "simplification",
+            Attack::Similarity => "similarity",
+            Attack::Reorder => "reordering",
+            Attack::Crop(_) => "cropping",
+            Attack::Subdivide => "subdivision",
+        }
+    }
+
+    /// The level as a number for the x axis of a robustness plot: noise amplitude in %,
+    /// smoothing iterations, quantisation bits (fewer is stronger), % of faces removed by
+    /// simplification, % of area cropped; 0 for the attacks without a level.
+    pub fn strength(&self) -> f64 {
+        match *self {
+            Attack::Noise(a) => 100.0 * a,
+            Attack::Smooth { iterations, .. } => iterations as f64,
+            Attack::Quantize(b) => b as f64,
+            Attack::Simplify(keep) => 100.0 * (1.0 - keep),
+            Attack::Crop(f) => 100.0 * f,
+            Attack::Similarity | Attack::Reorder | Attack::Subdivide => 0.0,
+        }
+    }
+
+    /// The level alone, e.g. "0.10 %", "10 it", "8 bits", "70 %".
+    pub fn level_label(&self) -> String {
+        match *self {
+            Attack::Noise(a) => format!("{:.2} %", 100.0 * a),
+            Attack::Smooth { lambda, iterations } => format!("λ={lambda} {iterations} it"),
+            Attack::Quantize(b) => format!("{b} bits"),
+            Attack::Simplify(keep) => format!("{:.0} % faces kept", 100.0 * keep),
+            Attack::Crop(f) => format!("{:.0} % removed", 100.0 * f),
+            Attack::Similarity => "random".into(),
+            Attack::Reorder => "random".into(),
+            Attack::Subdivide => "midpoint, 1 step".into(),
+        }
+    }
+
+    /// The standard levels of the benchmark.
+    pub fn standard() -> Vec<Attack> {
+        let mut v = Vec::new();
+        for a in [0.0005, 0.001, 0.003, 0.005] {
+            v.push(Attack::Noise(a));
+        }
+        for iterations in [5, 10, 30, 50] {
+            v.push(Attack::Smooth {
+                lambda: SMOOTH_LAMBDA,
+                iterations,
+            });
+        }
+        for b in (7..=11).rev() {
+            v.push(Attack::Quantize(b));
+        }
+        for keep in [0.9, 0.7, 0.5, 0.3, 0.1] {
+            v.push(Attack::Simplify(keep));
+        }
+        v.push(Attack::Similarity);
+        v.push(Attack::Reorder);
+        for f in [0.1, 0.3, 0.5] {
+            v.push(Attack::Crop(f));
+        }
+        v.push(Attack::Subdivide);
+        v
+    }
+}
+
+impl fmt::Display for Attack {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} {}", self.family(), self.level_label())
+    }
+}
+
+/// The standard levels as (family, level label, attack).
+pub fn standard_attacks() -> Vec<(&'static str, String, Attack)> {
+    Attack::standard()
+        .into_iter()
+        .map(|a| (a.family(), a.level_label(), a))
+        .collect()
+}
+
+fn rng(seed: u64, label: u64) -> ChaCha20Rng {
+    ChaCha20Rng::seed_from_u64(seed ^ label.wrapping_mul(0x9E37_79B9_7F4A_7C15))
+}
+
+fn uniform(r: &mut ChaCha20Rng) -> f64 {
+    (r.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+}
+
+fn normal(r: &mut ChaCha20Rng) -> f64 {
+    let (u, v) = (uniform(r).max(1e-300), uniform(r));
+    (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
+}
+
+fn shuffle<T>(r: &mut ChaCha20Rng, v: &mut [T]) {
+    for i in (1..v.len()).rev() {
+        v.swap(i, (r.next_u64() % (i as u64 + 1)) as usize);
+    }
+}
+
+/// Mean of the vertex positions.
+pub fn centroid(pos: &[[f64; 3]]) -> [f64; 3] {
+    let mut s = [0.0; 3];
+    for p in pos {
+        for k in 0..3 {
+            s[k] += p[k];
+        }
+    }
+    s.map(|x| x / pos.len().max(1) as f64)
+}
+
+/// Mean distance from the vertices to their centroid: the unit of the noise levels.
+pub fn mean_centroid_distance(pos: &[[f64; 3]]) -> f64 {
+    let c = centroid(pos);
+    pos.iter().map(|p| dist(*p, c)).sum::<f64>() / pos.len().max(1) as f64
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// Additive noise, uniform in [-a, a] per coordinate, a = `fraction` × mean distance to the
+/// centroid.
+pub fn noise(pos: &[[f64; 3]], fraction: f64, seed: u64) -> Positions {
+    let a = fraction * mean_centroid_distance(pos);
+    let mut r = rng(seed, 1);
+    pos.iter()
+        .map(|p| p.map(|x| x + a * (2.0 * uniform(&mut r) - 1.0)))
+        .collect()
+}
+
+/// Sorted, deduplicated neighbours of every vertex (compressed rows).
+fn neighbours(n: usize, tris: &[[u32; 3]]) -> (Vec<usize>, Vec<u32>) {
+    let mut rows: Vec<Vec<u32>> = vec![Vec::new(); n];
+    for t in tris {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            if a != b {
+                rows[a as usize].push(b);
+                rows[b as usize].push(a);
+            }
+        }
+    }
+    let mut offsets = Vec::with_capacity(n + 1);
+    let mut items = Vec::new();
+    offsets.push(0);
+    for mut r in rows {
+        r.sort_unstable();
+        r.dedup();
+        items.extend_from_slice(&r);
+        offsets.push(items.len());
+    }
+    (offsets, items)
+}
+
+/// Uniform (umbrella) Laplacian smoothing: v += λ (mean of neighbours − v), Jacobi-style
+/// (every step reads the previous positions). Isolated vertices stay put.
+pub fn smooth(pos: &[[f64; 3]], tris: &[[u32; 3]], lambda: f64, iterations: usize) -> Positions {
+    let (off, nb) = neighbours(pos.len(), tris);
+    let mut cur = pos.to_vec();
+    let mut next = cur.clone();
+    for _ in 0..iterations {
+        for i in 0..cur.len() {
+            let row = &nb[off[i]..off[i + 1]];
+            if row.is_empty() {
+                next[i] = cur[i];
+                continue;
+            }
+            let mut m = [0.0; 3];
+            for &j in row {
+                for k in 0..3 {
+                    m[k] += cur[j as usize][k];
+                }
+            }
+            let inv = 1.0 / row.len() as f64;
+            for k in 0..3 {
+                next[i][k] = cur[i][k] + lambda * (m[k] * inv - cur[i][k]);
+            }
+        }
+        std::mem::swap(&mut cur, &mut next);
+    }
+    cur
+}
+
+/// Axis-aligned bounding box (min, max).
+pub fn bounding_box(pos: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in pos {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    (lo, hi)
+}
+
+/// Quantisation to `bits` bits per axis: 2^bits evenly spaced levels spanning the bounding box
+/// on each axis, every coordinate rounded to the nearest.
+pub fn quantize(pos: &[[f64; 3]], bits: u32) -> Positions {
+    let (lo, hi) = bounding_box(pos);
+    let steps = ((1u64 << bits.min(52)) - 1) as f64;
+    pos.iter()
+        .map(|p| {
+            let mut o = *p;
+            for k in 0..3 {
+                let w = hi[k] - lo[k];
+                if w > 0.0 {
+                    let q = ((p[k] - lo[k]) / w * steps).round();
+                    o[k] = lo[k] + q * w / steps;
+                }
+            }
+            o
+        })
+        .collect()
+}
+
+/// Drops unused vertices (keeping the order of the others) and renumbers the triangles.
+pub fn compact(pos: &[[f64; 3]], tris: &[[u32; 3]]) -> (Positions, Triangles) {
+    let mut map = vec![u32::MAX; pos.len()];
+    for t in tris {
+        for &i in t {
+            map[i as usize] = 0;
+        }
+    }
+    let mut out = Vec::new();
+    for (i, m) in map.iter_mut().enumerate() {
+        if *m == 0 {
+            *m = out.len() as u32;
+            out.push(pos[i]);
+        }
+    }
+    let tris = tris.iter().map(|t| t.map(|i| map[i as usize])).collect();
+    (out, tris)
+}
+
+/// Quadric edge-collapse simplification by meshoptimizer (`meshopt::simplify`), aiming at
+/// `keep` × the face count, with no error limit. Collapses move no vertex (the survivors keep
+/// their f64 positions); unused vertices are dropped afterwards.
+pub fn simplify(pos: &[[f64; 3]], tris: &[[u32; 3]], keep: f64) -> (Positions, Triangles) {
+    let target = ((keep.clamp(0.0, 1.0) * tris.len() as f64).round() as usize).max(1);
+    if target >= tris.len() {
+        return compact(pos, tris);
+    }
+    // meshoptimizer works in f32: centre and scale first so that the rounding is uniform.
+    let (lo, hi) = bounding_box(pos);
+    let c = [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k]));
+    let s = (0..3)
+        .map(|k| hi[k] - lo[k])
+        .fold(0.0, f64::max)
+        .max(1e-300);
+    let p32: Vec<[f32; 3]> = pos
+        .iter()
+        .map(|p| [0, 1, 2].map(|k| ((p[k] - c[k]) / s) as f32))
+        .collect();
+    let indices: Vec<u32> = tris.iter().flatten().copied().collect();
+    let out = meshopt::simplify_decoder(
+        &indices,
+        &p32,
+        target * 3,
+        f32::MAX,
+        meshopt::SimplifyOptions::None,
+        None,
+    );
+    let tris: Vec<[u32; 3]> = out.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    compact(pos, &tris)
+}
+
+/// A similarity transform x ↦ s R x + t.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Similarity {
+    pub rotation: [[f64; 3]; 3],
+    pub scale: f64,
+    pub translation: [f64; 3],
+}
+
+impl Similarity {
+    pub fn apply(&self, p: [f64; 3]) -> [f64; 3] {
+        let r = &self.rotation;
+        [0, 1, 2].map(|i| {
+            self.scale * (r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2]) + self.translation[i]
+        })
+    }
+
+    pub fn apply_all(&self, pos: &[[f64; 3]]) -> Positions {
+        pos.iter().map(|&p| self.apply(p)).collect()
+    }
+}
+
+/// A uniformly random rotation (random unit quaternion), a scale in [0.5, 2) (log-uniform)
+/// and a translation with standard normal components.
+pub fn random_similarity(seed: u64) -> Similarity {
+    let mut r = rng(seed, 2);
+    let q: Vec<f64> = (0..4).map(|_| normal(&mut r)).collect();
+    let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let (w, x, y, z) = (q[0] / n, q[1] / n, q[2] / n, q[3] / n);
+    let rotation = [
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - w * z),
+            2.0 * (x * z + w * y),
+        ],
+        [
+            2.0 * (x * y + w * z),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - w * x),
+        ],
+        [
+            2.0 * (x * z - w * y),
+            2.0 * (y * z + w * x),
+            1.0 - 2.0 * (x * x + y * y),
+        ],
+    ];
+    let scale = 2f64.powf(2.0 * uniform(&mut r) - 1.0);
+    let translation = [normal(&mut r), normal(&mut r), normal(&mut r)];
+    Similarity {
+        rotation,
+        scale,
+        translation,
+    }
+}
+
+/// Random permutation of the vertices and of the faces, and a random cyclic rotation of the
+/// corners of each face (orientation kept). Positions are copied exactly.
+pub fn reorder(pos: &[[f64; 3]], tris: &[[u32; 3]], seed: u64) -> (Positions, Triangles) {
+    let mut r = rng(seed, 3);
+    let mut perm: Vec<usize> = (0..pos.len()).collect();
+    shuffle(&mut r, &mut perm);
+    let mut new_index = vec![0u32; pos.len()];
+    let mut np = vec![[0.0; 3]; pos.len()];
+    for (new, &old) in perm.iter().enumerate() {
+        new_index[old] = new as u32;
+        np[new] = pos[old];
+    }
+    let mut nt: Vec<[u32; 3]> = tris
+        .iter()
+        .map(|f| {
+            let f = f.map(|i| new_index[i as usize]);
+            match r.next_u64() % 3 {
+                0 => f,
+                1 => [f[1], f[2], f[0]],
+                _ => [f[2], f[0], f[1]],
+            }
+        })
+        .collect();
+    shuffle(&mut r, &mut nt);
+    (np, nt)
+}
+
+pub(crate) fn triangle_area(pos: &[[f64; 3]], t: &[u32; 3]) -> f64 {
+    let [a, b, c] = t.map(|i| pos[i as usize]);
+    let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+    let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+    let w = [
+        u[1] * v[2] - u[2] * v[1],
+        u[2] * v[0] - u[0] * v[2],
+        u[0] * v[1] - u[1] * v[0],
+    ];
+    0.5 * (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt()
+}
+
+/// Total surface area.
+pub fn surface_area(pos: &[[f64; 3]], tris: &[[u32; 3]]) -> f64 {
+    tris.iter().map(|t| triangle_area(pos, t)).sum()
+}
+
+/// A random unit direction for cropping.
+pub fn crop_direction(seed: u64) -> [f64; 3] {
+    let mut r = rng(seed, 4);
+    loop {
+        let d = [normal(&mut r), normal(&mut r), normal(&mut r)];
+        let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        if n > 1e-6 {
+            return d.map(|x| x / n);
+        }
+    }
+}
+
+/// Cropping: along a random direction d, drops the faces whose centroids lie furthest along d
+/// until `fraction` of the surface area is gone (the last face is kept or dropped, whichever
+/// lands closer to the request), then drops unused vertices.
+pub fn crop(
+    pos: &[[f64; 3]],
+    tris: &[[u32; 3]],
+    fraction: f64,
+    seed: u64,
+) -> (Positions, Triangles) {
+    let d = crop_direction(seed);
+    let area: Vec<f64> = tris.iter().map(|t| triangle_area(pos, t)).collect();
+    let total: f64 = area.iter().sum();
+    let height = |t: &[u32; 3]| -> f64 {
+        t.iter()
+            .map(|&i| {
+                let p = pos[i as usize];
+                p[0] * d[0] + p[1] * d[1] + p[2] * d[2]
+            })
+            .sum::<f64>()
+    };
+    let mut order: Vec<(f64, usize)> = tris
+        .iter()
+        .enumerate()
+        .map(|(i, t)| (height(t), i))
+        .collect();
+    order.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    let goal = fraction.clamp(0.0, 1.0) * total;
+    let mut removed = 0.0;
+    let mut drop = vec![false; tris.len()];
+    for &(_, i) in &order {
+        if removed >= goal || (removed + area[i] - goal) > (goal - removed) {
+            break;
+        }
+        removed += area[i];
+        drop[i] = true;
+    }
+    let kept: Vec<[u32; 3]> = tris
+        .iter()
+        .zip(&drop)
+        .filter(|(_, d)| !**d)
+        .map(|(t, _)| *t)
+        .collect();
+    compact(pos, &kept)
+}
+
+/// One step of midpoint subdivision: a new vertex at the midpoint of every edge (shared by the
+/// faces of that edge), each triangle into 4 with the orientation kept. New vertices follow
+/// the old ones, in order of first appearance.
+pub fn subdivide(pos: &[[f64; 3]], tris: &[[u32; 3]]) -> (Positions, Triangles) {
+    let mut out = pos.to_vec();
+    let mut mid: HashMap<(u32, u32), u32> = HashMap::with_capacity(tris.len() * 3 / 2);
+    let mut midpoint = |a: u32, b: u32, out: &mut Positions| -> u32 {
+        let key = (a.min(b), a.max(b));
+        *mid.entry(key).or_insert_with(|| {
+            let (p, q) = (pos[a as usize], pos[b as usize]);
+            out.push([0, 1, 2].map(|k| 0.5 * (p[k] + q[k])));
+            (out.len() - 1) as u32
+        })
+    };
+    let mut nt = Vec::with_capacity(tris.len() * 4);
+    for &[a, b, c] in tris {
+        let ab = midpoint(a, b, &mut out);
+        let bc = midpoint(b, c, &mut out);
+        let ca = midpoint(c, a, &mut out);
+        nt.push([a, ab, ca]);
+        nt.push([ab, b, bc]);
+        nt.push([ca, bc, c]);
+        nt.push([ab, bc, ca]);
+    }
+    (out, nt)
+}

@@ -1,0 +1,3 @@
+//! Evaluation bench.
+pub mod attacks;
+pub mod metrics;
