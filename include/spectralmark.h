@@ -107,6 +107,24 @@ typedef enum SmMomentBasis {
 } SmMomentBasis;
 
 /**
+ * Values of `SmParams.method`.
+ */
+typedef enum SmMethod {
+    /**
+     * Luo, Wang, Bors, Lavoué 2009 (local patch spectra): the library's method.
+     */
+    SM_METHOD_SPECTRAL = 0,
+    /**
+     * Cho, Prost, Jung 2007, method I (mean of normalised vertex norms per bin): baseline.
+     */
+    SM_METHOD_CHO_MEAN = 1,
+    /**
+     * Cho, Prost, Jung 2007, method II (variance of normalised vertex norms per bin).
+     */
+    SM_METHOD_CHO_VAR = 2,
+} SmMethod;
+
+/**
  * Parameters of the method, shared by embedding and detection: both must use the same
  * values. Obtain the paper's preset from `sm_params_default`, then change fields.
  */
@@ -153,6 +171,24 @@ typedef struct SmParams {
      * (default 0.1).
      */
     double min_piece_fraction;
+    /**
+     * Umbrella smoothing steps on a copy of the mesh before the patch sweep, 0..=1000
+     * (default 10; 0 is the paper's raw areas).
+     */
+    size_t segment_smoothing;
+    /**
+     * The method, an `SmMethod` value (default SM_METHOD_SPECTRAL); any other value gives
+     * SM_ERR_INVALID_PARAMETER.
+     */
+    int32_t method;
+    /**
+     * Cho's strength α for the SM_METHOD_CHO_* methods (default 0.05).
+     */
+    double cho_strength;
+    /**
+     * Cho's number of histogram bins, at least `bits` (default 64).
+     */
+    size_t cho_bins;
 } SmParams;
 
 /**

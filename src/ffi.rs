@@ -13,7 +13,7 @@
 //! - there is no global mutable state: every function may be called from any number of
 //!   threads at once, provided the output buffers of concurrent calls do not overlap.
 
-use crate::{Error, Mesh, MomentBasis, Params};
+use crate::{Error, Mesh, Method, MomentBasis, Params};
 use std::ffi::{c_char, c_int};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
@@ -111,6 +111,29 @@ pub struct SmParams {
     /// Connected pieces of a patch smaller than this fraction of it are dropped, in [0, 1]
     /// (default 0.1).
     pub min_piece_fraction: f64,
+    /// Umbrella smoothing steps on a copy of the mesh before the patch sweep, 0..=1000
+    /// (default 10; 0 is the paper's raw areas).
+    pub segment_smoothing: usize,
+    /// The method, an `SmMethod` value (default SM_METHOD_SPECTRAL); any other value gives
+    /// SM_ERR_INVALID_PARAMETER.
+    pub method: i32,
+    /// Cho's strength α for the SM_METHOD_CHO_* methods (default 0.05).
+    pub cho_strength: f64,
+    /// Cho's number of histogram bins, at least `bits` (default 64).
+    pub cho_bins: usize,
+}
+
+/// Values of `SmParams.method`.
+#[allow(non_camel_case_types)]
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SmMethod {
+    /// Luo, Wang, Bors, Lavoué 2009 (local patch spectra): the library's method.
+    SM_METHOD_SPECTRAL = 0,
+    /// Cho, Prost, Jung 2007, method I (mean of normalised vertex norms per bin): baseline.
+    SM_METHOD_CHO_MEAN = 1,
+    /// Cho, Prost, Jung 2007, method II (variance of normalised vertex norms per bin).
+    SM_METHOD_CHO_VAR = 2,
 }
 
 impl From<&Params> for SmParams {
@@ -126,15 +149,36 @@ impl From<&Params> for SmParams {
             max_iterations: p.max_iterations,
             min_patch_vertices: p.min_patch_vertices,
             min_piece_fraction: p.min_piece_fraction,
+            segment_smoothing: p.segment_smoothing,
+            method: match p.method {
+                Method::Spectral => SmMethod::SM_METHOD_SPECTRAL,
+                Method::ChoMean => SmMethod::SM_METHOD_CHO_MEAN,
+                Method::ChoVar => SmMethod::SM_METHOD_CHO_VAR,
+            } as i32,
+            cho_strength: p.cho_strength,
+            cho_bins: p.cho_bins,
         }
     }
 }
 
 impl SmParams {
-    fn to_params(&self) -> Params {
+    fn to_params(&self) -> Result<Params, SmStatus> {
+        // An int, not the enum, crosses the ABI: an out-of-range value must be an error,
+        // not undefined behaviour.
+        let method = [Method::Spectral, Method::ChoMean, Method::ChoVar]
+            .into_iter()
+            .find(|&m| {
+                SmParams::from(&Params {
+                    method: m,
+                    ..Params::default()
+                })
+                .method
+                    == self.method
+            })
+            .ok_or(SM_ERR_INVALID_PARAMETER)?;
         // `..Params::default()` keeps this compiling, with defaults, when Params grows.
         #[allow(clippy::needless_update)]
-        Params {
+        Ok(Params {
             patches: self.patches,
             layers: self.layers,
             bits: self.bits,
@@ -145,8 +189,12 @@ impl SmParams {
             max_iterations: self.max_iterations,
             min_patch_vertices: self.min_patch_vertices,
             min_piece_fraction: self.min_piece_fraction,
+            segment_smoothing: self.segment_smoothing,
+            method,
+            cho_strength: self.cho_strength,
+            cho_bins: self.cho_bins,
             ..Params::default()
-        }
+        })
     }
 }
 
@@ -340,9 +388,9 @@ unsafe fn read_key(key: *const u8, key_length: usize) -> Result<Vec<u8>, SmStatu
     Ok(unsafe { std::slice::from_raw_parts(key, key_length) }.to_vec())
 }
 
-unsafe fn read_params(params: *const SmParams) -> Params {
+unsafe fn read_params(params: *const SmParams) -> Result<Params, SmStatus> {
     if params.is_null() {
-        Params::default()
+        Ok(Params::default())
     } else {
         // SAFETY: a non-NULL params pointer points to an SmParams; read unaligned to demand
         // nothing of the caller's struct placement.
@@ -402,7 +450,7 @@ unsafe fn embed_impl<T: Coord>(
                 _ => Err(SM_ERR_INVALID_PARAMETER),
             })
             .collect::<Result<_, _>>()?;
-        let params = unsafe { read_params(params) };
+        let params = unsafe { read_params(params) }?;
         let mesh = Mesh::new(&input.positions, &input.triangles)?;
         let marked = crate::embed(&mesh, &key, &payload, &params)?;
         // Everything is computed and owned by now, so the output may alias the input.
@@ -544,7 +592,7 @@ unsafe fn detect_impl<T: Coord>(
         let key = unsafe { read_key(key, key_length)? };
         check_extent(out_bits.is_null(), bit_count, 1, 1)?;
         check_extent(false, bit_count, size_of::<f64>(), size_of::<f64>())?;
-        let params = unsafe { read_params(params) };
+        let params = unsafe { read_params(params) }?;
         params.validate()?;
         if bit_count < params.bits {
             return Err(SM_ERR_BUFFER_TOO_SMALL);
@@ -796,6 +844,45 @@ mod tests {
     fn panics_become_a_status() {
         let s = guard(|| panic!("boom"));
         assert_eq!(s, SM_ERR_PANIC);
+    }
+
+    #[test]
+    fn params_round_trip_and_an_unknown_method_is_refused() {
+        let mut p = SmParams::from(&Params::default());
+        assert_eq!(p.to_params(), Ok(Params::default()));
+        for m in [Method::ChoMean, Method::ChoVar] {
+            let q = Params {
+                method: m,
+                ..Params::default()
+            };
+            assert_eq!(SmParams::from(&q).to_params(), Ok(q));
+        }
+        // An unknown method: a status, and the outputs untouched.
+        p.method = 7;
+        let pos = [
+            0.0f64, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0,
+        ];
+        let idx = [0u32, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3];
+        let mut bits = [9u8; 64];
+        let mut ratios = [-1.0f64; 64];
+        let s = unsafe {
+            sm_detect(
+                pos.as_ptr(),
+                4,
+                24,
+                idx.as_ptr(),
+                4,
+                b"k".as_ptr(),
+                1,
+                &p,
+                64,
+                bits.as_mut_ptr(),
+                ratios.as_mut_ptr(),
+                std::ptr::null_mut(),
+            )
+        };
+        assert_eq!(s, SM_ERR_INVALID_PARAMETER);
+        assert!(bits.iter().all(|&b| b == 9) && ratios.iter().all(|&r| r == -1.0));
     }
 
     #[test]

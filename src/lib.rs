@@ -33,6 +33,6 @@ pub mod watermark;
 pub use align::{Frame, MomentBasis, VolumeMoments, frame, volume_moments};
 pub use error::{Error, Result};
 pub use mesh::{Mesh, Topology};
-pub use params::Params;
+pub use params::{Method, Params};
 pub use segment::{Patch, Segmentation};
 pub use watermark::{Analysis, Detection, EmbedReport, Embedding, analyse, detect, embed};

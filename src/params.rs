@@ -1,6 +1,19 @@
 //! Parameters of the method; the default is the paper's preset (section 6).
 
+use crate::cho::{ChoParams, ChoVariant};
 use crate::error::{Error, Result};
+
+/// The watermarking method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Method {
+    /// Luo, Wang, Bors, Lavoué 2009: one bit per equal-area patch in its spectrum.
+    Spectral,
+    /// Cho, Prost, Jung 2007, method I (mean of the normalised vertex norms per bin): the
+    /// baseline of the paper's comparison.
+    ChoMean,
+    /// Cho, Prost, Jung 2007, method II (variance of the normalised vertex norms per bin).
+    ChoVar,
+}
 
 /// Parameters shared by embedding and detection: both must use the same values.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -29,6 +42,12 @@ pub struct Params {
     /// Umbrella smoothing steps on a copy of the mesh before Algorithm 1 sweeps it (0: the
     /// paper's raw areas). Beyond the paper: the cut then ignores the watermark's own change.
     pub segment_smoothing: usize,
+    /// The method; the fields above are the spectral method's.
+    pub method: Method,
+    /// Cho's strength α (0.05 in the paper's comparison).
+    pub cho_strength: f64,
+    /// Cho's number of bins of the norm histogram (64); at least `bits`.
+    pub cho_bins: usize,
 }
 
 impl Default for Params {
@@ -45,6 +64,9 @@ impl Default for Params {
             min_patch_vertices: 16,
             min_piece_fraction: 0.1,
             segment_smoothing: 10,
+            method: Method::Spectral,
+            cho_strength: 0.05,
+            cho_bins: 64,
         }
     }
 }
@@ -55,7 +77,25 @@ impl Params {
         Self::default()
     }
 
+    /// The baseline's parameters, when `method` is one of Cho's.
+    pub fn cho(&self) -> Option<ChoParams> {
+        let variant = match self.method {
+            Method::Spectral => return None,
+            Method::ChoMean => ChoVariant::Mean,
+            Method::ChoVar => ChoVariant::Var,
+        };
+        Some(ChoParams {
+            variant,
+            strength: self.cho_strength,
+            bins: self.cho_bins,
+            bits: self.bits,
+        })
+    }
+
     pub fn validate(&self) -> Result<()> {
+        if let Some(c) = self.cho() {
+            return c.validate();
+        }
         let bad = Error::InvalidParameter;
         if self.layers == 0 || self.layers > self.patches {
             return Err(bad("layers must be between 1 and the number of patches"));

@@ -245,7 +245,7 @@ fn apply(positions: &mut [[f64; 3]], verts: &[u32], m: &PatchMeasure, k: f64) {
     }
 }
 
-/// Embeds `payload` (length M = `params.bits`) with `key`.
+/// Embeds `payload` (length M = `params.bits`) with `key`, by `params.method`.
 ///
 /// A straight implementation does not read its own output back: moving the vertices changes
 /// the areas the segmentation sweeps, so the re-segmented watermarked mesh has other patches.
@@ -255,6 +255,9 @@ fn apply(positions: &mut [[f64; 3]], verts: &[u32], m: &PatchMeasure, k: f64) {
 /// Laplacian bases depend on connectivity only, so a patch that keeps its vertices reuses its
 /// decomposition. The report comes from the same analysis `detect` runs.
 pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Result<Embedding> {
+    if let Some(cho) = params.cho() {
+        return crate::cho::embed(mesh, key, payload, &cho);
+    }
     check_common(mesh, key, params)?;
     if payload.len() != params.bits {
         return Err(Error::PayloadLength {
@@ -328,8 +331,12 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
     unreachable!("the loop returns at round max_iterations (capacity {capacity})")
 }
 
-/// Blind detection (section 5.2): reads `params.bits` bits with `key`, without the original.
+/// Blind detection (section 5.2): reads `params.bits` bits with `key`, without the original,
+/// by `params.method`.
 pub fn detect(mesh: &Mesh, key: &[u8], params: &Params) -> Result<Detection> {
+    if let Some(cho) = params.cho() {
+        return crate::cho::detect(mesh, key, &cho);
+    }
     check_common(mesh, key, params)?;
     let ks = KeySchedule::new(key);
     let an = analyse_with(mesh, mesh.positions(), &ks, params)?;

@@ -4,6 +4,7 @@
 //! 3 input (unreadable file, unsupported format, invalid mesh); 4 capacity (mesh too small for
 //! the payload); 5 no watermark found; 6 bit errors against `--expect`.
 
+mod bench;
 mod formats;
 mod obj;
 mod render;
@@ -87,6 +88,26 @@ struct MethodArgs {
     /// Trimming α (eq. 5); by default the key chooses it.
     #[arg(long)]
     alpha: Option<f64>,
+    /// Method: the paper's spectral method, or the Cho et al. 2007 baselines.
+    #[arg(long, value_enum, default_value_t = MethodName::Spectral)]
+    method: MethodName,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, PartialEq, Eq, Debug)]
+enum MethodName {
+    Spectral,
+    ChoMean,
+    ChoVar,
+}
+
+impl MethodName {
+    fn method(self) -> spectralmark::Method {
+        match self {
+            MethodName::Spectral => spectralmark::Method::Spectral,
+            MethodName::ChoMean => spectralmark::Method::ChoMean,
+            MethodName::ChoVar => spectralmark::Method::ChoVar,
+        }
+    }
 }
 
 impl MethodArgs {
@@ -97,6 +118,7 @@ impl MethodArgs {
             strength: self.strength,
             threshold: self.threshold,
             alpha: self.alpha,
+            method: self.method.method(),
             bits,
             ..Params::default()
         }
@@ -155,6 +177,27 @@ enum Command {
         json: bool,
         #[command(flatten)]
         method: MethodArgs,
+    },
+    /// The evaluation bench: distortion and robustness of each method under the standard
+    /// attacks; writes results.json, results.md and SVG plots into --out.
+    Bench {
+        meshes: Vec<String>,
+        /// Methods to compare (comma separated).
+        #[arg(
+            long,
+            value_enum,
+            value_delimiter = ',',
+            default_value = "spectral,cho-mean,cho-var"
+        )]
+        methods: Vec<MethodName>,
+        /// Random payloads and keys per mesh and method.
+        #[arg(long, default_value_t = 3)]
+        seeds: u64,
+        #[arg(long, default_value = "bench")]
+        out: String,
+        /// A few attack levels only (for a quick check).
+        #[arg(long)]
+        quick: bool,
     },
     /// Mesh statistics, topology, volume moments, frame and the capacity at the paper preset.
     Inspect {
@@ -238,6 +281,13 @@ fn load(path: &str) -> Result<formats::MeshFile, Fail> {
 /// has all of them there, an unmarked one or a wrong key few. A rough verdict until detection
 /// is calibrated; the ratios themselves are always reported.
 fn embedded_like(ratios: &[f64], p: &Params) -> usize {
+    if p.cho().is_some() {
+        // Cho: embedding pushes each bin's statistic at least α away from neutral (ratio 1).
+        return ratios
+            .iter()
+            .filter(|&&r| r.max(1.0 / r) >= 1.0 + p.cho_strength / 2.0)
+            .count();
+    }
     ratios
         .iter()
         .filter(|&&r| {
@@ -398,6 +448,33 @@ fn run(cli: Cli) -> Result<(), Fail> {
             Ok(())
         }
         Command::Inspect { input, key, method } => inspect(&input, key.as_deref(), &method),
+        Command::Bench {
+            meshes,
+            methods,
+            seeds,
+            out,
+            quick,
+        } => {
+            if meshes.is_empty() {
+                return Err(Fail {
+                    code: 2,
+                    msg: "bench needs at least one mesh".into(),
+                });
+            }
+            let opts = bench::Options {
+                meshes,
+                methods: methods.iter().map(|m| m.method()).collect(),
+                seeds,
+                out,
+                quick,
+                quiet,
+            };
+            bench::run(&opts, &|path| {
+                let f = formats::read(path)?;
+                Ok((f.positions, f.triangles))
+            })
+            .map_err(fail(INPUT))
+        }
     }
 }
 

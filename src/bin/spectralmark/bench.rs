@@ -1,0 +1,377 @@
+//! `spectralmark bench`: the evaluation of the field on our own meshes. For each mesh, method
+//! and seed: embed a random payload, measure distortion (MRMS, Hausdorff), detect without
+//! attack, then after every attack level; write results.json, results.md (a Table 1 of
+//! distortion, robustness tables, times) and one SVG plot of correlation per attack family in
+//! the style of the paper's Figs. 7 and 8.
+
+use spectralmark::eval::attacks::{Attack, SMOOTH_LAMBDA};
+use spectralmark::eval::metrics;
+use spectralmark::{Mesh, Method, Params};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::time::Instant;
+
+pub struct Options {
+    pub meshes: Vec<String>,
+    pub methods: Vec<Method>,
+    pub seeds: u64,
+    pub out: String,
+    pub quick: bool,
+    pub quiet: bool,
+}
+
+pub fn method_name(m: Method) -> &'static str {
+    match m {
+        Method::Spectral => "spectral",
+        Method::ChoMean => "cho-mean",
+        Method::ChoVar => "cho-var",
+    }
+}
+
+/// A few levels of each family for a fast check (the CI run).
+fn quick_attacks() -> Vec<Attack> {
+    vec![
+        Attack::Similarity,
+        Attack::Reorder,
+        Attack::Noise(0.001),
+        Attack::Smooth {
+            lambda: SMOOTH_LAMBDA,
+            iterations: 5,
+        },
+        Attack::Quantize(9),
+        Attack::Simplify(0.7),
+    ]
+}
+
+/// One (mesh, method, seed) run.
+struct Run {
+    mesh: String,
+    method: Method,
+    seed: u64,
+    mrms: f64,
+    hausdorff: f64,
+    embed_s: f64,
+    detect_s: f64,
+    /// (attack label, family, strength, bit errors) with "none" first; errors None when the
+    /// attacked mesh could not be analysed at all (counts as BER 0.5).
+    rows: Vec<(String, &'static str, f64, Option<usize>)>,
+    bits: usize,
+}
+
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+pub fn run(
+    opts: &Options,
+    load: &dyn Fn(&str) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]>), String>,
+) -> Result<(), String> {
+    let attacks = if opts.quick {
+        quick_attacks()
+    } else {
+        Attack::standard()
+    };
+    std::fs::create_dir_all(&opts.out).map_err(|e| format!("cannot create {}: {e}", opts.out))?;
+    let mut runs = Vec::new();
+    for path in &opts.meshes {
+        let (p, t) = load(path)?;
+        let mesh = Mesh::new(&p, &t).map_err(|e| format!("{path}: {e}"))?;
+        let name = std::path::Path::new(path)
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or(path)
+            .to_string();
+        for &method in &opts.methods {
+            for seed in 0..opts.seeds {
+                let params = Params {
+                    method,
+                    ..Params::default()
+                };
+                let key = format!("bench key {seed}");
+                let payload: Vec<bool> = (0..params.bits)
+                    .map(|i| splitmix(seed * 1000 + i as u64) & 1 == 1)
+                    .collect();
+                if !opts.quiet {
+                    eprintln!(
+                        "bench: {name} {} seed {seed}: embedding",
+                        method_name(method)
+                    );
+                }
+                let t0 = Instant::now();
+                let out = spectralmark::embed(&mesh, key.as_bytes(), &payload, &params)
+                    .map_err(|e| format!("{path}: {e}"))?;
+                let embed_s = t0.elapsed().as_secs_f64();
+                let d = metrics::distortion(&p, &t, &out.positions, &t);
+                let marked = Mesh::new(&out.positions, &t).map_err(|e| e.to_string())?;
+                let t1 = Instant::now();
+                let own = spectralmark::detect(&marked, key.as_bytes(), &params)
+                    .map_err(|e| e.to_string())?;
+                let detect_s = t1.elapsed().as_secs_f64();
+                let errors = |b: &[bool]| b.iter().zip(&payload).filter(|(x, y)| x != y).count();
+                let mut rows = vec![("none".to_string(), "none", 0.0, Some(errors(&own.bits)))];
+                for (i, attack) in attacks.iter().enumerate() {
+                    if !opts.quiet {
+                        eprintln!(
+                            "bench: {name} {} seed {seed}: {attack}",
+                            method_name(method)
+                        );
+                    }
+                    let (q, u) =
+                        attack.apply(&out.positions, &t, splitmix(seed ^ (i as u64) << 32));
+                    let e = Mesh::new(&q, &u)
+                        .ok()
+                        .and_then(|m| spectralmark::detect(&m, key.as_bytes(), &params).ok())
+                        .map(|d| errors(&d.bits));
+                    rows.push((attack.to_string(), attack.family(), attack.strength(), e));
+                }
+                runs.push(Run {
+                    mesh: name.clone(),
+                    method,
+                    seed,
+                    mrms: d.mrms,
+                    hausdorff: d.hausdorff,
+                    embed_s,
+                    detect_s,
+                    rows,
+                    bits: params.bits,
+                });
+            }
+        }
+    }
+    write_json(&opts.out, &runs)?;
+    write_markdown(&opts.out, &runs, &opts.methods)?;
+    write_plots(&opts.out, &runs, &opts.methods)?;
+    if !opts.quiet {
+        eprintln!(
+            "bench: wrote {}/results.json, results.md and plots",
+            opts.out
+        );
+    }
+    Ok(())
+}
+
+fn ber(e: Option<usize>, bits: usize) -> f64 {
+    e.map_or(0.5, |e| e as f64 / bits as f64)
+}
+
+fn write_json(dir: &str, runs: &[Run]) -> Result<(), String> {
+    let mut s = String::from("[\n");
+    for (k, r) in runs.iter().enumerate() {
+        let rows: Vec<String> = r
+            .rows
+            .iter()
+            .map(|(label, fam, st, e)| {
+                let errors = e.map_or("null".to_string(), |e| e.to_string());
+                format!("{{\"attack\":{label:?},\"family\":{fam:?},\"strength\":{st:?},\"bit_errors\":{errors},\"ber\":{:?}}}", ber(*e, r.bits))
+            })
+            .collect();
+        let _ = write!(
+            s,
+            "  {{\"mesh\":{:?},\"method\":{:?},\"seed\":{},\"bits\":{},\"mrms\":{:?},\"hausdorff\":{:?},\"embed_s\":{:?},\"detect_s\":{:?},\"attacks\":[{}]}}{}\n",
+            r.mesh,
+            method_name(r.method),
+            r.seed,
+            r.bits,
+            r.mrms,
+            r.hausdorff,
+            r.embed_s,
+            r.detect_s,
+            rows.join(","),
+            if k + 1 < runs.len() { "," } else { "" }
+        );
+    }
+    s += "]\n";
+    std::fs::write(format!("{dir}/results.json"), s).map_err(|e| e.to_string())
+}
+
+fn mean(v: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    if n == 0 { f64::NAN } else { s / n as f64 }
+}
+
+fn meshes(runs: &[Run]) -> Vec<String> {
+    let mut m: Vec<String> = Vec::new();
+    for r in runs {
+        if !m.contains(&r.mesh) {
+            m.push(r.mesh.clone());
+        }
+    }
+    m
+}
+
+fn write_markdown(dir: &str, runs: &[Run], methods: &[Method]) -> Result<(), String> {
+    let seeds = runs.iter().map(|r| r.seed).max().map_or(0, |s| s + 1);
+    let mut s = format!(
+        "# spectralmark bench\n\nMeans over {seeds} seed(s) (random payload and key per seed), 64 bits, blind detection. Written by `spectralmark bench`.\n\n## Distortion (MRMS x 1e-4, as the paper's Table 1; Hausdorff x 1e-4 in brackets)\n\n| mesh |"
+    );
+    for m in methods {
+        let _ = write!(s, " {} |", method_name(*m));
+    }
+    s += "\n|---|";
+    s += &"---|".repeat(methods.len());
+    s += "\n";
+    for mesh in meshes(runs) {
+        let _ = write!(s, "| {mesh} |");
+        for &m in methods {
+            let sel = || runs.iter().filter(|r| r.mesh == mesh && r.method == m);
+            let _ = write!(
+                s,
+                " {:.2} ({:.1}) |",
+                mean(sel().map(|r| r.mrms)) * 1e4,
+                mean(sel().map(|r| r.hausdorff)) * 1e4
+            );
+        }
+        s += "\n";
+    }
+    s += "\n## Times (median embed / detect, seconds)\n\n| mesh |";
+    for m in methods {
+        let _ = write!(s, " {} |", method_name(*m));
+    }
+    s += "\n|---|";
+    s += &"---|".repeat(methods.len());
+    s += "\n";
+    for mesh in meshes(runs) {
+        let _ = write!(s, "| {mesh} |");
+        for &m in methods {
+            let med = |f: &dyn Fn(&Run) -> f64| {
+                let mut v: Vec<f64> = runs
+                    .iter()
+                    .filter(|r| r.mesh == mesh && r.method == m)
+                    .map(f)
+                    .collect();
+                v.sort_by(f64::total_cmp);
+                v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+            };
+            let _ = write!(
+                s,
+                " {:.2} / {:.2} |",
+                med(&|r| r.embed_s),
+                med(&|r| r.detect_s)
+            );
+        }
+        s += "\n";
+    }
+    for mesh in meshes(runs) {
+        let _ = write!(
+            s,
+            "\n## Robustness on {mesh}: bit error rate (correlation)\n\n| attack |"
+        );
+        for m in methods {
+            let _ = write!(s, " {} |", method_name(*m));
+        }
+        s += "\n|---|";
+        s += &"---|".repeat(methods.len());
+        s += "\n";
+        let first = runs.iter().find(|r| r.mesh == mesh).expect("mesh has runs");
+        for (row, (label, ..)) in first.rows.iter().enumerate() {
+            let _ = write!(s, "| {label} |");
+            for &m in methods {
+                let b = mean(
+                    runs.iter()
+                        .filter(|r| r.mesh == mesh && r.method == m)
+                        .map(|r| ber(r.rows[row].3, r.bits)),
+                );
+                let _ = write!(s, " {b:.3} ({:.2}) |", 1.0 - 2.0 * b);
+            }
+            s += "\n";
+        }
+    }
+    s += "\nPlots: `plot-<mesh>-<family>.svg` (correlation against attack strength, one line per method).\n";
+    std::fs::write(format!("{dir}/results.md"), s).map_err(|e| e.to_string())
+}
+
+fn write_plots(dir: &str, runs: &[Run], methods: &[Method]) -> Result<(), String> {
+    let colours = ["#d62728", "#1f77b4", "#2ca02c"];
+    for mesh in meshes(runs) {
+        let first = runs.iter().find(|r| r.mesh == mesh).expect("mesh has runs");
+        let mut families: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
+        for (i, (_, fam, _, _)) in first.rows.iter().enumerate() {
+            families.entry(fam).or_default().push(i);
+        }
+        for (fam, rows) in families {
+            if rows.len() < 2 {
+                continue;
+            }
+            let xs: Vec<f64> = rows.iter().map(|&i| first.rows[i].2).collect();
+            let (x0, x1) = (
+                xs.iter().cloned().fold(f64::INFINITY, f64::min),
+                xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+            );
+            let (w, h, m) = (480.0, 320.0, 50.0);
+            let px = |x: f64| m + (x - x0) / (x1 - x0).max(1e-300) * (w - 2.0 * m);
+            let py = |c: f64| h - m - (c + 0.2) / 1.2 * (h - 2.0 * m);
+            let mut svg = format!(
+                "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{}\" y=\"20\" text-anchor=\"middle\">{mesh}: {fam}</text>\n",
+                w / 2.0
+            );
+            let _ = writeln!(
+                svg,
+                "<line x1=\"{m}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"black\"/><line x1=\"{m}\" y1=\"{m}\" x2=\"{m}\" y2=\"{}\" stroke=\"black\"/>",
+                h - m,
+                w - m,
+                h - m,
+                h - m
+            );
+            for c in [0.0, 0.5, 1.0] {
+                let _ = writeln!(
+                    svg,
+                    "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{c:.1}</text><line x1=\"{m}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"#ddd\"/>",
+                    m - 5.0,
+                    py(c) + 4.0,
+                    py(c),
+                    w - m,
+                    py(c)
+                );
+            }
+            for (&i, &x) in rows.iter().zip(&xs) {
+                let _ = writeln!(
+                    svg,
+                    "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>",
+                    px(x),
+                    h - m + 16.0,
+                    first.rows[i].0.trim_start_matches(fam).trim()
+                );
+            }
+            let _ = writeln!(
+                svg,
+                "<text x=\"14\" y=\"{}\" transform=\"rotate(-90 14 {})\" text-anchor=\"middle\">correlation</text>",
+                h / 2.0,
+                h / 2.0
+            );
+            for (k, &meth) in methods.iter().enumerate() {
+                let pts: Vec<String> = rows
+                    .iter()
+                    .zip(&xs)
+                    .map(|(&i, &x)| {
+                        let b = mean(
+                            runs.iter()
+                                .filter(|r| r.mesh == mesh && r.method == meth)
+                                .map(|r| ber(r.rows[i].3, r.bits)),
+                        );
+                        format!("{:.1},{:.1}", px(x), py(1.0 - 2.0 * b))
+                    })
+                    .collect();
+                let col = colours[k % colours.len()];
+                let _ = writeln!(
+                    svg,
+                    "<polyline fill=\"none\" stroke=\"{col}\" stroke-width=\"2\" points=\"{}\"/>",
+                    pts.join(" ")
+                );
+                let _ = writeln!(
+                    svg,
+                    "<text x=\"{}\" y=\"{}\" fill=\"{col}\">{}</text>",
+                    w - m - 60.0,
+                    m + 14.0 * k as f64,
+                    method_name(meth)
+                );
+            }
+            svg += "</svg>\n";
+            let file = format!("{dir}/plot-{mesh}-{}.svg", fam.replace(' ', "-"));
+            std::fs::write(&file, svg).map_err(|e| format!("cannot write {file}: {e}"))?;
+        }
+    }
+    Ok(())
+}
