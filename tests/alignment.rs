@@ -1,6 +1,6 @@
 //! Section 2: volume moments against analytic truths, and the uniqueness of the frame.
 mod common;
-use common::{Rng, apply, load, similarity_and_shuffle};
+use common::{Rng, apply, ellipsoid, load, similarity_and_shuffle};
 use spectralmark::{Error, Mesh, frame, volume_moments};
 
 fn rel(a: f64, b: f64, scale: f64) -> f64 {
@@ -29,37 +29,6 @@ fn box_mesh(a: f64, b: f64, c: f64, o: [f64; 3]) -> (Vec<[f64; 3]>, Vec<[u32; 3]
         .iter()
         .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
         .collect();
-    (p, t)
-}
-
-/// UV ellipsoid with semi-axes (a, b, c), `rings` x `segments` quads.
-fn ellipsoid(a: f64, b: f64, c: f64, rings: usize, segs: usize) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
-    use std::f64::consts::PI;
-    let mut p = vec![[0.0, 0.0, c]];
-    for i in 1..rings {
-        let th = PI * i as f64 / rings as f64;
-        for j in 0..segs {
-            let ph = 2.0 * PI * j as f64 / segs as f64;
-            p.push([
-                a * th.sin() * ph.cos(),
-                b * th.sin() * ph.sin(),
-                c * th.cos(),
-            ]);
-        }
-    }
-    p.push([0.0, 0.0, -c]);
-    let id = |i: usize, j: usize| (1 + (i - 1) * segs + j % segs) as u32;
-    let mut t = Vec::new();
-    for j in 0..segs {
-        t.push([0, id(1, j), id(1, j + 1)]);
-        t.push([(p.len() - 1) as u32, id(rings - 1, j + 1), id(rings - 1, j)]);
-    }
-    for i in 1..rings - 1 {
-        for j in 0..segs {
-            t.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
-            t.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
-        }
-    }
     (p, t)
 }
 

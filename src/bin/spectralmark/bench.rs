@@ -202,17 +202,21 @@ fn meshes(runs: &[Run]) -> Vec<String> {
     m
 }
 
-fn write_markdown(dir: &str, runs: &[Run], methods: &[Method]) -> Result<(), String> {
-    let seeds = runs.iter().map(|r| r.seed).max().map_or(0, |s| s + 1);
-    let mut s = format!(
-        "# spectralmark bench\n\nMeans over {seeds} seed(s) (random payload and key per seed), 64 bits, blind detection. Written by `spectralmark bench`.\n\n## Distortion (MRMS x 1e-4, as the paper's Table 1; Hausdorff x 1e-4 in brackets)\n\n| mesh |"
-    );
+/// `| first | method | method |` and its separator line.
+fn table_header(first: &str, methods: &[Method]) -> String {
+    let mut s = format!("| {first} |");
     for m in methods {
         let _ = write!(s, " {} |", method_name(*m));
     }
-    s += "\n|---|";
-    s += &"---|".repeat(methods.len());
-    s += "\n";
+    s + "\n|---|" + &"---|".repeat(methods.len()) + "\n"
+}
+
+fn write_markdown(dir: &str, runs: &[Run], methods: &[Method]) -> Result<(), String> {
+    let seeds = runs.iter().map(|r| r.seed).max().map_or(0, |s| s + 1);
+    let mut s = format!(
+        "# spectralmark bench\n\nMeans over {seeds} seed(s) (random payload and key per seed), 64 bits, blind detection. Written by `spectralmark bench`.\n\n## Distortion (MRMS x 1e-4, as the paper's Table 1; Hausdorff x 1e-4 in brackets)\n\n"
+    );
+    s += &table_header("mesh", methods);
     for mesh in meshes(runs) {
         let _ = write!(s, "| {mesh} |");
         for &m in methods {
@@ -226,13 +230,8 @@ fn write_markdown(dir: &str, runs: &[Run], methods: &[Method]) -> Result<(), Str
         }
         s += "\n";
     }
-    s += "\n## Times (median embed / detect, seconds)\n\n| mesh |";
-    for m in methods {
-        let _ = write!(s, " {} |", method_name(*m));
-    }
-    s += "\n|---|";
-    s += &"---|".repeat(methods.len());
-    s += "\n";
+    s += "\n## Times (median embed / detect, seconds)\n\n";
+    s += &table_header("mesh", methods);
     for mesh in meshes(runs) {
         let _ = write!(s, "| {mesh} |");
         for &m in methods {
@@ -257,14 +256,9 @@ fn write_markdown(dir: &str, runs: &[Run], methods: &[Method]) -> Result<(), Str
     for mesh in meshes(runs) {
         let _ = write!(
             s,
-            "\n## Robustness on {mesh}: bit error rate (correlation)\n\n| attack |"
+            "\n## Robustness on {mesh}: bit error rate (correlation)\n\n"
         );
-        for m in methods {
-            let _ = write!(s, " {} |", method_name(*m));
-        }
-        s += "\n|---|";
-        s += &"---|".repeat(methods.len());
-        s += "\n";
+        s += &table_header("attack", methods);
         let first = runs.iter().find(|r| r.mesh == mesh).expect("mesh has runs");
         for (row, (label, ..)) in first.rows.iter().enumerate() {
             let _ = write!(s, "| {label} |");
