@@ -355,3 +355,90 @@ pub fn detect(mesh: &Mesh, key: &[u8], params: &Params) -> Result<Detection> {
         capacity: an.capacity,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A closed bumpy ellipsoid, big enough for the paper preset with few bits.
+    fn blob() -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+        let (rings, segs) = (30usize, 60usize);
+        let mut p = vec![[0.0, 0.0, 1.0]];
+        for i in 1..rings {
+            let th = std::f64::consts::PI * i as f64 / rings as f64;
+            for j in 0..segs {
+                let ph = 2.0 * std::f64::consts::PI * j as f64 / segs as f64;
+                let r = 1.0 + 0.02 * ((7 * i + 3 * j) % 11) as f64 / 11.0;
+                p.push([
+                    2.0 * r * th.sin() * ph.cos(),
+                    1.3 * r * th.sin() * ph.sin(),
+                    r * th.cos(),
+                ]);
+            }
+        }
+        p.push([0.0, 0.0, -1.0]);
+        let id = |i: usize, j: usize| (1 + (i - 1) * segs + j % segs) as u32;
+        let mut t = Vec::new();
+        for j in 0..segs {
+            t.push([0, id(1, j), id(1, j + 1)]);
+            t.push([(p.len() - 1) as u32, id(rings - 1, j + 1), id(rings - 1, j)]);
+        }
+        for i in 1..rings - 1 {
+            for j in 0..segs {
+                t.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+                t.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        (p, t)
+    }
+
+    #[test]
+    fn identity_change_reconstructs_the_input_and_the_constraint_is_exact() {
+        let (p, t) = blob();
+        let mesh = Mesh::new(&p, &t).unwrap();
+        let params = Params {
+            bits: 8,
+            patches: 12,
+            ..Params::default()
+        };
+        let ks = KeySchedule::new(b"identity");
+        let an = analyse_with(&mesh, &p, &ks, &params).unwrap();
+        let mut cache = BandCache::new();
+        let measures = measure(&mesh, &p, &an, &params, &mut cache).unwrap();
+        let scale = p
+            .iter()
+            .flat_map(|v| v.iter())
+            .fold(0.0f64, |a, &c| a.max(c.abs()));
+        for (&c, m) in an.carriers.iter().zip(&measures) {
+            let verts = &an.segmentation.patches[c].vertices;
+            // Every s = 1 (a cloud already at the target): V' = V + P_h V (M - I) = V.
+            let mut same = p.clone();
+            let sphere = PatchMeasure {
+                high: m.high.clone(),
+                lambda: [m.lambda[0]; 3],
+                axes: m.axes,
+            };
+            apply(&mut same, verts, &sphere, 1.0);
+            for (a, b) in same.iter().zip(&p) {
+                for k in 0..3 {
+                    assert!((a[k] - b[k]).abs() <= 1e-12 * scale);
+                }
+            }
+        }
+        // Eq. 19 then holds exactly on the same patches: ratio K for a 1, 1 for a 0.
+        let mut moved = p.clone();
+        for (i, (&c, m)) in an.carriers.iter().zip(&measures).enumerate() {
+            let k = if i % 2 == 0 { params.strength } else { 1.0 };
+            apply(&mut moved, &an.segmentation.patches[c].vertices, m, k);
+        }
+        let again = measure(&mesh, &moved, &an, &params, &mut cache).unwrap();
+        for (i, m) in again.iter().enumerate() {
+            let want = if i % 2 == 0 { params.strength } else { 1.0 };
+            assert!(
+                (m.ratio() - want).abs() < 1e-9 * want,
+                "patch {i}: ratio {} want {want}",
+                m.ratio()
+            );
+        }
+    }
+}
