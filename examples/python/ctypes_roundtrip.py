@@ -31,6 +31,10 @@ class SmParams(C.Structure):
         ("max_iterations", C.c_size_t),
         ("min_patch_vertices", C.c_size_t),
         ("min_piece_fraction", C.c_double),
+        ("segment_smoothing", C.c_size_t),
+        ("method", C.c_int32),
+        ("cho_strength", C.c_double),
+        ("cho_bins", C.c_size_t),
     ]
 
 

@@ -1,0 +1,62 @@
+"""spectralmark: blind, robust watermarking of triangle meshes, over the C library's ABI.
+
+    import numpy as np, spectralmark as sm
+    marked = sm.embed(vertices, faces, b"secret", "c0ffee0123456789")   # 64 bits as hex
+    found = sm.detect(marked, faces, b"secret", bits=64)
+    found.payload, found.bits, found.ratios, found.min_margin
+
+numpy in and out (float32 or float64, strided rows without a copy), one exception class per
+library status (:mod:`spectralmark.errors`), the GIL released during every library call.
+Adapters for trimesh and pymeshlab are in :mod:`spectralmark.adapters`.
+"""
+
+from ._core import (
+    METHODS,
+    PARAM_NAMES,
+    Detection,
+    EmbedReport,
+    EmbedResult,
+    Moments,
+    bits_to_hex,
+    default_params,
+    detect,
+    embed,
+    embed_with_report,
+    payload_bits,
+    version,
+    volume_moments,
+)
+from ._lib import LibraryNotFoundError, library_path
+from .errors import (
+    ERRORS_BY_STATUS,
+    BadCountError,
+    BufferTooSmallError,
+    CapacityError,
+    DegenerateError,
+    EigenFailureError,
+    EmptyKeyError,
+    EmptyMeshError,
+    IndexOutOfRangeError,
+    InvalidParameterError,
+    NoVolumeError,
+    NonFiniteError,
+    NullPointerError,
+    PanicError,
+    PayloadLengthError,
+    SpectralmarkError,
+    TooFewVerticesError,
+    UnstableError,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "METHODS", "PARAM_NAMES", "Detection", "EmbedReport", "EmbedResult", "Moments",
+    "bits_to_hex", "default_params", "detect", "embed", "embed_with_report", "payload_bits",
+    "version", "volume_moments", "LibraryNotFoundError", "library_path", "ERRORS_BY_STATUS",
+    "SpectralmarkError", "BadCountError", "BufferTooSmallError", "CapacityError",
+    "DegenerateError", "EigenFailureError", "EmptyKeyError", "EmptyMeshError",
+    "IndexOutOfRangeError", "InvalidParameterError", "NoVolumeError", "NonFiniteError",
+    "NullPointerError", "PanicError", "PayloadLengthError", "TooFewVerticesError",
+    "UnstableError",
+]

@@ -1,0 +1,431 @@
+"""numpy in, numpy out: embedding, blind detection and moments over the C ABI."""
+
+from __future__ import annotations
+
+import ctypes as C
+import math
+import numbers
+from dataclasses import dataclass
+from typing import Any, Dict, Optional, Sequence, Union
+
+import numpy as np
+
+from . import _lib
+from .errors import IndexOutOfRangeError, error_for
+
+ArrayLike = Any
+#: A payload: ``bytes`` (8 bits per byte, most significant first), a hex ``str`` (4 bits per
+#: digit, most significant first, optional ``0x``; the CLI's ``--payload``), or a sequence /
+#: 1-D array of 0/1 bits (ints or bools).
+Payload = Union[bytes, bytearray, memoryview, str, Sequence[int], np.ndarray]
+#: A key: ``bytes``-like, or ``str`` (encoded as UTF-8, as the CLI's ``--key``).
+Key = Union[bytes, bytearray, memoryview, str]
+
+METHODS: Dict[str, int] = {"spectral": 0, "cho-mean": 1, "cho-var": 2}
+_METHOD_NAMES = {v: k for k, v in METHODS.items()}
+_SIZE_FIELDS = ("patches", "layers", "bits", "max_iterations", "min_patch_vertices",
+                "segment_smoothing", "cho_bins")
+_FLOAT_FIELDS = ("strength", "threshold", "high_band", "alpha", "min_piece_fraction",
+                 "cho_strength")
+PARAM_NAMES = tuple(name for name, _ in _lib.SmParams._fields_)
+_SIZE_MAX = 2 ** (8 * C.sizeof(C.c_size_t)) - 1
+
+
+# ---------------------------------------------------------------------------------------------
+# results
+
+
+@dataclass(frozen=True)
+class EmbedReport:
+    """What embedding did (``SmEmbedReport``)."""
+
+    bits: int
+    """Bits embedded."""
+    patches_used: int
+    """Patches modified, one per bit."""
+    capacity: int
+    """Usable patches found on the mesh: the capacity in bits."""
+    iterations: int
+    """Rounds of the closed embed-analyse loop."""
+    min_margin: float
+    """Smallest detection margin on the output; > 1 means every bit reads back."""
+    converged: bool
+    """The last round was an exact fixed point."""
+
+
+@dataclass(frozen=True, eq=False)
+class EmbedResult:
+    """The watermarked vertices and the embedding report (see :func:`embed_with_report`)."""
+
+    vertices: np.ndarray
+    report: EmbedReport
+
+
+@dataclass(frozen=True, eq=False)
+class Detection:
+    """Result of blind detection.
+
+    Attributes:
+        bits: the payload read, one ``np.uint8`` (0 or 1) per bit.
+        payload: the bits as hex (4 per digit, most significant first; the last digit padded
+            with zeros), as printed by ``spectralmark detect``.
+        ratios: per bit the patch's λ1/λ3 (the soft value), ``float64``.
+        min_margin: the smallest max(ratio/T, T/ratio): how close the weakest bit is to
+            flipping (>= 1).
+        embedded_like: how many bits sit where embedding puts them (the CLI's rough verdict).
+    """
+
+    bits: np.ndarray
+    payload: str
+    ratios: np.ndarray
+    min_margin: float
+    embedded_like: int
+
+    @property
+    def found(self) -> bool:
+        """The CLI's verdict: at least 3/4 of the bits look embedded (uncalibrated)."""
+        return self.embedded_like * 4 >= len(self.bits) * 3
+
+    @property
+    def payload_bytes(self) -> bytes:
+        """The bits packed 8 per byte, most significant first (inverse of a bytes payload)."""
+        return np.packbits(self.bits).tobytes()
+
+    def bit_errors(self, expected: Payload) -> int:
+        """Number of bits that differ from ``expected`` (any payload form, same length)."""
+        exp = payload_bits(expected)
+        if exp.shape != self.bits.shape:
+            raise ValueError(f"expected has {exp.size} bits, the detection {self.bits.size}")
+        return int(np.count_nonzero(exp != self.bits))
+
+
+@dataclass(frozen=True, eq=False)
+class Moments:
+    """Volume moments and the aligned frame (``SmMoments``), in the mesh's units."""
+
+    volume: float
+    """Enclosed volume (the area for ``basis == "surface"``)."""
+    signed_volume: float
+    """Volume as wound; negative when faces wind inwards."""
+    centre: np.ndarray
+    """Centre of mass, shape (3,)."""
+    second: np.ndarray
+    """Second-order central moments, (3, 3), symmetric."""
+    axes: np.ndarray
+    """Rows are the aligned frame's unit axes w1, w2, w3, (3, 3)."""
+    eigenvalues: np.ndarray
+    """Eigenvalues of ``second``, decreasing, (3,)."""
+    basis: str
+    """``"volume"`` or ``"surface"`` (a sheet: area moments)."""
+
+
+# ---------------------------------------------------------------------------------------------
+# argument conversion
+
+
+def payload_bits(payload: Payload) -> np.ndarray:
+    """Converts a payload to a 1-D ``np.uint8`` array of 0/1 bits.
+
+    - ``bytes`` / ``bytearray`` / ``memoryview``: 8 bits per byte, most significant first
+      (like the CLI's ``--message``);
+    - ``str``: hex digits, 4 bits each, most significant first, optional ``0x`` (like the
+      CLI's ``--payload``): ``"a5"`` is ``[1,0,1,0,0,1,0,1]``;
+    - anything else: a sequence or 1-D array of 0/1 integers or bools, one per bit.
+    """
+    if isinstance(payload, str):
+        text = payload.strip()
+        if text[:2].lower() == "0x":
+            text = text[2:]
+        if not text:
+            raise ValueError("empty hex payload")
+        try:
+            digits = [int(c, 16) for c in text]
+        except ValueError:
+            raise ValueError(f"payload {payload!r} is not a hex string") from None
+        return np.array([(d >> b) & 1 for d in digits for b in (3, 2, 1, 0)], dtype=np.uint8)
+    if isinstance(payload, (bytes, bytearray, memoryview)):
+        return np.unpackbits(np.frombuffer(bytes(payload), dtype=np.uint8))
+    arr = np.asarray(payload)
+    if arr.dtype.kind not in "biu":
+        raise TypeError(f"payload bits must be integers or bools, not {arr.dtype}")
+    if arr.ndim != 1:
+        raise ValueError(f"payload bits must be one-dimensional, not of shape {arr.shape}")
+    if arr.size and (arr.min() < 0 or arr.max() > 1):
+        raise ValueError("payload bits must each be 0 or 1")
+    return np.ascontiguousarray(arr, dtype=np.uint8)
+
+
+def bits_to_hex(bits: ArrayLike) -> str:
+    """Hex of 0/1 bits, 4 per digit, most significant first, last digit zero-padded."""
+    b = [int(x) for x in np.asarray(bits).ravel()]
+    out = []
+    for i in range(0, len(b), 4):
+        chunk = b[i:i + 4]
+        d = 0
+        for x in chunk:
+            d = (d << 1) | x
+        out.append("%x" % (d << (4 - len(chunk))))
+    return "".join(out)
+
+
+def _key_bytes(key: Key) -> bytes:
+    if isinstance(key, str):
+        return key.encode("utf-8")
+    if isinstance(key, (bytes, bytearray, memoryview)):
+        return bytes(key)
+    raise TypeError(f"key must be bytes or str, not {type(key).__name__}")
+
+
+def _vertices(vertices: ArrayLike) -> np.ndarray:
+    """An (n, 3) float32/float64 array in a layout the ABI reads directly (copy if needed)."""
+    a = vertices if isinstance(vertices, np.ndarray) else np.asarray(vertices)
+    if a.dtype.kind not in "fiu":
+        raise TypeError(f"vertices must be a real numeric array, not {a.dtype}")
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"vertices must have shape (n, 3), not {a.shape}")
+    if a.dtype == np.float32 or a.dtype == np.float64:
+        if not a.dtype.isnative:
+            a = a.astype(a.dtype.newbyteorder("="))
+    else:  # integers, float16, long double: computed in double precision
+        a = a.astype(np.float64)
+    item = a.itemsize
+    n = a.shape[0]
+    if n and (a.strides[1] != item or (n > 1 and a.strides[0] < 3 * item)):
+        a = np.ascontiguousarray(a)
+    return a
+
+
+def _row_stride(a: np.ndarray) -> int:
+    return a.strides[0] if a.shape[0] > 1 else 3 * a.itemsize
+
+
+def _faces(faces: ArrayLike) -> np.ndarray:
+    """A C-contiguous (m, 3) uint32 array (copied only when needed), range-checked."""
+    f = faces if isinstance(faces, np.ndarray) else np.asarray(faces)
+    if f.dtype.kind not in "iu":
+        raise TypeError(f"faces must be an integer array, not {f.dtype}")
+    if f.ndim != 2 or f.shape[1] != 3:
+        raise ValueError(f"faces must have shape (m, 3), not {f.shape}")
+    if f.size and f.dtype != np.uint32:
+        lo, hi = int(f.min()), int(f.max())
+        if lo < 0 or hi > 0xFFFFFFFF:
+            bad = lo if lo < 0 else hi
+            raise error_for(3, _message(3), f"vertex index {bad} in faces")
+    return np.ascontiguousarray(f, dtype=np.uint32)
+
+
+def _size(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"parameter {name} must be an int, not {type(value).__name__}")
+    v = int(value)
+    if not 0 <= v <= _SIZE_MAX:
+        raise ValueError(f"parameter {name} must be in [0, {_SIZE_MAX}], not {v}")
+    return v
+
+
+def _float(name: str, value: Any) -> float:
+    if name == "alpha" and value is None:
+        return math.nan
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"parameter {name} must be a number, not {type(value).__name__}")
+    return float(value)
+
+
+def _method(value: Any) -> int:
+    if isinstance(value, str):
+        key = value.strip().lower().replace("_", "-")
+        if key not in METHODS:
+            raise ValueError(f"unknown method {value!r}; expected one of {sorted(METHODS)}")
+        return METHODS[key]
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"method must be a str, not {type(value).__name__}")
+    v = int(value)  # a raw SmMethod value: the library rejects unknown ones
+    if not -2 ** 31 <= v < 2 ** 31:
+        raise ValueError(f"method value {v} does not fit an int32")
+    return v
+
+
+def _params(params: Dict[str, Any], bits: Optional[int] = None) -> _lib.SmParams:
+    lib = _lib.load()
+    p = _lib.SmParams()
+    _check(lib.sm_params_default(C.byref(p)))
+    unknown = sorted(set(params) - set(PARAM_NAMES))
+    if unknown:
+        raise TypeError(f"unknown parameter(s) {', '.join(unknown)}; "
+                        f"expected any of {', '.join(PARAM_NAMES)}")
+    if bits is not None and "bits" not in params:
+        p.bits = _size("bits", bits)
+    for name, value in params.items():
+        if name in _SIZE_FIELDS:
+            setattr(p, name, _size(name, value))
+        elif name in _FLOAT_FIELDS:
+            setattr(p, name, _float(name, value))
+        elif name == "method":
+            p.method = _method(value)
+    return p
+
+
+def _message(status: int) -> str:
+    return _lib.load().sm_status_message(status).decode("utf-8", "replace")
+
+
+def _check(status: int, detail: Optional[str] = None) -> None:
+    if status != 0:
+        raise error_for(status, _message(status), detail)
+
+
+def _key_buffer(key: Key):
+    k = _key_bytes(key)
+    return C.create_string_buffer(k, max(len(k), 1)), len(k)
+
+
+# ---------------------------------------------------------------------------------------------
+# API
+
+
+def default_params() -> Dict[str, Any]:
+    """The paper's preset as a dict of every parameter (the keyword arguments of
+    :func:`embed` and :func:`detect`): ``alpha`` is ``None`` (chosen by the key) and
+    ``method`` a name (``"spectral"``, ``"cho-mean"`` or ``"cho-var"``)."""
+    lib = _lib.load()
+    p = _lib.SmParams()
+    _check(lib.sm_params_default(C.byref(p)))
+    out: Dict[str, Any] = {name: getattr(p, name) for name in PARAM_NAMES}
+    if math.isnan(out["alpha"]) or out["alpha"] < 0:
+        out["alpha"] = None
+    out["method"] = _METHOD_NAMES.get(out["method"], out["method"])
+    return out
+
+
+def version() -> str:
+    """The shared library's version (``sm_version``), e.g. ``"0.1.0"``."""
+    return _lib.load().sm_version().decode("ascii")
+
+
+def embed_with_report(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
+                      out: Optional[np.ndarray] = None, **params: Any) -> EmbedResult:
+    """Like :func:`embed`, also returning the :class:`EmbedReport`."""
+    lib = _lib.load()
+    v = _vertices(vertices)
+    f = _faces(faces)
+    bits = payload_bits(payload)
+    p = _params(params, bits=bits.size)
+    kbuf, klen = _key_buffer(key)
+    n, stride, item = v.shape[0], _row_stride(v), v.itemsize
+
+    if (out is not None and isinstance(out, np.ndarray) and out.dtype == v.dtype
+            and out.shape == v.shape and out.flags.writeable
+            and (n <= 1 or out.strides == (stride, item))):
+        target = out  # the ABI writes straight into it (may alias the input)
+    elif stride == 3 * item:
+        target = np.empty((n, 3), dtype=v.dtype)
+    else:  # same row stride as the input: the ABI writes in the input's layout
+        raw = np.zeros(max(n * stride, 1), dtype=np.uint8)
+        target = np.ndarray((n, 3), dtype=v.dtype, buffer=raw, strides=(stride, item))
+
+    report = _lib.SmEmbedReport()
+    fn = lib.sm_embed_f32 if v.dtype == np.float32 else lib.sm_embed
+    _check(fn(v.ctypes.data, n, stride, f.ctypes.data, f.shape[0], C.addressof(kbuf), klen,
+              bits.ctypes.data, bits.size, C.byref(p), target.ctypes.data, C.byref(report)))
+    if out is not None and target is not out:
+        out[...] = target
+        target = out
+    rep = EmbedReport(report.bits, report.patches_used, report.capacity, report.iterations,
+                      report.min_margin, bool(report.converged))
+    return EmbedResult(target, rep)
+
+
+def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
+          out: Optional[np.ndarray] = None, **params: Any) -> np.ndarray:
+    """Embeds ``payload`` into a triangle mesh; returns the moved vertex positions.
+
+    Args:
+        vertices: (n, 3) positions, ``float32`` or ``float64`` (other real dtypes are
+            converted to ``float64``). Any row stride works without a copy as long as the 3
+            coordinates of a row are adjacent, e.g. ``interleaved[:, :3]`` of an (n, 6)
+            position+normal array; other layouts are copied first.
+        faces: (m, 3) integer vertex indices; converted to contiguous ``uint32`` (no copy when
+            already so).
+        key: secret key, ``bytes`` or ``str`` (UTF-8). Detection needs the same key.
+        payload: the bits to embed: ``bytes`` (8 bits per byte, MSB first), a hex ``str``
+            (4 bits per digit, MSB first) or a sequence of 0/1. Its length sets ``bits``
+            unless ``bits`` is given (then they must agree, else :class:`PayloadLengthError`).
+        out: optional array to write the result into (e.g. ``vertices`` itself, for in-place
+            embedding into an interleaved buffer: only the 3 coordinates are written).
+        **params: ``SmParams`` fields (see :func:`default_params`): ``patches``, ``layers``,
+            ``bits``, ``strength``, ``threshold``, ``high_band``, ``alpha``,
+            ``max_iterations``, ``min_patch_vertices``, ``min_piece_fraction``,
+            ``segment_smoothing``, ``method`` (``"spectral"``, ``"cho-mean"``, ``"cho-var"``),
+            ``cho_strength``, ``cho_bins``. Detection needs the same values.
+
+    Returns:
+        The watermarked positions, same dtype and shape as the (converted) input; for a
+        strided input a view with the same row stride into a fresh buffer. Connectivity is
+        unchanged.
+
+    Raises:
+        SpectralmarkError: a subclass per library status (``CapacityError``,
+            ``NonFiniteError``, ``EmptyKeyError``, ...).
+        TypeError, ValueError: arguments rejected before the call (unknown parameter, wrong
+            shape or type, unknown method, bits not 0/1).
+
+    The GIL is released during the computation (ctypes.CDLL), which may take seconds.
+    """
+    return embed_with_report(vertices, faces, key, payload, out=out, **params).vertices
+
+
+def detect(vertices: ArrayLike, faces: ArrayLike, key: Key, bits: int = 64,
+           **params: Any) -> Detection:
+    """Reads ``bits`` bits blindly (without the original) from a possibly edited copy.
+
+    Arguments as in :func:`embed`; ``bits`` and ``**params`` must equal the embedding's.
+    Raises the same exceptions. The GIL is released during the call.
+    """
+    lib = _lib.load()
+    v = _vertices(vertices)
+    f = _faces(faces)
+    p = _params(params, bits=_size("bits", bits))
+    kbuf, klen = _key_buffer(key)
+    count = p.bits
+    out_bits = np.zeros(max(count, 1), dtype=np.uint8)
+    ratios = np.zeros(max(count, 1), dtype=np.float64)
+    margin = C.c_double(math.nan)
+    fn = lib.sm_detect_f32 if v.dtype == np.float32 else lib.sm_detect
+    _check(fn(v.ctypes.data, v.shape[0], _row_stride(v), f.ctypes.data, f.shape[0],
+              C.addressof(kbuf), klen, C.byref(p), count, out_bits.ctypes.data,
+              ratios.ctypes.data, C.byref(margin)))
+    out_bits, ratios = out_bits[:count], ratios[:count]
+    return Detection(out_bits, bits_to_hex(out_bits), ratios, margin.value,
+                     _embedded_like(ratios, p))
+
+
+def _embedded_like(ratios: np.ndarray, p: _lib.SmParams) -> int:
+    """Bits whose ratio sits where embedding puts them (mirrors the CLI)."""
+    if p.method in (METHODS["cho-mean"], METHODS["cho-var"]):
+        r = np.maximum(ratios, 1.0 / ratios)
+        return int(np.count_nonzero(r >= 1.0 + p.cho_strength / 2.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        near_one = ratios < math.sqrt(p.threshold)
+        near_k = np.abs(np.log(ratios / p.strength)) < math.log(math.sqrt(p.strength / p.threshold))
+    return int(np.count_nonzero(near_one | near_k))
+
+
+def volume_moments(vertices: ArrayLike, faces: ArrayLike) -> Moments:
+    """Volume moments and aligned frame of a mesh (``sm_volume_moments``): the alignment that
+    embedding and detection use. Mesh arguments and exceptions as in :func:`embed`."""
+    lib = _lib.load()
+    v = _vertices(vertices)
+    f = _faces(faces)
+    m = _lib.SmMoments()
+    fn = lib.sm_volume_moments_f32 if v.dtype == np.float32 else lib.sm_volume_moments
+    _check(fn(v.ctypes.data, v.shape[0], _row_stride(v), f.ctypes.data, f.shape[0],
+              C.byref(m)))
+    return Moments(
+        volume=m.volume,
+        signed_volume=m.signed_volume,
+        centre=np.array(m.centre[:], dtype=np.float64),
+        second=np.array([row[:] for row in m.second], dtype=np.float64),
+        axes=np.array([row[:] for row in m.axes], dtype=np.float64),
+        eigenvalues=np.array(m.eigenvalues[:], dtype=np.float64),
+        basis={0: "volume", 1: "surface"}.get(m.basis, str(m.basis)),
+    )

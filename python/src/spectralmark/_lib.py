@@ -1,0 +1,173 @@
+"""ctypes declarations mirroring include/spectralmark.h, and the search for the shared library.
+
+The library is looked up, in order:
+
+1. ``$SPECTRALMARK_LIB`` (a path to ``libspectralmark.so``);
+2. a copy bundled in the installed package (``spectralmark/libspectralmark.so``);
+3. ``<repo>/target/release/libspectralmark.so`` (and ``$CARGO_TARGET_DIR/release/...``) when
+   the package is used from the source tree;
+4. the system loader (``ctypes.util.find_library("spectralmark")``, e.g. after the CMake
+   install).
+
+Functions are called through :class:`ctypes.CDLL`, which releases the GIL for the duration of
+every foreign call, so concurrent Python threads run their embeddings in parallel.
+"""
+
+from __future__ import annotations
+
+import ctypes as C
+import ctypes.util
+import os
+import threading
+from pathlib import Path
+from typing import Optional
+
+LIB_NAME = "libspectralmark.so"
+
+
+class SmParams(C.Structure):
+    _fields_ = [
+        ("patches", C.c_size_t),
+        ("layers", C.c_size_t),
+        ("bits", C.c_size_t),
+        ("strength", C.c_double),
+        ("threshold", C.c_double),
+        ("high_band", C.c_double),
+        ("alpha", C.c_double),
+        ("max_iterations", C.c_size_t),
+        ("min_patch_vertices", C.c_size_t),
+        ("min_piece_fraction", C.c_double),
+        ("segment_smoothing", C.c_size_t),
+        ("method", C.c_int32),
+        ("cho_strength", C.c_double),
+        ("cho_bins", C.c_size_t),
+    ]
+
+
+class SmEmbedReport(C.Structure):
+    _fields_ = [
+        ("bits", C.c_size_t),
+        ("patches_used", C.c_size_t),
+        ("capacity", C.c_size_t),
+        ("iterations", C.c_size_t),
+        ("min_margin", C.c_double),
+        ("converged", C.c_uint8),
+    ]
+
+
+class SmMoments(C.Structure):
+    _fields_ = [
+        ("volume", C.c_double),
+        ("signed_volume", C.c_double),
+        ("centre", C.c_double * 3),
+        ("second", (C.c_double * 3) * 3),
+        ("axes", (C.c_double * 3) * 3),
+        ("eigenvalues", C.c_double * 3),
+        ("basis", C.c_int),  # enum SmMomentBasis
+    ]
+
+
+class LibraryNotFoundError(ImportError):
+    """The shared library ``libspectralmark.so`` could not be found or loaded."""
+
+
+_vp = C.c_void_p  # positions: double* or float*, passed as raw addresses
+_u32p = C.c_void_p
+_u8p = C.c_void_p
+_MESH = [_vp, C.c_size_t, C.c_size_t, _u32p, C.c_size_t]
+
+_lock = threading.Lock()
+_lib: Optional[C.CDLL] = None
+_lib_path: Optional[str] = None
+
+
+def _candidates() -> list[Path]:
+    out: list[Path] = []
+    env = os.environ.get("SPECTRALMARK_LIB")
+    if env:
+        out.append(Path(env))
+        return out  # an explicit choice is never silently replaced by another library
+    here = Path(__file__).resolve().parent
+    out.append(here / LIB_NAME)
+    if os.environ.get("CARGO_TARGET_DIR"):
+        out.append(Path(os.environ["CARGO_TARGET_DIR"]) / "release" / LIB_NAME)
+    # python/src/spectralmark/_lib.py -> repository root is three levels up
+    out.append(here.parents[2] / "target" / "release" / LIB_NAME)
+    return out
+
+
+def _declare(lib: C.CDLL) -> None:
+    lib.sm_version.restype = C.c_char_p
+    lib.sm_version.argtypes = []
+    lib.sm_status_message.restype = C.c_char_p
+    lib.sm_status_message.argtypes = [C.c_int]
+    lib.sm_params_default.restype = C.c_int
+    lib.sm_params_default.argtypes = [C.c_void_p]
+    for name in ("sm_embed", "sm_embed_f32"):
+        f = getattr(lib, name)
+        f.restype = C.c_int
+        f.argtypes = _MESH + [_u8p, C.c_size_t, _u8p, C.c_size_t, C.POINTER(SmParams), _vp,
+                              C.POINTER(SmEmbedReport)]
+    for name in ("sm_detect", "sm_detect_f32"):
+        f = getattr(lib, name)
+        f.restype = C.c_int
+        f.argtypes = _MESH + [_u8p, C.c_size_t, C.POINTER(SmParams), C.c_size_t, _u8p, _vp, _vp]
+    for name in ("sm_volume_moments", "sm_volume_moments_f32"):
+        f = getattr(lib, name)
+        f.restype = C.c_int
+        f.argtypes = _MESH + [C.POINTER(SmMoments)]
+
+
+def _check_params_layout(lib: C.CDLL) -> None:
+    """Refuses a library whose SmParams is larger than the one declared here.
+
+    sm_params_default writes sizeof(SmParams) bytes of the library's version: a guard region
+    after our struct must stay untouched, or the two disagree and every call would be unsafe.
+    """
+    size = C.sizeof(SmParams)
+    guard = 256
+    buf = (C.c_uint8 * (size + guard))(*([0xA5] * (size + guard)))
+    status = lib.sm_params_default(C.addressof(buf))
+    if status != 0 or any(b != 0xA5 for b in buf[size:]):
+        raise LibraryNotFoundError(
+            f"{_lib_path}: its SmParams does not match this Python package "
+            f"(status {status}); rebuild the library and reinstall the package together")
+
+
+def load() -> C.CDLL:
+    """Loads (once, thread safe) and returns the declared shared library."""
+    global _lib, _lib_path
+    if _lib is not None:
+        return _lib
+    with _lock:
+        if _lib is not None:
+            return _lib
+        tried = []
+        for path in _candidates():
+            tried.append(str(path))
+            if path.is_file():
+                lib = C.CDLL(str(path))
+                _lib_path = str(path)
+                break
+        else:
+            found = None if os.environ.get("SPECTRALMARK_LIB") else ctypes.util.find_library(
+                "spectralmark")
+            if found is None:
+                raise LibraryNotFoundError(
+                    "libspectralmark.so not found (tried: " + ", ".join(tried) +
+                    ", and the system loader). Build it with `cargo build --release --lib "
+                    "--no-default-features` and set SPECTRALMARK_LIB to its path, or reinstall "
+                    "the package after building so that it bundles the library.")
+            lib = C.CDLL(found)
+            _lib_path = found
+        _declare(lib)
+        _check_params_layout(lib)
+        _lib = lib
+        return lib
+
+
+def library_path() -> str:
+    """Path of the shared library in use (loading it if needed)."""
+    load()
+    assert _lib_path is not None
+    return _lib_path
