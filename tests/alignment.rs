@@ -1,7 +1,7 @@
 //! Section 2: volume moments against analytic truths, and the uniqueness of the frame.
 mod common;
 use common::{Rng, apply, ellipsoid, load, similarity_and_shuffle};
-use spectralmark::{Error, Mesh, frame, volume_moments};
+use spectralmark::{Mesh, frame, volume_moments};
 
 fn rel(a: f64, b: f64, scale: f64) -> f64 {
     (a - b).abs() / scale
