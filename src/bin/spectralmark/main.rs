@@ -325,6 +325,11 @@ fn run(cli: Cli) -> Result<(), Fail> {
             progress.step("reading");
             let file = load(&input)?;
             let mesh = Mesh::new(&file.positions, &file.triangles).map_err(lib(&input))?;
+            if !quiet {
+                for note in topology_notes(&mesh) {
+                    eprintln!("note: {input}: {note}");
+                }
+            }
             let params = method.params(bits.len());
             progress.step("embedding");
             let out =
@@ -476,6 +481,34 @@ fn run(cli: Cli) -> Result<(), Fail> {
             .map_err(fail(INPUT))
         }
     }
+}
+
+/// What the method does with an imperfect mesh, in words a person can act on.
+fn topology_notes(mesh: &Mesh) -> Vec<String> {
+    let t = mesh.topology();
+    let mut notes = Vec::new();
+    if t.boundary_loops > 0 {
+        notes.push(format!("open mesh ({} holes): the holes are closed virtually for the alignment only; the file is not changed there", t.boundary_loops));
+    }
+    if t.non_manifold_edges > 0 {
+        notes.push(format!(
+            "{} non-manifold edges: analysed as they are",
+            t.non_manifold_edges
+        ));
+    }
+    if t.welded_duplicates > 0 {
+        notes.push(format!(
+            "{} duplicate vertices: welded for the analysis, moved together",
+            t.welded_duplicates
+        ));
+    }
+    if t.parts > 1 {
+        notes.push(format!(
+            "{} separate parts: aligned and segmented as one object",
+            t.parts
+        ));
+    }
+    notes
 }
 
 /// Writes a coloured PLY and a PNG rendering beside it.
