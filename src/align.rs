@@ -104,7 +104,7 @@ const TRIANGLE: Rule = Rule {
     d3: 10.0,
 };
 
-/// Calls `f(weight, a, b, c)` for every simplex of the chosen basis, with corner positions
+/// Calls `f(part, weight, a, b, c)` for every simplex of the chosen basis, with corner positions
 /// given by `at` (already relative to a reference point). For volumes the weight is the signed
 /// tetrahedron volume times the part's orientation, and boundary loops are closed by fans.
 fn for_each_simplex(
@@ -113,20 +113,27 @@ fn for_each_simplex(
     at: &dyn Fn([f64; 3]) -> [f64; 3],
     basis: MomentBasis,
     part_sign: &[f64],
-    f: &mut dyn FnMut(f64, [f64; 3], [f64; 3], [f64; 3]),
+    f: &mut dyn FnMut(usize, f64, [f64; 3], [f64; 3], [f64; 3]),
 ) {
     let tris = &mesh.welded;
     match basis {
         MomentBasis::Surface => {
-            for t in tris {
+            for (t, &part) in tris.iter().zip(&mesh.face_part) {
                 let [a, b, c] = t.map(|i| at(p[i as usize]));
-                f(0.5 * norm(cross(sub(b, a), sub(c, a))), a, b, c);
+                f(
+                    part as usize,
+                    0.5 * norm(cross(sub(b, a), sub(c, a))),
+                    a,
+                    b,
+                    c,
+                );
             }
         }
         MomentBasis::Volume => {
             for (t, &part) in tris.iter().zip(&mesh.face_part) {
                 let [a, b, c] = t.map(|i| at(p[i as usize]));
                 f(
+                    part as usize,
                     part_sign[part as usize] * dot(a, cross(b, c)) / 6.0,
                     a,
                     b,
@@ -142,6 +149,7 @@ fn for_each_simplex(
                     at(p[e.a as usize]),
                 );
                 f(
+                    e.part as usize,
                     part_sign[e.part as usize] * dot(c, cross(b, a)) / 6.0,
                     c,
                     b,
@@ -190,23 +198,19 @@ fn reference(mesh: &Mesh, p: &[[f64; 3]]) -> ([f64; 3], f64) {
 
 /// Signed volume of each part (boundary loops closed), and the orientation sign of each.
 fn part_signs(mesh: &Mesh, p: &[[f64; 3]], o: [f64; 3]) -> (Vec<f64>, f64) {
-    let ones = vec![1.0; mesh.topology().parts];
-    let mut vol = vec![0.0; ones.len()];
+    let unit = vec![1.0; mesh.topology().parts];
+    let mut vol = vec![0.0; unit.len()];
     let rel = |q: [f64; 3]| sub(q, o);
-    let tris = &mesh.welded;
-    for (t, &part) in tris.iter().zip(&mesh.face_part) {
-        let [a, b, c] = t.map(|i| rel(p[i as usize]));
-        vol[part as usize] += dot(a, cross(b, c)) / 6.0;
-    }
-    let centroids = loop_centroids(mesh, p);
-    for e in &mesh.boundary {
-        let (c, b, a) = (
-            rel(centroids[e.lp as usize]),
-            rel(p[e.b as usize]),
-            rel(p[e.a as usize]),
-        );
-        vol[e.part as usize] += dot(c, cross(b, a)) / 6.0;
-    }
+    for_each_simplex(
+        mesh,
+        p,
+        &rel,
+        MomentBasis::Volume,
+        &unit,
+        &mut |part, w, _, _, _| {
+            vol[part] += w;
+        },
+    );
     let signed: f64 = vol.iter().sum();
     (
         vol.iter()
@@ -233,7 +237,7 @@ fn moments_with_signs(mesh: &Mesh, p: &[[f64; 3]]) -> Result<(VolumeMoments, Vec
             TRIANGLE
         };
         let (mut m0, mut m1, mut m2) = (0.0f64, [0.0f64; 3], [[0.0f64; 3]; 3]);
-        for_each_simplex(mesh, p, &rel, basis, &signs, &mut |w, a, b, c| {
+        for_each_simplex(mesh, p, &rel, basis, &signs, &mut |_, w, a, b, c| {
             m0 += w;
             for i in 0..3 {
                 let si = a[i] + b[i] + c[i];
@@ -315,7 +319,7 @@ pub(crate) fn frame_of(mesh: &Mesh, p: &[[f64; 3]]) -> Result<Frame> {
         let d = sub(q, m.centre);
         [dot(axes[0], d), dot(axes[1], d), dot(axes[2], d)]
     };
-    for_each_simplex(mesh, p, &local, m.basis, &signs, &mut |w, a, b, c| {
+    for_each_simplex(mesh, p, &local, m.basis, &signs, &mut |_, w, a, b, c| {
         m300 += w * h3(a[0], b[0], c[0]) / rule.d3;
         m030 += w * h3(a[1], b[1], c[1]) / rule.d3;
     });
