@@ -484,21 +484,7 @@ impl Stl {
         // Facet normals follow from the moved corners; STL stores f32.
         let normal = |f: &[u32; 3]| {
             let [a, b, c] = f.map(|i| positions[i as usize]);
-            let (u, v) = (
-                [b[0] - a[0], b[1] - a[1], b[2] - a[2]],
-                [c[0] - a[0], c[1] - a[1], c[2] - a[2]],
-            );
-            let n = [
-                u[1] * v[2] - u[2] * v[1],
-                u[2] * v[0] - u[0] * v[2],
-                u[0] * v[1] - u[1] * v[0],
-            ];
-            let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-            if l > 0.0 {
-                n.map(|x| (x / l) as f32)
-            } else {
-                [0.0; 3]
-            }
+            crate::render::unit_normal(a, b, c).map_or([0.0; 3], |n| n.map(|x| x as f32))
         };
         if self.binary {
             let mut out = self.header.clone();

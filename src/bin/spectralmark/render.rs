@@ -36,21 +36,11 @@ pub fn png(
     let mut rgb = vec![255u8; size * size * 3];
     for t in triangles {
         let [a, b, c] = t.map(|i| local[i as usize]);
-        let (u, v) = (
-            [b[0] - a[0], b[1] - a[1], b[2] - a[2]],
-            [c[0] - a[0], c[1] - a[1], c[2] - a[2]],
-        );
-        let n = [
-            u[1] * v[2] - u[2] * v[1],
-            u[2] * v[0] - u[0] * v[2],
-            u[0] * v[1] - u[1] * v[0],
-        ];
-        let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-        if len == 0.0 {
+        let Some(n) = unit_normal(a, b, c) else {
             continue;
-        }
+        };
         // Two-sided lighting from the viewer, so inward-wound meshes render too.
-        let shade = 0.25 + 0.75 * (n[2] / len).abs();
+        let shade = 0.25 + 0.75 * n[2].abs();
         let s = [screen(a), screen(b), screen(c)];
         let area =
             (s[1][0] - s[0][0]) * (s[2][1] - s[0][1]) - (s[2][0] - s[0][0]) * (s[1][1] - s[0][1]);
@@ -114,6 +104,21 @@ pub fn png(
         .map_err(|e| format!("cannot write {path}: {e}"))?;
     w.write_image_data(&rgb)
         .map_err(|e| format!("cannot write {path}: {e}"))
+}
+
+/// The unit normal of triangle (a, b, c) by its winding; None for a zero-area triangle.
+pub fn unit_normal(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> Option<[f64; 3]> {
+    let (u, v) = (
+        [b[0] - a[0], b[1] - a[1], b[2] - a[2]],
+        [c[0] - a[0], c[1] - a[1], c[2] - a[2]],
+    );
+    let n = [
+        u[1] * v[2] - u[2] * v[1],
+        u[2] * v[0] - u[0] * v[2],
+        u[0] * v[1] - u[1] * v[0],
+    ];
+    let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+    (len > 0.0).then(|| n.map(|x| x / len))
 }
 
 /// A distinct colour per patch (golden-angle hues), grey for trimmed or unused vertices.
