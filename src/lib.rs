@@ -29,6 +29,7 @@ mod params;
 pub mod segment;
 mod spectral;
 pub mod watermark;
+mod zolotarev;
 
 pub use align::{Frame, MomentBasis, VolumeMoments, frame, volume_moments};
 pub use error::{Error, Result};
@@ -36,3 +37,42 @@ pub use mesh::{Mesh, Topology};
 pub use params::{Method, Params};
 pub use segment::{Patch, Segmentation};
 pub use watermark::{Analysis, Detection, EmbedReport, Embedding, analyse, detect, embed};
+
+/// Not part of the API: hooks for the benchmarks (benches/eigensolver.rs).
+#[doc(hidden)]
+pub mod internals {
+    use crate::{Mesh, Result, spectral};
+    use faer::Mat;
+
+    /// P_h V of the patch `vertices` (sorted) for the centred coordinates `v`, by the dense
+    /// eigendecomposition (`dense`) or by the path the library picks for this size; with the
+    /// number of poles of the rational path (0 when dense).
+    pub fn high_band(
+        mesh: &Mesh,
+        vertices: &[u32],
+        v: &[[f64; 3]],
+        high_band: f64,
+        dense: bool,
+    ) -> Result<(Vec<[f64; 3]>, usize)> {
+        let band = if dense {
+            spectral::dense_band(mesh, vertices, high_band)?
+        } else {
+            spectral::band(mesh, vertices, high_band)?
+        };
+        let poles = match &band {
+            spectral::Band::Rational(r) => r.poles(),
+            spectral::Band::Dense { .. } => 0,
+        };
+        let m = Mat::<f64>::from_fn(v.len(), 3, |i, k| v[i][k]);
+        let h = spectral::high_part(&band, &m)?;
+        Ok((
+            (0..v.len())
+                .map(|i| [h[(i, 0)], h[(i, 1)], h[(i, 2)]])
+                .collect(),
+            poles,
+        ))
+    }
+
+    /// Patch size from which the library uses the rational projector.
+    pub const DENSE_MAX: usize = spectral::DENSE_MAX;
+}

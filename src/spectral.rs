@@ -2,35 +2,94 @@
 //! the split of the spectrum into a low band and the high band that carries the bit.
 //!
 //! Only the projection P_h V of the coordinates onto the high band is ever needed (the
-//! statistic is V^T P_h V and the embedding adds P_h V (M - I)), so a patch keeps the
-//! orthonormal basis Q_l of its low band and forms P_h V = V - Q_l (Q_l^T V).
+//! statistic is V^T P_h V and the embedding adds P_h V (M - I)), never the individual
+//! eigenvectors. Two ways to form it, chosen by patch size:
+//! - dense: the full eigendecomposition (eq. 11), keeping the orthonormal basis Q_l of the
+//!   low band, P_h V = V - Q_l (Q_l^T V). O(n³): fine for small patches, and the oracle the
+//!   tests hold the other way to.
+//! - rational: P_h = (I + sign(A)) / 2 with A = (L - σI) / s, σ in the spectral gap at the
+//!   cut, sign() by Zolotarev's rational function (src/zolotarev.rs) through sparse Cholesky
+//!   solves with A² + c_j I. σ and a guaranteed lower bound on the gap come from inertia
+//!   counts (Sylvester's law: the number of negative pivots of an LDL^T factorisation of
+//!   L - xI is the number of eigenvalues below x), by bisection. Its cost grows like a
+//!   sparse factorisation of a planar graph, about n^1.5, instead of n³.
 
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
+use crate::zolotarev::Zolotarev;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::evd::{self, ComputeEigenvectors};
-use faer::{Mat, Par};
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::linalg::cholesky::{
+    self, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw,
+};
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{Conj, Mat, Par, Side};
 
-/// The low band of a patch's spectrum: the first `n_l` eigenvectors of its Laplacian. It
-/// depends on connectivity only, never on positions, so it can be reused when a patch keeps
-/// its vertex set.
-#[derive(Debug, Clone)]
-pub(crate) struct LowBand {
-    /// n × n_l, column-major, orthonormal columns.
-    pub q: Mat<f64>,
+/// Patches with at most this many vertices use the dense eigendecomposition (measured: the
+/// rational projector wins from about this size on; `cargo bench --bench eigensolver`).
+pub(crate) const DENSE_MAX: usize = 300;
+/// The dense path is the fallback when the rational one cannot certify its gap, up to here.
+const DENSE_FALLBACK_MAX: usize = 6000;
+/// Accuracy of sign() in the rational projector.
+const SIGN_TOLERANCE: f64 = 1e-10;
+const MAX_POLES: usize = 48;
+
+/// The high band of a patch's spectrum. It depends on connectivity only, never on positions,
+/// so it can be reused when a patch keeps its vertex set.
+#[derive(Debug)]
+pub(crate) enum Band {
+    /// The first `n_l` eigenvectors (n × n_l, orthonormal columns): the low band.
+    Dense {
+        q: Mat<f64>,
+    },
+    Rational(Box<RationalBand>),
+}
+
+/// P_h = (I + Z(A)) / 2 with Z Zolotarev's approximation of sign and A = (L - σI) / s.
+#[derive(Debug)]
+pub(crate) struct RationalBand {
+    /// A, all entries (column-major CSC), for the product A x.
+    a: SparseColMat<usize, f64>,
+    /// A², all entries; `a2_diag[j]` is the position of entry (j, j) in its values.
+    a2: SparseColMat<usize, f64>,
+    a2_diag: Vec<usize>,
+    a2_symbolic: SymbolicCholesky<usize>,
+    sign: Zolotarev,
+    /// σ and the half-width of the certified gap around it.
+    #[cfg_attr(not(test), allow(dead_code))]
+    pub sigma: f64,
+    #[cfg_attr(not(test), allow(dead_code))]
+    pub half_gap: f64,
 }
 
 /// Eq. 10 on the subgraph induced by `vertices` (sorted): degree within the patch on the
-/// diagonal, -1 for every edge between two patch vertices.
+/// diagonal, -1 for every edge between two patch vertices. As (row, column) lists per column.
+fn adjacency(mesh: &Mesh, vertices: &[u32]) -> Vec<Vec<usize>> {
+    vertices
+        .iter()
+        .map(|&v| {
+            let mut nb: Vec<usize> = mesh
+                .neighbours
+                .row(v as usize)
+                .iter()
+                .filter_map(|u| vertices.binary_search(u).ok())
+                .collect();
+            nb.sort_unstable();
+            nb.dedup();
+            nb
+        })
+        .collect()
+}
+
+/// Eq. 10 as a dense matrix.
 pub(crate) fn laplacian(mesh: &Mesh, vertices: &[u32]) -> Mat<f64> {
     let n = vertices.len();
     let mut l = Mat::<f64>::zeros(n, n);
-    for (i, &v) in vertices.iter().enumerate() {
-        for &u in mesh.neighbours.row(v as usize) {
-            if let Ok(j) = vertices.binary_search(&u) {
-                l[(i, j)] = -1.0;
-                l[(i, i)] += 1.0;
-            }
+    for (i, nb) in adjacency(mesh, vertices).iter().enumerate() {
+        for &j in nb {
+            l[(i, j)] = -1.0;
+            l[(i, i)] += 1.0;
         }
     }
     l
@@ -41,9 +100,21 @@ pub(crate) fn low_count(n: usize, high_band: f64) -> usize {
     (((1.0 - high_band) * n as f64).round() as usize).clamp(1, n.saturating_sub(3).max(1))
 }
 
+/// The band of a patch, by the dense or the rational path according to its size.
+pub(crate) fn band(mesh: &Mesh, vertices: &[u32], high_band: f64) -> Result<Band> {
+    if vertices.len() <= DENSE_MAX {
+        return dense_band(mesh, vertices, high_band);
+    }
+    match RationalBand::new(mesh, vertices, high_band)? {
+        Some(r) => Ok(Band::Rational(Box::new(r))),
+        None if vertices.len() <= DENSE_FALLBACK_MAX => dense_band(mesh, vertices, high_band),
+        None => Err(Error::EigenFailure),
+    }
+}
+
 /// Eq. 11, sequential inside (patches run in parallel outside, and a fixed schedule keeps the
 /// result bit-identical whatever the thread count).
-pub(crate) fn low_band(mesh: &Mesh, vertices: &[u32], high_band: f64) -> Result<LowBand> {
+pub(crate) fn dense_band(mesh: &Mesh, vertices: &[u32], high_band: f64) -> Result<Band> {
     let n = vertices.len();
     let l = laplacian(mesh, vertices);
     let mut s = faer::diag::Diag::<f64>::zeros(n);
@@ -62,15 +133,325 @@ pub(crate) fn low_band(mesh: &Mesh, vertices: &[u32], high_band: f64) -> Result<
     .map_err(|_| Error::EigenFailure)?;
     let nl = low_count(n, high_band);
     // Eigenvalues come in ascending order: the first columns are the low frequencies.
-    Ok(LowBand {
+    Ok(Band::Dense {
         q: u.subcols(0, nl).to_owned(),
     })
 }
 
+/// Sparse symmetric matrix from per-column sorted row lists with values.
+fn csc(n: usize, cols: &[Vec<(usize, f64)>]) -> SparseColMat<usize, f64> {
+    let trip: Vec<Triplet<usize, usize, f64>> = cols
+        .iter()
+        .enumerate()
+        .flat_map(|(j, c)| c.iter().map(move |&(i, v)| Triplet::new(i, j, v)))
+        .collect();
+    SparseColMat::try_new_from_triplets(n, n, &trip).expect("indices are in range")
+}
+
+fn diag_positions(m: &SparseColMat<usize, f64>) -> Vec<usize> {
+    let sym = m.symbolic();
+    (0..m.ncols())
+        .map(|j| {
+            let start = sym.col_ptr()[j];
+            start
+                + sym
+                    .row_idx_of_col_raw(j)
+                    .iter()
+                    .position(|&i| i == j)
+                    .expect("the diagonal is stored")
+        })
+        .collect()
+}
+
+/// Inertia counts ν(x) = #{eigenvalues of L below x} from the negative pivots of L - xI.
+struct Inertia {
+    l: SparseColMat<usize, f64>,
+    diag: Vec<usize>,
+    base: Vec<f64>,
+    symbolic: SymbolicCholesky<usize>,
+    values: Vec<f64>,
+    buf: MemBuffer,
+}
+
+impl Inertia {
+    fn new(l: SparseColMat<usize, f64>) -> Result<Self> {
+        let diag = diag_positions(&l);
+        let base = l.val().to_vec();
+        // Simplicial keeps every pivot in reach (the first entry of each column of L).
+        let symbolic = cholesky::factorize_symbolic_cholesky(
+            l.symbolic(),
+            Side::Lower,
+            Default::default(),
+            CholeskySymbolicParams {
+                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
+                ..Default::default()
+            },
+        )
+        .map_err(|_| Error::EigenFailure)?;
+        let values = vec![0.0; symbolic.len_val()];
+        let buf = MemBuffer::new(
+            symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),
+        );
+        Ok(Inertia {
+            l,
+            diag,
+            base,
+            symbolic,
+            values,
+            buf,
+        })
+    }
+
+    /// ν(x), or None when a pivot is too small to trust its sign (x at or next to an
+    /// eigenvalue, or a breakdown of the pivot-free factorisation).
+    fn count(&mut self, x: f64, scale: f64) -> Option<usize> {
+        let vals = self.l.val_mut();
+        vals.copy_from_slice(&self.base);
+        for &d in &self.diag {
+            vals[d] -= x;
+        }
+        self.symbolic
+            .factorize_numeric_ldlt(
+                &mut self.values,
+                self.l.as_ref(),
+                Side::Lower,
+                Default::default(),
+                Par::Seq,
+                MemStack::new(&mut self.buf),
+                Default::default(),
+            )
+            .ok()?;
+        let SymbolicCholeskyRaw::Simplicial(s) = self.symbolic.raw() else {
+            unreachable!("forced simplicial")
+        };
+        let cp = s.col_ptr();
+        let mut neg = 0;
+        for j in 0..self.l.ncols() {
+            let d = self.values[cp[j]];
+            if !(d.abs() > 1e-12 * scale) {
+                return None;
+            }
+            neg += (d < 0.0) as usize;
+        }
+        Some(neg)
+    }
+}
+
+impl RationalBand {
+    /// The rational projector for the cut below eigenvalue index `low_count`, or None when
+    /// the gap at the cut cannot be certified wide enough (degenerate eigenvalues).
+    fn new(mesh: &Mesh, vertices: &[u32], high_band: f64) -> Result<Option<Self>> {
+        let n = vertices.len();
+        let m = low_count(n, high_band);
+        let adj = adjacency(mesh, vertices);
+        let deg: Vec<f64> = adj.iter().map(|nb| nb.len() as f64).collect();
+        // Gershgorin: every eigenvalue of L lies in [0, 2 max degree].
+        let top = 2.0 * deg.iter().cloned().fold(0.0, f64::max) + 1.0;
+        let lower: Vec<Vec<(usize, f64)>> = adj
+            .iter()
+            .enumerate()
+            .map(|(j, nb)| {
+                let mut c = vec![(j, deg[j])];
+                c.extend(nb.iter().filter(|&&i| i > j).map(|&i| (i, -1.0)));
+                c
+            })
+            .collect();
+        let mut inertia = Inertia::new(csc(n, &lower))?;
+        let Some((b1, a2)) = certify_gap(&mut inertia, m, n, top) else {
+            return Ok(None);
+        };
+        let sigma = (b1 + a2) / 2.0;
+        let half_gap = (a2 - b1) / 2.0;
+        let s = sigma.max(top - sigma);
+        let ell = half_gap / s;
+        if !(ell > 1e-9) {
+            return Ok(None);
+        }
+        let Some(sign) = Zolotarev::for_tolerance(ell, SIGN_TOLERANCE, MAX_POLES) else {
+            return Ok(None);
+        };
+        // A = (L - σI) / s, all entries; A² by the product of its rows (A is symmetric).
+        let rows: Vec<Vec<(usize, f64)>> = adj
+            .iter()
+            .enumerate()
+            .map(|(j, nb)| {
+                let mut c: Vec<(usize, f64)> = nb.iter().map(|&i| (i, -1.0 / s)).collect();
+                c.push((j, (deg[j] - sigma) / s));
+                c.sort_unstable_by_key(|e| e.0);
+                c
+            })
+            .collect();
+        let mut acc = vec![0.0f64; n];
+        let mut mark = vec![usize::MAX; n];
+        let sq: Vec<Vec<(usize, f64)>> = (0..n)
+            .map(|j| {
+                let mut touched = Vec::new();
+                for &(k, ajk) in &rows[j] {
+                    for &(i, aki) in &rows[k] {
+                        if mark[i] != j {
+                            mark[i] = j;
+                            acc[i] = 0.0;
+                            touched.push(i);
+                        }
+                        acc[i] += ajk * aki;
+                    }
+                }
+                touched.sort_unstable();
+                touched.into_iter().map(|i| (i, acc[i])).collect()
+            })
+            .collect();
+        let a = csc(n, &rows);
+        let a2 = csc(n, &sq);
+        let a2_diag = diag_positions(&a2);
+        let a2_symbolic = cholesky::factorize_symbolic_cholesky(
+            a2.symbolic(),
+            Side::Lower,
+            Default::default(),
+            Default::default(),
+        )
+        .map_err(|_| Error::EigenFailure)?;
+        Ok(Some(RationalBand {
+            a,
+            a2,
+            a2_diag,
+            a2_symbolic,
+            sign,
+            sigma,
+            half_gap,
+        }))
+    }
+
+    /// Number of poles of the sign approximation.
+    pub(crate) fn poles(&self) -> usize {
+        self.sign.shifts.len()
+    }
+
+    /// P_h V = (V + A (m0 V + Σ_j w_j (A² + c_j I)^{-1} V)) / 2.
+    fn high_part(&self, v: &Mat<f64>) -> Result<Mat<f64>> {
+        let n = v.nrows();
+        let sym = &self.a2_symbolic;
+        let mut values = vec![0.0f64; sym.len_val()];
+        let mut shifted = self.a2.clone();
+        let mut buf = MemBuffer::new(
+            sym.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
+                .or(sym.solve_in_place_scratch::<f64>(v.ncols(), Par::Seq)),
+        );
+        let mut acc = v * faer::Scale(self.sign.m0);
+        for (&w, &c) in self.sign.weights.iter().zip(&self.sign.shifts) {
+            let vals = shifted.val_mut();
+            vals.copy_from_slice(self.a2.val());
+            for &d in &self.a2_diag {
+                vals[d] += c;
+            }
+            sym.factorize_numeric_llt(
+                &mut values,
+                shifted.as_ref(),
+                Side::Lower,
+                Default::default(),
+                Par::Seq,
+                MemStack::new(&mut buf),
+                Default::default(),
+            )
+            .map_err(|_| Error::EigenFailure)?;
+            let mut x = v.clone();
+            LltRef::new(sym, &values).solve_in_place_with_conj(
+                Conj::No,
+                x.as_mut(),
+                Par::Seq,
+                MemStack::new(&mut buf),
+            );
+            acc += x * faer::Scale(w);
+        }
+        // high = (V + A acc) / 2, with A applied column by column.
+        let sa = self.a.symbolic();
+        let av = self.a.val();
+        let mut high = v * faer::Scale(0.5);
+        for k in 0..v.ncols() {
+            for j in 0..n {
+                let x = acc[(j, k)];
+                for p in sa.col_ptr()[j]..sa.col_ptr()[j + 1] {
+                    high[(sa.row_idx()[p], k)] += 0.5 * av[p] * x;
+                }
+            }
+        }
+        Ok(high)
+    }
+}
+
+/// Bisection on inertia counts for the gap between eigenvalues λ_{m-1} and λ_m (ascending,
+/// 0-based): returns (b1, a2) with λ_{m-1} < b1 < a2 <= λ_m, refined until the certified gap
+/// (b1, a2) is at least 2/3 of the true one. None when no point with ν = m is found
+/// (λ_{m-1} = λ_m to working precision) or a count cannot be trusted.
+fn certify_gap(inertia: &mut Inertia, m: usize, n: usize, top: f64) -> Option<(f64, f64)> {
+    // λ_{m-1} ∈ [a1, b1), λ_m ∈ [a2, b2).
+    let (mut a1, mut b1, mut a2, mut b2) = (0.0f64, top, 0.0f64, top);
+    let update = |x: f64, c: usize, a1: &mut f64, b1: &mut f64, a2: &mut f64, b2: &mut f64| {
+        if c < m {
+            *a1 = a1.max(x);
+        } else {
+            *b1 = b1.min(x);
+        }
+        if c <= m {
+            *a2 = a2.max(x);
+        } else {
+            *b2 = b2.min(x);
+        }
+    };
+    let count = |inertia: &mut Inertia, x: f64| -> Option<usize> {
+        // A pivot too small to trust: step aside by a hair, deterministically.
+        (0..4).find_map(|t| inertia.count(x * (1.0 + 1e-9 * t as f64), top))
+    };
+    let _ = n;
+    // Phase 1: a point with exactly m eigenvalues below it.
+    let (mut lo, mut hi) = (0.0f64, top);
+    let mut found = false;
+    for _ in 0..64 {
+        let x = (lo + hi) / 2.0;
+        let c = count(inertia, x)?;
+        update(x, c, &mut a1, &mut b1, &mut a2, &mut b2);
+        if c == m {
+            found = true;
+            break;
+        }
+        if c < m {
+            lo = x
+        } else {
+            hi = x
+        }
+        if hi - lo <= 1e-14 * top {
+            break;
+        }
+    }
+    if !found {
+        return None;
+    }
+    // Phase 2: shrink the brackets of λ_{m-1} and λ_m until each is small against the gap.
+    for _ in 0..64 {
+        let gap = a2 - b1;
+        if b1 - a1 > 0.25 * gap {
+            let x = (a1 + b1) / 2.0;
+            let c = count(inertia, x)?;
+            update(x, c, &mut a1, &mut b1, &mut a2, &mut b2);
+        } else if b2 - a2 > 0.25 * gap {
+            let x = (a2 + b2) / 2.0;
+            let c = count(inertia, x)?;
+            update(x, c, &mut a1, &mut b1, &mut a2, &mut b2);
+        } else {
+            break;
+        }
+    }
+    Some((b1, a2))
+}
+
 /// P_h V for the patch coordinates `v` (n × 3, already centred): the high-band part.
-pub(crate) fn high_part(band: &LowBand, v: &Mat<f64>) -> Mat<f64> {
-    let coeff = band.q.transpose() * v;
-    v - &band.q * coeff
+pub(crate) fn high_part(band: &Band, v: &Mat<f64>) -> Result<Mat<f64>> {
+    match band {
+        Band::Dense { q } => {
+            let coeff = q.transpose() * v;
+            Ok(v - q * coeff)
+        }
+        Band::Rational(r) => r.high_part(v),
+    }
 }
 
 #[cfg(test)]
@@ -143,16 +524,74 @@ mod tests {
         let scale = v.norm_max();
         assert!((&back - &v).norm_max() < 1e-12 * scale);
         // Low band plus high band is V; P_h is a projector (P_h P_h V = P_h V).
-        let band = low_band(&mesh, &verts, 0.7).unwrap();
-        assert_eq!(band.q.ncols(), low_count(n, 0.7));
-        let high = high_part(&band, &v);
-        let low = &band.q * (band.q.transpose() * &v);
+        let band = dense_band(&mesh, &verts, 0.7).unwrap();
+        let Band::Dense { q } = &band else { panic!() };
+        assert_eq!(q.ncols(), low_count(n, 0.7));
+        let high = high_part(&band, &v).unwrap();
+        let low = q * (q.transpose() * &v);
         assert!((&(&low + &high) - &v).norm_max() < 1e-12 * scale);
-        assert!((&high_part(&band, &high) - &high).norm_max() < 1e-12 * scale);
+        assert!((&high_part(&band, &high).unwrap() - &high).norm_max() < 1e-12 * scale);
         // The high band is orthogonal to constants (translation invariance of the statistic).
         for k in 0..3 {
             let s: f64 = (0..n).map(|i| high[(i, k)]).sum();
             assert!(s.abs() < 1e-10 * scale * n as f64);
+        }
+    }
+
+    #[test]
+    fn inertia_counts_match_the_dense_spectrum() {
+        let (p, t) = grid(17, 13);
+        let mesh = Mesh::new(&p, &t).unwrap();
+        let verts: Vec<u32> = (0..p.len() as u32).collect();
+        let n = verts.len();
+        let eig = laplacian(&mesh, &verts)
+            .self_adjoint_eigen(faer::Side::Lower)
+            .unwrap();
+        let lam: Vec<f64> = (0..n).map(|i| eig.S()[i]).collect();
+        let adj = adjacency(&mesh, &verts);
+        let lower: Vec<Vec<(usize, f64)>> = adj
+            .iter()
+            .enumerate()
+            .map(|(j, nb)| {
+                let mut c = vec![(j, nb.len() as f64)];
+                c.extend(nb.iter().filter(|&&i| i > j).map(|&i| (i, -1.0)));
+                c
+            })
+            .collect();
+        let mut inertia = Inertia::new(csc(n, &lower)).unwrap();
+        for x in [0.05, 0.9, 2.345, 3.7, 5.5, 7.9] {
+            let want = lam.iter().filter(|&&l| l < x).count();
+            assert_eq!(inertia.count(x, 12.0), Some(want), "x = {x}");
+        }
+        // The certified gap holds the cut and no eigenvalue.
+        let m = low_count(n, 0.7);
+        let (b1, a2) = certify_gap(&mut inertia, m, n, 13.0).unwrap();
+        assert!(lam[m - 1] < b1 && b1 < a2 && a2 <= lam[m]);
+        assert!(a2 - b1 >= 0.6 * (lam[m] - lam[m - 1]));
+    }
+
+    #[test]
+    fn rational_projector_agrees_with_the_dense_one() {
+        // A patch above DENSE_MAX.
+        let (p, t) = grid(23, 19);
+        let mesh = Mesh::new(&p, &t).unwrap();
+        let verts: Vec<u32> = (0..p.len() as u32).collect();
+        let n = verts.len();
+        assert!(n > DENSE_MAX);
+        let v = Mat::<f64>::from_fn(n, 3, |i, k| p[i][k]);
+        for hb in [0.7, 0.9, 0.5] {
+            let dense = high_part(&dense_band(&mesh, &verts, hb).unwrap(), &v).unwrap();
+            let band = band(&mesh, &verts, hb).unwrap();
+            let Band::Rational(r) = &band else {
+                panic!("expected the rational path")
+            };
+            assert!(r.poles() >= 4 && r.half_gap > 0.0);
+            let rat = high_part(&band, &v).unwrap();
+            let err = (&rat - &dense).norm_max() / v.norm_max();
+            assert!(err < 1e-8, "band {hb}: {err:e}");
+            // Still a projector.
+            let again = high_part(&band, &rat).unwrap();
+            assert!((&again - &rat).norm_max() / v.norm_max() < 1e-8);
         }
     }
 }

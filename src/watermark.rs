@@ -12,7 +12,7 @@ use crate::key::KeySchedule;
 use crate::mesh::Mesh;
 use crate::params::Params;
 use crate::segment::{self, SegmentParams, Segmentation};
-use crate::spectral::{self, LowBand};
+use crate::spectral::{self, Band};
 use faer::Mat;
 use nalgebra::{Matrix3, SymmetricEigen};
 use rayon::prelude::*;
@@ -152,38 +152,49 @@ fn analyse_with(
     })
 }
 
-type BandCache = HashMap<Vec<u32>, Arc<LowBand>>;
+/// The bands of the patches seen so far, by vertex set, with the last projection of each:
+/// between two rounds of the embedding loop a carrier's vertices move only by its own
+/// high-band change P_h V (M - I), and P_h is a projector, so P_h V' = P_h V + (V' - V)
+/// without another solve (the rational path would otherwise refactorise every round).
+#[derive(Default)]
+struct BandCache {
+    bands: HashMap<Vec<u32>, Arc<Band>>,
+    /// vertex set -> (round, centred V, P_h V) of the last measurement.
+    last: HashMap<Vec<u32>, (usize, Mat<f64>, Mat<f64>)>,
+}
 
 /// Section 4 and the PCA of section 5 for every carrier, in parallel; results in bit order.
+/// `round` is the embedding round (None for a one-off measurement such as detection).
 fn measure(
     mesh: &Mesh,
     positions: &[[f64; 3]],
     an: &Analysis,
     params: &Params,
     cache: &mut BandCache,
+    round: Option<usize>,
 ) -> Result<Vec<PatchMeasure>> {
     let patches = &an.segmentation.patches;
     let mut missing: Vec<&Vec<u32>> = an
         .carriers
         .iter()
         .map(|&c| &patches[c].vertices)
-        .filter(|v| !cache.contains_key(*v))
+        .filter(|v| !cache.bands.contains_key(*v))
         .collect();
     missing.dedup();
-    let fresh: Vec<Result<LowBand>> = missing
+    let fresh: Vec<Result<Band>> = missing
         .par_iter()
-        .map(|v| spectral::low_band(mesh, v, params.high_band))
+        .map(|v| spectral::band(mesh, v, params.high_band))
         .collect();
     for (v, band) in missing.into_iter().zip(fresh) {
-        cache.insert(v.clone(), Arc::new(band?));
+        cache.bands.insert(v.clone(), Arc::new(band?));
     }
-    let cache = &*cache;
-    Ok(an
+    let shared = &*cache;
+    let out: Vec<Result<(PatchMeasure, Mat<f64>)>> = an
         .carriers
         .par_iter()
         .map(|&c| {
             let verts = &patches[c].vertices;
-            let band = &cache[verts];
+            let band = &shared.bands[verts];
             let n = verts.len();
             // Centre first: P_h removes constants anyway, but small numbers keep precision.
             let mut mean = [0.0; 3];
@@ -194,7 +205,10 @@ fn measure(
             }
             let mean = mean.map(|m| m / n as f64);
             let v = Mat::<f64>::from_fn(n, 3, |i, k| positions[verts[i] as usize][k] - mean[k]);
-            let high = spectral::high_part(band, &v);
+            let high = match (round, shared.last.get(verts)) {
+                (Some(r), Some((lr, lv, lh))) if lr + 1 == r => lh + (&v - lv),
+                _ => spectral::high_part(band, &v)?,
+            };
             let s =
                 Matrix3::from_fn(|a, b| (0..n).map(|i| high[(i, a)] * high[(i, b)]).sum::<f64>());
             let eig = SymmetricEigen::new(s);
@@ -203,9 +217,19 @@ fn measure(
             let lambda = order.map(|k| eig.eigenvalues[k].max(0.0));
             let axes =
                 Matrix3::from_columns(&order.map(|k| eig.eigenvectors.column(k).into_owned()));
-            PatchMeasure { high, lambda, axes }
+            Ok((PatchMeasure { high, lambda, axes }, v))
         })
-        .collect())
+        .collect();
+    let mut measures = Vec::with_capacity(out.len());
+    for (&c, m) in an.carriers.iter().zip(out) {
+        let (m, v) = m?;
+        if let Some(r) = round {
+            let verts = &patches[c].vertices;
+            cache.last.insert(verts.clone(), (r, v, m.high.clone()));
+        }
+        measures.push(m);
+    }
+    Ok(measures)
 }
 
 fn margin(bit: bool, ratio: f64, t: f64) -> f64 {
@@ -267,7 +291,7 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
     }
     let ks = KeySchedule::new(key);
     let carried = carried_bits(&ks, payload);
-    let mut cache = BandCache::new();
+    let mut cache = BandCache::default();
     let mut current = mesh.positions().to_vec();
     let mut previous: Option<Vec<Vec<u32>>> = None;
     let mut best: Option<(f64, Vec<[f64; 3]>, Vec<f64>, usize)> = None;
@@ -275,7 +299,7 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
     for round in 0..=params.max_iterations {
         let an = analyse_with(mesh, &current, &ks, params)?;
         capacity = an.capacity;
-        let measures = measure(mesh, &current, &an, params, &mut cache)?;
+        let measures = measure(mesh, &current, &an, params, &mut cache, Some(round))?;
         let sets: Vec<Vec<u32>> = an
             .carriers
             .iter()
@@ -340,7 +364,14 @@ pub fn detect(mesh: &Mesh, key: &[u8], params: &Params) -> Result<Detection> {
     check_common(mesh, key, params)?;
     let ks = KeySchedule::new(key);
     let an = analyse_with(mesh, mesh.positions(), &ks, params)?;
-    let measures = measure(mesh, mesh.positions(), &an, params, &mut BandCache::new())?;
+    let measures = measure(
+        mesh,
+        mesh.positions(),
+        &an,
+        params,
+        &mut BandCache::default(),
+        None,
+    )?;
     let ratios: Vec<f64> = measures.iter().map(PatchMeasure::ratio).collect();
     let raw: Vec<bool> = ratios.iter().map(|&r| r > params.threshold).collect();
     let bits = carried_bits(&ks, &raw);
@@ -403,8 +434,8 @@ mod tests {
         };
         let ks = KeySchedule::new(b"identity");
         let an = analyse_with(&mesh, &p, &ks, &params).unwrap();
-        let mut cache = BandCache::new();
-        let measures = measure(&mesh, &p, &an, &params, &mut cache).unwrap();
+        let mut cache = BandCache::default();
+        let measures = measure(&mesh, &p, &an, &params, &mut cache, None).unwrap();
         let scale = p
             .iter()
             .flat_map(|v| v.iter())
@@ -431,7 +462,7 @@ mod tests {
             let k = if i % 2 == 0 { params.strength } else { 1.0 };
             apply(&mut moved, &an.segmentation.patches[c].vertices, m, k);
         }
-        let again = measure(&mesh, &moved, &an, &params, &mut cache).unwrap();
+        let again = measure(&mesh, &moved, &an, &params, &mut cache, None).unwrap();
         for (i, m) in again.iter().enumerate() {
             let want = if i % 2 == 0 { params.strength } else { 1.0 };
             assert!(

@@ -29,8 +29,12 @@ fn round_trips(name: &str, seed: u64) {
             "{name} #{trial}: blind detection"
         );
         assert!(r.min_margin > 1.0);
-        // The report is the detector's own view of the output.
-        assert_eq!(r.ratios, d.ratios);
+        // The report is the detector's own view of the output (the loop updates P_h V
+        // incrementally between rounds, so equal to the rounding of the rational projector).
+        assert_eq!(r.ratios.len(), d.ratios.len());
+        for (a, b) in r.ratios.iter().zip(&d.ratios) {
+            assert!((a - b).abs() <= 1e-9 * b, "report {a} vs detector {b}");
+        }
         // Similarity transform and re-ordering of vertices, faces and corners.
         let (q, u) = similarity_and_shuffle(&mut rng, &out.positions, &t);
         let moved = Mesh::new(&q, &u).unwrap();
