@@ -177,13 +177,19 @@ impl Inertia {
     fn new(l: SparseColMat<usize, f64>) -> Result<Self> {
         let diag = diag_positions(&l);
         let base = l.val().to_vec();
-        // Simplicial keeps every pivot in reach (the first entry of each column of L).
+        // Simplicial for small patches, supernodal (dense diagonal blocks) for large ones;
+        // the pivots D are read from either.
+        let threshold = if l.ncols() <= 3000 {
+            SupernodalThreshold::FORCE_SIMPLICIAL
+        } else {
+            SupernodalThreshold::AUTO
+        };
         let symbolic = cholesky::factorize_symbolic_cholesky(
             l.symbolic(),
             Side::Lower,
             Default::default(),
             CholeskySymbolicParams {
-                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
+                supernodal_flop_ratio_threshold: threshold,
                 ..Default::default()
             },
         )
@@ -221,17 +227,36 @@ impl Inertia {
                 Default::default(),
             )
             .ok()?;
-        let SymbolicCholeskyRaw::Simplicial(s) = self.symbolic.raw() else {
-            unreachable!("forced simplicial")
-        };
-        let cp = s.col_ptr();
         let mut neg = 0;
-        for j in 0..self.l.ncols() {
-            let d = self.values[cp[j]];
-            if !(d.abs() > 1e-12 * scale) {
-                return None;
+        let mut pivot = |d: f64| {
+            if d.abs() > 1e-12 * scale {
+                neg += (d < 0.0) as usize;
+                true
+            } else {
+                false
             }
-            neg += (d < 0.0) as usize;
+        };
+        match self.symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(s) => {
+                // The first entry of each column of the unit lower factor holds D.
+                let cp = s.col_ptr();
+                for j in 0..self.l.ncols() {
+                    if !pivot(self.values[cp[j]]) {
+                        return None;
+                    }
+                }
+            }
+            SymbolicCholeskyRaw::Supernodal(s) => {
+                let f = cholesky::supernodal::SupernodalLdltRef::new(s, &self.values);
+                for k in 0..s.n_supernodes() {
+                    let block = f.supernode(k).val();
+                    for j in 0..block.ncols() {
+                        if !pivot(block[(j, j)]) {
+                            return None;
+                        }
+                    }
+                }
+            }
         }
         Some(neg)
     }
@@ -562,6 +587,28 @@ mod tests {
         for x in [0.05, 0.9, 2.345, 3.7, 5.5, 7.9] {
             let want = lam.iter().filter(|&&l| l < x).count();
             assert_eq!(inertia.count(x, 12.0), Some(want), "x = {x}");
+        }
+        // The supernodal factorisation (used for large patches) counts the same.
+        let l = csc(n, &lower);
+        let sym = cholesky::factorize_symbolic_cholesky(
+            l.symbolic(),
+            Side::Lower,
+            Default::default(),
+            CholeskySymbolicParams {
+                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert!(matches!(sym.raw(), SymbolicCholeskyRaw::Supernodal(_)));
+        let mut sup = Inertia::new(l).unwrap();
+        sup.values = vec![0.0; sym.len_val()];
+        sup.buf =
+            MemBuffer::new(sym.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()));
+        sup.symbolic = sym;
+        for x in [0.05, 0.9, 2.345, 3.7, 5.5, 7.9] {
+            let want = lam.iter().filter(|&&l| l < x).count();
+            assert_eq!(sup.count(x, 12.0), Some(want), "supernodal, x = {x}");
         }
         // The certified gap holds the cut and no eigenvalue.
         let m = low_count(n, 0.7);
