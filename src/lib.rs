@@ -36,7 +36,9 @@ pub use error::{Error, Result};
 pub use mesh::{Mesh, Topology};
 pub use params::{Method, Params};
 pub use segment::{Patch, Segmentation};
-pub use watermark::{Analysis, Detection, EmbedReport, Embedding, analyse, detect, embed};
+pub use watermark::{
+    Analysis, Detection, EmbedReport, Embedding, analyse, detect, detect_auto, embed,
+};
 
 /// Not part of the API: hooks for the benchmarks (benches/eigensolver.rs).
 #[doc(hidden)]

@@ -48,6 +48,9 @@ pub struct Params {
     pub cho_strength: f64,
     /// Cho's number of bins of the norm histogram (64); at least `bits`.
     pub cho_bins: usize,
+    /// Patches per payload bit (1 in the paper). Beyond the paper: with more, the key spreads
+    /// each bit over this many patches and detection combines their soft ratios.
+    pub repeats: usize,
 }
 
 impl Default for Params {
@@ -67,14 +70,52 @@ impl Default for Params {
             method: Method::Spectral,
             cho_strength: 0.05,
             cho_bins: 64,
+            repeats: 1,
         }
     }
 }
+
+/// Vertices per patch the automatic preset aims at: measured to be where robustness and the
+/// cost of the per-patch spectra balance (see README, "Large meshes").
+pub const AUTO_PATCH_VERTICES: usize = 500;
 
 impl Params {
     /// The paper preset: N = 70, κ = 2, M = 64, K = 15, T = 2.25, top 70 %.
     pub fn paper() -> Self {
         Self::default()
+    }
+
+    /// The automatic preset for a mesh of `vertex_count` vertices (beyond the paper): the
+    /// patch count follows the mesh so that patches keep about [`AUTO_PATCH_VERTICES`]
+    /// vertices, on a ladder N = 70 · 2^k with κ = N / 35 layers (each layer keeps the paper's
+    /// 35 patches), and every bit is carried by as many patches as the usable ones allow.
+    /// Up to about 50,000 vertices this is the paper preset. Detection must use the same
+    /// ladder level k: [`crate::detect_auto`] tries the levels next to the suspect's own.
+    pub fn auto(vertex_count: usize, bits: usize) -> Self {
+        Self::auto_level(Self::auto_level_for(vertex_count), bits)
+    }
+
+    /// Ladder level k of [`Params::auto`] for a vertex count.
+    pub fn auto_level_for(vertex_count: usize) -> u32 {
+        let per = (70 * AUTO_PATCH_VERTICES) as f64;
+        let k = (vertex_count.max(1) as f64 / per).log2().round();
+        k.clamp(0.0, 12.0) as u32
+    }
+
+    /// The automatic preset at ladder level k for M = `bits`: N = 70 · 2^k, κ = 2^(k+1), and
+    /// repeats = ⌊0.95 (N - κ) / M⌋ (the last patch of each layer is unusable; 5 % margin for
+    /// patches too small or dropped), at least 1.
+    pub fn auto_level(k: u32, bits: usize) -> Self {
+        let patches = 70usize << k;
+        let layers = 2usize << k;
+        let repeats = ((0.95 * (patches - layers) as f64) as usize / bits.max(1)).max(1);
+        Params {
+            patches,
+            layers,
+            bits,
+            repeats,
+            ..Self::default()
+        }
     }
 
     /// The baseline's parameters, when `method` is one of Cho's.
@@ -102,6 +143,9 @@ impl Params {
         }
         if self.bits == 0 {
             return Err(bad("bits must be at least 1"));
+        }
+        if self.repeats == 0 || self.repeats > 4096 {
+            return Err(bad("repeats must be between 1 and 4096"));
         }
         if self.patches == 0 || self.patches > 1 << 20 {
             return Err(bad("patches must be between 1 and 2^20"));

@@ -60,7 +60,8 @@ pub struct Embedding {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Detection {
     pub bits: Vec<bool>,
-    /// λ1/λ3 of each bit's patch (eq. 21): the soft value; bit = ratio > T.
+    /// λ1/λ3 of each bit's patch (eq. 21), or the geometric mean over its patches when
+    /// `repeats` > 1: the soft value; bit = ratio > T.
     pub ratios: Vec<f64>,
     /// Smallest distance of a ratio from T, as max(ratio/T, T/ratio) >= 1.
     pub min_margin: f64,
@@ -88,7 +89,7 @@ fn check_common(mesh: &Mesh, key: &[u8], params: &Params) -> Result<()> {
     if key.is_empty() {
         return Err(Error::EmptyKey);
     }
-    let required = (params.bits * params.min_patch_vertices).max(4);
+    let required = (params.bits * params.repeats * params.min_patch_vertices).max(4);
     if mesh.vertex_count() < required {
         return Err(Error::TooFewVertices {
             vertices: mesh.vertex_count(),
@@ -137,13 +138,15 @@ fn analyse_with(
         .collect();
     usable.sort_unstable();
     let capacity = usable.len();
-    if capacity < params.bits {
+    let needed = params.bits * params.repeats;
+    if capacity < needed {
         return Err(Error::Capacity {
-            requested: params.bits,
+            requested: needed,
             available: capacity,
         });
     }
-    let carriers = usable[..params.bits].iter().map(|&(_, i)| i).collect();
+    // Carrier j holds bit j / repeats: consecutive keyed ranks, so spatially random.
+    let carriers = usable[..needed].iter().map(|&(_, i)| i).collect();
     Ok(Analysis {
         frame,
         segmentation,
@@ -232,6 +235,19 @@ fn measure(
     Ok(measures)
 }
 
+/// The soft value of each bit from the ratios of its `repeats` patches: their geometric mean,
+/// so that the bit is 1 when Σ ln(ratio / T) > 0 (each patch a vote weighted by how far it
+/// is from the threshold). With one patch per bit it is that patch's ratio (the paper).
+fn combine(patch_ratios: &[f64], repeats: usize) -> Vec<f64> {
+    if repeats == 1 {
+        return patch_ratios.to_vec();
+    }
+    patch_ratios
+        .chunks(repeats)
+        .map(|c| (c.iter().map(|r| r.max(1e-300).ln()).sum::<f64>() / c.len() as f64).exp())
+        .collect()
+}
+
 fn margin(bit: bool, ratio: f64, t: f64) -> f64 {
     if bit { ratio / t } else { t / ratio }
 }
@@ -306,7 +322,8 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
             .map(|&c| an.segmentation.patches[c].vertices.clone())
             .collect();
         if round > 0 {
-            let ratios: Vec<f64> = measures.iter().map(PatchMeasure::ratio).collect();
+            let patch_ratios: Vec<f64> = measures.iter().map(PatchMeasure::ratio).collect();
+            let ratios = combine(&patch_ratios, params.repeats);
             let m = carried
                 .iter()
                 .zip(&ratios)
@@ -335,7 +352,7 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
                     positions,
                     report: EmbedReport {
                         bits: params.bits,
-                        patches_used: params.bits,
+                        patches_used: params.bits * params.repeats,
                         capacity,
                         ratios,
                         min_margin,
@@ -345,8 +362,12 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
                 });
             }
         }
-        for ((&c, m), &bit) in an.carriers.iter().zip(&measures).zip(&carried) {
-            let k = if bit { params.strength } else { 1.0 };
+        for (j, (&c, m)) in an.carriers.iter().zip(&measures).enumerate() {
+            let k = if carried[j / params.repeats] {
+                params.strength
+            } else {
+                1.0
+            };
             apply(&mut current, &an.segmentation.patches[c].vertices, m, k);
         }
         mesh.sync_welded(&mut current);
@@ -372,7 +393,8 @@ pub fn detect(mesh: &Mesh, key: &[u8], params: &Params) -> Result<Detection> {
         &mut BandCache::default(),
         None,
     )?;
-    let ratios: Vec<f64> = measures.iter().map(PatchMeasure::ratio).collect();
+    let patch_ratios: Vec<f64> = measures.iter().map(PatchMeasure::ratio).collect();
+    let ratios = combine(&patch_ratios, params.repeats);
     let raw: Vec<bool> = ratios.iter().map(|&r| r > params.threshold).collect();
     let bits = carried_bits(&ks, &raw);
     let min_margin = ratios
@@ -385,6 +407,41 @@ pub fn detect(mesh: &Mesh, key: &[u8], params: &Params) -> Result<Detection> {
         min_margin,
         capacity: an.capacity,
     })
+}
+
+/// Blind detection with the automatic preset ([`Params::auto`]) for `bits` payload bits. The
+/// ladder level follows the vertex count, which simplification or subdivision of the suspect
+/// changes, so the levels next to the suspect's own are tried as well and the one whose bit
+/// ratios sit farthest from T (mean |ln(ratio / T)|: marked patches sit at K or 1, unmarked
+/// ones scatter around T) is returned, with the parameters it used.
+pub fn detect_auto(mesh: &Mesh, key: &[u8], bits: usize) -> Result<(Detection, Params)> {
+    let k = Params::auto_level_for(mesh.vertex_count());
+    let mut best: Option<(f64, Detection, Params)> = None;
+    let mut first_err = None;
+    let mut levels = vec![k, k + 1];
+    if k > 0 {
+        levels.push(k - 1);
+    }
+    for level in levels {
+        let params = Params::auto_level(level, bits);
+        match detect(mesh, key, &params) {
+            Ok(d) => {
+                let t = params.threshold;
+                let score = d.ratios.iter().map(|r| (r / t).ln().abs()).sum::<f64>()
+                    / d.ratios.len() as f64;
+                if best.as_ref().is_none_or(|b| score > b.0) {
+                    best = Some((score, d, params));
+                }
+            }
+            Err(e) => {
+                first_err.get_or_insert(e);
+            }
+        }
+    }
+    match best {
+        Some((_, d, p)) => Ok((d, p)),
+        None => Err(first_err.expect("at least one level ran")),
+    }
 }
 
 #[cfg(test)]

@@ -1,0 +1,60 @@
+//! The automatic preset (beyond the paper): patch count from the mesh size, every bit spread
+//! over several patches, detection combining them and finding the ladder level itself.
+mod common;
+use common::{Rng, load, similarity_and_shuffle};
+use spectralmark::eval::attacks::Attack;
+use spectralmark::{Mesh, Params, detect, detect_auto, embed};
+
+fn errors(a: &[bool], b: &[bool]) -> usize {
+    a.iter().zip(b).filter(|(x, y)| x != y).count()
+}
+
+#[test]
+fn small_meshes_get_the_paper_preset_and_large_ones_more_patches_per_bit() {
+    // bunny (35k) and horse (48k) are paper-sized: the preset is exactly the paper's.
+    assert_eq!(Params::auto(34_834, 64), Params::default());
+    assert_eq!(Params::auto(48_485, 64), Params::default());
+    // 4x and 30x the vertices: N = 280 (κ = 8) and N = 2240 (κ = 64), ~500 vertices a patch.
+    let p = Params::auto(140_000, 64);
+    assert_eq!((p.patches, p.layers, p.repeats), (280, 8, 4));
+    assert!((140_000 / p.patches).abs_diff(500) < 100);
+    let p = Params::auto(1_100_000, 64);
+    assert_eq!((p.patches, p.layers), (2240, 64));
+    assert_eq!(p.repeats, (0.95 * (2240.0 - 64.0)) as usize / 64);
+    assert!(p.bits * p.repeats <= p.patches - p.layers);
+}
+
+#[test]
+fn repeated_bits_round_trip_on_a_subdivided_bunny() {
+    let (p, t) = load("bunny.obj");
+    let (p, t) = Attack::Subdivide.apply(&p, &t, 0);
+    let mesh = Mesh::new(&p, &t).unwrap();
+    let params = Params::auto(mesh.vertex_count(), 64);
+    assert!(params.repeats >= 2, "{params:?}");
+    let mut rng = Rng(7);
+    let payload = rng.bits(64);
+    let out = embed(&mesh, b"auto preset", &payload, &params).unwrap();
+    assert_eq!(out.report.patches_used, 64 * params.repeats);
+    let marked = Mesh::new(&out.positions, &t).unwrap();
+    let d = detect(&marked, b"auto preset", &params).unwrap();
+    assert_eq!(errors(&d.bits, &payload), 0);
+    // Every bit's combined ratio sits where the loop put its patches: K or 1.
+    for (r, &b) in d.ratios.iter().zip(&out.report.ratios) {
+        assert!((r - b).abs() <= 1e-9 * b);
+        assert!((r - 15.0).abs() < 1e-6 || (r - 1.0).abs() < 1e-6, "{r}");
+    }
+    // Blind, without the parameters: the level is found from the suspect, also after a
+    // similarity transform and re-ordering.
+    let (q, u) = similarity_and_shuffle(&mut rng, &out.positions, &t);
+    let moved = Mesh::new(&q, &u).unwrap();
+    let (d2, used) = detect_auto(&moved, b"auto preset", 64).unwrap();
+    assert_eq!(used, params);
+    assert_eq!(errors(&d2.bits, &payload), 0);
+    // Half the vertices removed: the suspect's own level is one lower, the search finds the
+    // embedding's level.
+    let (s, st) = Attack::Simplify(0.5).apply(&out.positions, &t, 3);
+    let simplified = Mesh::new(&s, &st).unwrap();
+    assert!(Params::auto(simplified.vertex_count(), 64) != params);
+    let (_, used) = detect_auto(&simplified, b"auto preset", 64).unwrap();
+    assert_eq!(used, params);
+}
