@@ -382,6 +382,11 @@ pub fn detect(mesh: &Mesh, key: &[u8], params: &Params) -> Result<Detection> {
     if let Some(cho) = params.cho() {
         return crate::cho::detect(mesh, key, &cho);
     }
+    detect_patches(mesh, key, params).map(|(d, _)| d)
+}
+
+/// [`detect`] for the spectral method, with the ratio of every carrier patch.
+fn detect_patches(mesh: &Mesh, key: &[u8], params: &Params) -> Result<(Detection, Vec<f64>)> {
     check_common(mesh, key, params)?;
     let ks = KeySchedule::new(key);
     let an = analyse_with(mesh, mesh.positions(), &ks, params)?;
@@ -401,46 +406,80 @@ pub fn detect(mesh: &Mesh, key: &[u8], params: &Params) -> Result<Detection> {
         .iter()
         .map(|&r| margin(r > params.threshold, r, params.threshold))
         .fold(f64::INFINITY, f64::min);
-    Ok(Detection {
-        bits,
-        ratios,
-        min_margin,
-        capacity: an.capacity,
-    })
+    Ok((
+        Detection {
+            bits,
+            ratios,
+            min_margin,
+            capacity: an.capacity,
+        },
+        patch_ratios,
+    ))
+}
+
+/// How many standard deviations above its null mean the F statistic of a ladder level must
+/// be for [`detect_auto`] to take it, and to stop trying other levels.
+const ACCEPT_LEVEL_Z: f64 = 5.0;
+const CERTAIN_LEVEL_Z: f64 = 20.0;
+
+/// One-way analysis of variance of ln(ratio) grouped by bit: between-bit over within-bit
+/// mean squares, as a z-score against its null distribution (F ≈ 1 with variance about
+/// 2/d1 + 2/d2 for the d1 = bits - 1 and d2 = patches - bits degrees of freedom). At the
+/// embedding's level the patches of a bit agree (all near K or all near 1) and F is large;
+/// at another level the groups are arbitrary patches and F is about 1, whatever the mesh's
+/// own elongation (an unmarked mesh can have most ratios near K).
+fn level_z(patch_ratios: &[f64], repeats: usize) -> f64 {
+    if repeats < 2 || patch_ratios.len() < 2 * repeats {
+        return f64::NEG_INFINITY;
+    }
+    let logs: Vec<f64> = patch_ratios.iter().map(|r| r.max(1e-300).ln()).collect();
+    let groups = logs.len() / repeats;
+    let mean = logs.iter().sum::<f64>() / logs.len() as f64;
+    let (mut between, mut within) = (0.0, 0.0);
+    for g in logs.chunks(repeats) {
+        let m = g.iter().sum::<f64>() / g.len() as f64;
+        between += g.len() as f64 * (m - mean).powi(2);
+        within += g.iter().map(|x| (x - m).powi(2)).sum::<f64>();
+    }
+    let (d1, d2) = ((groups - 1) as f64, (logs.len() - groups) as f64);
+    let f = (between / d1) / (within / d2).max(1e-300);
+    (f - 1.0) / (2.0 / d1 + 2.0 / d2).sqrt()
 }
 
 /// Blind detection with the automatic preset ([`Params::auto`]) for `bits` payload bits. The
 /// ladder level follows the vertex count, which simplification or subdivision of the suspect
-/// changes, so the levels next to the suspect's own are tried as well and the one whose bit
-/// ratios sit farthest from T (mean |ln(ratio / T)|: marked patches sit at K or 1, unmarked
-/// ones scatter around T) is returned, with the parameters it used.
+/// changes, so the levels next to the suspect's own are tried as well: the level whose
+/// patches agree within each bit (largest F statistic of ln ratio by bit, at least 5
+/// standard deviations above its null mean) wins;
+/// when no level shows that structure the suspect's own level is read. Returns the detection
+/// and the parameters it used.
 pub fn detect_auto(mesh: &Mesh, key: &[u8], bits: usize) -> Result<(Detection, Params)> {
     let k = Params::auto_level_for(mesh.vertex_count());
-    let mut best: Option<(f64, Detection, Params)> = None;
-    let mut first_err = None;
     let mut levels = vec![k, k + 1];
     if k > 0 {
         levels.push(k - 1);
     }
+    let mut own: Option<Result<(Detection, Params)>> = None;
+    let mut best: Option<(f64, Detection, Params)> = None;
     for level in levels {
         let params = Params::auto_level(level, bits);
-        match detect(mesh, key, &params) {
-            Ok(d) => {
-                let t = params.threshold;
-                let score = d.ratios.iter().map(|r| (r / t).ln().abs()).sum::<f64>()
-                    / d.ratios.len() as f64;
-                if best.as_ref().is_none_or(|b| score > b.0) {
-                    best = Some((score, d, params));
-                }
+        let res = detect_patches(mesh, key, &params);
+        if let Ok((d, patch_ratios)) = &res {
+            let z = level_z(patch_ratios, params.repeats);
+            if z >= ACCEPT_LEVEL_Z && best.as_ref().is_none_or(|b| z > b.0) {
+                best = Some((z, d.clone(), params));
             }
-            Err(e) => {
-                first_err.get_or_insert(e);
-            }
+        }
+        if level == k {
+            own = Some(res.map(|(d, _)| (d, params)));
+        }
+        if best.as_ref().is_some_and(|b| b.0 >= CERTAIN_LEVEL_Z) {
+            break;
         }
     }
     match best {
         Some((_, d, p)) => Ok((d, p)),
-        None => Err(first_err.expect("at least one level ran")),
+        None => own.expect("the own level ran first"),
     }
 }
 

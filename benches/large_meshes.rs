@@ -1,0 +1,98 @@
+//! Large meshes (issue: scale): the bench's midpoint subdivision of bunny.obj, `SM_LARGE_STEPS`
+//! times each (default "1": 140k vertices, the Venus head's size; "1,3" adds 2.2M), with the
+//! paper preset and the automatic preset: wall and CPU time of embed and detect with all
+//! threads, bit errors, and the process's peak memory.
+//!
+//!     cargo bench --bench large_meshes
+//!     SM_LARGE_STEPS=1,3 cargo bench --bench large_meshes
+#[path = "../tests/common/mod.rs"]
+mod common;
+use spectralmark::eval::attacks::Attack;
+use spectralmark::{Mesh, Params, detect, detect_auto, embed};
+use std::time::Instant;
+
+fn cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| {
+            let rest = &s[s.rfind(')')? + 2..];
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            Some((f[11].parse::<f64>().ok()? + f[12].parse::<f64>().ok()?) / 100.0)
+        })
+        .unwrap_or(0.0)
+}
+
+fn peak_rss_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
+        })
+        .unwrap_or(0.0)
+        / 1024.0
+}
+
+fn main() {
+    let steps: Vec<usize> = std::env::var("SM_LARGE_STEPS")
+        .unwrap_or_else(|_| "1".into())
+        .split(',')
+        .filter_map(|s| s.trim().parse().ok())
+        .collect();
+    println!(
+        "{:<16} {:>9} {:<7} {:>5} {:>7} {:>9} {:>9} {:>9} {:>9} {:>6} {:>9}",
+        "mesh",
+        "vertices",
+        "preset",
+        "N",
+        "repeats",
+        "embed s",
+        "cpu s",
+        "detect s",
+        "cpu s",
+        "errors",
+        "peak MiB"
+    );
+    let (mut p, mut t) = common::load("bunny.obj");
+    let mut done = 0;
+    for &s in &steps {
+        while done < s {
+            (p, t) = Attack::Subdivide.apply(&p, &t, 0);
+            done += 1;
+        }
+        let mesh = Mesh::new(&p, &t).unwrap();
+        let payload = common::Rng(5).bits(64);
+        for (preset, params) in [
+            ("paper", Params::default()),
+            ("auto", Params::auto(mesh.vertex_count(), 64)),
+        ] {
+            let (t0, c0) = (Instant::now(), cpu_seconds());
+            let out = embed(&mesh, b"large", &payload, &params).unwrap();
+            let (te, ce) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
+            let marked = Mesh::new(&out.positions, &t).unwrap();
+            let (t1, c1) = (Instant::now(), cpu_seconds());
+            let d = if preset == "auto" {
+                detect_auto(&marked, b"large", 64).unwrap().0
+            } else {
+                detect(&marked, b"large", &params).unwrap()
+            };
+            let (td, cd) = (t1.elapsed().as_secs_f64(), cpu_seconds() - c1);
+            let errors = d.bits.iter().zip(&payload).filter(|(a, b)| a != b).count();
+            println!(
+                "{:<16} {:>9} {:<7} {:>5} {:>7} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>6} {:>9.0}",
+                format!("bunny x{s} subdiv"),
+                mesh.vertex_count(),
+                preset,
+                params.patches,
+                params.repeats,
+                te,
+                ce,
+                td,
+                cd,
+                errors,
+                peak_rss_mib()
+            );
+        }
+    }
+}
