@@ -121,6 +121,14 @@ pub struct SmParams {
     pub cho_strength: f64,
     /// Cho's number of histogram bins, at least `bits` (default 64).
     pub cho_bins: usize,
+    /// K of SM_METHOD_DECOUPLED, the ratio λ1/λk enforced for a bit of 1; finite, > 1
+    /// (default 15).
+    pub decoupled_strength: f64,
+    /// T of SM_METHOD_DECOUPLED, the detection threshold on λ1/λ3; 1 < T < K (default 2.25).
+    pub decoupled_threshold: f64,
+    /// Fraction of the Dirichlet spectrum, from the top, that carries the bit in
+    /// SM_METHOD_DECOUPLED; strictly between 0 and 1 (default 0.9).
+    pub decoupled_high_band: f64,
 }
 
 /// Values of `SmParams.method`.
@@ -134,6 +142,10 @@ pub enum SmMethod {
     SM_METHOD_CHO_MEAN = 1,
     /// Cho, Prost, Jung 2007, method II (variance of normalised vertex norms per bin).
     SM_METHOD_CHO_VAR = 2,
+    /// Beyond the paper: the same patches, each interior analysed relative to the harmonic
+    /// extension of its boundary ring in the Dirichlet spectrum; only interior vertices move.
+    /// Uses the `decoupled_*` fields.
+    SM_METHOD_DECOUPLED = 3,
 }
 
 impl From<&Params> for SmParams {
@@ -154,9 +166,13 @@ impl From<&Params> for SmParams {
                 Method::Spectral => SmMethod::SM_METHOD_SPECTRAL,
                 Method::ChoMean => SmMethod::SM_METHOD_CHO_MEAN,
                 Method::ChoVar => SmMethod::SM_METHOD_CHO_VAR,
+                Method::Decoupled => SmMethod::SM_METHOD_DECOUPLED,
             } as i32,
             cho_strength: p.cho_strength,
             cho_bins: p.cho_bins,
+            decoupled_strength: p.decoupled_strength,
+            decoupled_threshold: p.decoupled_threshold,
+            decoupled_high_band: p.decoupled_high_band,
         }
     }
 }
@@ -165,17 +181,22 @@ impl SmParams {
     fn to_params(&self) -> Result<Params, SmStatus> {
         // An int, not the enum, crosses the ABI: an out-of-range value must be an error,
         // not undefined behaviour.
-        let method = [Method::Spectral, Method::ChoMean, Method::ChoVar]
-            .into_iter()
-            .find(|&m| {
-                SmParams::from(&Params {
-                    method: m,
-                    ..Params::default()
-                })
-                .method
-                    == self.method
+        let method = [
+            Method::Spectral,
+            Method::ChoMean,
+            Method::ChoVar,
+            Method::Decoupled,
+        ]
+        .into_iter()
+        .find(|&m| {
+            SmParams::from(&Params {
+                method: m,
+                ..Params::default()
             })
-            .ok_or(SM_ERR_INVALID_PARAMETER)?;
+            .method
+                == self.method
+        })
+        .ok_or(SM_ERR_INVALID_PARAMETER)?;
         // `..Params::default()` keeps this compiling, with defaults, when Params grows.
         #[allow(clippy::needless_update)]
         Ok(Params {
@@ -193,6 +214,9 @@ impl SmParams {
             method,
             cho_strength: self.cho_strength,
             cho_bins: self.cho_bins,
+            decoupled_strength: self.decoupled_strength,
+            decoupled_threshold: self.decoupled_threshold,
+            decoupled_high_band: self.decoupled_high_band,
             ..Params::default()
         })
     }

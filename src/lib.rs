@@ -19,6 +19,7 @@
 
 pub mod align;
 pub mod cho;
+mod decoupled;
 mod error;
 #[cfg(feature = "eval")]
 pub mod eval;

@@ -13,6 +13,11 @@ pub enum Method {
     ChoMean,
     /// Cho, Prost, Jung 2007, method II (variance of the normalised vertex norms per bin).
     ChoVar,
+    /// Beyond the paper (issue 6): the same patches and bit rule, but each patch's interior
+    /// is analysed relative to the harmonic extension of its boundary ring, in the Dirichlet
+    /// spectrum, and only interior vertices move (see `decoupled`). Uses the `decoupled_*`
+    /// fields in place of `strength`, `threshold` and `high_band`.
+    Decoupled,
 }
 
 /// Parameters shared by embedding and detection: both must use the same values.
@@ -48,7 +53,16 @@ pub struct Params {
     pub cho_strength: f64,
     /// Cho's number of bins of the norm histogram (64); at least `bits`.
     pub cho_bins: usize,
+    /// K of the decoupled method: the ratio λ1/λk enforced for a bit of 1.
+    pub decoupled_strength: f64,
+    /// T of the decoupled method: detection threshold on λ1/λ3.
+    pub decoupled_threshold: f64,
+    /// Fraction of the Dirichlet spectrum, from the top, that carries the bit.
+    pub decoupled_high_band: f64,
 }
+
+/// Defaults of the decoupled method (K, T, band), chosen on the bunny (see bench/results.md).
+const DECOUPLED_DEFAULT: (f64, f64, f64) = (15.0, 2.25, 0.9);
 
 impl Default for Params {
     fn default() -> Self {
@@ -67,6 +81,9 @@ impl Default for Params {
             method: Method::Spectral,
             cho_strength: 0.05,
             cho_bins: 64,
+            decoupled_strength: DECOUPLED_DEFAULT.0,
+            decoupled_threshold: DECOUPLED_DEFAULT.1,
+            decoupled_high_band: DECOUPLED_DEFAULT.2,
         }
     }
 }
@@ -80,7 +97,7 @@ impl Params {
     /// The baseline's parameters, when `method` is one of Cho's.
     pub fn cho(&self) -> Option<ChoParams> {
         let variant = match self.method {
-            Method::Spectral => return None,
+            Method::Spectral | Method::Decoupled => return None,
             Method::ChoMean => ChoVariant::Mean,
             Method::ChoVar => ChoVariant::Var,
         };
@@ -92,6 +109,18 @@ impl Params {
         })
     }
 
+    /// (K, T, high band) of the bit rule of `method` (eqs. 18-21).
+    pub fn bit_rule(&self) -> (f64, f64, f64) {
+        match self.method {
+            Method::Decoupled => (
+                self.decoupled_strength,
+                self.decoupled_threshold,
+                self.decoupled_high_band,
+            ),
+            _ => (self.strength, self.threshold, self.high_band),
+        }
+    }
+
     pub fn validate(&self) -> Result<()> {
         if let Some(c) = self.cho() {
             return c.validate();
@@ -99,6 +128,24 @@ impl Params {
         let bad = Error::InvalidParameter;
         if self.layers == 0 || self.layers > self.patches {
             return Err(bad("layers must be between 1 and the number of patches"));
+        }
+        if self.method == Method::Decoupled {
+            let (k, t, b) = (
+                self.decoupled_strength,
+                self.decoupled_threshold,
+                self.decoupled_high_band,
+            );
+            if !(k > 1.0 && k.is_finite()) {
+                return Err(bad("decoupled_strength K must be finite and > 1"));
+            }
+            if !(t > 1.0 && t < k) {
+                return Err(bad(
+                    "decoupled_threshold T must lie between 1 and decoupled_strength",
+                ));
+            }
+            if !(b > 0.0 && b < 1.0) {
+                return Err(bad("decoupled_high_band must lie strictly between 0 and 1"));
+            }
         }
         if self.bits == 0 {
             return Err(bad("bits must be at least 1"));

@@ -7,10 +7,11 @@
 //! V^T P_h V depends on the spectral subspace alone.
 
 use crate::align::{self, Frame};
+use crate::decoupled::{self, DirichletBand};
 use crate::error::{Error, Result};
 use crate::key::KeySchedule;
 use crate::mesh::Mesh;
-use crate::params::Params;
+use crate::params::{Method, Params};
 use crate::segment::{self, SegmentParams, Segmentation};
 use crate::spectral::{self, LowBand};
 use faer::Mat;
@@ -69,7 +70,10 @@ pub struct Detection {
 
 /// The PCA of one patch's high-band cloud (eqs. 15-16 with the second moment about 0).
 struct PatchMeasure {
-    /// P_h V, n × 3.
+    /// The vertices that move, in the row order of `high`: the whole patch for the paper's
+    /// method, the interior for the decoupled one.
+    rows: Vec<u32>,
+    /// P_h V, n × 3 (P_h R for the decoupled method).
     high: Mat<f64>,
     /// λ1 >= λ2 >= λ3.
     lambda: [f64; 3],
@@ -152,7 +156,13 @@ fn analyse_with(
     })
 }
 
-type BandCache = HashMap<Vec<u32>, Arc<LowBand>>;
+/// What a patch's analysis keeps between rounds: it depends on connectivity only.
+enum Band {
+    Paper(LowBand),
+    Decoupled(DirichletBand),
+}
+
+type BandCache = HashMap<Vec<u32>, Arc<Band>>;
 
 /// Section 4 and the PCA of section 5 for every carrier, in parallel; results in bit order.
 fn measure(
@@ -170,9 +180,13 @@ fn measure(
         .filter(|v| !cache.contains_key(*v))
         .collect();
     missing.dedup();
-    let fresh: Vec<Result<LowBand>> = missing
+    let (_, _, high_band) = params.bit_rule();
+    let fresh: Vec<Result<Band>> = missing
         .par_iter()
-        .map(|v| spectral::low_band(mesh, v, params.high_band))
+        .map(|v| match params.method {
+            Method::Decoupled => decoupled::band(mesh, v, high_band).map(Band::Decoupled),
+            _ => spectral::low_band(mesh, v, high_band).map(Band::Paper),
+        })
         .collect();
     for (v, band) in missing.into_iter().zip(fresh) {
         cache.insert(v.clone(), Arc::new(band?));
@@ -183,18 +197,28 @@ fn measure(
         .par_iter()
         .map(|&c| {
             let verts = &patches[c].vertices;
-            let band = &cache[verts];
-            let n = verts.len();
-            // Centre first: P_h removes constants anyway, but small numbers keep precision.
-            let mut mean = [0.0; 3];
-            for &v in verts {
-                for k in 0..3 {
-                    mean[k] += positions[v as usize][k];
+            let (rows, high) = match &*cache[verts] {
+                Band::Paper(band) => {
+                    let n = verts.len();
+                    // Centre first: P_h removes constants anyway, but small numbers keep
+                    // precision.
+                    let mut mean = [0.0; 3];
+                    for &v in verts {
+                        for k in 0..3 {
+                            mean[k] += positions[v as usize][k];
+                        }
+                    }
+                    let mean = mean.map(|m| m / n as f64);
+                    let v =
+                        Mat::<f64>::from_fn(n, 3, |i, k| positions[verts[i] as usize][k] - mean[k]);
+                    (verts.clone(), spectral::high_part(band, &v))
                 }
-            }
-            let mean = mean.map(|m| m / n as f64);
-            let v = Mat::<f64>::from_fn(n, 3, |i, k| positions[verts[i] as usize][k] - mean[k]);
-            let high = spectral::high_part(band, &v);
+                Band::Decoupled(band) => {
+                    let r = decoupled::residual(band, positions);
+                    (band.interior.clone(), decoupled::high_part(band, &r))
+                }
+            };
+            let n = rows.len();
             let s =
                 Matrix3::from_fn(|a, b| (0..n).map(|i| high[(i, a)] * high[(i, b)]).sum::<f64>());
             let eig = SymmetricEigen::new(s);
@@ -203,7 +227,12 @@ fn measure(
             let lambda = order.map(|k| eig.eigenvalues[k].max(0.0));
             let axes =
                 Matrix3::from_columns(&order.map(|k| eig.eigenvectors.column(k).into_owned()));
-            PatchMeasure { high, lambda, axes }
+            PatchMeasure {
+                rows,
+                high,
+                lambda,
+                axes,
+            }
         })
         .collect())
 }
@@ -222,7 +251,7 @@ fn carried_bits(ks: &KeySchedule, payload: &[bool]) -> Vec<bool> {
 
 /// Eqs. 17-20 in closed form: V' = V + P_h V (M - I), M = U diag(1, s2, s3) U^T with
 /// s_k = sqrt(λ1 / (K λk)) (eq. 19; K = 1 for a bit of 0).
-fn apply(positions: &mut [[f64; 3]], verts: &[u32], m: &PatchMeasure, k: f64) {
+fn apply(positions: &mut [[f64; 3]], m: &PatchMeasure, k: f64) {
     let l1 = m.lambda[0];
     let floor = l1 * 1e-12; // a flat high band cannot be inflated without bound
     let s = [
@@ -237,7 +266,7 @@ fn apply(positions: &mut [[f64; 3]], verts: &[u32], m: &PatchMeasure, k: f64) {
             dm[(a, b)] = (0..3).map(|j| u[(a, j)] * (s[j] - 1.0) * u[(b, j)]).sum();
         }
     }
-    for (i, &v) in verts.iter().enumerate() {
+    for (i, &v) in m.rows.iter().enumerate() {
         let p = &mut positions[v as usize];
         for b in 0..3 {
             p[b] += (0..3).map(|a| m.high[(i, a)] * dm[(a, b)]).sum::<f64>();
@@ -266,6 +295,7 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
         });
     }
     let ks = KeySchedule::new(key);
+    let (strength, threshold, _) = params.bit_rule();
     let carried = carried_bits(&ks, payload);
     let mut cache = BandCache::new();
     let mut current = mesh.positions().to_vec();
@@ -286,7 +316,7 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
             let m = carried
                 .iter()
                 .zip(&ratios)
-                .map(|(&b, &r)| margin(b, r, params.threshold))
+                .map(|(&b, &r)| margin(b, r, threshold))
                 .fold(f64::INFINITY, f64::min);
             let fixed = previous.as_ref() == Some(&sets);
             if best.as_ref().is_none_or(|b| m > b.0) {
@@ -299,7 +329,7 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
                 let wrong = carried
                     .iter()
                     .zip(&ratios)
-                    .filter(|&(&b, &r)| b != (r > params.threshold))
+                    .filter(|&(&b, &r)| b != (r > threshold))
                     .count();
                 if wrong > 0 {
                     return Err(Error::Unstable {
@@ -321,9 +351,9 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
                 });
             }
         }
-        for ((&c, m), &bit) in an.carriers.iter().zip(&measures).zip(&carried) {
-            let k = if bit { params.strength } else { 1.0 };
-            apply(&mut current, &an.segmentation.patches[c].vertices, m, k);
+        for (m, &bit) in measures.iter().zip(&carried) {
+            let k = if bit { strength } else { 1.0 };
+            apply(&mut current, m, k);
         }
         mesh.sync_welded(&mut current);
         previous = Some(sets);
@@ -342,11 +372,12 @@ pub fn detect(mesh: &Mesh, key: &[u8], params: &Params) -> Result<Detection> {
     let an = analyse_with(mesh, mesh.positions(), &ks, params)?;
     let measures = measure(mesh, mesh.positions(), &an, params, &mut BandCache::new())?;
     let ratios: Vec<f64> = measures.iter().map(PatchMeasure::ratio).collect();
-    let raw: Vec<bool> = ratios.iter().map(|&r| r > params.threshold).collect();
+    let (_, threshold, _) = params.bit_rule();
+    let raw: Vec<bool> = ratios.iter().map(|&r| r > threshold).collect();
     let bits = carried_bits(&ks, &raw);
     let min_margin = ratios
         .iter()
-        .map(|&r| margin(r > params.threshold, r, params.threshold))
+        .map(|&r| margin(r > threshold, r, threshold))
         .fold(f64::INFINITY, f64::min);
     Ok(Detection {
         bits,
@@ -414,11 +445,13 @@ mod tests {
             // Every s = 1 (a cloud already at the target): V' = V + P_h V (M - I) = V.
             let mut same = p.clone();
             let sphere = PatchMeasure {
+                rows: m.rows.clone(),
                 high: m.high.clone(),
                 lambda: [m.lambda[0]; 3],
                 axes: m.axes,
             };
-            apply(&mut same, verts, &sphere, 1.0);
+            assert_eq!(&sphere.rows, verts);
+            apply(&mut same, &sphere, 1.0);
             for (a, b) in same.iter().zip(&p) {
                 for k in 0..3 {
                     assert!((a[k] - b[k]).abs() <= 1e-12 * scale);
@@ -427,9 +460,9 @@ mod tests {
         }
         // Eq. 19 then holds exactly on the same patches: ratio K for a 1, 1 for a 0.
         let mut moved = p.clone();
-        for (i, (&c, m)) in an.carriers.iter().zip(&measures).enumerate() {
+        for (i, m) in measures.iter().enumerate() {
             let k = if i % 2 == 0 { params.strength } else { 1.0 };
-            apply(&mut moved, &an.segmentation.patches[c].vertices, m, k);
+            apply(&mut moved, m, k);
         }
         let again = measure(&mesh, &moved, &an, &params, &mut cache).unwrap();
         for (i, m) in again.iter().enumerate() {

@@ -25,6 +25,7 @@ pub fn method_name(m: Method) -> &'static str {
         Method::Spectral => "spectral",
         Method::ChoMean => "cho-mean",
         Method::ChoVar => "cho-var",
+        Method::Decoupled => "decoupled",
     }
 }
 

@@ -80,15 +80,18 @@ struct MethodArgs {
     #[arg(long, default_value_t = Params::default().layers)]
     layers: usize,
     /// Embedding strength K (eq. 18).
-    #[arg(long, default_value_t = Params::default().strength)]
-    strength: f64,
+    /// (default: the method's, 15 for spectral and decoupled).
+    #[arg(long)]
+    strength: Option<f64>,
     /// Detection threshold T (eq. 21).
-    #[arg(long, default_value_t = Params::default().threshold)]
-    threshold: f64,
+    /// (default: the method's, 2.25 for spectral and decoupled).
+    #[arg(long)]
+    threshold: Option<f64>,
     /// Trimming α (eq. 5); by default the key chooses it.
     #[arg(long)]
     alpha: Option<f64>,
-    /// Method: the paper's spectral method, or the Cho et al. 2007 baselines.
+    /// Method: the paper's spectral method, the boundary-decoupled one (beyond the paper), or
+    /// the Cho et al. 2007 baselines.
     #[arg(long, value_enum, default_value_t = MethodName::Spectral)]
     method: MethodName,
 }
@@ -98,6 +101,7 @@ enum MethodName {
     Spectral,
     ChoMean,
     ChoVar,
+    Decoupled,
 }
 
 impl MethodName {
@@ -106,22 +110,30 @@ impl MethodName {
             MethodName::Spectral => spectralmark::Method::Spectral,
             MethodName::ChoMean => spectralmark::Method::ChoMean,
             MethodName::ChoVar => spectralmark::Method::ChoVar,
+            MethodName::Decoupled => spectralmark::Method::Decoupled,
         }
     }
 }
 
 impl MethodArgs {
     fn params(&self, bits: usize) -> Params {
-        Params {
+        let mut p = Params {
             patches: self.patches,
             layers: self.layers,
-            strength: self.strength,
-            threshold: self.threshold,
             alpha: self.alpha,
             method: self.method.method(),
             bits,
             ..Params::default()
-        }
+        };
+        let (strength, threshold) = match p.method {
+            spectralmark::Method::Decoupled => {
+                (&mut p.decoupled_strength, &mut p.decoupled_threshold)
+            }
+            _ => (&mut p.strength, &mut p.threshold),
+        };
+        *strength = self.strength.unwrap_or(*strength);
+        *threshold = self.threshold.unwrap_or(*threshold);
+        p
     }
 }
 
@@ -288,12 +300,10 @@ fn embedded_like(ratios: &[f64], p: &Params) -> usize {
             .filter(|&&r| r.max(1.0 / r) >= 1.0 + p.cho_strength / 2.0)
             .count();
     }
+    let (k, t, _) = p.bit_rule();
     ratios
         .iter()
-        .filter(|&&r| {
-            r < p.threshold.sqrt()
-                || (r / p.strength).ln().abs() < (p.strength / p.threshold).sqrt().ln()
-        })
+        .filter(|&&r| r < t.sqrt() || (r / k).ln().abs() < (k / t).sqrt().ln())
         .count()
 }
 

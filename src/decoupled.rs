@@ -1,0 +1,266 @@
+//! Beyond the paper (issue 6): the boundary-decoupled analysis of a patch.
+//!
+//! The patch's boundary ring B (its vertices with a neighbour outside the patch) is coupled to
+//! the rest of the mesh: a global smoothing moves it with the large shape, and through the
+//! combinatorial Laplacian of eq. 10 that large shape leaks into the patch's high band. Here
+//! the interior I is analysed relative to the harmonic extension of the ring,
+//! H = -L_II^{-1} L_IB X_B (L the patch Laplacian of eq. 10, split by I and B), in the
+//! eigenbasis of the Dirichlet Laplacian L_II: R = X_I - H is what the ring does not explain,
+//! and the bit lives in the top of R's Dirichlet spectrum. Only interior vertices move, so H
+//! (and the ring, and every neighbour patch) stays put and the constraint on P_h R is exact.
+
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::evd::{self, ComputeEigenvectors};
+use faer::{Mat, Par};
+
+/// Everything of a patch's decoupled analysis that depends on connectivity only.
+#[derive(Debug, Clone)]
+pub(crate) struct DirichletBand {
+    /// Interior vertices (no neighbour outside the patch), ascending: the rows of R.
+    pub interior: Vec<u32>,
+    /// The boundary ring, ascending.
+    pub boundary: Vec<u32>,
+    /// E = -L_II^{-1} L_IB, n_I × n_B: the harmonic extension H = E X_B.
+    pub extension: Mat<f64>,
+    /// n_I × n_l, orthonormal: the lowest Dirichlet eigenvectors (the band left alone).
+    pub q: Mat<f64>,
+}
+
+/// Splits `vertices` (sorted) into interior and boundary ring on the mesh graph.
+pub(crate) fn split(mesh: &Mesh, vertices: &[u32]) -> (Vec<u32>, Vec<u32>) {
+    vertices.iter().partition(|&&v| {
+        mesh.neighbours
+            .row(v as usize)
+            .iter()
+            .all(|u| vertices.binary_search(u).is_ok())
+    })
+}
+
+/// L_II and L_IB of the patch Laplacian (eq. 10 on the subgraph induced by the patch): the
+/// degree counts patch neighbours only, so the rows of [L_II L_IB] sum to zero and a constant
+/// field is its own harmonic extension.
+pub(crate) fn blocks(
+    mesh: &Mesh,
+    vertices: &[u32],
+    interior: &[u32],
+    boundary: &[u32],
+) -> (Mat<f64>, Mat<f64>) {
+    let (ni, nb) = (interior.len(), boundary.len());
+    let mut lii = Mat::<f64>::zeros(ni, ni);
+    let mut lib = Mat::<f64>::zeros(ni, nb);
+    for (i, &v) in interior.iter().enumerate() {
+        for &u in mesh.neighbours.row(v as usize) {
+            if vertices.binary_search(&u).is_err() {
+                continue;
+            }
+            lii[(i, i)] += 1.0;
+            if let Ok(j) = interior.binary_search(&u) {
+                lii[(i, j)] = -1.0;
+            } else if let Ok(j) = boundary.binary_search(&u) {
+                lib[(i, j)] = -1.0;
+            }
+        }
+    }
+    (lii, lib)
+}
+
+/// Number of low Dirichlet eigenvectors left alone when the top `high_band` carries the bit.
+pub(crate) fn low_count(n: usize, high_band: f64) -> usize {
+    (((1.0 - high_band) * n as f64).round() as usize).min(n.saturating_sub(3))
+}
+
+/// The decoupled analysis of one patch, sequential inside (patches run in parallel outside;
+/// a fixed schedule keeps results bit-identical whatever the thread count).
+pub(crate) fn band(mesh: &Mesh, vertices: &[u32], high_band: f64) -> Result<DirichletBand> {
+    let (interior, boundary) = split(mesh, vertices);
+    let n = interior.len();
+    let (lii, lib) = blocks(mesh, vertices, &interior, &boundary);
+    let mut s = faer::diag::Diag::<f64>::zeros(n);
+    let mut u = Mat::<f64>::zeros(n, n);
+    let params = Default::default();
+    let req = evd::self_adjoint_evd_scratch::<f64>(n, ComputeEigenvectors::Yes, Par::Seq, params);
+    let mut buf = MemBuffer::new(req);
+    evd::self_adjoint_evd(
+        lii.as_ref(),
+        s.as_mut(),
+        Some(u.as_mut()),
+        Par::Seq,
+        MemStack::new(&mut buf),
+        params,
+    )
+    .map_err(|_| Error::EigenFailure)?;
+    // L_II is positive definite on every interior component that touches the ring. A component
+    // that does not (a closed part wholly inside the patch) has a zero eigenvalue: the
+    // pseudo-inverse gives it no extension, and the patch-mean centring of `residual` keeps
+    // the statistic translation invariant there.
+    let top = (0..n).map(|k| s[k]).fold(0.0f64, f64::max);
+    let w = u.transpose() * &lib;
+    let scaled = Mat::<f64>::from_fn(n, boundary.len(), |k, j| {
+        if s[k] > 1e-10 * top {
+            -w[(k, j)] / s[k]
+        } else {
+            0.0
+        }
+    });
+    let extension = &u * scaled;
+    let nl = low_count(n, high_band);
+    Ok(DirichletBand {
+        interior,
+        boundary,
+        extension,
+        // Ascending eigenvalues: the first columns are the smooth Dirichlet modes.
+        q: u.subcols(0, nl).to_owned(),
+    })
+}
+
+/// R = X_I - E X_B, n_I × 3, after centring on the patch mean (for precision; R itself does
+/// not change under translation because the extension reproduces constants).
+pub(crate) fn residual(band: &DirichletBand, positions: &[[f64; 3]]) -> Mat<f64> {
+    let all = band.interior.iter().chain(&band.boundary);
+    let count = (band.interior.len() + band.boundary.len()).max(1) as f64;
+    let mut mean = [0.0; 3];
+    for &v in all {
+        for k in 0..3 {
+            mean[k] += positions[v as usize][k];
+        }
+    }
+    let mean = mean.map(|m| m / count);
+    let xb = Mat::<f64>::from_fn(band.boundary.len(), 3, |j, k| {
+        positions[band.boundary[j] as usize][k] - mean[k]
+    });
+    let xi = Mat::<f64>::from_fn(band.interior.len(), 3, |i, k| {
+        positions[band.interior[i] as usize][k] - mean[k]
+    });
+    xi - &band.extension * xb
+}
+
+/// P_h R: the part of the residual in the top of the Dirichlet spectrum.
+pub(crate) fn high_part(band: &DirichletBand, r: &Mat<f64>) -> Mat<f64> {
+    let coeff = band.q.transpose() * r;
+    r - &band.q * coeff
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A (w x h) grid with a bumpy height field; every vertex off the grid's rim is interior
+    /// when the patch is the inner rectangle.
+    fn grid(w: usize, h: usize) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+        let mut p = Vec::new();
+        for j in 0..h {
+            for i in 0..w {
+                let (x, y) = (i as f64, j as f64);
+                p.push([
+                    x + 0.1 * ((i * 3 + j) % 4) as f64,
+                    y,
+                    (0.7 * x).sin() * (1.3 * y).cos() + 0.1 * ((i * 7 + j * 3) % 5) as f64,
+                ]);
+            }
+        }
+        let mut t = Vec::new();
+        for j in 0..h - 1 {
+            for i in 0..w - 1 {
+                let a = (j * w + i) as u32;
+                t.push([a, a + 1, a + w as u32 + 1]);
+                t.push([a, a + w as u32 + 1, a + w as u32]);
+            }
+        }
+        (p, t)
+    }
+
+    fn inner(w: usize, h: usize) -> Vec<u32> {
+        (1..h - 1)
+            .flat_map(|j| (1..w - 1).map(move |i| (j * w + i) as u32))
+            .collect()
+    }
+
+    #[test]
+    fn the_ring_is_the_patch_rim_and_the_blocks_are_the_dirichlet_laplacian() {
+        let (w, h) = (9, 7);
+        let (p, t) = grid(w, h);
+        let mesh = Mesh::new(&p, &t).unwrap();
+        let verts = inner(w, h);
+        let (interior, boundary) = split(&mesh, &verts);
+        // The patch is (w-2) x (h-2); its rim has 2 (w-2) + 2 (h-2) - 4 vertices.
+        assert_eq!(boundary.len(), 2 * (w - 2) + 2 * (h - 2) - 4);
+        assert_eq!(interior.len(), (w - 4) * (h - 4));
+        let (lii, lib) = blocks(&mesh, &verts, &interior, &boundary);
+        // Rows of [L_II L_IB] sum to zero: interior vertices see only patch vertices.
+        for i in 0..interior.len() {
+            let s: f64 = (0..interior.len()).map(|j| lii[(i, j)]).sum::<f64>()
+                + (0..boundary.len()).map(|j| lib[(i, j)]).sum::<f64>();
+            assert_eq!(s, 0.0);
+        }
+    }
+
+    #[test]
+    fn harmonic_extension_reproduces_affine_fields_exactly() {
+        // On the grid each interior vertex of this triangulation has the 6 neighbours
+        // (±1, 0), (0, ±1), ±(1, 1): their mean is the vertex itself, so every affine function
+        // of the grid indices is discrete harmonic and must be its own extension (R = 0).
+        let (w, h) = (12, 10);
+        let (_, t) = grid(w, h);
+        let p: Vec<[f64; 3]> = (0..w * h)
+            .map(|k| {
+                let (i, j) = ((k % w) as f64, (k / w) as f64);
+                [
+                    2.0 * i - 0.5 * j + 3.0,
+                    0.25 * i + 1.5 * j - 7.0,
+                    -i + 4.0 * j + 0.5,
+                ]
+            })
+            .collect();
+        let mesh = Mesh::new(&p, &t).unwrap();
+        let verts = inner(w, h);
+        let b = band(&mesh, &verts, 0.9).unwrap();
+        let r = residual(&b, &p);
+        let scale = 40.0;
+        assert!(r.norm_max() < 1e-12 * scale, "residual {}", r.norm_max());
+        // A non-harmonic field leaves a residual, and R is invariant under translation.
+        let (q, _) = grid(w, h);
+        let r1 = residual(&b, &q);
+        assert!(r1.norm_max() > 1e-3);
+        let shifted: Vec<[f64; 3]> = q
+            .iter()
+            .map(|v| [v[0] + 5.0, v[1] - 3.0, v[2] + 1e3])
+            .collect();
+        let r2 = residual(&b, &shifted);
+        assert!((&r1 - &r2).norm_max() < 1e-10);
+    }
+
+    #[test]
+    fn dirichlet_basis_reconstructs_the_residual_and_the_bands_split_it() {
+        let (w, h) = (16, 13);
+        let (p, t) = grid(w, h);
+        let mesh = Mesh::new(&p, &t).unwrap();
+        let verts = inner(w, h);
+        let (interior, boundary) = split(&mesh, &verts);
+        let (lii, lib) = blocks(&mesh, &verts, &interior, &boundary);
+        let eig = lii.self_adjoint_eigen(faer::Side::Lower).unwrap();
+        let n = interior.len();
+        // L_II is positive definite (every interior component touches the ring).
+        assert!((0..n).all(|k| eig.S()[k] > 1e-3));
+        let b = band(&mesh, &verts, 0.7).unwrap();
+        let r = residual(&b, &p);
+        let scale = r.norm_max();
+        // Full Dirichlet basis: C = U^T R, U C = R.
+        let back = eig.U() * (eig.U().transpose() * &r);
+        assert!((&back - &r).norm_max() < 1e-12 * scale.max(1.0));
+        // L_II H + L_IB X_B = 0 for H = X_I - R: the extension is harmonic.
+        let xb = Mat::<f64>::from_fn(boundary.len(), 3, |j, k| p[boundary[j] as usize][k]);
+        let xi = Mat::<f64>::from_fn(n, 3, |i, k| p[interior[i] as usize][k]);
+        let hx = &xi - &r;
+        // R was formed from centred positions; centring moves H by the same constant, which
+        // L_II + L_IB annihilates row by row.
+        assert!((&(&lii * &hx) + &lib * &xb).norm_max() < 1e-10);
+        // Low plus high is R; P_h is a projector.
+        assert_eq!(b.q.ncols(), low_count(n, 0.7));
+        let high = high_part(&b, &r);
+        let low = &b.q * (b.q.transpose() * &r);
+        assert!((&(&low + &high) - &r).norm_max() < 1e-12 * scale);
+        assert!((&high_part(&b, &high) - &high).norm_max() < 1e-12 * scale);
+    }
+}
