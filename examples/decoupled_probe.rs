@@ -69,6 +69,9 @@ fn main() {
     ];
     let mesh = Mesh::new(&p, &t).unwrap();
     let mut errs = vec![0usize; attacks.len()];
+    // Errors on carried ones read as zeros, and zeros read as ones.
+    let mut kinds = vec![(0usize, 0usize); attacks.len()];
+    let (_, t_rule, _) = params.bit_rule();
     let mut mrms = 0.0;
     for seed in 0..seeds {
         let key = format!("probe {seed}");
@@ -83,12 +86,23 @@ fn main() {
         mrms += metrics::distortion(&p, &t, &out.positions, &t).mrms / seeds as f64;
         for (i, at) in attacks.iter().enumerate() {
             let (q, u) = at.apply(&out.positions, &t, seed * 31 + i as u64);
-            let e = Mesh::new(&q, &u)
+            let d = Mesh::new(&q, &u)
                 .ok()
-                .and_then(|m| spectralmark::detect(&m, key.as_bytes(), &params).ok())
-                .map(|d| d.bits.iter().zip(&payload).filter(|(x, y)| x != y).count())
-                .unwrap_or(32);
-            errs[i] += e;
+                .and_then(|m| spectralmark::detect(&m, key.as_bytes(), &params).ok());
+            let Some(d) = d else {
+                errs[i] += 32;
+                continue;
+            };
+            for (j, (x, y)) in d.bits.iter().zip(&payload).enumerate() {
+                if x != y {
+                    errs[i] += 1;
+                    if out.report.ratios.get(j).is_some_and(|&r| r > t_rule) {
+                        kinds[i].0 += 1;
+                    } else {
+                        kinds[i].1 += 1;
+                    }
+                }
+            }
         }
     }
     print!(
@@ -99,8 +113,13 @@ fn main() {
         params.decoupled_high_band,
         mrms * 1e4
     );
-    for (at, e) in attacks.iter().zip(&errs) {
-        print!(" | {at}: {:.3}", *e as f64 / (64 * seeds) as f64);
+    for ((at, e), k) in attacks.iter().zip(&errs).zip(&kinds) {
+        print!(
+            " | {at}: {:.3} ({}/{})",
+            *e as f64 / (64 * seeds) as f64,
+            k.0,
+            k.1
+        );
     }
     println!();
 }

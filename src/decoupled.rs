@@ -142,6 +142,38 @@ pub(crate) fn high_part(band: &DirichletBand, r: &Mat<f64>) -> Mat<f64> {
     r - &band.q * coeff
 }
 
+/// The soft value of the decoupled bit rule: ρ = (λ1 - λ3) / (λ2 - λ3) for λ1 >= λ2 >= λ3.
+///
+/// Additive noise that is white across the band adds about the same energy to every λk, and
+/// smoothing or a change of scale multiplies them alike: ρ ignores both, where the paper's
+/// λ1/λ3 drifts to 1 under noise and away from it under smoothing. ρ is 1 for an oblate cloud
+/// (λ1 = λ2, the bit 0 of this method) and large for a prolate one (λ2 near λ3, the bit 1).
+pub(crate) fn soft_ratio(lambda: [f64; 3]) -> f64 {
+    let spread = lambda[0] - lambda[2];
+    spread
+        / (lambda[1] - lambda[2])
+            .max(spread * 1e-12)
+            .max(f64::MIN_POSITIVE)
+}
+
+/// Targets of the decoupled rule for a cloud with eigenvalues `lambda` (descending): the
+/// shape is fixed by the bit and K (bit 1: prolate (a, a/K + (a - a/K)/K, a/K), ρ = K;
+/// bit 0: oblate (a, a, a/K), ρ = 1; λ1/λ3 = K in both), and the size a is the one that
+/// moves the vertices least. The change of P_h R is ||P_h R (M - I)||² = Σk (√tk - √λk)²
+/// over the principal axes, so with tk = ck a, √a = Σk √ck √λk / Σk ck. Returns the axis
+/// scales sk = √(tk / λk) of eqs. 17-20.
+pub(crate) fn scales(lambda: [f64; 3], bit: bool, k: f64) -> [f64; 3] {
+    let c = if bit {
+        [1.0, 1.0 / k + (1.0 - 1.0 / k) / k, 1.0 / k]
+    } else {
+        [1.0, 1.0, 1.0 / k]
+    };
+    let floor = lambda[0] * 1e-12; // a flat direction cannot be inflated without bound
+    let l = lambda.map(|x| x.max(floor).max(f64::MIN_POSITIVE));
+    let root_a = (0..3).map(|j| c[j].sqrt() * l[j].sqrt()).sum::<f64>() / c.iter().sum::<f64>();
+    [0, 1, 2].map(|j| root_a * c[j].sqrt() / l[j].sqrt())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -229,6 +261,32 @@ mod tests {
             .collect();
         let r2 = residual(&b, &shifted);
         assert!((&r1 - &r2).norm_max() < 1e-10);
+    }
+
+    #[test]
+    fn the_targets_have_the_enforced_soft_ratio_and_least_change() {
+        let k = 15.0;
+        for lambda in [[5.0, 2.0, 0.5], [1.0, 1.0, 1.0], [9.0, 0.1, 0.01]] {
+            for bit in [false, true] {
+                let s = scales(lambda, bit, k);
+                let t = [0, 1, 2].map(|j| lambda[j] * s[j] * s[j]);
+                let want = if bit { k } else { 1.0 };
+                assert!((soft_ratio(t) - want).abs() < 1e-12 * want);
+                assert!((t[0] / t[2] - k).abs() < 1e-12 * k);
+                // The size is a stationary point of the change: scaling the targets by
+                // 1 ± 1e-3 moves more.
+                let cost = |g: f64| -> f64 {
+                    (0..3)
+                        .map(|j| ((g * t[j]).sqrt() - lambda[j].sqrt()).powi(2))
+                        .sum()
+                };
+                assert!(cost(1.0) < cost(1.001) && cost(1.0) < cost(0.999));
+            }
+        }
+        // Isotropic energy and scale leave ρ unchanged.
+        let l = [4.0, 1.5, 0.25];
+        let r = soft_ratio(l);
+        assert!((soft_ratio(l.map(|x| 3.0 * x + 0.7)) - r).abs() < 1e-12 * r);
     }
 
     #[test]

@@ -79,11 +79,13 @@ struct PatchMeasure {
     lambda: [f64; 3],
     /// Columns: the principal axes, in the order of `lambda`.
     axes: Matrix3<f64>,
+    /// The soft value of the bit: λ1/λ3 (eq. 21), or ρ of `decoupled::soft_ratio`.
+    ratio: f64,
 }
 
 impl PatchMeasure {
     fn ratio(&self) -> f64 {
-        self.lambda[0] / self.lambda[2]
+        self.ratio
     }
 }
 
@@ -227,11 +229,16 @@ fn measure(
             let lambda = order.map(|k| eig.eigenvalues[k].max(0.0));
             let axes =
                 Matrix3::from_columns(&order.map(|k| eig.eigenvectors.column(k).into_owned()));
+            let ratio = match params.method {
+                Method::Decoupled => decoupled::soft_ratio(lambda),
+                _ => lambda[0] / lambda[2],
+            };
             PatchMeasure {
                 rows,
                 high,
                 lambda,
                 axes,
+                ratio,
             }
         })
         .collect())
@@ -249,16 +256,19 @@ fn carried_bits(ks: &KeySchedule, payload: &[bool]) -> Vec<bool> {
         .collect()
 }
 
-/// Eqs. 17-20 in closed form: V' = V + P_h V (M - I), M = U diag(1, s2, s3) U^T with
-/// s_k = sqrt(λ1 / (K λk)) (eq. 19; K = 1 for a bit of 0).
-fn apply(positions: &mut [[f64; 3]], m: &PatchMeasure, k: f64) {
+/// Eq. 19: s_k = sqrt(λ1 / (K λk)), s_1 = 1 (K = 1 for a bit of 0).
+fn paper_scales(m: &PatchMeasure, k: f64) -> [f64; 3] {
     let l1 = m.lambda[0];
     let floor = l1 * 1e-12; // a flat high band cannot be inflated without bound
-    let s = [
+    [
         1.0,
         (l1 / (k * m.lambda[1].max(floor))).sqrt(),
         (l1 / (k * m.lambda[2].max(floor))).sqrt(),
-    ];
+    ]
+}
+
+/// Eqs. 17-20 in closed form: V' = V + P_h V (M - I), M = U diag(s1, s2, s3) U^T.
+fn apply(positions: &mut [[f64; 3]], m: &PatchMeasure, s: [f64; 3]) {
     let u = &m.axes;
     let mut dm = Matrix3::<f64>::zeros();
     for a in 0..3 {
@@ -352,8 +362,11 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
             }
         }
         for (m, &bit) in measures.iter().zip(&carried) {
-            let k = if bit { strength } else { 1.0 };
-            apply(&mut current, m, k);
+            let s = match params.method {
+                Method::Decoupled => decoupled::scales(m.lambda, bit, strength),
+                _ => paper_scales(m, if bit { strength } else { 1.0 }),
+            };
+            apply(&mut current, m, s);
         }
         mesh.sync_welded(&mut current);
         previous = Some(sets);
@@ -449,9 +462,10 @@ mod tests {
                 high: m.high.clone(),
                 lambda: [m.lambda[0]; 3],
                 axes: m.axes,
+                ratio: 1.0,
             };
             assert_eq!(&sphere.rows, verts);
-            apply(&mut same, &sphere, 1.0);
+            apply(&mut same, &sphere, paper_scales(&sphere, 1.0));
             for (a, b) in same.iter().zip(&p) {
                 for k in 0..3 {
                     assert!((a[k] - b[k]).abs() <= 1e-12 * scale);
@@ -462,7 +476,7 @@ mod tests {
         let mut moved = p.clone();
         for (i, m) in measures.iter().enumerate() {
             let k = if i % 2 == 0 { params.strength } else { 1.0 };
-            apply(&mut moved, m, k);
+            apply(&mut moved, m, paper_scales(m, k));
         }
         let again = measure(&mesh, &moved, &an, &params, &mut cache).unwrap();
         for (i, m) in again.iter().enumerate() {

@@ -18,6 +18,9 @@ pub struct Options {
     pub out: String,
     pub quick: bool,
     pub quiet: bool,
+    /// A results.json of an earlier bench: (mesh, method, seed) runs found there with the same
+    /// attack levels are taken from it instead of being run again (every run is deterministic).
+    pub reuse: Option<String>,
 }
 
 pub fn method_name(m: Method) -> &'static str {
@@ -76,6 +79,10 @@ pub fn run(
         Attack::standard()
     };
     std::fs::create_dir_all(&opts.out).map_err(|e| format!("cannot create {}: {e}", opts.out))?;
+    let mut earlier = match &opts.reuse {
+        Some(file) => read_json(file, &attacks)?,
+        None => Vec::new(),
+    };
     let mut runs = Vec::new();
     for path in &opts.meshes {
         let (p, t) = load(path)?;
@@ -87,6 +94,20 @@ pub fn run(
             .to_string();
         for &method in &opts.methods {
             for seed in 0..opts.seeds {
+                if let Some(k) = earlier
+                    .iter()
+                    .position(|r| r.mesh == name && r.method == method && r.seed == seed)
+                {
+                    if !opts.quiet {
+                        eprintln!(
+                            "bench: {name} {} seed {seed}: reused from {}",
+                            method_name(method),
+                            opts.reuse.as_deref().unwrap_or_default()
+                        );
+                    }
+                    runs.push(earlier.swap_remove(k));
+                    continue;
+                }
                 let params = Params {
                     method,
                     ..Params::default()
@@ -188,6 +209,75 @@ fn write_json(dir: &str, runs: &[Run]) -> Result<(), String> {
     std::fs::write(format!("{dir}/results.json"), s).map_err(|e| e.to_string())
 }
 
+/// The value text of `"name":` in one JSON object of `write_json` (strings unquoted).
+fn field<'a>(obj: &'a str, name: &str) -> Option<&'a str> {
+    let start = obj.find(&format!("\"{name}\":"))? + name.len() + 3;
+    let rest = &obj[start..];
+    if let Some(text) = rest.strip_prefix('"') {
+        return text.split('"').next();
+    }
+    rest.split([',', '}']).next()
+}
+
+/// Reads back what `write_json` wrote. Runs whose attack labels differ from `attacks` (another
+/// attack list) are skipped, so a reused run always has the rows of a fresh one.
+fn read_json(file: &str, attacks: &[Attack]) -> Result<Vec<Run>, String> {
+    let text = std::fs::read_to_string(file).map_err(|e| format!("cannot read {file}: {e}"))?;
+    let bad = || format!("{file}: not a results.json written by spectralmark bench");
+    let methods = [
+        Method::Spectral,
+        Method::ChoMean,
+        Method::ChoVar,
+        Method::Decoupled,
+    ];
+    let mut runs = Vec::new();
+    for line in text.lines().filter(|l| l.trim_start().starts_with('{')) {
+        let (head, rows) = line.split_once("\"attacks\":[").ok_or_else(bad)?;
+        let num = |k: &str| -> Result<f64, String> {
+            field(head, k).and_then(|v| v.parse().ok()).ok_or_else(bad)
+        };
+        let method_text = field(head, "method").ok_or_else(bad)?;
+        let Some(&method) = methods.iter().find(|&&m| method_name(m) == method_text) else {
+            continue;
+        };
+        let mut parsed = Vec::new();
+        for row in rows.split("{\"attack\":").skip(1) {
+            let row = format!("{{\"attack\":{row}");
+            let label = field(&row, "attack").ok_or_else(bad)?.to_string();
+            let errors = match field(&row, "bit_errors").ok_or_else(bad)? {
+                "null" => None,
+                v => Some(v.parse().map_err(|_| bad())?),
+            };
+            parsed.push((label, errors));
+        }
+        let same = parsed.len() == attacks.len() + 1
+            && parsed[0].0 == "none"
+            && parsed[1..]
+                .iter()
+                .zip(attacks)
+                .all(|((l, _), a)| *l == a.to_string());
+        if !same {
+            continue;
+        }
+        let mut out = vec![("none".to_string(), "none", 0.0, parsed[0].1)];
+        for ((label, e), a) in parsed.into_iter().skip(1).zip(attacks) {
+            out.push((label, a.family(), a.strength(), e));
+        }
+        runs.push(Run {
+            mesh: field(head, "mesh").ok_or_else(bad)?.to_string(),
+            method,
+            seed: num("seed")? as u64,
+            mrms: num("mrms")?,
+            hausdorff: num("hausdorff")?,
+            embed_s: num("embed_s")?,
+            detect_s: num("detect_s")?,
+            rows: out,
+            bits: num("bits")? as usize,
+        });
+    }
+    Ok(runs)
+}
+
 fn mean(v: impl Iterator<Item = f64>) -> f64 {
     let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
     if n == 0 { f64::NAN } else { s / n as f64 }
@@ -279,7 +369,7 @@ fn write_markdown(dir: &str, runs: &[Run], methods: &[Method]) -> Result<(), Str
 }
 
 fn write_plots(dir: &str, runs: &[Run], methods: &[Method]) -> Result<(), String> {
-    let colours = ["#d62728", "#1f77b4", "#2ca02c"];
+    let colours = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd"];
     for mesh in meshes(runs) {
         let first = runs.iter().find(|r| r.mesh == mesh).expect("mesh has runs");
         let mut families: BTreeMap<&str, Vec<usize>> = BTreeMap::new();

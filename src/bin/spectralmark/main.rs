@@ -199,7 +199,7 @@ enum Command {
             long,
             value_enum,
             value_delimiter = ',',
-            default_value = "spectral,cho-mean,cho-var"
+            default_value = "spectral,decoupled,cho-mean,cho-var"
         )]
         methods: Vec<MethodName>,
         /// Random payloads and keys per mesh and method.
@@ -210,6 +210,10 @@ enum Command {
         /// A few attack levels only (for a quick check).
         #[arg(long)]
         quick: bool,
+        /// An earlier results.json: runs of the same mesh, method, seed and attack levels are
+        /// copied from it instead of run again (runs are deterministic).
+        #[arg(long)]
+        reuse: Option<String>,
     },
     /// Mesh statistics, topology, volume moments, frame and the capacity at the paper preset.
     Inspect {
@@ -469,6 +473,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             seeds,
             out,
             quick,
+            reuse,
         } => {
             if meshes.is_empty() {
                 return Err(Fail {
@@ -483,6 +488,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 out,
                 quick,
                 quiet,
+                reuse,
             };
             bench::run(&opts, &|path| {
                 let f = formats::read(path)?;
