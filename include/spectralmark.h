@@ -122,6 +122,12 @@ typedef enum SmMethod {
      * Cho, Prost, Jung 2007, method II (variance of normalised vertex norms per bin).
      */
     SM_METHOD_CHO_VAR = 2,
+    /**
+     * Beyond the paper: the same patches, each interior analysed relative to the harmonic
+     * extension of its boundary ring in the Dirichlet spectrum; only interior vertices move.
+     * A bit is the shape of the cloud (prolate 1, oblate 0). Uses the `decoupled_*` fields.
+     */
+    SM_METHOD_DECOUPLED = 3,
 } SmMethod;
 
 /**
@@ -189,6 +195,26 @@ typedef struct SmParams {
      * Cho's number of histogram bins, at least `bits` (default 64).
      */
     size_t cho_bins;
+    /**
+     * K of SM_METHOD_DECOUPLED: both bits get λ1/λ3 = K, and the soft value
+     * ρ = (λ1 - λ3)/(λ2 - λ3) is K for a bit of 1 (prolate cloud) and 1 for a bit of 0
+     * (oblate); finite, > 1 (default 10).
+     */
+    double decoupled_strength;
+    /**
+     * T of SM_METHOD_DECOUPLED, the detection threshold on ρ; 1 < T < K (default 2.25).
+     */
+    double decoupled_threshold;
+    /**
+     * Fraction of the Dirichlet spectrum, from the top, that carries the bit in
+     * SM_METHOD_DECOUPLED; strictly between 0 and 1 (default 0.9).
+     */
+    double decoupled_high_band;
+    /**
+     * Size of SM_METHOD_DECOUPLED's target clouds relative to the size that moves the
+     * vertices least, in [0.5, 2] (default 1.02).
+     */
+    double decoupled_gain;
 } SmParams;
 
 /**

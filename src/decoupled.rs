@@ -159,10 +159,12 @@ pub(crate) fn soft_ratio(lambda: [f64; 3]) -> f64 {
 /// Targets of the decoupled rule for a cloud with eigenvalues `lambda` (descending): the
 /// shape is fixed by the bit and K (bit 1: prolate (a, a/K + (a - a/K)/K, a/K), ρ = K;
 /// bit 0: oblate (a, a, a/K), ρ = 1; λ1/λ3 = K in both), and the size a is the one that
-/// moves the vertices least. The change of P_h R is ||P_h R (M - I)||² = Σk (√tk - √λk)²
-/// over the principal axes, so with tk = ck a, √a = Σk √ck √λk / Σk ck. Returns the axis
-/// scales sk = √(tk / λk) of eqs. 17-20.
-pub(crate) fn scales(lambda: [f64; 3], bit: bool, k: f64) -> [f64; 3] {
+/// moves the vertices least, times `gain`. The change of P_h R is
+/// ||P_h R (M - I)||² = Σk (√tk - √λk)² over the principal axes, so with tk = ck a,
+/// √a = Σk √ck √λk / Σk ck. A gain above 1 spends distortion on a larger spread λ1 - λ3, the
+/// signal that noise and quantisation must blur. Returns the axis scales sk = √(tk / λk) of
+/// eqs. 17-20.
+pub(crate) fn scales(lambda: [f64; 3], bit: bool, k: f64, gain: f64) -> [f64; 3] {
     let c = if bit {
         [1.0, 1.0 / k + (1.0 - 1.0 / k) / k, 1.0 / k]
     } else {
@@ -170,7 +172,8 @@ pub(crate) fn scales(lambda: [f64; 3], bit: bool, k: f64) -> [f64; 3] {
     };
     let floor = lambda[0] * 1e-12; // a flat direction cannot be inflated without bound
     let l = lambda.map(|x| x.max(floor).max(f64::MIN_POSITIVE));
-    let root_a = (0..3).map(|j| c[j].sqrt() * l[j].sqrt()).sum::<f64>() / c.iter().sum::<f64>();
+    let root_a =
+        gain * (0..3).map(|j| c[j].sqrt() * l[j].sqrt()).sum::<f64>() / c.iter().sum::<f64>();
     [0, 1, 2].map(|j| root_a * c[j].sqrt() / l[j].sqrt())
 }
 
@@ -266,9 +269,10 @@ mod tests {
     #[test]
     fn the_targets_have_the_enforced_soft_ratio_and_least_change() {
         let k = 15.0;
+        let lambda_of = || [3.0, 2.0, 1.0];
         for lambda in [[5.0, 2.0, 0.5], [1.0, 1.0, 1.0], [9.0, 0.1, 0.01]] {
             for bit in [false, true] {
-                let s = scales(lambda, bit, k);
+                let s = scales(lambda, bit, k, 1.0);
                 let t = [0, 1, 2].map(|j| lambda[j] * s[j] * s[j]);
                 let want = if bit { k } else { 1.0 };
                 assert!((soft_ratio(t) - want).abs() < 1e-12 * want);
@@ -282,6 +286,14 @@ mod tests {
                 };
                 assert!(cost(1.0) < cost(1.001) && cost(1.0) < cost(0.999));
             }
+        }
+        // The gain scales every target by gain².
+        let (s1, s2) = (
+            scales(lambda_of(), true, k, 1.0),
+            scales(lambda_of(), true, k, 1.1),
+        );
+        for j in 0..3 {
+            assert!((s2[j] - 1.1 * s1[j]).abs() < 1e-12 * s2[j]);
         }
         // Isotropic energy and scale leave ρ unchanged.
         let l = [4.0, 1.5, 0.25];

@@ -121,14 +121,18 @@ pub struct SmParams {
     pub cho_strength: f64,
     /// Cho's number of histogram bins, at least `bits` (default 64).
     pub cho_bins: usize,
-    /// K of SM_METHOD_DECOUPLED, the ratio λ1/λk enforced for a bit of 1; finite, > 1
-    /// (default 15).
+    /// K of SM_METHOD_DECOUPLED: both bits get λ1/λ3 = K, and the soft value
+    /// ρ = (λ1 - λ3)/(λ2 - λ3) is K for a bit of 1 (prolate cloud) and 1 for a bit of 0
+    /// (oblate); finite, > 1 (default 10).
     pub decoupled_strength: f64,
-    /// T of SM_METHOD_DECOUPLED, the detection threshold on λ1/λ3; 1 < T < K (default 2.25).
+    /// T of SM_METHOD_DECOUPLED, the detection threshold on ρ; 1 < T < K (default 2.25).
     pub decoupled_threshold: f64,
     /// Fraction of the Dirichlet spectrum, from the top, that carries the bit in
     /// SM_METHOD_DECOUPLED; strictly between 0 and 1 (default 0.9).
     pub decoupled_high_band: f64,
+    /// Size of SM_METHOD_DECOUPLED's target clouds relative to the size that moves the
+    /// vertices least, in [0.5, 2] (default 1.02).
+    pub decoupled_gain: f64,
 }
 
 /// Values of `SmParams.method`.
@@ -144,7 +148,7 @@ pub enum SmMethod {
     SM_METHOD_CHO_VAR = 2,
     /// Beyond the paper: the same patches, each interior analysed relative to the harmonic
     /// extension of its boundary ring in the Dirichlet spectrum; only interior vertices move.
-    /// Uses the `decoupled_*` fields.
+    /// A bit is the shape of the cloud (prolate 1, oblate 0). Uses the `decoupled_*` fields.
     SM_METHOD_DECOUPLED = 3,
 }
 
@@ -173,6 +177,7 @@ impl From<&Params> for SmParams {
             decoupled_strength: p.decoupled_strength,
             decoupled_threshold: p.decoupled_threshold,
             decoupled_high_band: p.decoupled_high_band,
+            decoupled_gain: p.decoupled_gain,
         }
     }
 }
@@ -217,6 +222,7 @@ impl SmParams {
             decoupled_strength: self.decoupled_strength,
             decoupled_threshold: self.decoupled_threshold,
             decoupled_high_band: self.decoupled_high_band,
+            decoupled_gain: self.decoupled_gain,
             ..Params::default()
         })
     }

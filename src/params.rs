@@ -15,8 +15,9 @@ pub enum Method {
     ChoVar,
     /// Beyond the paper (issue 6): the same patches and bit rule, but each patch's interior
     /// is analysed relative to the harmonic extension of its boundary ring, in the Dirichlet
-    /// spectrum, and only interior vertices move (see `decoupled`). Uses the `decoupled_*`
-    /// fields in place of `strength`, `threshold` and `high_band`.
+    /// spectrum, only interior vertices move, and a bit is the cloud's shape, prolate or oblate
+    /// (see `decoupled`). Uses the `decoupled_*` fields in place of `strength`, `threshold`
+    /// and `high_band`.
     Decoupled,
 }
 
@@ -53,16 +54,27 @@ pub struct Params {
     pub cho_strength: f64,
     /// Cho's number of bins of the norm histogram (64); at least `bits`.
     pub cho_bins: usize,
-    /// K of the decoupled method: the ratio λ1/λk enforced for a bit of 1.
+    /// K of the decoupled method: both bits get λ1/λ3 = K, and the soft value
+    /// ρ = (λ1 - λ3)/(λ2 - λ3) is K for a bit of 1 (a prolate cloud), 1 for a bit of 0 (oblate).
     pub decoupled_strength: f64,
-    /// T of the decoupled method: detection threshold on λ1/λ3.
+    /// T of the decoupled method: detection threshold on ρ.
     pub decoupled_threshold: f64,
     /// Fraction of the Dirichlet spectrum, from the top, that carries the bit.
     pub decoupled_high_band: f64,
+    /// Size of the decoupled method's target clouds relative to the size that moves the
+    /// vertices least (1).
+    pub decoupled_gain: f64,
 }
 
-/// Defaults of the decoupled method (K, T, band), chosen on the bunny (see bench/results.md).
-const DECOUPLED_DEFAULT: (f64, f64, f64) = (15.0, 2.25, 0.9);
+/// Defaults of the decoupled method (K, T, band, gain), chosen on the bunny alone (issue 6;
+/// 2 payloads, BER after smoothing 5/10 it, noise 0.3/0.5 %, quantisation 8/7 bits,
+/// simplification 70 %): K = 15 moved 18 % more, better against noise and quantisation but
+/// worse against simplification; T = 3.87 (= √15) lost bit-1 patches to noise; the top 70 % or
+/// 50 % of the spectrum instead of 90 % moved less but lost more to noise and quantisation;
+/// leaving out the top 30 % or 60 % as well did not help; gain 1.02 spends part of the
+/// distortion left under half the paper method's MRMS (0.74 to 0.81e-4; 1.04 gave 0.91e-4,
+/// over it).
+const DECOUPLED_DEFAULT: (f64, f64, f64, f64) = (10.0, 2.25, 0.9, 1.02);
 
 impl Default for Params {
     fn default() -> Self {
@@ -84,6 +96,7 @@ impl Default for Params {
             decoupled_strength: DECOUPLED_DEFAULT.0,
             decoupled_threshold: DECOUPLED_DEFAULT.1,
             decoupled_high_band: DECOUPLED_DEFAULT.2,
+            decoupled_gain: DECOUPLED_DEFAULT.3,
         }
     }
 }
@@ -109,7 +122,7 @@ impl Params {
         })
     }
 
-    /// (K, T, high band) of the bit rule of `method` (eqs. 18-21).
+    /// (K, T, high band) of the bit rule of `method` (eqs. 18-21, or the decoupled rule).
     pub fn bit_rule(&self) -> (f64, f64, f64) {
         match self.method {
             Method::Decoupled => (
@@ -145,6 +158,9 @@ impl Params {
             }
             if !(b > 0.0 && b < 1.0) {
                 return Err(bad("decoupled_high_band must lie strictly between 0 and 1"));
+            }
+            if !(self.decoupled_gain >= 0.5 && self.decoupled_gain <= 2.0) {
+                return Err(bad("decoupled_gain must lie in [0.5, 2]"));
             }
         }
         if self.bits == 0 {

@@ -363,7 +363,9 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
         }
         for (m, &bit) in measures.iter().zip(&carried) {
             let s = match params.method {
-                Method::Decoupled => decoupled::scales(m.lambda, bit, strength),
+                Method::Decoupled => {
+                    decoupled::scales(m.lambda, bit, strength, params.decoupled_gain)
+                }
                 _ => paper_scales(m, if bit { strength } else { 1.0 }),
             };
             apply(&mut current, m, s);

@@ -54,7 +54,12 @@ fn round_trips(name: &str, seed: u64) {
             "{name} #{trial}: after similarity + re-ordering"
         );
         // The paper's detector does not read this method's watermark as its own constraint.
-        assert_ne!(d2.ratios, detect(&moved, key.as_bytes(), &Params::default()).unwrap().ratios);
+        assert_ne!(
+            d2.ratios,
+            detect(&moved, key.as_bytes(), &Params::default())
+                .unwrap()
+                .ratios
+        );
     }
 }
 
@@ -97,9 +102,15 @@ fn only_patch_interiors_move() {
         moved += 1;
         // Every moved vertex lies in a carrier patch together with all its neighbours.
         let label = an.segmentation.labels[v];
-        assert!(label >= 0 && carriers.contains(&(label as usize)), "vertex {v}");
+        assert!(
+            label >= 0 && carriers.contains(&(label as usize)),
+            "vertex {v}"
+        );
         for &u in &neighbours[v] {
-            assert_eq!(an.segmentation.labels[u as usize], label, "vertex {v} is on a ring");
+            assert_eq!(
+                an.segmentation.labels[u as usize], label,
+                "vertex {v} is on a ring"
+            );
         }
     }
     assert!(moved > p.len() / 4, "only {moved} vertices moved");
@@ -155,6 +166,10 @@ fn bad_decoupled_parameters_are_refused() {
         },
         Params {
             decoupled_high_band: f64::NAN,
+            ..decoupled()
+        },
+        Params {
+            decoupled_gain: 0.0,
             ..decoupled()
         },
     ] {

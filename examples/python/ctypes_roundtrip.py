@@ -35,6 +35,10 @@ class SmParams(C.Structure):
         ("method", C.c_int32),
         ("cho_strength", C.c_double),
         ("cho_bins", C.c_size_t),
+        ("decoupled_strength", C.c_double),
+        ("decoupled_threshold", C.c_double),
+        ("decoupled_high_band", C.c_double),
+        ("decoupled_gain", C.c_double),
     ]
 
 

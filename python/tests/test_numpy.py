@@ -151,6 +151,19 @@ def test_cho_method(spot):
     assert d.bit_errors(PAYLOAD) == 0
 
 
+def test_decoupled_method(rocker):
+    v, f = rocker
+    p = sm.default_params()
+    assert (p["decoupled_strength"], p["decoupled_threshold"], p["decoupled_high_band"],
+            p["decoupled_gain"]) == (10.0, 2.25, 0.9, 1.02)
+    out = sm.embed(v, f, KEY, PAYLOAD, method="decoupled", **FAST)
+    d = sm.detect(out, f, KEY, bits=16, method="decoupled", **FAST)
+    assert d.bit_errors(PAYLOAD) == 0 and d.found
+    # the paper's detector reads other soft values from the same mesh
+    paper = sm.detect(out, f, KEY, bits=16, **FAST)
+    assert not np.array_equal(paper.ratios, d.ratios)
+
+
 def test_gil_released_during_call(rocker):
     """ctypes.CDLL drops the GIL around foreign calls: Python keeps running meanwhile."""
     assert isinstance(sm._lib.load(), ctypes.CDLL) and not isinstance(sm._lib.load(), ctypes.PyDLL)

@@ -21,12 +21,13 @@ Payload = Union[bytes, bytearray, memoryview, str, Sequence[int], np.ndarray]
 #: A key: ``bytes``-like, or ``str`` (encoded as UTF-8, as the CLI's ``--key``).
 Key = Union[bytes, bytearray, memoryview, str]
 
-METHODS: Dict[str, int] = {"spectral": 0, "cho-mean": 1, "cho-var": 2}
+METHODS: Dict[str, int] = {"spectral": 0, "cho-mean": 1, "cho-var": 2, "decoupled": 3}
 _METHOD_NAMES = {v: k for k, v in METHODS.items()}
 _SIZE_FIELDS = ("patches", "layers", "bits", "max_iterations", "min_patch_vertices",
                 "segment_smoothing", "cho_bins")
 _FLOAT_FIELDS = ("strength", "threshold", "high_band", "alpha", "min_piece_fraction",
-                 "cho_strength")
+                 "cho_strength", "decoupled_strength", "decoupled_threshold",
+                 "decoupled_high_band", "decoupled_gain")
 PARAM_NAMES = tuple(name for name, _ in _lib.SmParams._fields_)
 _SIZE_MAX = 2 ** (8 * C.sizeof(C.c_size_t)) - 1
 
@@ -286,7 +287,7 @@ def _key_buffer(key: Key):
 def default_params() -> Dict[str, Any]:
     """The paper's preset as a dict of every parameter (the keyword arguments of
     :func:`embed` and :func:`detect`): ``alpha`` is ``None`` (chosen by the key) and
-    ``method`` a name (``"spectral"``, ``"cho-mean"`` or ``"cho-var"``)."""
+    ``method`` a name (``"spectral"``, ``"decoupled"``, ``"cho-mean"`` or ``"cho-var"``)."""
     lib = _lib.load()
     p = _lib.SmParams()
     _check(lib.sm_params_default(C.byref(p)))
@@ -355,8 +356,10 @@ def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
         **params: ``SmParams`` fields (see :func:`default_params`): ``patches``, ``layers``,
             ``bits``, ``strength``, ``threshold``, ``high_band``, ``alpha``,
             ``max_iterations``, ``min_patch_vertices``, ``min_piece_fraction``,
-            ``segment_smoothing``, ``method`` (``"spectral"``, ``"cho-mean"``, ``"cho-var"``),
-            ``cho_strength``, ``cho_bins``. Detection needs the same values.
+            ``segment_smoothing``, ``method`` (``"spectral"``, ``"decoupled"``, ``"cho-mean"``,
+            ``"cho-var"``), ``cho_strength``, ``cho_bins``, ``decoupled_strength``,
+            ``decoupled_threshold``, ``decoupled_high_band``, ``decoupled_gain``. Detection
+            needs the same values.
 
     Returns:
         The watermarked positions, same dtype and shape as the (converted) input; for a
@@ -404,9 +407,11 @@ def _embedded_like(ratios: np.ndarray, p: _lib.SmParams) -> int:
     if p.method in (METHODS["cho-mean"], METHODS["cho-var"]):
         r = np.maximum(ratios, 1.0 / ratios)
         return int(np.count_nonzero(r >= 1.0 + p.cho_strength / 2.0))
+    k, t = ((p.decoupled_strength, p.decoupled_threshold)
+            if p.method == METHODS["decoupled"] else (p.strength, p.threshold))
     with np.errstate(divide="ignore", invalid="ignore"):
-        near_one = ratios < math.sqrt(p.threshold)
-        near_k = np.abs(np.log(ratios / p.strength)) < math.log(math.sqrt(p.strength / p.threshold))
+        near_one = ratios < math.sqrt(t)
+        near_k = np.abs(np.log(ratios / k)) < math.log(math.sqrt(k / t))
     return int(np.count_nonzero(near_one | near_k))
 
 

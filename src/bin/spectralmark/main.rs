@@ -80,7 +80,7 @@ struct MethodArgs {
     #[arg(long, default_value_t = Params::default().layers)]
     layers: usize,
     /// Embedding strength K (eq. 18).
-    /// (default: the method's, 15 for spectral and decoupled).
+    /// (default: the method's, 15 for spectral, 10 for decoupled).
     #[arg(long)]
     strength: Option<f64>,
     /// Detection threshold T (eq. 21).
