@@ -38,6 +38,24 @@ pub(crate) fn split(mesh: &Mesh, vertices: &[u32]) -> (Vec<u32>, Vec<u32>) {
     })
 }
 
+/// Fewest interior vertices of a carrier patch: its residual needs at least 4 rows to take a
+/// full-rank 3 × 3 shape. Patches of the shared meshes at N = 70 have 0-190 (rocker-arm: two
+/// with none, three with 4; requiring 8 or 16 left fewer than 64 carriers there).
+pub(crate) const MIN_INTERIOR: usize = 4;
+
+/// Number of interior vertices of the patch `vertices` (sorted).
+pub(crate) fn interior_count(mesh: &Mesh, vertices: &[u32]) -> usize {
+    vertices
+        .iter()
+        .filter(|&&v| {
+            mesh.neighbours
+                .row(v as usize)
+                .iter()
+                .all(|u| vertices.binary_search(u).is_ok())
+        })
+        .count()
+}
+
 /// L_II and L_IB of the patch Laplacian (eq. 10 on the subgraph induced by the patch): the
 /// degree counts patch neighbours only, so the rows of [L_II L_IB] sum to zero and a constant
 /// field is its own harmonic extension.

@@ -880,13 +880,26 @@ mod tests {
     fn params_round_trip_and_an_unknown_method_is_refused() {
         let mut p = SmParams::from(&Params::default());
         assert_eq!(p.to_params(), Ok(Params::default()));
-        for m in [Method::ChoMean, Method::ChoVar] {
+        for m in [Method::ChoMean, Method::ChoVar, Method::Decoupled] {
             let q = Params {
                 method: m,
+                decoupled_strength: 7.5,
+                decoupled_threshold: 2.5,
+                decoupled_high_band: 0.8,
+                decoupled_gain: 1.1,
                 ..Params::default()
             };
             assert_eq!(SmParams::from(&q).to_params(), Ok(q));
         }
+        assert_eq!(
+            SmParams::from(&Params {
+                method: Method::Decoupled,
+                ..Params::default()
+            })
+            .method,
+            3,
+            "SmMethod values are appended, never renumbered"
+        );
         // An unknown method: a status, and the outputs untouched.
         p.method = 7;
         let pos = [

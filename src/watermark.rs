@@ -139,6 +139,12 @@ fn analyse_with(
         .iter()
         .enumerate()
         .filter(|(_, p)| p.usable)
+        // The decoupled method moves interiors only: a carrier needs a cloud that can take
+        // every shape (connectivity alone decides, so embedding and detection agree).
+        .filter(|(_, p)| {
+            params.method != Method::Decoupled
+                || decoupled::interior_count(mesh, &p.vertices) >= decoupled::MIN_INTERIOR
+        })
         .map(|(i, p)| (ks.patch_rank(p.layer, p.index_in_layer), i))
         .collect();
     usable.sort_unstable();
