@@ -38,9 +38,12 @@ pub(crate) fn split(mesh: &Mesh, vertices: &[u32]) -> (Vec<u32>, Vec<u32>) {
     })
 }
 
-/// Fewest interior vertices of a carrier patch: its residual needs at least 4 rows to take a
-/// full-rank 3 × 3 shape. Patches of the shared meshes at N = 70 have 0-190 (rocker-arm: two
-/// with none, three with 4; requiring 8 or 16 left fewer than 64 carriers there).
+/// Fewest interior vertices for the decoupled analysis of a patch: its residual needs at
+/// least 4 rows to take a full-rank 3 × 3 shape. Thinner patches are analysed whole (the
+/// paper's band, the decoupled rule). Patches of the shared meshes at N = 70 have 0-190
+/// interior vertices (rocker-arm: two with none, three with 4); dropping thin patches from
+/// the carriers instead left fewer than 64 on rocker-arm at 8 or 16, and at 4 let
+/// quantisation and remeshing shift the carrier order.
 pub(crate) const MIN_INTERIOR: usize = 4;
 
 /// Number of interior vertices of the patch `vertices` (sorted).

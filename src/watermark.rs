@@ -139,12 +139,6 @@ fn analyse_with(
         .iter()
         .enumerate()
         .filter(|(_, p)| p.usable)
-        // The decoupled method moves interiors only: a carrier needs a cloud that can take
-        // every shape (connectivity alone decides, so embedding and detection agree).
-        .filter(|(_, p)| {
-            params.method != Method::Decoupled
-                || decoupled::interior_count(mesh, &p.vertices) >= decoupled::MIN_INTERIOR
-        })
         .map(|(i, p)| (ks.patch_rank(p.layer, p.index_in_layer), i))
         .collect();
     usable.sort_unstable();
@@ -192,7 +186,13 @@ fn measure(
     let fresh: Vec<Result<Band>> = missing
         .par_iter()
         .map(|v| match params.method {
-            Method::Decoupled => decoupled::band(mesh, v, high_band).map(Band::Decoupled),
+            // A patch too thin to have an interior cloud of full rank is read whole, as the
+            // paper does, with the decoupled bit rule. Deciding per patch (by connectivity)
+            // keeps the carriers and their order the paper's: an attack that thins a patch
+            // changes how that one bit is read, never which patch carries the others.
+            Method::Decoupled if decoupled::interior_count(mesh, v) >= decoupled::MIN_INTERIOR => {
+                decoupled::band(mesh, v, high_band).map(Band::Decoupled)
+            }
             _ => spectral::low_band(mesh, v, high_band).map(Band::Paper),
         })
         .collect();
@@ -495,5 +495,54 @@ mod tests {
                 m.ratio()
             );
         }
+    }
+
+    #[test]
+    fn decoupled_rule_is_exact_and_moves_no_ring_vertex() {
+        let (p, t) = blob();
+        let mesh = Mesh::new(&p, &t).unwrap();
+        let params = Params {
+            bits: 8,
+            patches: 12,
+            method: Method::Decoupled,
+            ..Params::default()
+        };
+        let ks = KeySchedule::new(b"decoupled");
+        let an = analyse_with(&mesh, &p, &ks, &params).unwrap();
+        let mut cache = BandCache::new();
+        let measures = measure(&mesh, &p, &an, &params, &mut cache).unwrap();
+        let k = params.decoupled_strength;
+        let mut moved = p.clone();
+        for (i, m) in measures.iter().enumerate() {
+            let s = decoupled::scales(m.lambda, i % 2 == 0, k, params.decoupled_gain);
+            apply(&mut moved, m, s);
+        }
+        // Same patches: ρ is exactly K for a 1 and 1 for a 0, and λ1/λ3 = K for both.
+        let again = measure(&mesh, &moved, &an, &params, &mut cache).unwrap();
+        for (i, m) in again.iter().enumerate() {
+            let want = if i % 2 == 0 { k } else { 1.0 };
+            assert!(
+                (m.ratio() - want).abs() < 1e-9 * want,
+                "patch {i}: {}",
+                m.ratio()
+            );
+            assert!((m.lambda[0] / m.lambda[2] - k).abs() < 1e-9 * k);
+        }
+        // Only interior vertices of carriers moved: a moved vertex and all its neighbours lie
+        // in one carrier patch, so no ring and no other patch changed.
+        let labels = &an.segmentation.labels;
+        let mut count = 0;
+        for (v, (a, b)) in p.iter().zip(&moved).enumerate() {
+            if a == b {
+                continue;
+            }
+            count += 1;
+            let l = labels[v];
+            assert!(l >= 0 && an.carriers.contains(&(l as usize)));
+            for &u in mesh.neighbours.row(v) {
+                assert_eq!(labels[u as usize], l, "vertex {v} lies on a ring");
+            }
+        }
+        assert!(count > 0);
     }
 }
