@@ -99,3 +99,58 @@ fn embed_then_detect_keeps_the_file_and_reads_the_payload() {
     assert!(!missing.exists());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_decoupled_method_round_trips_through_the_cli() {
+    let dir = std::env::temp_dir().join(format!("sm-cli-dec-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let input = common::shared_mesh_path("rocker-arm.obj");
+    let output = dir.join("out.obj");
+    let run = |args: &[&str]| bin().args(args).output().unwrap();
+    let embed = run(&[
+        "embed",
+        input.to_str().unwrap(),
+        output.to_str().unwrap(),
+        "--key",
+        "cli key",
+        "--payload",
+        "0123456789abcdef",
+        "--method",
+        "decoupled",
+    ]);
+    assert!(embed.status.success());
+    let expect = |method: &str| {
+        run(&[
+            "detect",
+            output.to_str().unwrap(),
+            "--key",
+            "cli key",
+            "--expect",
+            "0123456789abcdef",
+            "--method",
+            method,
+        ])
+    };
+    let same = expect("decoupled");
+    assert!(
+        same.status.success(),
+        "{}",
+        String::from_utf8_lossy(&same.stderr)
+    );
+    assert!(String::from_utf8_lossy(&same.stdout).contains("bit errors 0 / 64"));
+    // Read with the paper's rule the same mesh gives other bits (exit 5 or 6).
+    assert!(!expect("spectral").status.success());
+    // --threshold applies to the chosen method's T, checked against its own K.
+    let bad = run(&[
+        "detect",
+        output.to_str().unwrap(),
+        "--key",
+        "cli key",
+        "--method",
+        "decoupled",
+        "--threshold",
+        "12",
+    ]);
+    assert_eq!(bad.status.code(), Some(2));
+    std::fs::remove_dir_all(&dir).ok();
+}
