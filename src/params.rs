@@ -72,8 +72,9 @@ pub struct Params {
 /// worse against simplification; T = 3.87 (= √15) lost bit-1 patches to noise; the top 70 % or
 /// 50 % of the spectrum instead of 90 % moved less but lost more to noise and quantisation;
 /// leaving out the top 30 % or 60 % as well did not help; gain 1.02 spends part of the
-/// distortion left under half the paper method's MRMS (0.74 to 0.81e-4; 1.04 gave 0.91e-4,
-/// over it).
+/// distortion left under half the paper method's MRMS (0.74 to 0.81e-4 on those payloads;
+/// 1.04 gave 0.91e-4, over it). The bench's payloads, with thin patches read whole, then
+/// measured 0.96e-4 on the bunny: above half the paper's 1.76e-4.
 const DECOUPLED_DEFAULT: (f64, f64, f64, f64) = (10.0, 2.25, 0.9, 1.02);
 
 impl Default for Params {
