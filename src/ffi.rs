@@ -121,6 +121,18 @@ pub struct SmParams {
     pub cho_strength: f64,
     /// Cho's number of histogram bins, at least `bits` (default 64).
     pub cho_bins: usize,
+    /// K of SM_METHOD_DECOUPLED: both bits get λ1/λ3 = K, and the soft value
+    /// ρ = (λ1 - λ3)/(λ2 - λ3) is K for a bit of 1 (prolate cloud) and 1 for a bit of 0
+    /// (oblate); finite, > 1 (default 10).
+    pub decoupled_strength: f64,
+    /// T of SM_METHOD_DECOUPLED, the detection threshold on ρ; 1 < T < K (default 2.25).
+    pub decoupled_threshold: f64,
+    /// Fraction of the Dirichlet spectrum, from the top, that carries the bit in
+    /// SM_METHOD_DECOUPLED; strictly between 0 and 1 (default 0.9).
+    pub decoupled_high_band: f64,
+    /// Size of SM_METHOD_DECOUPLED's target clouds relative to the size that moves the
+    /// vertices least, in [0.5, 2] (default 1.02).
+    pub decoupled_gain: f64,
 }
 
 /// Values of `SmParams.method`.
@@ -134,6 +146,10 @@ pub enum SmMethod {
     SM_METHOD_CHO_MEAN = 1,
     /// Cho, Prost, Jung 2007, method II (variance of normalised vertex norms per bin).
     SM_METHOD_CHO_VAR = 2,
+    /// Beyond the paper: the same patches, each interior analysed relative to the harmonic
+    /// extension of its boundary ring in the Dirichlet spectrum; only interior vertices move.
+    /// A bit is the shape of the cloud (prolate 1, oblate 0). Uses the `decoupled_*` fields.
+    SM_METHOD_DECOUPLED = 3,
 }
 
 impl From<&Params> for SmParams {
@@ -154,9 +170,14 @@ impl From<&Params> for SmParams {
                 Method::Spectral => SmMethod::SM_METHOD_SPECTRAL,
                 Method::ChoMean => SmMethod::SM_METHOD_CHO_MEAN,
                 Method::ChoVar => SmMethod::SM_METHOD_CHO_VAR,
+                Method::Decoupled => SmMethod::SM_METHOD_DECOUPLED,
             } as i32,
             cho_strength: p.cho_strength,
             cho_bins: p.cho_bins,
+            decoupled_strength: p.decoupled_strength,
+            decoupled_threshold: p.decoupled_threshold,
+            decoupled_high_band: p.decoupled_high_band,
+            decoupled_gain: p.decoupled_gain,
         }
     }
 }
@@ -165,17 +186,22 @@ impl SmParams {
     fn to_params(&self) -> Result<Params, SmStatus> {
         // An int, not the enum, crosses the ABI: an out-of-range value must be an error,
         // not undefined behaviour.
-        let method = [Method::Spectral, Method::ChoMean, Method::ChoVar]
-            .into_iter()
-            .find(|&m| {
-                SmParams::from(&Params {
-                    method: m,
-                    ..Params::default()
-                })
-                .method
-                    == self.method
+        let method = [
+            Method::Spectral,
+            Method::ChoMean,
+            Method::ChoVar,
+            Method::Decoupled,
+        ]
+        .into_iter()
+        .find(|&m| {
+            SmParams::from(&Params {
+                method: m,
+                ..Params::default()
             })
-            .ok_or(SM_ERR_INVALID_PARAMETER)?;
+            .method
+                == self.method
+        })
+        .ok_or(SM_ERR_INVALID_PARAMETER)?;
         // `..Params::default()` keeps this compiling, with defaults, when Params grows.
         #[allow(clippy::needless_update)]
         Ok(Params {
@@ -193,6 +219,10 @@ impl SmParams {
             method,
             cho_strength: self.cho_strength,
             cho_bins: self.cho_bins,
+            decoupled_strength: self.decoupled_strength,
+            decoupled_threshold: self.decoupled_threshold,
+            decoupled_high_band: self.decoupled_high_band,
+            decoupled_gain: self.decoupled_gain,
             ..Params::default()
         })
     }
@@ -850,13 +880,26 @@ mod tests {
     fn params_round_trip_and_an_unknown_method_is_refused() {
         let mut p = SmParams::from(&Params::default());
         assert_eq!(p.to_params(), Ok(Params::default()));
-        for m in [Method::ChoMean, Method::ChoVar] {
+        for m in [Method::ChoMean, Method::ChoVar, Method::Decoupled] {
             let q = Params {
                 method: m,
+                decoupled_strength: 7.5,
+                decoupled_threshold: 2.5,
+                decoupled_high_band: 0.8,
+                decoupled_gain: 1.1,
                 ..Params::default()
             };
             assert_eq!(SmParams::from(&q).to_params(), Ok(q));
         }
+        assert_eq!(
+            SmParams::from(&Params {
+                method: Method::Decoupled,
+                ..Params::default()
+            })
+            .method,
+            3,
+            "SmMethod values are appended, never renumbered"
+        );
         // An unknown method: a status, and the outputs untouched.
         p.method = 7;
         let pos = [

@@ -13,6 +13,12 @@ pub enum Method {
     ChoMean,
     /// Cho, Prost, Jung 2007, method II (variance of the normalised vertex norms per bin).
     ChoVar,
+    /// Beyond the paper (issue 6): the same patches and bit rule, but each patch's interior
+    /// is analysed relative to the harmonic extension of its boundary ring, in the Dirichlet
+    /// spectrum, only interior vertices move, and a bit is the cloud's shape, prolate or oblate
+    /// (see `decoupled`). Uses the `decoupled_*` fields in place of `strength`, `threshold`
+    /// and `high_band`.
+    Decoupled,
 }
 
 /// Parameters shared by embedding and detection: both must use the same values.
@@ -51,7 +57,28 @@ pub struct Params {
     /// Patches per payload bit (1 in the paper). Beyond the paper: with more, the key spreads
     /// each bit over this many patches and detection combines their soft ratios.
     pub repeats: usize,
+    /// K of the decoupled method: both bits get λ1/λ3 = K, and the soft value
+    /// ρ = (λ1 - λ3)/(λ2 - λ3) is K for a bit of 1 (a prolate cloud), 1 for a bit of 0 (oblate).
+    pub decoupled_strength: f64,
+    /// T of the decoupled method: detection threshold on ρ.
+    pub decoupled_threshold: f64,
+    /// Fraction of the Dirichlet spectrum, from the top, that carries the bit.
+    pub decoupled_high_band: f64,
+    /// Size of the decoupled method's target clouds relative to the size that moves the
+    /// vertices least (1).
+    pub decoupled_gain: f64,
 }
+
+/// Defaults of the decoupled method (K, T, band, gain), chosen on the bunny alone (issue 6;
+/// 2 payloads, BER after smoothing 5/10 it, noise 0.3/0.5 %, quantisation 8/7 bits,
+/// simplification 70 %): K = 15 moved 18 % more, better against noise and quantisation but
+/// worse against simplification; T = 3.87 (= √15) lost bit-1 patches to noise; the top 70 % or
+/// 50 % of the spectrum instead of 90 % moved less but lost more to noise and quantisation;
+/// leaving out the top 30 % or 60 % as well did not help; gain 1.02 spends part of the
+/// distortion left under half the paper method's MRMS (0.74 to 0.81e-4 on those payloads;
+/// 1.04 gave 0.91e-4, over it). The bench's payloads, with thin patches read whole, then
+/// measured 0.96e-4 on the bunny: above half the paper's 1.76e-4.
+const DECOUPLED_DEFAULT: (f64, f64, f64, f64) = (10.0, 2.25, 0.9, 1.02);
 
 impl Default for Params {
     fn default() -> Self {
@@ -71,6 +98,10 @@ impl Default for Params {
             cho_strength: 0.05,
             cho_bins: 64,
             repeats: 1,
+            decoupled_strength: DECOUPLED_DEFAULT.0,
+            decoupled_threshold: DECOUPLED_DEFAULT.1,
+            decoupled_high_band: DECOUPLED_DEFAULT.2,
+            decoupled_gain: DECOUPLED_DEFAULT.3,
         }
     }
 }
@@ -121,7 +152,7 @@ impl Params {
     /// The baseline's parameters, when `method` is one of Cho's.
     pub fn cho(&self) -> Option<ChoParams> {
         let variant = match self.method {
-            Method::Spectral => return None,
+            Method::Spectral | Method::Decoupled => return None,
             Method::ChoMean => ChoVariant::Mean,
             Method::ChoVar => ChoVariant::Var,
         };
@@ -133,6 +164,18 @@ impl Params {
         })
     }
 
+    /// (K, T, high band) of the bit rule of `method` (eqs. 18-21, or the decoupled rule).
+    pub fn bit_rule(&self) -> (f64, f64, f64) {
+        match self.method {
+            Method::Decoupled => (
+                self.decoupled_strength,
+                self.decoupled_threshold,
+                self.decoupled_high_band,
+            ),
+            _ => (self.strength, self.threshold, self.high_band),
+        }
+    }
+
     pub fn validate(&self) -> Result<()> {
         if let Some(c) = self.cho() {
             return c.validate();
@@ -140,6 +183,27 @@ impl Params {
         let bad = Error::InvalidParameter;
         if self.layers == 0 || self.layers > self.patches {
             return Err(bad("layers must be between 1 and the number of patches"));
+        }
+        if self.method == Method::Decoupled {
+            let (k, t, b) = (
+                self.decoupled_strength,
+                self.decoupled_threshold,
+                self.decoupled_high_band,
+            );
+            if !(k > 1.0 && k.is_finite()) {
+                return Err(bad("decoupled_strength K must be finite and > 1"));
+            }
+            if !(t > 1.0 && t < k) {
+                return Err(bad(
+                    "decoupled_threshold T must lie between 1 and decoupled_strength",
+                ));
+            }
+            if !(b > 0.0 && b < 1.0) {
+                return Err(bad("decoupled_high_band must lie strictly between 0 and 1"));
+            }
+            if !(self.decoupled_gain >= 0.5 && self.decoupled_gain <= 2.0) {
+                return Err(bad("decoupled_gain must lie in [0.5, 2]"));
+            }
         }
         if self.bits == 0 {
             return Err(bad("bits must be at least 1"));

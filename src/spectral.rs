@@ -57,7 +57,7 @@ pub(crate) struct RationalBand {
     a2_symbolic: SymbolicCholesky<usize>,
     sign: Zolotarev,
     /// σ and the half-width of the certified gap around it.
-    #[cfg_attr(not(test), allow(dead_code))]
+    #[allow(dead_code)] // kept for debugging output ({:?})
     pub sigma: f64,
     #[cfg_attr(not(test), allow(dead_code))]
     pub half_gap: f64,

@@ -7,10 +7,11 @@
 //! V^T P_h V depends on the spectral subspace alone.
 
 use crate::align::{self, Frame};
+use crate::decoupled::{self, DirichletBand};
 use crate::error::{Error, Result};
 use crate::key::KeySchedule;
 use crate::mesh::Mesh;
-use crate::params::Params;
+use crate::params::{Method, Params};
 use crate::segment::{self, SegmentParams, Segmentation};
 use crate::spectral::{self, Band};
 use faer::Mat;
@@ -70,17 +71,22 @@ pub struct Detection {
 
 /// The PCA of one patch's high-band cloud (eqs. 15-16 with the second moment about 0).
 struct PatchMeasure {
-    /// P_h V, n × 3.
+    /// The vertices that move, in the row order of `high`: the whole patch for the paper's
+    /// method, the interior for the decoupled one.
+    rows: Vec<u32>,
+    /// P_h V, n × 3 (P_h R for the decoupled method).
     high: Mat<f64>,
     /// λ1 >= λ2 >= λ3.
     lambda: [f64; 3],
     /// Columns: the principal axes, in the order of `lambda`.
     axes: Matrix3<f64>,
+    /// The soft value of the bit: λ1/λ3 (eq. 21), or ρ of `decoupled::soft_ratio`.
+    ratio: f64,
 }
 
 impl PatchMeasure {
     fn ratio(&self) -> f64 {
-        self.lambda[0] / self.lambda[2]
+        self.ratio
     }
 }
 
@@ -155,14 +161,20 @@ fn analyse_with(
     })
 }
 
+/// What a patch's analysis keeps between rounds: it depends on connectivity only.
+enum PatchBand {
+    Paper(Band),
+    Decoupled(DirichletBand),
+}
+
 /// The bands of the patches seen so far, by vertex set, with the last projection of each:
 /// between two rounds of the embedding loop a carrier's vertices move only by its own
 /// high-band change P_h V (M - I), and P_h is a projector, so P_h V' = P_h V + (V' - V)
 /// without another solve (the rational path would otherwise refactorise every round).
 #[derive(Default)]
 struct BandCache {
-    bands: HashMap<Vec<u32>, Arc<Band>>,
-    /// vertex set -> (round, centred V, P_h V) of the last measurement.
+    bands: HashMap<Vec<u32>, Arc<PatchBand>>,
+    /// vertex set -> (round, centred V, P_h V) of the last measurement (paper bands).
     last: HashMap<Vec<u32>, (usize, Mat<f64>, Mat<f64>)>,
 }
 
@@ -184,34 +196,55 @@ fn measure(
         .filter(|v| !cache.bands.contains_key(*v))
         .collect();
     missing.dedup();
-    let fresh: Vec<Result<Band>> = missing
+    let (_, _, high_band) = params.bit_rule();
+    let fresh: Vec<Result<PatchBand>> = missing
         .par_iter()
-        .map(|v| spectral::band(mesh, v, params.high_band))
+        .map(|v| match params.method {
+            // A patch too thin to have an interior cloud of full rank is read whole, as the
+            // paper does, with the decoupled bit rule. Deciding per patch (by connectivity)
+            // keeps the carriers and their order the paper's: an attack that thins a patch
+            // changes how that one bit is read, never which patch carries the others.
+            Method::Decoupled if decoupled::interior_count(mesh, v) >= decoupled::MIN_INTERIOR => {
+                decoupled::band(mesh, v, high_band).map(PatchBand::Decoupled)
+            }
+            _ => spectral::band(mesh, v, high_band).map(PatchBand::Paper),
+        })
         .collect();
     for (v, band) in missing.into_iter().zip(fresh) {
         cache.bands.insert(v.clone(), Arc::new(band?));
     }
     let shared = &*cache;
-    let out: Vec<Result<(PatchMeasure, Mat<f64>)>> = an
+    let out: Vec<Result<(PatchMeasure, Option<Mat<f64>>)>> = an
         .carriers
         .par_iter()
         .map(|&c| {
             let verts = &patches[c].vertices;
-            let band = &shared.bands[verts];
-            let n = verts.len();
-            // Centre first: P_h removes constants anyway, but small numbers keep precision.
-            let mut mean = [0.0; 3];
-            for &v in verts {
-                for k in 0..3 {
-                    mean[k] += positions[v as usize][k];
+            let (rows, high, v) = match &*shared.bands[verts] {
+                PatchBand::Paper(band) => {
+                    let n = verts.len();
+                    // Centre first: P_h removes constants anyway, but small numbers keep
+                    // precision.
+                    let mut mean = [0.0; 3];
+                    for &v in verts {
+                        for k in 0..3 {
+                            mean[k] += positions[v as usize][k];
+                        }
+                    }
+                    let mean = mean.map(|m| m / n as f64);
+                    let v =
+                        Mat::<f64>::from_fn(n, 3, |i, k| positions[verts[i] as usize][k] - mean[k]);
+                    let high = match (round, shared.last.get(verts)) {
+                        (Some(r), Some((lr, lv, lh))) if lr + 1 == r => lh + (&v - lv),
+                        _ => spectral::high_part(band, &v)?,
+                    };
+                    (verts.clone(), high, Some(v))
                 }
-            }
-            let mean = mean.map(|m| m / n as f64);
-            let v = Mat::<f64>::from_fn(n, 3, |i, k| positions[verts[i] as usize][k] - mean[k]);
-            let high = match (round, shared.last.get(verts)) {
-                (Some(r), Some((lr, lv, lh))) if lr + 1 == r => lh + (&v - lv),
-                _ => spectral::high_part(band, &v)?,
+                PatchBand::Decoupled(band) => {
+                    let r = decoupled::residual(band, positions);
+                    (band.interior.clone(), decoupled::high_part(band, &r), None)
+                }
             };
+            let n = rows.len();
             let s =
                 Matrix3::from_fn(|a, b| (0..n).map(|i| high[(i, a)] * high[(i, b)]).sum::<f64>());
             let eig = SymmetricEigen::new(s);
@@ -220,13 +253,26 @@ fn measure(
             let lambda = order.map(|k| eig.eigenvalues[k].max(0.0));
             let axes =
                 Matrix3::from_columns(&order.map(|k| eig.eigenvectors.column(k).into_owned()));
-            Ok((PatchMeasure { high, lambda, axes }, v))
+            let ratio = match params.method {
+                Method::Decoupled => decoupled::soft_ratio(lambda),
+                _ => lambda[0] / lambda[2],
+            };
+            Ok((
+                PatchMeasure {
+                    rows,
+                    high,
+                    lambda,
+                    axes,
+                    ratio,
+                },
+                v,
+            ))
         })
         .collect();
     let mut measures = Vec::with_capacity(out.len());
     for (&c, m) in an.carriers.iter().zip(out) {
         let (m, v) = m?;
-        if let Some(r) = round {
+        if let (Some(r), Some(v)) = (round, v) {
             let verts = &patches[c].vertices;
             cache.last.insert(verts.clone(), (r, v, m.high.clone()));
         }
@@ -260,16 +306,19 @@ fn carried_bits(ks: &KeySchedule, payload: &[bool]) -> Vec<bool> {
         .collect()
 }
 
-/// Eqs. 17-20 in closed form: V' = V + P_h V (M - I), M = U diag(1, s2, s3) U^T with
-/// s_k = sqrt(λ1 / (K λk)) (eq. 19; K = 1 for a bit of 0).
-fn apply(positions: &mut [[f64; 3]], verts: &[u32], m: &PatchMeasure, k: f64) {
+/// Eq. 19: s_k = sqrt(λ1 / (K λk)), s_1 = 1 (K = 1 for a bit of 0).
+fn paper_scales(m: &PatchMeasure, k: f64) -> [f64; 3] {
     let l1 = m.lambda[0];
     let floor = l1 * 1e-12; // a flat high band cannot be inflated without bound
-    let s = [
+    [
         1.0,
         (l1 / (k * m.lambda[1].max(floor))).sqrt(),
         (l1 / (k * m.lambda[2].max(floor))).sqrt(),
-    ];
+    ]
+}
+
+/// Eqs. 17-20 in closed form: V' = V + P_h V (M - I), M = U diag(s1, s2, s3) U^T.
+fn apply(positions: &mut [[f64; 3]], m: &PatchMeasure, s: [f64; 3]) {
     let u = &m.axes;
     let mut dm = Matrix3::<f64>::zeros();
     for a in 0..3 {
@@ -277,7 +326,7 @@ fn apply(positions: &mut [[f64; 3]], verts: &[u32], m: &PatchMeasure, k: f64) {
             dm[(a, b)] = (0..3).map(|j| u[(a, j)] * (s[j] - 1.0) * u[(b, j)]).sum();
         }
     }
-    for (i, &v) in verts.iter().enumerate() {
+    for (i, &v) in m.rows.iter().enumerate() {
         let p = &mut positions[v as usize];
         for b in 0..3 {
             p[b] += (0..3).map(|a| m.high[(i, a)] * dm[(a, b)]).sum::<f64>();
@@ -306,6 +355,7 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
         });
     }
     let ks = KeySchedule::new(key);
+    let (strength, threshold, _) = params.bit_rule();
     let carried = carried_bits(&ks, payload);
     let mut cache = BandCache::default();
     let mut current = mesh.positions().to_vec();
@@ -327,7 +377,7 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
             let m = carried
                 .iter()
                 .zip(&ratios)
-                .map(|(&b, &r)| margin(b, r, params.threshold))
+                .map(|(&b, &r)| margin(b, r, threshold))
                 .fold(f64::INFINITY, f64::min);
             let fixed = previous.as_ref() == Some(&sets);
             if best.as_ref().is_none_or(|b| m > b.0) {
@@ -340,7 +390,7 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
                 let wrong = carried
                     .iter()
                     .zip(&ratios)
-                    .filter(|&(&b, &r)| b != (r > params.threshold))
+                    .filter(|&(&b, &r)| b != (r > threshold))
                     .count();
                 if wrong > 0 {
                     return Err(Error::Unstable {
@@ -362,13 +412,15 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
                 });
             }
         }
-        for (j, (&c, m)) in an.carriers.iter().zip(&measures).enumerate() {
-            let k = if carried[j / params.repeats] {
-                params.strength
-            } else {
-                1.0
+        for (j, m) in measures.iter().enumerate() {
+            let bit = carried[j / params.repeats];
+            let s = match params.method {
+                Method::Decoupled => {
+                    decoupled::scales(m.lambda, bit, strength, params.decoupled_gain)
+                }
+                _ => paper_scales(m, if bit { strength } else { 1.0 }),
             };
-            apply(&mut current, &an.segmentation.patches[c].vertices, m, k);
+            apply(&mut current, m, s);
         }
         mesh.sync_welded(&mut current);
         previous = Some(sets);
@@ -400,11 +452,12 @@ fn detect_patches(mesh: &Mesh, key: &[u8], params: &Params) -> Result<(Detection
     )?;
     let patch_ratios: Vec<f64> = measures.iter().map(PatchMeasure::ratio).collect();
     let ratios = combine(&patch_ratios, params.repeats);
-    let raw: Vec<bool> = ratios.iter().map(|&r| r > params.threshold).collect();
+    let (_, threshold, _) = params.bit_rule();
+    let raw: Vec<bool> = ratios.iter().map(|&r| r > threshold).collect();
     let bits = carried_bits(&ks, &raw);
     let min_margin = ratios
         .iter()
-        .map(|&r| margin(r > params.threshold, r, params.threshold))
+        .map(|&r| margin(r > threshold, r, threshold))
         .fold(f64::INFINITY, f64::min);
     Ok((
         Detection {
@@ -541,11 +594,14 @@ mod tests {
             // Every s = 1 (a cloud already at the target): V' = V + P_h V (M - I) = V.
             let mut same = p.clone();
             let sphere = PatchMeasure {
+                rows: m.rows.clone(),
                 high: m.high.clone(),
                 lambda: [m.lambda[0]; 3],
                 axes: m.axes,
+                ratio: 1.0,
             };
-            apply(&mut same, verts, &sphere, 1.0);
+            assert_eq!(&sphere.rows, verts);
+            apply(&mut same, &sphere, paper_scales(&sphere, 1.0));
             for (a, b) in same.iter().zip(&p) {
                 for k in 0..3 {
                     assert!((a[k] - b[k]).abs() <= 1e-12 * scale);
@@ -554,9 +610,9 @@ mod tests {
         }
         // Eq. 19 then holds exactly on the same patches: ratio K for a 1, 1 for a 0.
         let mut moved = p.clone();
-        for (i, (&c, m)) in an.carriers.iter().zip(&measures).enumerate() {
+        for (i, m) in measures.iter().enumerate() {
             let k = if i % 2 == 0 { params.strength } else { 1.0 };
-            apply(&mut moved, &an.segmentation.patches[c].vertices, m, k);
+            apply(&mut moved, m, paper_scales(m, k));
         }
         let again = measure(&mesh, &moved, &an, &params, &mut cache, None).unwrap();
         for (i, m) in again.iter().enumerate() {
@@ -567,5 +623,54 @@ mod tests {
                 m.ratio()
             );
         }
+    }
+
+    #[test]
+    fn decoupled_rule_is_exact_and_moves_no_ring_vertex() {
+        let (p, t) = blob();
+        let mesh = Mesh::new(&p, &t).unwrap();
+        let params = Params {
+            bits: 8,
+            patches: 12,
+            method: Method::Decoupled,
+            ..Params::default()
+        };
+        let ks = KeySchedule::new(b"decoupled");
+        let an = analyse_with(&mesh, &p, &ks, &params).unwrap();
+        let mut cache = BandCache::default();
+        let measures = measure(&mesh, &p, &an, &params, &mut cache, None).unwrap();
+        let k = params.decoupled_strength;
+        let mut moved = p.clone();
+        for (i, m) in measures.iter().enumerate() {
+            let s = decoupled::scales(m.lambda, i % 2 == 0, k, params.decoupled_gain);
+            apply(&mut moved, m, s);
+        }
+        // Same patches: ρ is exactly K for a 1 and 1 for a 0, and λ1/λ3 = K for both.
+        let again = measure(&mesh, &moved, &an, &params, &mut cache, None).unwrap();
+        for (i, m) in again.iter().enumerate() {
+            let want = if i % 2 == 0 { k } else { 1.0 };
+            assert!(
+                (m.ratio() - want).abs() < 1e-9 * want,
+                "patch {i}: {}",
+                m.ratio()
+            );
+            assert!((m.lambda[0] / m.lambda[2] - k).abs() < 1e-9 * k);
+        }
+        // Only interior vertices of carriers moved: a moved vertex and all its neighbours lie
+        // in one carrier patch, so no ring and no other patch changed.
+        let labels = &an.segmentation.labels;
+        let mut count = 0;
+        for (v, (a, b)) in p.iter().zip(&moved).enumerate() {
+            if a == b {
+                continue;
+            }
+            count += 1;
+            let l = labels[v];
+            assert!(l >= 0 && an.carriers.contains(&(l as usize)));
+            for &u in mesh.neighbours.row(v) {
+                assert_eq!(labels[u as usize], l, "vertex {v} lies on a ring");
+            }
+        }
+        assert!(count > 0);
     }
 }
