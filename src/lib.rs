@@ -23,6 +23,8 @@ mod error;
 #[cfg(feature = "eval")]
 pub mod eval;
 pub mod ffi;
+#[cfg(feature = "formats")]
+pub mod formats;
 mod key;
 mod mesh;
 mod params;

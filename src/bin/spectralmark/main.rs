@@ -5,11 +5,10 @@
 //! the payload); 5 no watermark found; 6 bit errors against `--expect`.
 
 mod bench;
-mod formats;
-mod obj;
 mod render;
 
 use clap::{Parser, Subcommand};
+use spectralmark::formats;
 use spectralmark::{Error, Mesh, Params};
 use std::io::IsTerminal;
 use std::process::ExitCode;

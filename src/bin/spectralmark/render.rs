@@ -2,6 +2,7 @@
 //! person look at a segmentation or a distortion map without a GPU or a viewer.
 
 use spectralmark::Frame;
+use spectralmark::formats::unit_normal;
 
 /// Renders the mesh seen along the frame's third axis (so w1 runs left to right and w2 up,
 /// like the paper's Fig. 2), `size` pixels square, into a PNG file.
@@ -104,21 +105,6 @@ pub fn png(
         .map_err(|e| format!("cannot write {path}: {e}"))?;
     w.write_image_data(&rgb)
         .map_err(|e| format!("cannot write {path}: {e}"))
-}
-
-/// The unit normal of triangle (a, b, c) by its winding; None for a zero-area triangle.
-pub fn unit_normal(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> Option<[f64; 3]> {
-    let (u, v) = (
-        [b[0] - a[0], b[1] - a[1], b[2] - a[2]],
-        [c[0] - a[0], c[1] - a[1], c[2] - a[2]],
-    );
-    let n = [
-        u[1] * v[2] - u[2] * v[1],
-        u[2] * v[0] - u[0] * v[2],
-        u[0] * v[1] - u[1] * v[0],
-    ];
-    let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-    (len > 0.0).then(|| n.map(|x| x / len))
 }
 
 /// A distinct colour per patch (golden-angle hues), grey for trimmed or unused vertices.

@@ -2,7 +2,9 @@
 //! and binary). Each reader keeps what it read so that a rewrite changes vertex positions and
 //! nothing else; polygons are fan-triangulated for the analysis only.
 
-use crate::obj::{self, ObjFile};
+pub mod obj;
+
+use obj::ObjFile;
 use ply_rs_bw::parser::Parser;
 use ply_rs_bw::ply::{DefaultElement, Ply, Property};
 use ply_rs_bw::writer::Writer;
@@ -52,57 +54,66 @@ pub struct MeshFile {
     source: Source,
 }
 
+/// Reads a mesh file, its format chosen by the extension of `path`.
 pub fn read(path: &str) -> Result<MeshFile, String> {
     let kind = Kind::of(path)?;
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read {path}: {e}"))?;
-    let bad = |e: String| format!("{path}: {e}");
-    match kind {
+    parse(kind, &bytes).map_err(|e| format!("{path}: {e}"))
+}
+
+/// Parses the bytes of a mesh file of the given format. Any bytes give a value or an error
+/// message, never a panic, and nothing larger than the input is allocated in advance: counts
+/// in headers beyond `MAX_VERTICES` or `MAX_TRIANGLES`, or beyond what the bytes could hold,
+/// are refused.
+pub fn parse(kind: Kind, bytes: &[u8]) -> Result<MeshFile, String> {
+    let mesh = match kind {
         Kind::Obj => {
-            let o = obj::parse(String::from_utf8_lossy(&bytes).into_owned()).map_err(bad)?;
-            Ok(MeshFile {
+            let o = obj::parse(String::from_utf8_lossy(bytes).into_owned())?;
+            MeshFile {
                 kind,
                 positions: o.positions.clone(),
                 triangles: o.triangles.clone(),
                 polygons: o.polygons,
                 source: Source::Obj(o),
-            })
+            }
         }
         Kind::Ply => {
             let ply = Parser::<DefaultElement>::new()
                 .read_ply(&mut &bytes[..])
-                .map_err(|e| bad(format!("bad PLY: {e}")))?;
-            let (positions, triangles, polygons) = ply_geometry(&ply).map_err(bad)?;
-            Ok(MeshFile {
+                .map_err(|e| format!("bad PLY: {e}"))?;
+            let (positions, triangles, polygons) = ply_geometry(&ply)?;
+            MeshFile {
                 kind,
                 positions,
                 triangles,
                 polygons,
                 source: Source::Ply(Box::new(ply)),
-            })
+            }
         }
         Kind::Off => {
-            let text = String::from_utf8_lossy(&bytes).into_owned();
-            let (positions, triangles, polygons) = off_geometry(&text).map_err(bad)?;
-            Ok(MeshFile {
+            let text = String::from_utf8_lossy(bytes).into_owned();
+            let (positions, triangles, polygons) = off_geometry(&text)?;
+            MeshFile {
                 kind,
                 positions,
                 triangles,
                 polygons,
                 source: Source::Off(text),
-            })
+            }
         }
         Kind::Stl => {
-            let stl = Stl::parse(&bytes).map_err(bad)?;
+            let stl = Stl::parse(bytes)?;
             let polygons = stl.corners.len();
-            Ok(MeshFile {
+            MeshFile {
                 kind,
                 positions: stl.welded.clone(),
                 triangles: stl.corners.clone(),
                 polygons,
                 source: Source::Stl(stl),
-            })
+            }
         }
-    }
+    };
+    Ok(mesh)
 }
 
 impl MeshFile {
@@ -484,7 +495,7 @@ impl Stl {
         // Facet normals follow from the moved corners; STL stores f32.
         let normal = |f: &[u32; 3]| {
             let [a, b, c] = f.map(|i| positions[i as usize]);
-            crate::render::unit_normal(a, b, c).map_or([0.0; 3], |n| n.map(|x| x as f32))
+            unit_normal(a, b, c).map_or([0.0; 3], |n| n.map(|x| x as f32))
         };
         if self.binary {
             let mut out = self.header.clone();
@@ -522,4 +533,19 @@ impl Stl {
             s.into_bytes()
         }
     }
+}
+
+/// The unit normal of triangle (a, b, c) by its winding; None for a zero-area triangle.
+pub fn unit_normal(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> Option<[f64; 3]> {
+    let (u, v) = (
+        [b[0] - a[0], b[1] - a[1], b[2] - a[2]],
+        [c[0] - a[0], c[1] - a[1], c[2] - a[2]],
+    );
+    let n = [
+        u[1] * v[2] - u[2] * v[1],
+        u[2] * v[0] - u[0] * v[2],
+        u[0] * v[1] - u[1] * v[0],
+    ];
+    let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+    (len > 0.0).then(|| n.map(|x| x / len))
 }
