@@ -43,6 +43,16 @@ pub enum Error {
         "the watermark would not read back: {wrong} of {bits} bits flip when the marked mesh is analysed again (flat or too irregular patches; try fewer bits or patches)"
     )]
     Unstable { wrong: usize, bits: usize },
+    #[error(
+        "the mesh is too large ({vertices} vertices, {triangles} triangles); at most {} vertices and {} triangles are accepted",
+        crate::mesh::MAX_VERTICES,
+        crate::mesh::MAX_TRIANGLES
+    )]
+    MeshTooLarge { vertices: usize, triangles: usize },
+    #[error(
+        "the analysis would need about {needed} bytes of memory, more than the budget of {budget} bytes (Params::memory_budget); raise the budget or use more patches"
+    )]
+    MemoryBudget { needed: u64, budget: u64 },
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

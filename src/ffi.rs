@@ -46,8 +46,7 @@ pub enum SmStatus {
     SM_ERR_PAYLOAD_LENGTH = 9,
     /// The key is empty.
     SM_ERR_EMPTY_KEY = 10,
-    /// A field of `SmParams` is out of range, a payload byte is neither 0 nor 1, or the mesh
-    /// is too large for 32-bit indices.
+    /// A field of `SmParams` is out of range, or a payload byte is neither 0 nor 1.
     SM_ERR_INVALID_PARAMETER = 11,
     /// The spectral decomposition of a patch did not converge.
     SM_ERR_EIGEN_FAILURE = 12,
@@ -60,7 +59,18 @@ pub enum SmStatus {
     /// The watermark would not read back from the marked mesh (flat or too irregular
     /// patches); nothing was written. Fewer bits or patches may work.
     SM_ERR_UNSTABLE = 16,
+    /// The mesh has more than 2^26 vertices or 2^27 triangles (`SM_MAX_VERTICES`,
+    /// `SM_MAX_TRIANGLES`); refused before anything was allocated for it.
+    SM_ERR_MESH_TOO_LARGE = 17,
+    /// The call would need more memory than `SmParams.memory_budget`; refused before the
+    /// large allocations. A larger budget or more patches may work.
+    SM_ERR_MEMORY_BUDGET = 18,
 }
+
+/// Most vertices a mesh may have: 2^26 (beyond: SM_ERR_MESH_TOO_LARGE).
+pub const SM_MAX_VERTICES: usize = crate::MAX_VERTICES;
+/// Most triangles a mesh may have: 2^27 (beyond: SM_ERR_MESH_TOO_LARGE).
+pub const SM_MAX_TRIANGLES: usize = crate::MAX_TRIANGLES;
 
 use SmStatus::*;
 
@@ -80,6 +90,8 @@ impl From<Error> for SmStatus {
             Error::InvalidParameter(_) => SM_ERR_INVALID_PARAMETER,
             Error::EigenFailure => SM_ERR_EIGEN_FAILURE,
             Error::Unstable { .. } => SM_ERR_UNSTABLE,
+            Error::MeshTooLarge { .. } => SM_ERR_MESH_TOO_LARGE,
+            Error::MemoryBudget { .. } => SM_ERR_MEMORY_BUDGET,
         }
     }
 }
@@ -121,6 +133,11 @@ pub struct SmParams {
     pub cho_strength: f64,
     /// Cho's number of histogram bins, at least `bits` (default 64).
     pub cho_bins: usize,
+    /// Most bytes of memory a call may need, estimated before allocating as an upper bound
+    /// whatever the thread count (default 8 GiB): 320 bytes per vertex and 256 per triangle,
+    /// plus 32 n^2 for each carrier patch of n vertices (spectral method). Beyond it the call
+    /// returns SM_ERR_MEMORY_BUDGET instead of exhausting memory.
+    pub memory_budget: usize,
 }
 
 /// Values of `SmParams.method`.
@@ -157,6 +174,7 @@ impl From<&Params> for SmParams {
             } as i32,
             cho_strength: p.cho_strength,
             cho_bins: p.cho_bins,
+            memory_budget: p.memory_budget,
         }
     }
 }
@@ -193,6 +211,7 @@ impl SmParams {
             method,
             cho_strength: self.cho_strength,
             cho_bins: self.cho_bins,
+            memory_budget: self.memory_budget,
             ..Params::default()
         })
     }
@@ -346,12 +365,15 @@ struct MeshInput {
     triangles: Vec<[u32; 3]>,
 }
 
+/// Checks pointers, counts, the maximum mesh size and the mesh's share of `budget` (bytes),
+/// then copies the buffers: nothing is allocated for a mesh that is refused.
 unsafe fn mesh_input<T: Coord>(
     positions: *const T,
     vertex_count: usize,
     stride: usize,
     indices: *const u32,
     triangle_count: usize,
+    budget: &Params,
 ) -> Result<MeshInput, SmStatus> {
     check_extent(
         positions.is_null(),
@@ -366,6 +388,7 @@ unsafe fn mesh_input<T: Coord>(
         size_of::<u32>(),
         size_of::<u32>(),
     )?;
+    budget.check_mesh_budget(vertex_count, triangle_count)?;
     Ok(MeshInput {
         positions: unsafe { read_positions(positions, vertex_count, stride) },
         triangles: unsafe { read_triangles(indices, triangle_count) },
@@ -429,6 +452,9 @@ unsafe fn embed_impl<T: Coord>(
     out_report: *mut SmEmbedReport,
 ) -> SmStatus {
     guard(|| {
+        // Read first for the memory budget; an invalid struct is reported in its usual turn.
+        let params = unsafe { read_params(params) };
+        let budget = params.clone().unwrap_or_default();
         let input = unsafe {
             mesh_input(
                 vertex_positions,
@@ -436,6 +462,7 @@ unsafe fn embed_impl<T: Coord>(
                 vertex_positions_stride,
                 indices,
                 triangle_count,
+                &budget,
             )?
         };
         if out_positions.is_null() && vertex_count > 0 {
@@ -450,7 +477,7 @@ unsafe fn embed_impl<T: Coord>(
                 _ => Err(SM_ERR_INVALID_PARAMETER),
             })
             .collect::<Result<_, _>>()?;
-        let params = unsafe { read_params(params) }?;
+        let params = params?;
         let mesh = Mesh::new(&input.positions, &input.triangles)?;
         let marked = crate::embed(&mesh, &key, &payload, &params)?;
         // Everything is computed and owned by now, so the output may alias the input.
@@ -490,7 +517,8 @@ unsafe fn embed_impl<T: Coord>(
 /// Returns SM_OK, or SM_ERR_NULL_POINTER, SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH,
 /// SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE, SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME,
 /// SM_ERR_TOO_FEW_VERTICES, SM_ERR_CAPACITY, SM_ERR_PAYLOAD_LENGTH, SM_ERR_EMPTY_KEY,
-/// SM_ERR_INVALID_PARAMETER, SM_ERR_EIGEN_FAILURE, SM_ERR_UNSTABLE, SM_ERR_PANIC; on failure
+/// SM_ERR_INVALID_PARAMETER, SM_ERR_EIGEN_FAILURE, SM_ERR_UNSTABLE, SM_ERR_MESH_TOO_LARGE,
+/// SM_ERR_MEMORY_BUDGET, SM_ERR_PANIC; on failure
 /// nothing is written. The call takes seconds on meshes of tens of thousands of vertices and uses the
 /// library's internal worker threads. Thread safe: concurrent calls share no state (their
 /// output buffers must not overlap). No memory is retained after return.
@@ -580,6 +608,9 @@ unsafe fn detect_impl<T: Coord>(
     out_min_margin: *mut f64,
 ) -> SmStatus {
     guard(|| {
+        // Read first for the memory budget; an invalid struct is reported in its usual turn.
+        let params = unsafe { read_params(params) };
+        let budget = params.clone().unwrap_or_default();
         let input = unsafe {
             mesh_input(
                 vertex_positions,
@@ -587,12 +618,13 @@ unsafe fn detect_impl<T: Coord>(
                 vertex_positions_stride,
                 indices,
                 triangle_count,
+                &budget,
             )?
         };
         let key = unsafe { read_key(key, key_length)? };
         check_extent(out_bits.is_null(), bit_count, 1, 1)?;
         check_extent(false, bit_count, size_of::<f64>(), size_of::<f64>())?;
-        let params = unsafe { read_params(params) }?;
+        let params = params?;
         params.validate()?;
         if bit_count < params.bits {
             return Err(SM_ERR_BUFFER_TOO_SMALL);
@@ -631,7 +663,8 @@ unsafe fn detect_impl<T: Coord>(
 /// Returns SM_OK, or SM_ERR_NULL_POINTER, SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH,
 /// SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE, SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME,
 /// SM_ERR_TOO_FEW_VERTICES, SM_ERR_CAPACITY, SM_ERR_EMPTY_KEY, SM_ERR_INVALID_PARAMETER,
-/// SM_ERR_EIGEN_FAILURE, SM_ERR_BUFFER_TOO_SMALL, SM_ERR_PANIC; on failure nothing is
+/// SM_ERR_EIGEN_FAILURE, SM_ERR_BUFFER_TOO_SMALL, SM_ERR_MESH_TOO_LARGE, SM_ERR_MEMORY_BUDGET,
+/// SM_ERR_PANIC; on failure nothing is
 /// written. Thread safe; no memory is retained after return.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn sm_detect(
@@ -717,6 +750,7 @@ unsafe fn moments_impl<T: Coord>(
                 vertex_positions_stride,
                 indices,
                 triangle_count,
+                &Params::default(),
             )?
         };
         if out.is_null() {
@@ -750,7 +784,7 @@ unsafe fn moments_impl<T: Coord>(
 ///
 /// Returns SM_OK, or SM_ERR_NULL_POINTER, SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH,
 /// SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE, SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME,
-/// SM_ERR_INVALID_PARAMETER (mesh too large for 32-bit indices), SM_ERR_PANIC; on failure
+/// SM_ERR_MESH_TOO_LARGE, SM_ERR_MEMORY_BUDGET (the default budget), SM_ERR_PANIC; on failure
 /// `*out` is not written. Thread safe.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn sm_volume_moments(
@@ -821,6 +855,8 @@ pub extern "C" fn sm_status_message(status: c_int) -> *const c_char {
             14 => b"the mesh has no vertices or no triangles\0",
             15 => b"internal error (caught panic)\0",
             16 => b"the watermark would not read back from the marked mesh\0",
+            17 => b"the mesh has more than 2^26 vertices or 2^27 triangles\0",
+            18 => b"the call would need more memory than params.memory_budget\0",
             _ => b"unknown status\0",
         }
     })
@@ -887,7 +923,7 @@ mod tests {
 
     #[test]
     fn every_status_has_a_message() {
-        for s in 0..=SM_ERR_UNSTABLE as c_int {
+        for s in 0..=SM_ERR_MEMORY_BUDGET as c_int {
             let m = unsafe { std::ffi::CStr::from_ptr(sm_status_message(s)) };
             assert_ne!(m.to_str().unwrap(), "unknown status");
         }

@@ -34,7 +34,7 @@ pub mod watermark;
 
 pub use align::{Frame, MomentBasis, VolumeMoments, frame, volume_moments};
 pub use error::{Error, Result};
-pub use mesh::{Mesh, Topology};
-pub use params::{Method, Params};
+pub use mesh::{MAX_TRIANGLES, MAX_VERTICES, Mesh, Topology};
+pub use params::{DEFAULT_MEMORY_BUDGET, Method, Params};
 pub use segment::{Patch, Segmentation};
 pub use watermark::{Analysis, Detection, EmbedReport, Embedding, analyse, detect, embed};

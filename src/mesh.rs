@@ -2,6 +2,36 @@
 
 use crate::error::{Error, Result};
 
+/// Most vertices a mesh may have (2^26 = 67,108,864): larger inputs are refused with
+/// `Error::MeshTooLarge` before anything is allocated for them.
+pub const MAX_VERTICES: usize = 1 << 26;
+/// Most triangles a mesh may have (2^27 = 134,217,728), refused likewise.
+pub const MAX_TRIANGLES: usize = 1 << 27;
+
+/// Upper bound of the bytes a mesh costs the library per vertex and per triangle, outside the
+/// patch spectra: the copies of the input, the welded adjacency, the hash maps of `Mesh::new`,
+/// the aligned and smoothed copies of the positions and the segmentation's labels.
+pub(crate) const BYTES_PER_VERTEX: u64 = 320;
+pub(crate) const BYTES_PER_TRIANGLE: u64 = 256;
+
+/// `Error::MeshTooLarge` beyond `MAX_VERTICES` or `MAX_TRIANGLES`.
+pub(crate) fn check_size(vertices: usize, triangles: usize) -> Result<()> {
+    if vertices > MAX_VERTICES || triangles > MAX_TRIANGLES {
+        return Err(Error::MeshTooLarge {
+            vertices,
+            triangles,
+        });
+    }
+    Ok(())
+}
+
+/// Estimated bytes for a mesh of this size outside the patch spectra (an upper bound).
+pub(crate) fn linear_memory(vertices: usize, triangles: usize) -> u64 {
+    (vertices as u64)
+        .saturating_mul(BYTES_PER_VERTEX)
+        .saturating_add((triangles as u64).saturating_mul(BYTES_PER_TRIANGLE))
+}
+
 /// Compressed sparse rows: `items[offsets[i]..offsets[i + 1]]` belong to row `i`.
 #[derive(Debug, Clone)]
 pub(crate) struct Csr {
@@ -127,9 +157,7 @@ impl<'a> Mesh<'a> {
                 triangles: triangles.len(),
             });
         }
-        if positions.len() > u32::MAX as usize || triangles.len() > (u32::MAX / 3) as usize {
-            return Err(Error::InvalidParameter("mesh too large for 32-bit indices"));
-        }
+        check_size(positions.len(), triangles.len())?;
         validate_positions(positions)?;
         let n = positions.len();
         for (t, tri) in triangles.iter().enumerate() {

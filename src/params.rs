@@ -48,7 +48,20 @@ pub struct Params {
     pub cho_strength: f64,
     /// Cho's number of bins of the norm histogram (64); at least `bits`.
     pub cho_bins: usize,
+    /// Most bytes of memory a call may need (default `DEFAULT_MEMORY_BUDGET`, 8 GiB). The need
+    /// is estimated before allocating, as an upper bound whatever the thread count: the mesh
+    /// (`linear` bytes per vertex and triangle) plus, for the spectral method, 32 n² bytes for
+    /// every carrier patch of n vertices (its dense Laplacian, eigenvectors and scratch). A
+    /// larger need gives `Error::MemoryBudget` instead of an allocation failure.
+    pub memory_budget: usize,
 }
+
+/// The default `Params::memory_budget`: 8 GiB (on 32-bit targets, the address space).
+pub const DEFAULT_MEMORY_BUDGET: usize = if usize::BITS >= 64 {
+    1 << 33
+} else {
+    usize::MAX
+};
 
 impl Default for Params {
     fn default() -> Self {
@@ -67,6 +80,7 @@ impl Default for Params {
             method: Method::Spectral,
             cho_strength: 0.05,
             cho_bins: 64,
+            memory_budget: DEFAULT_MEMORY_BUDGET,
         }
     }
 }
@@ -90,6 +104,35 @@ impl Params {
             bins: self.cho_bins,
             bits: self.bits,
         })
+    }
+
+    /// `Error::MemoryBudget` when the mesh alone (its `linear_memory`) exceeds the budget.
+    pub(crate) fn check_mesh_budget(&self, vertices: usize, triangles: usize) -> Result<()> {
+        crate::mesh::check_size(vertices, triangles)?;
+        self.check_budget(crate::mesh::linear_memory(vertices, triangles))
+    }
+
+    /// `Error::MemoryBudget` when the mesh and the spectra of patches of `patch_sizes`
+    /// vertices exceed the budget: 32 n² bytes each (dense Laplacian, eigenvectors, scratch and
+    /// the cached low band), counted as if all were in memory at once.
+    pub(crate) fn check_spectral_budget(
+        &self,
+        vertices: usize,
+        triangles: usize,
+        patch_sizes: impl Iterator<Item = usize>,
+    ) -> Result<()> {
+        let spectra = patch_sizes.fold(0u64, |acc, n| {
+            acc.saturating_add((n as u64).saturating_mul(n as u64).saturating_mul(32))
+        });
+        self.check_budget(crate::mesh::linear_memory(vertices, triangles).saturating_add(spectra))
+    }
+
+    fn check_budget(&self, needed: u64) -> Result<()> {
+        let budget = self.memory_budget as u64;
+        if needed > budget {
+            return Err(Error::MemoryBudget { needed, budget });
+        }
+        Ok(())
     }
 
     pub fn validate(&self) -> Result<()> {

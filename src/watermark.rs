@@ -170,6 +170,11 @@ fn measure(
         .filter(|v| !cache.contains_key(*v))
         .collect();
     missing.dedup();
+    params.check_spectral_budget(
+        mesh.vertex_count(),
+        mesh.triangle_count(),
+        an.carriers.iter().map(|&c| patches[c].vertices.len()),
+    )?;
     let fresh: Vec<Result<LowBand>> = missing
         .par_iter()
         .map(|v| spectral::low_band(mesh, v, params.high_band))
@@ -255,6 +260,7 @@ fn apply(positions: &mut [[f64; 3]], verts: &[u32], m: &PatchMeasure, k: f64) {
 /// Laplacian bases depend on connectivity only, so a patch that keeps its vertices reuses its
 /// decomposition. The report comes from the same analysis `detect` runs.
 pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Result<Embedding> {
+    params.check_mesh_budget(mesh.vertex_count(), mesh.triangle_count())?;
     if let Some(cho) = params.cho() {
         return crate::cho::embed(mesh, key, payload, &cho);
     }
@@ -334,6 +340,7 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
 /// Blind detection (section 5.2): reads `params.bits` bits with `key`, without the original,
 /// by `params.method`.
 pub fn detect(mesh: &Mesh, key: &[u8], params: &Params) -> Result<Detection> {
+    params.check_mesh_budget(mesh.vertex_count(), mesh.triangle_count())?;
     if let Some(cho) = params.cho() {
         return crate::cho::detect(mesh, key, &cho);
     }

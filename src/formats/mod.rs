@@ -332,7 +332,15 @@ fn off_geometry(text: &str) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]>, usize), Str
             .ok_or("bad OFF counts")
     };
     let (nv, nf) = (num(head.first())?, num(head.get(1))?);
-    let mut positions = Vec::with_capacity(nv);
+    if nv > crate::MAX_VERTICES || nf > crate::MAX_TRIANGLES {
+        return Err(format!(
+            "OFF counts {nv} vertices and {nf} faces, more than the {} and {} accepted",
+            crate::MAX_VERTICES,
+            crate::MAX_TRIANGLES
+        ));
+    }
+    // Never trust a header for an allocation: a vertex line takes at least 6 bytes.
+    let mut positions = Vec::with_capacity(nv.min(text.len() / 6));
     for i in 0..nv {
         let l = lines
             .next()
@@ -358,7 +366,11 @@ fn off_geometry(text: &str) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]>, usize), Str
             .map(|t| t.parse::<i64>())
             .collect::<Result<_, _>>()
             .map_err(|_| format!("bad OFF face {i}"))?;
-        let n = *t.first().ok_or_else(|| format!("empty OFF face {i}"))? as usize;
+        let n = *t.first().ok_or_else(|| format!("empty OFF face {i}"))?;
+        let n = usize::try_from(n)
+            .ok()
+            .filter(|&n| n < t.len())
+            .ok_or_else(|| format!("OFF face {i} lists fewer than {n} vertices"))?;
         if t.len() < n + 1 {
             return Err(format!("OFF face {i} lists fewer than {n} vertices"));
         }
