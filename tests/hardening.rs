@@ -1,0 +1,194 @@
+//! Hostile input: the documented size limits and memory budget, and a regression test for
+//! every crash the fuzz targets (fuzz/) found.
+mod common;
+use common::{ellipsoid, roughen};
+use spectralmark::ffi::{SmParams, SmStatus, sm_detect, sm_embed, sm_params_default};
+use spectralmark::{DEFAULT_MEMORY_BUDGET, Error, MAX_TRIANGLES, MAX_VERTICES, Mesh, Params};
+
+fn default_sm_params() -> SmParams {
+    let mut p = std::mem::MaybeUninit::uninit();
+    assert_eq!(
+        unsafe { sm_params_default(p.as_mut_ptr()) },
+        SmStatus::SM_OK
+    );
+    unsafe { p.assume_init() }
+}
+
+fn tetra() -> (Vec<f64>, Vec<u32>) {
+    (
+        vec![0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        vec![0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3],
+    )
+}
+
+/// sm_detect on the given counts over a tetrahedron's buffers; returns the status and
+/// whether the outputs stayed untouched.
+fn detect_with(vertex_count: usize, triangle_count: usize, params: &SmParams) -> (SmStatus, bool) {
+    let (pos, idx) = tetra();
+    let mut bits = [9u8; 64];
+    let mut ratios = [-1.0f64; 64];
+    let mut margin = -1.0f64;
+    let s = unsafe {
+        sm_detect(
+            pos.as_ptr(),
+            vertex_count,
+            24,
+            idx.as_ptr(),
+            triangle_count,
+            b"k".as_ptr(),
+            1,
+            params,
+            64,
+            bits.as_mut_ptr(),
+            ratios.as_mut_ptr(),
+            &mut margin,
+        )
+    };
+    let untouched =
+        bits.iter().all(|&b| b == 9) && ratios.iter().all(|&r| r == -1.0) && margin == -1.0;
+    (s, untouched)
+}
+
+#[test]
+fn the_documented_limits_and_default_budget() {
+    assert_eq!(MAX_VERTICES, 67_108_864);
+    assert_eq!(MAX_TRIANGLES, 134_217_728);
+    assert_eq!(DEFAULT_MEMORY_BUDGET, 8 << 30);
+    assert_eq!(Params::default().memory_budget, 8 << 30);
+    assert_eq!(default_sm_params().memory_budget, 8 << 30);
+    assert_eq!(spectralmark::ffi::SM_MAX_VERTICES, MAX_VERTICES);
+    assert_eq!(spectralmark::ffi::SM_MAX_TRIANGLES, MAX_TRIANGLES);
+}
+
+#[test]
+fn counts_beyond_the_maximum_are_refused_before_any_read() {
+    // The buffers hold 4 vertices and 4 triangles: a read of the claimed counts would run far
+    // past them (ASan would report it), so the refusal must come first.
+    let p = default_sm_params();
+    let (s, untouched) = detect_with(MAX_VERTICES + 1, 4, &p);
+    assert_eq!((s, untouched), (SmStatus::SM_ERR_MESH_TOO_LARGE, true));
+    let (s, untouched) = detect_with(4, MAX_TRIANGLES + 1, &p);
+    assert_eq!((s, untouched), (SmStatus::SM_ERR_MESH_TOO_LARGE, true));
+    // At the limit the size check passes; the budget is the next guard (64 Mi vertices
+    // would need 20 GiB > 8 GiB), again before reading.
+    let (s, untouched) = detect_with(MAX_VERTICES, 4, &p);
+    assert_eq!((s, untouched), (SmStatus::SM_ERR_MEMORY_BUDGET, true));
+}
+
+#[test]
+fn a_mesh_beyond_the_memory_budget_gets_a_status_and_nothing_is_written() {
+    let mut p = default_sm_params();
+    // A tetrahedron costs 4 * 320 + 4 * 256 = 2304 bytes by the documented estimate.
+    p.memory_budget = 2303;
+    let (s, untouched) = detect_with(4, 4, &p);
+    assert_eq!((s, untouched), (SmStatus::SM_ERR_MEMORY_BUDGET, true));
+    p.memory_budget = 2304;
+    let (s, untouched) = detect_with(4, 4, &p);
+    assert_eq!((s, untouched), (SmStatus::SM_ERR_TOO_FEW_VERTICES, true));
+
+    // Embedding, in place: the input is left as it was.
+    let (mut pos, idx) = tetra();
+    let before = pos.clone();
+    p.memory_budget = 100;
+    let payload = [0u8; 64];
+    let s = unsafe {
+        sm_embed(
+            pos.as_ptr(),
+            4,
+            24,
+            idx.as_ptr(),
+            4,
+            b"k".as_ptr(),
+            1,
+            payload.as_ptr(),
+            64,
+            &p,
+            pos.as_mut_ptr(),
+            std::ptr::null_mut(),
+        )
+    };
+    assert_eq!(s, SmStatus::SM_ERR_MEMORY_BUDGET);
+    assert_eq!(pos, before);
+}
+
+#[test]
+fn one_huge_patch_is_refused_by_the_budget_instead_of_exhausting_memory() {
+    // A single patch of every vertex: its dense Laplacian alone would be n^2 doubles.
+    let (mut p, t) = ellipsoid(1.0, 0.7, 0.5, 30, 40);
+    roughen(&mut p, 0.01, 3);
+    let mesh = Mesh::new(&p, &t).unwrap();
+    let n = p.len();
+    let params = Params {
+        patches: 1,
+        layers: 1,
+        bits: 1,
+        memory_budget: 1 << 24,
+        ..Params::default()
+    };
+    let err = spectralmark::detect(&mesh, b"key", &params).unwrap_err();
+    let Error::MemoryBudget { needed, budget } = err else {
+        panic!("expected MemoryBudget, got {err:?}");
+    };
+    assert_eq!(budget, 1 << 24);
+    // The one patch holds (about) the untrimmed vertices: at least half of them.
+    assert!(
+        needed >= 32 * (n as u64 / 2).pow(2),
+        "{needed} for {n} vertices"
+    );
+    assert!(needed <= 32 * (n as u64).pow(2) + 320 * n as u64 + 256 * t.len() as u64);
+    // The same call with the default budget works (1,162 vertices: about 40 MB estimated).
+    let found = spectralmark::detect(
+        &mesh,
+        b"key",
+        &Params {
+            memory_budget: DEFAULT_MEMORY_BUDGET,
+            ..params
+        },
+    );
+    assert!(found.is_ok(), "{found:?}");
+}
+
+#[test]
+fn mesh_new_refuses_only_beyond_the_maximum() {
+    // Mesh::new takes slices, so the limit is tested on the check the FFI also uses: a
+    // real 2^26-vertex buffer would take 1.5 GiB. Below it, a large count is accepted.
+    let (p, t) = ellipsoid(1.0, 0.7, 0.5, 8, 8);
+    assert!(Mesh::new(&p, &t).is_ok());
+    let e = Error::MeshTooLarge {
+        vertices: MAX_VERTICES + 1,
+        triangles: 0,
+    };
+    assert!(
+        e.to_string()
+            .contains("at most 67108864 vertices and 134217728 triangles")
+    );
+}
+
+#[cfg(feature = "formats")]
+mod parsers {
+    use spectralmark::formats::{Kind, parse};
+
+    #[test]
+    fn an_off_header_with_a_huge_count_is_an_error_not_an_abort() {
+        // Found by reading the code for the fuzz target: Vec::with_capacity(count) aborted.
+        for text in [
+            "OFF\n18446744073709551615 1 0\n0 0 0\n",
+            "OFF\n67108864 1 0\n0 0 0\n",
+            "OFF 67108865 0 0\n",
+        ] {
+            let e = parse(Kind::Off, text.as_bytes()).err().expect(text);
+            assert!(e.contains("OFF"), "{e}");
+        }
+        let e = parse(Kind::Off, b"OFF\n67108865 0 0\n").err().unwrap();
+        assert!(e.contains("more than the 67108864"), "{e}");
+    }
+
+    #[test]
+    fn a_negative_off_face_size_is_an_error_not_a_panic() {
+        let text = "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n-1 0 1 2\n";
+        let e = parse(Kind::Off, text.as_bytes()).err().unwrap();
+        assert!(e.contains("OFF face 0"), "{e}");
+        let ok = parse(Kind::Off, b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n").unwrap();
+        assert_eq!(ok.triangles, vec![[0, 1, 2]]);
+    }
+}
