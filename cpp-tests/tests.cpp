@@ -862,7 +862,7 @@ void test_bad_inputs() {
     {
         // Every status has its own message; unknown values are safe.
         std::map<std::string, int> seen;
-        for (int s = SM_OK; s <= SM_ERR_UNSTABLE; ++s) {
+        for (int s = SM_OK; s <= SM_ERR_MEMORY_BUDGET; ++s) {
             const char* msg = sm_status_message(s);
             CHECK(msg != nullptr && std::strlen(msg) > 0);
             CHECK(seen.emplace(msg, s).second);
@@ -873,7 +873,7 @@ void test_bad_inputs() {
         SmParams d;
         CHECK_STATUS(sm_params_default(&d), SM_OK);
         CHECK(d.patches == 70 && d.layers == 2 && d.bits == 64 && d.strength == 15 && d.threshold == 2.25 &&
-              d.high_band == 0.7 && std::isnan(d.alpha));
+              d.high_band == 0.7 && std::isnan(d.alpha) && d.memory_budget == (size_t{8} << 30));
         std::printf("  statuses, messages, version %s, defaults checked\n", sm_version());
     }
 }

@@ -64,8 +64,7 @@ typedef enum SmStatus {
      */
     SM_ERR_EMPTY_KEY = 10,
     /**
-     * A field of `SmParams` is out of range, a payload byte is neither 0 nor 1, or the mesh
-     * is too large for 32-bit indices.
+     * A field of `SmParams` is out of range, or a payload byte is neither 0 nor 1.
      */
     SM_ERR_INVALID_PARAMETER = 11,
     /**
@@ -89,6 +88,16 @@ typedef enum SmStatus {
      * patches); nothing was written. Fewer bits or patches may work.
      */
     SM_ERR_UNSTABLE = 16,
+    /**
+     * The mesh has more than 2^26 = 67108864 vertices or 2^27 = 134217728 triangles, the
+     * documented maximum; refused before anything was read or allocated for it.
+     */
+    SM_ERR_MESH_TOO_LARGE = 17,
+    /**
+     * The call would need more memory than `SmParams.memory_budget`; refused before the
+     * large allocations. A larger budget or more patches may work.
+     */
+    SM_ERR_MEMORY_BUDGET = 18,
 } SmStatus;
 
 /**
@@ -189,6 +198,13 @@ typedef struct SmParams {
      * Cho's number of histogram bins, at least `bits` (default 64).
      */
     size_t cho_bins;
+    /**
+     * Most bytes of memory a call may need, estimated before allocating as an upper bound
+     * whatever the thread count (default 8 GiB): 320 bytes per vertex and 256 per triangle,
+     * plus 32 n^2 for each carrier patch of n vertices (spectral method). Beyond it the call
+     * returns SM_ERR_MEMORY_BUDGET instead of exhausting memory.
+     */
+    size_t memory_budget;
 } SmParams;
 
 /**
@@ -291,7 +307,8 @@ enum SmStatus sm_params_default(struct SmParams *out);
  * Returns SM_OK, or SM_ERR_NULL_POINTER, SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH,
  * SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE, SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME,
  * SM_ERR_TOO_FEW_VERTICES, SM_ERR_CAPACITY, SM_ERR_PAYLOAD_LENGTH, SM_ERR_EMPTY_KEY,
- * SM_ERR_INVALID_PARAMETER, SM_ERR_EIGEN_FAILURE, SM_ERR_UNSTABLE, SM_ERR_PANIC; on failure
+ * SM_ERR_INVALID_PARAMETER, SM_ERR_EIGEN_FAILURE, SM_ERR_UNSTABLE, SM_ERR_MESH_TOO_LARGE,
+ * SM_ERR_MEMORY_BUDGET, SM_ERR_PANIC; on failure
  * nothing is written. The call takes seconds on meshes of tens of thousands of vertices and uses the
  * library's internal worker threads. Thread safe: concurrent calls share no state (their
  * output buffers must not overlap). No memory is retained after return.
@@ -346,7 +363,8 @@ enum SmStatus sm_embed_f32(const float *vertex_positions,
  * Returns SM_OK, or SM_ERR_NULL_POINTER, SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH,
  * SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE, SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME,
  * SM_ERR_TOO_FEW_VERTICES, SM_ERR_CAPACITY, SM_ERR_EMPTY_KEY, SM_ERR_INVALID_PARAMETER,
- * SM_ERR_EIGEN_FAILURE, SM_ERR_BUFFER_TOO_SMALL, SM_ERR_PANIC; on failure nothing is
+ * SM_ERR_EIGEN_FAILURE, SM_ERR_BUFFER_TOO_SMALL, SM_ERR_MESH_TOO_LARGE, SM_ERR_MEMORY_BUDGET,
+ * SM_ERR_PANIC; on failure nothing is
  * written. Thread safe; no memory is retained after return.
  */
 enum SmStatus sm_detect(const double *vertex_positions,
@@ -388,7 +406,7 @@ enum SmStatus sm_detect_f32(const float *vertex_positions,
  *
  * Returns SM_OK, or SM_ERR_NULL_POINTER, SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH,
  * SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE, SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME,
- * SM_ERR_INVALID_PARAMETER (mesh too large for 32-bit indices), SM_ERR_PANIC; on failure
+ * SM_ERR_MESH_TOO_LARGE, SM_ERR_MEMORY_BUDGET (the default budget), SM_ERR_PANIC; on failure
  * `*out` is not written. Thread safe.
  */
 enum SmStatus sm_volume_moments(const double *vertex_positions,

@@ -59,15 +59,16 @@ pub enum SmStatus {
     /// The watermark would not read back from the marked mesh (flat or too irregular
     /// patches); nothing was written. Fewer bits or patches may work.
     SM_ERR_UNSTABLE = 16,
-    /// The mesh has more than 2^26 vertices or 2^27 triangles (`SM_MAX_VERTICES`,
-    /// `SM_MAX_TRIANGLES`); refused before anything was allocated for it.
+    /// The mesh has more than 2^26 = 67108864 vertices or 2^27 = 134217728 triangles, the
+    /// documented maximum; refused before anything was read or allocated for it.
     SM_ERR_MESH_TOO_LARGE = 17,
     /// The call would need more memory than `SmParams.memory_budget`; refused before the
     /// large allocations. A larger budget or more patches may work.
     SM_ERR_MEMORY_BUDGET = 18,
 }
 
-/// Most vertices a mesh may have: 2^26 (beyond: SM_ERR_MESH_TOO_LARGE).
+/// Most vertices a mesh may have: 2^26 (beyond: SM_ERR_MESH_TOO_LARGE). Rust only: C has the
+/// number in the documentation of SM_ERR_MESH_TOO_LARGE.
 pub const SM_MAX_VERTICES: usize = crate::MAX_VERTICES;
 /// Most triangles a mesh may have: 2^27 (beyond: SM_ERR_MESH_TOO_LARGE).
 pub const SM_MAX_TRIANGLES: usize = crate::MAX_TRIANGLES;

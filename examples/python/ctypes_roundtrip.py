@@ -35,6 +35,7 @@ class SmParams(C.Structure):
         ("method", C.c_int32),
         ("cho_strength", C.c_double),
         ("cho_bins", C.c_size_t),
+        ("memory_budget", C.c_size_t),
     ]
 
 

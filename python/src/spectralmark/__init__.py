@@ -46,6 +46,8 @@ from .errors import (
     SpectralmarkError,
     TooFewVerticesError,
     UnstableError,
+    MeshTooLargeError,
+    MemoryBudgetError,
 )
 
 __version__ = "0.1.0"
@@ -58,5 +60,5 @@ __all__ = [
     "DegenerateError", "EigenFailureError", "EmptyKeyError", "EmptyMeshError",
     "IndexOutOfRangeError", "InvalidParameterError", "NoVolumeError", "NonFiniteError",
     "NullPointerError", "PanicError", "PayloadLengthError", "TooFewVerticesError",
-    "UnstableError",
+    "UnstableError", "MeshTooLargeError", "MemoryBudgetError",
 ]

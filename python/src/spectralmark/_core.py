@@ -24,7 +24,7 @@ Key = Union[bytes, bytearray, memoryview, str]
 METHODS: Dict[str, int] = {"spectral": 0, "cho-mean": 1, "cho-var": 2}
 _METHOD_NAMES = {v: k for k, v in METHODS.items()}
 _SIZE_FIELDS = ("patches", "layers", "bits", "max_iterations", "min_patch_vertices",
-                "segment_smoothing", "cho_bins")
+                "segment_smoothing", "cho_bins", "memory_budget")
 _FLOAT_FIELDS = ("strength", "threshold", "high_band", "alpha", "min_piece_fraction",
                  "cho_strength")
 PARAM_NAMES = tuple(name for name, _ in _lib.SmParams._fields_)
@@ -356,7 +356,8 @@ def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
             ``bits``, ``strength``, ``threshold``, ``high_band``, ``alpha``,
             ``max_iterations``, ``min_patch_vertices``, ``min_piece_fraction``,
             ``segment_smoothing``, ``method`` (``"spectral"``, ``"cho-mean"``, ``"cho-var"``),
-            ``cho_strength``, ``cho_bins``. Detection needs the same values.
+            ``cho_strength``, ``cho_bins``, ``memory_budget`` (bytes). Detection needs the same
+            values (``memory_budget`` aside).
 
     Returns:
         The watermarked positions, same dtype and shape as the (converted) input; for a

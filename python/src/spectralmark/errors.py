@@ -29,6 +29,8 @@ STATUS_NAMES: Dict[int, str] = {
     14: "SM_ERR_EMPTY_MESH",
     15: "SM_ERR_PANIC",
     16: "SM_ERR_UNSTABLE",
+    17: "SM_ERR_MESH_TOO_LARGE",
+    18: "SM_ERR_MEMORY_BUDGET",
 }
 
 
@@ -123,6 +125,14 @@ class UnstableError(SpectralmarkError):
     """SM_ERR_UNSTABLE: the watermark would not read back; fewer bits or patches may work."""
 
 
+class MeshTooLargeError(SpectralmarkError):
+    """SM_ERR_MESH_TOO_LARGE: more than 2^26 vertices or 2^27 triangles."""
+
+
+class MemoryBudgetError(SpectralmarkError):
+    """SM_ERR_MEMORY_BUDGET: the call would need more memory than ``memory_budget``."""
+
+
 ERRORS_BY_STATUS: Dict[int, Type[SpectralmarkError]] = {
     1: NullPointerError,
     2: BadCountError,
@@ -140,6 +150,8 @@ ERRORS_BY_STATUS: Dict[int, Type[SpectralmarkError]] = {
     14: EmptyMeshError,
     15: PanicError,
     16: UnstableError,
+    17: MeshTooLargeError,
+    18: MemoryBudgetError,
 }
 
 
