@@ -11,6 +11,8 @@ secs="${1:-25}"
 shift || true
 export PATH="$PWD/target/tools/bin:$PATH"
 export RUSTC_BOOTSTRAP=1
+# One worker thread: results do not depend on it, and the machine runs one target at a time.
+export RAYON_NUM_THREADS="${RAYON_NUM_THREADS:-1}"
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
   targets=(ffi_embed ffi_detect detect_perturbed parse_obj parse_ply parse_off parse_stl)

@@ -148,7 +148,7 @@ fn run<T: Copy + PartialEq + std::fmt::Debug>(
         );
     }
     if s != SM_OK {
-        assert_eq!(input, original, "input changed on failure");
+        assert!(bytes(&input) == bytes(&original), "input changed on failure");
         assert!(
             out.iter().all(|&x| x == conv(3.5)),
             "output written on failure"
@@ -180,6 +180,11 @@ fn run<T: Copy + PartialEq + std::fmt::Debug>(
         assert_eq!(report.bits, params.bits);
         assert!(report.capacity >= report.bits && report.converged <= 1);
     }
+}
+
+/// The bytes of a buffer: NaN compares unequal to itself, its bits do not.
+fn bytes<T>(v: &[T]) -> &[u8] {
+    unsafe { std::slice::from_raw_parts(v.as_ptr() as *const u8, std::mem::size_of_val(v)) }
 }
 
 libfuzzer_sys::fuzz_target!(|data: &[u8]| {
