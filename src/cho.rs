@@ -380,6 +380,20 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], p: &ChoParams) -> Result
             if all || round == MAX_ROUNDS {
                 let (min_margin, positions, ratios, iterations, converged) =
                     best.expect("set above");
+                // As the spectral method: never hand out a mesh whose payload does not read
+                // back (min_margin 0 marks a round where some bit did not).
+                if min_margin < 1.0 {
+                    let hist = Histogram::new(&Mesh::new(&positions, tris)?, p.bins)?;
+                    let wrong = read(&hist, &ck, p)
+                        .iter()
+                        .zip(&carried)
+                        .filter(|&(&s, &b)| !(s.is_finite() && (s > neutral) == b))
+                        .count();
+                    return Err(Error::Unstable {
+                        wrong: wrong.max(1),
+                        bits: p.bits,
+                    });
+                }
                 return Ok(Embedding {
                     positions,
                     report: EmbedReport {

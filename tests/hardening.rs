@@ -1,6 +1,11 @@
 //! Hostile input: the documented size limits and memory budget, and a regression test for
 //! every crash the fuzz targets (fuzz/) found.
 mod common;
+// The fuzz targets' bodies: every input in tests/fuzz-regressions/TARGET/ is replayed
+// through the target's own assertions.
+#[cfg(feature = "formats")]
+#[path = "../fuzz/fuzz_targets/common.rs"]
+mod harness;
 use common::{ellipsoid, roughen};
 use spectralmark::ffi::{SmParams, SmStatus, sm_detect, sm_embed, sm_params_default};
 use spectralmark::{DEFAULT_MEMORY_BUDGET, Error, MAX_TRIANGLES, MAX_VERTICES, Mesh, Params};
@@ -191,4 +196,73 @@ mod parsers {
         let ok = parse(Kind::Off, b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n").unwrap();
         assert_eq!(ok.triangles, vec![[0, 1, 2]]);
     }
+}
+
+/// Every input a fuzz target once failed on (tests/fuzz-regressions/TARGET/*), through that
+/// target's own body and assertions.
+#[cfg(feature = "formats")]
+#[test]
+fn fuzz_regressions_replay_clean() {
+    use spectralmark::formats::Kind;
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz-regressions");
+    let mut replayed = 0;
+    for target in std::fs::read_dir(&dir).unwrap() {
+        let target = target.unwrap().path();
+        let name = target.file_name().unwrap().to_str().unwrap().to_owned();
+        for input in std::fs::read_dir(&target).unwrap() {
+            let data = std::fs::read(input.unwrap().path()).unwrap();
+            match name.as_str() {
+                "ffi_embed" => harness::ffi_embed(&data),
+                "ffi_detect" => harness::ffi_detect(&data),
+                "detect_perturbed" => harness::detect_perturbed(&data),
+                "parse_obj" => harness::parse_and_rewrite(Kind::Obj, &data),
+                "parse_ply" => harness::parse_and_rewrite(Kind::Ply, &data),
+                "parse_off" => harness::parse_and_rewrite(Kind::Off, &data),
+                "parse_stl" => harness::parse_and_rewrite(Kind::Stl, &data),
+                other => panic!("unknown fuzz target directory {other}"),
+            }
+            replayed += 1;
+        }
+    }
+    assert!(replayed >= 2, "{replayed} inputs");
+}
+
+/// Found by ffi_embed: Cho's closed loop returned SM_OK with min_margin 0 (bits that do not
+/// read back) when a bin could not reach its target on a small mesh. Like the spectral
+/// method it now refuses (Unstable); whatever it returns Ok reads back.
+#[cfg(feature = "formats")]
+#[test]
+fn cho_embedding_never_returns_a_payload_that_does_not_read_back() {
+    // The fuzzer's bumpy ellipsoid, 119 vertices: 64 bins hold fewer than 2 vertices each.
+    let (p, t) = harness::solid(10, 13);
+    let mesh = Mesh::new(&p, &t).unwrap();
+    let params = Params {
+        method: spectralmark::Method::ChoMean,
+        bits: 4,
+        max_iterations: 2,
+        ..Params::default()
+    };
+    let payload = [true, true, false, false];
+    let (mut ok, mut unstable) = (0, 0);
+    for k in 200u8..=218 {
+        let key = [k, 192];
+        match spectralmark::embed(&mesh, &key, &payload, &params) {
+            Ok(e) => {
+                assert!(e.report.min_margin >= 1.0, "{:?}", e.report);
+                let moved = Mesh::new(&e.positions, &t).unwrap();
+                let found = spectralmark::detect(&moved, &key, &params).unwrap();
+                assert_eq!(found.bits, payload, "key {key:?}");
+                ok += 1;
+            }
+            Err(Error::Unstable { wrong, bits }) => {
+                assert!(wrong >= 1 && bits == 4);
+                unstable += 1;
+            }
+            // A carrier bin with no vertex at all.
+            Err(Error::Capacity { .. }) => {}
+            Err(e) => panic!("key {key:?}: {e}"),
+        }
+    }
+    // Both outcomes occur on this mesh: the refusal path is exercised.
+    assert!(ok > 0 && unstable > 0, "{ok} ok, {unstable} unstable");
 }

@@ -1,8 +1,14 @@
-//! Shared by the fuzz targets: a reader of the fuzzer's bytes, hostile numbers, a small solid
-//! to perturb, and the documented statuses of each exported function.
+//! The fuzz targets' bodies, shared with the regression tests (tests/hardening.rs replays
+//! every input in tests/fuzz-regressions/ through them): a reader of the fuzzer's bytes,
+//! hostile numbers, a small solid to perturb, the documented statuses of each exported
+//! function, and one function per target.
 #![allow(dead_code)]
 
 use spectralmark::ffi::SmStatus::{self, *};
+use spectralmark::ffi::{
+    SmEmbedReport, SmParams, sm_detect, sm_detect_f32, sm_embed, sm_embed_f32, sm_params_default,
+};
+use std::sync::OnceLock;
 
 /// Reads values off the fuzzer's bytes; past the end every read is 0.
 pub struct Bytes<'a>(pub &'a [u8]);
@@ -258,4 +264,514 @@ pub fn parse_and_rewrite(kind: spectralmark::formats::Kind, data: &[u8]) {
     );
     assert_eq!(f.triangles, g.triangles, "triangles changed by a rewrite");
     assert_eq!(f.polygons, g.polygons);
+}
+
+fn embed_run<T: Copy + PartialEq + std::fmt::Debug>(
+    b: &mut Bytes,
+    positions: &[[f64; 3]],
+    triangles: &[[u32; 3]],
+    conv: fn(f64) -> T,
+    finite: fn(T) -> bool,
+    f: unsafe extern "C" fn(
+        *const T,
+        usize,
+        usize,
+        *const u32,
+        usize,
+        *const u8,
+        usize,
+        *const u8,
+        usize,
+        *const spectralmark::ffi::SmParams,
+        *mut T,
+        *mut SmEmbedReport,
+    ) -> spectralmark::ffi::SmStatus,
+) {
+    let size = std::mem::size_of::<T>();
+    // Records of 3 coordinates plus 0-2 extra elements (other vertex attributes).
+    let extra = (b.u8() % 3) as usize;
+    let per = 3 + extra;
+    let sentinel = conv(-7.25);
+    let mut input: Vec<T> = vec![sentinel; positions.len() * per];
+    for (i, p) in positions.iter().enumerate() {
+        for k in 0..3 {
+            input[i * per + k] = conv(p[k]);
+        }
+    }
+    let indices: Vec<u32> = triangles.iter().flatten().copied().collect();
+    let key: Vec<u8> = (0..b.u8() % 5).map(|_| b.u8()).collect();
+    let params = params(b);
+    let bits = match b.u8() {
+        0 => params.bits.wrapping_add(1),
+        _ => params.bits.min(64),
+    };
+    let payload: Vec<u8> = (0..bits)
+        .map(|_| match b.u8() {
+            255 => 2,
+            x => x & 1,
+        })
+        .collect();
+    let flags = b.u8();
+    let in_place = flags & 1 != 0;
+    let mut out: Vec<T> = vec![conv(3.5); input.len()];
+    let mut report = SmEmbedReport {
+        bits: 77,
+        patches_used: 77,
+        capacity: 77,
+        iterations: 77,
+        min_margin: -1.0,
+        converged: 9,
+    };
+    let untouched_report = report;
+    let mut vcount = positions.len();
+    let mut tcount = triangles.len();
+    let mut huge = false;
+    if flags & 2 != 0 {
+        // A count far beyond the buffer: must be refused before any read.
+        huge = true;
+        match b.u8() % 3 {
+            0 => vcount = spectralmark::ffi::SM_MAX_VERTICES + 1 + b.u16() as usize,
+            1 => tcount = spectralmark::ffi::SM_MAX_TRIANGLES + 1 + b.u16() as usize,
+            _ => vcount = usize::MAX / (b.u8() as usize + 1),
+        }
+    }
+    let stride = match flags & 4 != 0 {
+        true => (b.u8() % 64) as usize, // often too small
+        false => per * size,
+    };
+    let bad_stride = stride != per * size;
+    let original = input.clone();
+    let pos_ptr = if flags & 8 != 0 {
+        std::ptr::null()
+    } else {
+        input.as_ptr()
+    };
+    let idx_ptr = if flags & 16 != 0 {
+        std::ptr::null()
+    } else {
+        indices.as_ptr()
+    };
+    let key_ptr = if flags & 32 != 0 {
+        std::ptr::null()
+    } else {
+        key.as_ptr()
+    };
+    let params_ptr = if flags & 64 != 0 {
+        std::ptr::null()
+    } else {
+        &params
+    };
+    let out_ptr = if in_place {
+        input.as_mut_ptr()
+    } else {
+        out.as_mut_ptr()
+    };
+    let report_ptr: *mut SmEmbedReport = if flags & 128 != 0 {
+        std::ptr::null_mut()
+    } else {
+        &mut report
+    };
+    if bad_stride && stride > per * size && vcount > 0 && !huge {
+        // A larger stride than the buffer's would read past it: not a valid call.
+        return;
+    }
+    let s = unsafe {
+        f(
+            pos_ptr,
+            vcount,
+            stride,
+            idx_ptr,
+            tcount,
+            key_ptr,
+            key.len(),
+            payload.as_ptr(),
+            payload.len(),
+            params_ptr,
+            out_ptr,
+            report_ptr,
+        )
+    };
+    assert_ne!(s, SM_ERR_PANIC, "a panic was caught");
+    assert!(EMBED_STATUSES.contains(&s), "undocumented status {s:?}");
+    if huge {
+        assert!(
+            matches!(
+                s,
+                SM_ERR_MESH_TOO_LARGE | SM_ERR_BAD_COUNT | SM_ERR_NULL_POINTER
+            ),
+            "a huge count gave {s:?}"
+        );
+    }
+    if s != SM_OK {
+        assert!(
+            bytes(&input) == bytes(&original),
+            "input changed on failure"
+        );
+        assert!(
+            out.iter().all(|&x| x == conv(3.5)),
+            "output written on failure"
+        );
+        assert_eq!(report, untouched_report, "report written on failure");
+        return;
+    }
+    let written = if in_place { &input } else { &out };
+    if bad_stride {
+        return; // records overlap or leave gaps: only the status and the report are checked
+    }
+    for i in 0..positions.len() {
+        for k in 0..per {
+            let x = written[i * per + k];
+            if k < 3 {
+                assert!(finite(x), "non-finite output coordinate {x:?}");
+            } else if in_place {
+                assert_eq!(x, sentinel, "bytes between records changed");
+            } else {
+                assert_eq!(x, conv(3.5), "bytes between records changed");
+            }
+        }
+    }
+    if !report_ptr.is_null() {
+        assert!(
+            report.min_margin >= 1.0 && report.min_margin.is_finite(),
+            "{report:?}"
+        );
+        assert_eq!(report.bits, params.bits);
+        assert!(report.capacity >= report.bits && report.converged <= 1);
+    }
+}
+
+/// The bytes of a buffer: NaN compares unequal to itself, its bits do not.
+fn bytes<T>(v: &[T]) -> &[u8] {
+    unsafe { std::slice::from_raw_parts(v.as_ptr() as *const u8, std::mem::size_of_val(v)) }
+}
+
+/// `sm_embed` and `sm_embed_f32` on arbitrary buffers: hostile coordinates, bad indices,
+/// strides, NULL pointers, huge counts, fuzzed parameters, in-place output. Asserts: no
+/// panic escapes (SM_ERR_PANIC is a failure too), every status is one the function documents,
+/// outputs are untouched on failure, and on success every output coordinate is finite and the
+/// report is sane.
+pub fn ffi_embed(data: &[u8]) {
+    let mut b = Bytes(data);
+    let f32_variant = b.u8() & 1 != 0;
+    let (p, t) = mesh(&mut b);
+    if f32_variant {
+        embed_run(&mut b, &p, &t, |x| x as f32, f32::is_finite, sm_embed_f32);
+    } else {
+        embed_run(&mut b, &p, &t, |x| x, f64::is_finite, sm_embed);
+    }
+}
+
+/// `sm_detect` and `sm_detect_f32` on arbitrary buffers (as ffi_embed), with fuzzed output
+/// lengths and optional outputs. Asserts: no panic escapes, every status is documented,
+/// outputs untouched on failure; on success exactly `bits` bytes of 0/1 and finite ratios
+/// are written, the rest of the buffers is left alone, and the margin is finite and >= 1.
+pub fn ffi_detect(data: &[u8]) {
+    let mut b = Bytes(data);
+    let f32_variant = b.u8() & 1 != 0;
+    let (positions, triangles) = mesh(&mut b);
+    let size = if f32_variant { 4 } else { 8 };
+    let mut input: Vec<u8> = Vec::with_capacity(positions.len() * 3 * size);
+    for p in &positions {
+        for &c in p {
+            if f32_variant {
+                input.extend((c as f32).to_le_bytes());
+            } else {
+                input.extend(c.to_le_bytes());
+            }
+        }
+    }
+    let indices: Vec<u32> = triangles.iter().flatten().copied().collect();
+    let key: Vec<u8> = (0..b.u8() % 5).map(|_| b.u8()).collect();
+    let params = params(&mut b);
+    let flags = b.u8();
+    let bits = if params.bits <= 4096 { params.bits } else { 0 };
+    let bit_count = match flags & 3 {
+        0 => bits.saturating_sub(1),
+        1 => bits + 3,
+        _ => bits,
+    };
+    let mut out_bits = vec![7u8; bit_count];
+    let mut out_ratios = vec![-3.0f64; bit_count];
+    let mut margin = -5.0f64;
+    let mut vcount = positions.len();
+    let mut tcount = triangles.len();
+    let huge = flags & 4 != 0;
+    if huge {
+        match b.u8() % 3 {
+            0 => vcount = spectralmark::ffi::SM_MAX_VERTICES + 1 + b.u16() as usize,
+            1 => tcount = spectralmark::ffi::SM_MAX_TRIANGLES + 1 + b.u16() as usize,
+            _ => tcount = usize::MAX / 3 + b.u16() as usize,
+        }
+    }
+    let stride = if flags & 8 != 0 {
+        (b.u8() % (3 * size as u8 + 1)) as usize
+    } else {
+        3 * size
+    };
+    let pos_ptr = if flags & 16 != 0 {
+        std::ptr::null()
+    } else {
+        input.as_ptr()
+    };
+    let ratios_ptr = if flags & 32 != 0 {
+        std::ptr::null_mut()
+    } else {
+        out_ratios.as_mut_ptr()
+    };
+    let margin_ptr: *mut f64 = if flags & 64 != 0 {
+        std::ptr::null_mut()
+    } else {
+        &mut margin
+    };
+    let bits_ptr = if flags & 128 != 0 {
+        std::ptr::null_mut()
+    } else {
+        out_bits.as_mut_ptr()
+    };
+    let params_ptr: *const SmParams = if b.u8() == 1 {
+        std::ptr::null()
+    } else {
+        &params
+    };
+    let s = unsafe {
+        if f32_variant {
+            sm_detect_f32(
+                pos_ptr as *const f32,
+                vcount,
+                stride,
+                indices.as_ptr(),
+                tcount,
+                key.as_ptr(),
+                key.len(),
+                params_ptr,
+                bit_count,
+                bits_ptr,
+                ratios_ptr,
+                margin_ptr,
+            )
+        } else {
+            sm_detect(
+                pos_ptr as *const f64,
+                vcount,
+                stride,
+                indices.as_ptr(),
+                tcount,
+                key.as_ptr(),
+                key.len(),
+                params_ptr,
+                bit_count,
+                bits_ptr,
+                ratios_ptr,
+                margin_ptr,
+            )
+        }
+    };
+    assert_ne!(s, SM_ERR_PANIC, "a panic was caught");
+    assert!(DETECT_STATUSES.contains(&s), "undocumented status {s:?}");
+    if huge {
+        assert!(
+            matches!(
+                s,
+                SM_ERR_MESH_TOO_LARGE | SM_ERR_BAD_COUNT | SM_ERR_NULL_POINTER
+            ),
+            "a huge count gave {s:?}"
+        );
+    }
+    if s != SM_OK {
+        assert!(out_bits.iter().all(|&x| x == 7), "bits written on failure");
+        assert!(
+            out_ratios.iter().all(|&x| x == -3.0),
+            "ratios written on failure"
+        );
+        assert_eq!(margin, -5.0, "margin written on failure");
+        return;
+    }
+    let n = if params_ptr.is_null() {
+        64
+    } else {
+        params.bits
+    };
+    assert!(bit_count >= n);
+    assert!(
+        out_bits[..n].iter().all(|&x| x <= 1),
+        "a bit other than 0/1"
+    );
+    assert!(
+        out_bits[n..].iter().all(|&x| x == 7),
+        "bits written past params.bits"
+    );
+    if !ratios_ptr.is_null() {
+        assert!(
+            out_ratios[..n].iter().all(|r| !r.is_nan() && *r >= 0.0),
+            "{out_ratios:?}"
+        );
+        assert!(out_ratios[n..].iter().all(|&x| x == -3.0));
+    }
+    if !margin_ptr.is_null() {
+        assert!(!margin.is_nan() && margin >= 1.0, "margin {margin}");
+    }
+}
+
+const PERTURBED_KEY: &[u8] = b"fuzz key";
+const PAYLOAD: [bool; 4] = [true, false, false, true];
+
+fn perturbed_params() -> SmParams {
+    let mut p = std::mem::MaybeUninit::uninit();
+    assert_eq!(unsafe { sm_params_default(p.as_mut_ptr()) }, SM_OK);
+    let mut p = unsafe { p.assume_init() };
+    p.bits = 4;
+    p.patches = 8;
+    p
+}
+
+struct Marked {
+    positions: Vec<[f64; 3]>,
+    triangles: Vec<[u32; 3]>,
+}
+
+fn marked() -> &'static Marked {
+    static M: OnceLock<Marked> = OnceLock::new();
+    M.get_or_init(|| {
+        let (p, t) = solid(16, 24);
+        let mesh = spectralmark::Mesh::new(&p, &t).expect("a valid solid");
+        let params = spectralmark::Params {
+            bits: 4,
+            patches: 8,
+            ..Default::default()
+        };
+        let e = spectralmark::embed(&mesh, PERTURBED_KEY, &PAYLOAD, &params)
+            .expect("embedding the solid");
+        Marked {
+            positions: e.positions,
+            triangles: t,
+        }
+    })
+}
+
+fn rotation(a: f64, b: f64, c: f64) -> [[f64; 3]; 3] {
+    let (sa, ca, sb, cb, sc, cc) = (a.sin(), a.cos(), b.sin(), b.cos(), c.sin(), c.cos());
+    [
+        [ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc],
+        [sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc],
+        [-sb, cb * sc, cb * cc],
+    ]
+}
+
+/// Blind detection on randomly perturbed watermarked meshes. A small solid is watermarked once
+/// (4 bits in 8 patches); each input then applies a sequence of edits (similarity transforms,
+/// noise, hostile coordinates, bad indices, dropped or flipped triangles, re-ordered
+/// triangles) and calls `sm_detect`. Asserts: no panic escapes, every status is documented,
+/// outputs untouched on failure, bits 0/1 and no NaN ratio or margin on success, and, when
+/// the only edits were similarity transforms, the payload reads back exactly.
+pub fn detect_perturbed(data: &[u8]) {
+    let m = marked();
+    let mut b = Bytes(data);
+    let mut p = m.positions.clone();
+    let mut t = m.triangles.clone();
+    let mut benign = true;
+    let mut seed = 0x9e3779b97f4a7c15u64;
+    let steps = b.u8() % 6;
+    for _ in 0..steps {
+        match b.u8() % 8 {
+            0 | 1 => {
+                let angle = |x: u16| x as f64 / 65536.0 * std::f64::consts::TAU;
+                let r = rotation(angle(b.u16()), angle(b.u16()), angle(b.u16()));
+                let s = 2f64.powf((b.u8() as i8) as f64 / 32.0);
+                let tr = [0; 3].map(|_| (b.u16() as i16) as f64 / 100.0);
+                for q in &mut p {
+                    let v = *q;
+                    for i in 0..3 {
+                        q[i] = s * (r[i][0] * v[0] + r[i][1] * v[1] + r[i][2] * v[2]) + tr[i];
+                    }
+                }
+            }
+            2 => {
+                benign = false;
+                let amp = 10f64.powi(-((b.u8() % 8) as i32) - 2);
+                seed ^= b.u32() as u64;
+                for q in &mut p {
+                    for c in q.iter_mut() {
+                        seed = seed
+                            .wrapping_mul(6364136223846793005)
+                            .wrapping_add(1442695040888963407);
+                        *c += amp * ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5);
+                    }
+                }
+            }
+            3 => {
+                benign = false;
+                let i = b.u16() as usize % p.len();
+                p[i][b.u8() as usize % 3] = b.coord();
+            }
+            4 => {
+                benign = false;
+                let i = b.u16() as usize % t.len();
+                t[i][b.u8() as usize % 3] = match b.u8() {
+                    255 => b.u32(),
+                    x => x as u32 % (p.len() as u32 + 1),
+                };
+            }
+            5 => {
+                benign = false;
+                let keep = 1 + b.u16() as usize % t.len();
+                t.truncate(keep);
+            }
+            6 => {
+                benign = false;
+                let i = b.u16() as usize % t.len();
+                t[i].swap(0, 1);
+            }
+            _ => {
+                benign = false;
+                let k = b.u16() as usize % t.len();
+                t.rotate_left(k);
+            }
+        }
+    }
+    let flat: Vec<f64> = p.iter().flatten().copied().collect();
+    let idx: Vec<u32> = t.iter().flatten().copied().collect();
+    let params = perturbed_params();
+    let mut bits = [9u8; 4];
+    let mut ratios = [-1.0f64; 4];
+    let mut margin = -1.0f64;
+    let s = unsafe {
+        sm_detect(
+            flat.as_ptr(),
+            p.len(),
+            24,
+            idx.as_ptr(),
+            t.len(),
+            PERTURBED_KEY.as_ptr(),
+            PERTURBED_KEY.len(),
+            &params as *const SmParams,
+            4,
+            bits.as_mut_ptr(),
+            ratios.as_mut_ptr(),
+            &mut margin,
+        )
+    };
+    assert_ne!(s, SM_ERR_PANIC, "a panic was caught");
+    assert!(DETECT_STATUSES.contains(&s), "undocumented status {s:?}");
+    if s != SM_OK {
+        assert!(!benign, "a similarity transform made detection fail: {s:?}");
+        assert_eq!(
+            (bits, ratios, margin),
+            ([9; 4], [-1.0; 4], -1.0),
+            "written on failure"
+        );
+        return;
+    }
+    assert!(bits.iter().all(|&x| x <= 1));
+    assert!(
+        ratios.iter().all(|r| !r.is_nan() && *r >= 0.0),
+        "{ratios:?}"
+    );
+    assert!(!margin.is_nan() && margin >= 1.0, "margin {margin}");
+    if benign {
+        let read: Vec<bool> = bits.iter().map(|&x| x == 1).collect();
+        assert_eq!(
+            read, PAYLOAD,
+            "bits lost under a similarity transform (ratios {ratios:?})"
+        );
+    }
 }
