@@ -189,6 +189,24 @@ mod parsers {
     }
 
     #[test]
+    fn an_obj_vertex_keyword_followed_by_any_whitespace_is_rewritten() {
+        // Found by parse_obj: "v\r 1 2 3" is a vertex to the reader (the keyword is the first
+        // whitespace-separated token) but the writer only knew "v " and "v\t", so it skipped
+        // that line and shifted every later vertex by one.
+        let text = "v 0 0 0\nv\r\r 1 0 0\nv\u{b}0 1 0\nv 0 0 1\nf 1 2 3\nf 1 3 4\n";
+        let f = parse(Kind::Obj, text.as_bytes()).unwrap();
+        assert_eq!(f.positions.len(), 4);
+        let moved: Vec<[f64; 3]> = (0..4).map(|i| [i as f64 + 0.5, 2.0, 3.0]).collect();
+        let out = f.rewrite(&moved).unwrap();
+        let g = parse(Kind::Obj, &out).unwrap();
+        assert_eq!(g.positions, moved);
+        assert_eq!(
+            String::from_utf8(out).unwrap(),
+            "v 0.5 2.0 3.0\nv 1.5 2.0 3.0\nv 2.5 2.0 3.0\nv 3.5 2.0 3.0\nf 1 2 3\nf 1 3 4\n"
+        );
+    }
+
+    #[test]
     fn a_negative_off_face_size_is_an_error_not_a_panic() {
         let text = "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n-1 0 1 2\n";
         let e = parse(Kind::Off, text.as_bytes()).err().unwrap();

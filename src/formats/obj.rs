@@ -81,7 +81,9 @@ pub fn rewrite(obj: &ObjFile, positions: &[[f64; 3]]) -> String {
         let body = piece.trim_end_matches(['\n', '\r']);
         let ending = &piece[body.len()..];
         let trimmed = body.trim_start();
-        if trimmed.starts_with("v ") || trimmed.starts_with("v\t") {
+        // The same test as `parse` (first whitespace-separated token), or a line such as
+        // "v\r 1 2 3" would be read as a vertex and not rewritten (found by fuzzing).
+        if trimmed.split_whitespace().next() == Some("v") {
             let indent = &body[..body.len() - trimmed.len()];
             // Skip the keyword and the three coordinates, keep the rest (colours, comments).
             let mut rest = &trimmed[1..];
