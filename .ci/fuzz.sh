@@ -4,11 +4,18 @@
 # sanitizer report, leak, timeout or out-of-memory. Stable toolchain: cargo fuzz passes -Z
 # flags, so RUSTC_BOOTSTRAP=1 lets stable rustc accept them.
 #
-#   bash .ci/fuzz.sh [SECONDS] [TARGET...]
+#   bash .ci/fuzz.sh [SECONDS] [TARGET...]      # SECONDS 0 skips (SM_FUZZ_SECONDS in test-all)
+#
+# A cold build (fresh clone: faer and the rest under ASan) takes several minutes; warm, the
+# build is a few seconds and the runs SECONDS each.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 secs="${1:-25}"
 shift || true
+if [ "$secs" = 0 ]; then
+  echo "fuzz: skipped (0 seconds per target)"
+  exit 0
+fi
 export PATH="$PWD/target/tools/bin:$PATH"
 export RUSTC_BOOTSTRAP=1
 # One worker thread: results do not depend on it, and the machine runs one target at a time.
