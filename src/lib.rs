@@ -24,6 +24,8 @@ mod error;
 #[cfg(feature = "eval")]
 pub mod eval;
 pub mod ffi;
+#[cfg(feature = "formats")]
+pub mod formats;
 mod key;
 mod mesh;
 mod params;
@@ -34,8 +36,8 @@ mod zolotarev;
 
 pub use align::{Frame, MomentBasis, VolumeMoments, frame, volume_moments};
 pub use error::{Error, Result};
-pub use mesh::{Mesh, Topology};
-pub use params::{Method, Params};
+pub use mesh::{MAX_TRIANGLES, MAX_VERTICES, Mesh, Topology};
+pub use params::{DEFAULT_MEMORY_BUDGET, Method, Params};
 pub use segment::{Patch, Segmentation};
 pub use watermark::{
     Analysis, Detection, EmbedReport, Embedding, analyse, detect, detect_auto, embed,

@@ -67,6 +67,13 @@ pub struct Params {
     /// Size of the decoupled method's target clouds relative to the size that moves the
     /// vertices least (1).
     pub decoupled_gain: f64,
+    /// Most bytes of memory a call may need (default `DEFAULT_MEMORY_BUDGET`, 8 GiB). The need
+    /// is estimated before allocating, as an upper bound whatever the thread count: the mesh
+    /// (`linear` bytes per vertex and triangle) plus, for the spectral method, the bound of each
+    /// carrier patch's spectrum (32 n² bytes on the dense path, about 128 n log2 n on the
+    /// rational one: see `check_spectral_budget`). A
+    /// larger need gives `Error::MemoryBudget` instead of an allocation failure.
+    pub memory_budget: usize,
 }
 
 /// Defaults of the decoupled method (K, T, band, gain), chosen on the bunny alone (issue 6;
@@ -79,6 +86,13 @@ pub struct Params {
 /// 1.04 gave 0.91e-4, over it). The bench's payloads, with thin patches read whole, then
 /// measured 0.96e-4 on the bunny: above half the paper's 1.76e-4.
 const DECOUPLED_DEFAULT: (f64, f64, f64, f64) = (10.0, 2.25, 0.9, 1.02);
+
+/// The default `Params::memory_budget`: 8 GiB (on 32-bit targets, the address space).
+pub const DEFAULT_MEMORY_BUDGET: usize = if usize::BITS >= 64 {
+    1 << 33
+} else {
+    usize::MAX
+};
 
 impl Default for Params {
     fn default() -> Self {
@@ -102,6 +116,7 @@ impl Default for Params {
             decoupled_threshold: DECOUPLED_DEFAULT.1,
             decoupled_high_band: DECOUPLED_DEFAULT.2,
             decoupled_gain: DECOUPLED_DEFAULT.3,
+            memory_budget: DEFAULT_MEMORY_BUDGET,
         }
     }
 }
@@ -174,6 +189,36 @@ impl Params {
             ),
             _ => (self.strength, self.threshold, self.high_band),
         }
+    }
+
+    /// `Error::MemoryBudget` when the mesh alone (its `linear_memory`) exceeds the budget.
+    pub(crate) fn check_mesh_budget(&self, vertices: usize, triangles: usize) -> Result<()> {
+        crate::mesh::check_size(vertices, triangles)?;
+        self.check_budget(crate::mesh::linear_memory(vertices, triangles))
+    }
+
+    /// `Error::MemoryBudget` when the mesh and the spectra of patches of `patch_sizes`
+    /// vertices exceed the budget: `spectral::memory_bound(n)` each (32 n² bytes for the dense
+    /// path: Laplacian, eigenvectors, scratch and the cached low band; about 128 n log2 n for
+    /// the sparse factors of the rational path), counted as if all were in memory at once.
+    pub(crate) fn check_spectral_budget(
+        &self,
+        vertices: usize,
+        triangles: usize,
+        patch_sizes: impl Iterator<Item = usize>,
+    ) -> Result<()> {
+        let spectra = patch_sizes.fold(0u64, |acc, n| {
+            acc.saturating_add(crate::spectral::memory_bound(n))
+        });
+        self.check_budget(crate::mesh::linear_memory(vertices, triangles).saturating_add(spectra))
+    }
+
+    fn check_budget(&self, needed: u64) -> Result<()> {
+        let budget = self.memory_budget as u64;
+        if needed > budget {
+            return Err(Error::MemoryBudget { needed, budget });
+        }
+        Ok(())
     }
 
     pub fn validate(&self) -> Result<()> {

@@ -100,6 +100,27 @@ pub(crate) fn low_count(n: usize, high_band: f64) -> usize {
     (((1.0 - high_band) * n as f64).round() as usize).clamp(1, n.saturating_sub(3).max(1))
 }
 
+/// Upper bound of the bytes the band of an n-vertex patch needs while it is formed and used:
+/// 32 n² on the dense path (Laplacian, eigenvectors, scratch, the kept low band); on the
+/// rational path the sparse Cholesky factor of A² (measured about 105 entries a vertex at
+/// n = 11,000 on planar patches, growing like log n), A², A and the inertia factor, bounded
+/// by 128 n log2(n) + 4 KiB n. A patch whose gap cannot be certified falls back to dense up
+/// to `DENSE_FALLBACK_MAX` vertices, so that is included there.
+pub(crate) fn memory_bound(n: usize) -> u64 {
+    let n64 = n as u64;
+    let dense = n64.saturating_mul(n64).saturating_mul(32);
+    if n <= DENSE_MAX {
+        return dense;
+    }
+    let log = (usize::BITS - n.leading_zeros()) as u64;
+    let rational = n64.saturating_mul(128 * log + 4096);
+    if n <= DENSE_FALLBACK_MAX {
+        rational.max(dense)
+    } else {
+        rational
+    }
+}
+
 /// The band of a patch, by the dense or the rational path according to its size.
 pub(crate) fn band(mesh: &Mesh, vertices: &[u32], high_band: f64) -> Result<Band> {
     if vertices.len() <= DENSE_MAX {

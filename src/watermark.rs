@@ -196,6 +196,11 @@ fn measure(
         .filter(|v| !cache.bands.contains_key(*v))
         .collect();
     missing.dedup();
+    params.check_spectral_budget(
+        mesh.vertex_count(),
+        mesh.triangle_count(),
+        an.carriers.iter().map(|&c| patches[c].vertices.len()),
+    )?;
     let (_, _, high_band) = params.bit_rule();
     let fresh: Vec<Result<PatchBand>> = missing
         .par_iter()
@@ -344,6 +349,7 @@ fn apply(positions: &mut [[f64; 3]], m: &PatchMeasure, s: [f64; 3]) {
 /// Laplacian bases depend on connectivity only, so a patch that keeps its vertices reuses its
 /// decomposition. The report comes from the same analysis `detect` runs.
 pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Result<Embedding> {
+    params.check_mesh_budget(mesh.vertex_count(), mesh.triangle_count())?;
     if let Some(cho) = params.cho() {
         return crate::cho::embed(mesh, key, payload, &cho);
     }
@@ -431,6 +437,7 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
 /// Blind detection (section 5.2): reads `params.bits` bits with `key`, without the original,
 /// by `params.method`.
 pub fn detect(mesh: &Mesh, key: &[u8], params: &Params) -> Result<Detection> {
+    params.check_mesh_budget(mesh.vertex_count(), mesh.triangle_count())?;
     if let Some(cho) = params.cho() {
         return crate::cho::detect(mesh, key, &cho);
     }

@@ -24,7 +24,7 @@ Key = Union[bytes, bytearray, memoryview, str]
 METHODS: Dict[str, int] = {"spectral": 0, "cho-mean": 1, "cho-var": 2, "decoupled": 3}
 _METHOD_NAMES = {v: k for k, v in METHODS.items()}
 _SIZE_FIELDS = ("patches", "layers", "bits", "max_iterations", "min_patch_vertices",
-                "segment_smoothing", "cho_bins")
+                "segment_smoothing", "cho_bins", "memory_budget")
 _FLOAT_FIELDS = ("strength", "threshold", "high_band", "alpha", "min_piece_fraction",
                  "cho_strength", "decoupled_strength", "decoupled_threshold",
                  "decoupled_high_band", "decoupled_gain")
@@ -358,8 +358,9 @@ def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
             ``max_iterations``, ``min_patch_vertices``, ``min_piece_fraction``,
             ``segment_smoothing``, ``method`` (``"spectral"``, ``"decoupled"``, ``"cho-mean"``,
             ``"cho-var"``), ``cho_strength``, ``cho_bins``, ``decoupled_strength``,
-            ``decoupled_threshold``, ``decoupled_high_band``, ``decoupled_gain``. Detection
-            needs the same values.
+            ``decoupled_threshold``, ``decoupled_high_band``, ``decoupled_gain``,
+            ``memory_budget`` (bytes). Detection needs the same values (``memory_budget``
+            aside).
 
     Returns:
         The watermarked positions, same dtype and shape as the (converted) input; for a

@@ -45,6 +45,7 @@ class SmParams(C.Structure):
         ("decoupled_threshold", C.c_double),
         ("decoupled_high_band", C.c_double),
         ("decoupled_gain", C.c_double),
+        ("memory_budget", C.c_size_t),
     ]
 
 
