@@ -449,6 +449,13 @@ pub fn detect(mesh: &Mesh, key: &[u8], p: &ChoParams) -> Result<Detection> {
         ratios: soft.iter().map(|s| s.0).collect(),
         min_margin: soft.iter().map(|s| s.1).fold(f64::INFINITY, f64::min),
         capacity: p.bins,
+        // Judged by `watermark::detect`, which knows the check bits.
+        verdict: crate::Verdict::NotFound,
+        score: 0.0,
+        p_score: 1.0,
+        check: None,
+        p_false: 1.0,
+        payload_bits: p.bits,
     })
 }
 

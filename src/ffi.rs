@@ -13,7 +13,7 @@
 //! - there is no global mutable state: every function may be called from any number of
 //!   threads at once, provided the output buffers of concurrent calls do not overlap.
 
-use crate::{Error, Mesh, Method, MomentBasis, Params};
+use crate::{Error, Mesh, Method, MomentBasis, Params, Verdict};
 use std::ffi::{c_char, c_int};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
@@ -42,7 +42,7 @@ pub enum SmStatus {
     SM_ERR_TOO_FEW_VERTICES = 7,
     /// The mesh has fewer usable patches than the requested number of bits.
     SM_ERR_CAPACITY = 8,
-    /// The payload length differs from `SmParams.bits`.
+    /// The payload length differs from `SmParams.bits` - `SmParams.check_bits`.
     SM_ERR_PAYLOAD_LENGTH = 9,
     /// The key is empty.
     SM_ERR_EMPTY_KEY = 10,
@@ -121,6 +121,11 @@ pub struct SmParams {
     pub cho_strength: f64,
     /// Cho's number of histogram bins, at least `bits` (default 64).
     pub cho_bins: usize,
+    /// c, check bits among the `bits` (0..=32, < bits; default 0, raw mode): the last c
+    /// carried bits are the top c bits of a CRC-32 of the first bits - c, the payload, so that
+    /// `sm_detect_verdict` can tell this key's watermark from anything else with false-alarm
+    /// probability 2^-c. The payload given to `sm_embed` then has bits - c bits.
+    pub check_bits: usize,
 }
 
 /// Values of `SmParams.method`.
@@ -157,6 +162,7 @@ impl From<&Params> for SmParams {
             } as i32,
             cho_strength: p.cho_strength,
             cho_bins: p.cho_bins,
+            check_bits: p.check_bits,
         }
     }
 }
@@ -193,6 +199,7 @@ impl SmParams {
             method,
             cho_strength: self.cho_strength,
             cho_bins: self.cho_bins,
+            check_bits: self.check_bits,
             ..Params::default()
         })
     }
@@ -215,6 +222,41 @@ pub struct SmEmbedReport {
     pub min_margin: f64,
     /// Nonzero when the last round was an exact fixed point of the loop.
     pub converged: u8,
+}
+
+/// The answer of `sm_detect_verdict`.
+#[allow(non_camel_case_types)]
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SmVerdict {
+    /// No watermark of this key: an unmarked mesh, another key's mark, or one erased by an
+    /// attack. The bits are an unreliable best guess.
+    SM_VERDICT_NOT_FOUND = 0,
+    /// This key's watermark: the score is significant (`p_score` <= 1e-4) and, with check
+    /// bits, the check value matches. Cho methods need check bits to be found.
+    SM_VERDICT_FOUND = 1,
+}
+
+/// What `sm_detect_verdict` concluded, with the numbers behind it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SmDetection {
+    pub verdict: SmVerdict,
+    /// 1: the check value matches; 0: it does not; -1: raw mode (`check_bits` = 0).
+    pub check: i32,
+    /// Fraction of the carriers whose ratio λ1/λ3 sits near K, where embedding puts a 1:
+    /// about 0.5 for a watermark (the key scrambles the bits), near 0 for most unmarked meshes.
+    pub score: f64,
+    /// Modelled probability that an unmarked mesh scores at least `score`.
+    pub p_score: f64,
+    /// Probability that a mesh without this key's watermark is reported found: 2^-check_bits
+    /// with check bits (the chance another key's mark passes the check), `p_score` in raw mode
+    /// (against unmarked meshes only: raw mode cannot tell keys apart); 1 when not found.
+    pub p_false: f64,
+    /// Smallest max(ratio/T, T/ratio) over the bits, as `sm_detect`'s `out_min_margin`.
+    pub min_margin: f64,
+    /// Payload bits at the front of `out_bits` (bits - check_bits); the check value follows.
+    pub payload_bits: usize,
 }
 
 /// Which moments define the aligned frame.
@@ -479,7 +521,8 @@ unsafe fn embed_impl<T: Coord>(
 ///   The mesh should be a solid; open meshes are closed virtually for the alignment, and a
 ///   sheet falls back to surface moments (see `SmMoments.basis`).
 /// - `key`: `key_length` (> 0) arbitrary secret bytes; detection needs the same key.
-/// - `payload`: `payload_bits` bytes, each 0 or 1; `payload_bits` must equal `params->bits`.
+/// - `payload`: `payload_bits` bytes, each 0 or 1; `payload_bits` must equal `params->bits`
+///   minus `params->check_bits` (the check value fills the other carriers).
 /// - `params`: NULL for `sm_params_default`; detection needs the same parameters.
 /// - `out_positions`: receives the watermarked positions in the input's layout (same count
 ///   and stride); only the 3 coordinates of each record are written, other bytes of the
@@ -578,6 +621,7 @@ unsafe fn detect_impl<T: Coord>(
     out_bits: *mut u8,
     out_ratios: *mut f64,
     out_min_margin: *mut f64,
+    out_detection: Option<*mut SmDetection>,
 ) -> SmStatus {
     guard(|| {
         let input = unsafe {
@@ -592,6 +636,9 @@ unsafe fn detect_impl<T: Coord>(
         let key = unsafe { read_key(key, key_length)? };
         check_extent(out_bits.is_null(), bit_count, 1, 1)?;
         check_extent(false, bit_count, size_of::<f64>(), size_of::<f64>())?;
+        if out_detection.is_some_and(|p| p.is_null()) {
+            return Err(SM_ERR_NULL_POINTER);
+        }
         let params = unsafe { read_params(params) }?;
         params.validate()?;
         if bit_count < params.bits {
@@ -609,6 +656,21 @@ unsafe fn detect_impl<T: Coord>(
         }
         if !out_min_margin.is_null() {
             unsafe { out_min_margin.write_unaligned(found.min_margin) };
+        }
+        if let Some(out) = out_detection {
+            let d = SmDetection {
+                verdict: match found.verdict {
+                    Verdict::Found => SmVerdict::SM_VERDICT_FOUND,
+                    Verdict::NotFound => SmVerdict::SM_VERDICT_NOT_FOUND,
+                },
+                check: found.check.map_or(-1, |ok| ok as i32),
+                score: found.score,
+                p_score: found.p_score,
+                p_false: found.p_false,
+                min_margin: found.min_margin,
+                payload_bits: found.payload_bits,
+            };
+            unsafe { out.write_unaligned(d) };
         }
         Ok(())
     })
@@ -662,6 +724,7 @@ pub unsafe extern "C" fn sm_detect(
             out_bits,
             out_ratios,
             out_min_margin,
+            None,
         )
     }
 }
@@ -697,6 +760,89 @@ pub unsafe extern "C" fn sm_detect_f32(
             out_bits,
             out_ratios,
             out_min_margin,
+            None,
+        )
+    }
+}
+
+/// Blind detection with a verdict: "is this my watermark?". Reads `params->bits` bits like
+/// `sm_detect` and judges them (`SmDetection`): found when the score is significant and,
+/// with `params->check_bits` > 0, the check value matches.
+///
+/// - mesh arguments, `key`, `params`, `bit_count`, `out_bits` and `out_ratios` as in
+///   `sm_detect` (`out_bits` receives the payload followed by the check bits);
+/// - `out_detection`: receives the verdict, the check result, the score and the
+///   probabilities; required.
+///
+/// Returns the statuses of `sm_detect`; "no watermark found" is not an error (SM_OK with
+/// `verdict` = SM_VERDICT_NOT_FOUND). On failure nothing is written. Thread safe; no memory
+/// is retained after return.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_detect_verdict(
+    vertex_positions: *const f64,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    key: *const u8,
+    key_length: usize,
+    params: *const SmParams,
+    bit_count: usize,
+    out_bits: *mut u8,
+    out_ratios: *mut f64,
+    out_detection: *mut SmDetection,
+) -> SmStatus {
+    unsafe {
+        detect_impl(
+            vertex_positions,
+            vertex_count,
+            vertex_positions_stride,
+            indices,
+            triangle_count,
+            key,
+            key_length,
+            params,
+            bit_count,
+            out_bits,
+            out_ratios,
+            std::ptr::null_mut(),
+            Some(out_detection),
+        )
+    }
+}
+
+/// `sm_detect_verdict` for single-precision positions (x, y, z as `float`, stride >= 12
+/// bytes). Same arguments, statuses and guarantees.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_detect_verdict_f32(
+    vertex_positions: *const f32,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    key: *const u8,
+    key_length: usize,
+    params: *const SmParams,
+    bit_count: usize,
+    out_bits: *mut u8,
+    out_ratios: *mut f64,
+    out_detection: *mut SmDetection,
+) -> SmStatus {
+    unsafe {
+        detect_impl(
+            vertex_positions,
+            vertex_count,
+            vertex_positions_stride,
+            indices,
+            triangle_count,
+            key,
+            key_length,
+            params,
+            bit_count,
+            out_bits,
+            out_ratios,
+            std::ptr::null_mut(),
+            Some(out_detection),
         )
     }
 }
@@ -813,7 +959,7 @@ pub extern "C" fn sm_status_message(status: c_int) -> *const c_char {
             6 => b"the mesh encloses no volume; a closed solid is needed\0",
             7 => b"the mesh has too few vertices for the requested bits\0",
             8 => b"the mesh has fewer usable patches than requested bits\0",
-            9 => b"the payload length differs from params.bits\0",
+            9 => b"the payload length differs from params.bits - params.check_bits\0",
             10 => b"the key is empty\0",
             11 => b"invalid parameter or payload value\0",
             12 => b"the spectral decomposition of a patch did not converge\0",

@@ -5,11 +5,23 @@ use rand_chacha::ChaCha20Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use sha2::{Digest, Sha256};
 
+/// Number of values the key may give α. The segmentation depends on the key through α alone,
+/// so with a few levels many keys share one analysis of a mesh (`detect_many`, calibration of
+/// the verdict) while the carrier choice, order and scrambling keep the key's full entropy.
+/// The price: 3 bits of the key reach the segmentation instead of 53.
+pub const ALPHA_LEVELS: usize = 8;
+
+/// α of level `i` < `ALPHA_LEVELS`: the centres of equal steps of [0.05, 0.15).
+pub fn alpha_level(i: usize) -> f64 {
+    0.05 + 0.1 * (i as f64 + 0.5) / ALPHA_LEVELS as f64
+}
+
 /// Everything derived from one key.
 #[derive(Debug, Clone)]
 pub(crate) struct KeySchedule {
     seed: [u8; 32],
-    /// Trimming fraction α of eq. 5, in [0.05, 0.15): around the paper's 0.1.
+    /// Trimming fraction α of eq. 5, in [0.05, 0.15): around the paper's 0.1, one of
+    /// `ALPHA_LEVELS` values.
     pub alpha: f64,
 }
 
@@ -21,10 +33,10 @@ impl KeySchedule {
         h.update(key);
         let seed: [u8; 32] = h.finalize().into();
         let mut rng = ChaCha20Rng::from_seed(derive(&seed, b"alpha"));
-        let u = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+        let level = rng.next_u64() % ALPHA_LEVELS as u64;
         KeySchedule {
             seed,
-            alpha: 0.05 + 0.1 * u,
+            alpha: alpha_level(level as usize),
         }
     }
 

@@ -28,6 +28,7 @@ mod mesh;
 mod params;
 pub mod segment;
 mod spectral;
+pub mod verdict;
 pub mod watermark;
 
 pub use align::{Frame, MomentBasis, VolumeMoments, frame, volume_moments};
@@ -35,4 +36,7 @@ pub use error::{Error, Result};
 pub use mesh::{Mesh, Topology};
 pub use params::{Method, Params};
 pub use segment::{Patch, Segmentation};
-pub use watermark::{Analysis, Detection, EmbedReport, Embedding, analyse, detect, embed};
+pub use verdict::Verdict;
+pub use watermark::{
+    Analysis, Detection, EmbedReport, Embedding, analyse, detect, detect_many, embed,
+};

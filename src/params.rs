@@ -48,6 +48,10 @@ pub struct Params {
     pub cho_strength: f64,
     /// Cho's number of bins of the norm histogram (64); at least `bits`.
     pub cho_bins: usize,
+    /// c, bits of the M that carry a check value (the top c bits of a CRC-32 of the other
+    /// M - c, the payload): detection then tells this key's mark from any other with false-alarm
+    /// probability 2^-c (`verdict`). 0, the default, is raw mode: all M bits are payload.
+    pub check_bits: usize,
 }
 
 impl Default for Params {
@@ -67,6 +71,7 @@ impl Default for Params {
             method: Method::Spectral,
             cho_strength: 0.05,
             cho_bins: 64,
+            check_bits: 0,
         }
     }
 }
@@ -92,7 +97,20 @@ impl Params {
         })
     }
 
+    /// Payload bits: M minus the check bits.
+    pub fn payload_bits(&self) -> usize {
+        self.bits.saturating_sub(self.check_bits)
+    }
+
     pub fn validate(&self) -> Result<()> {
+        if self.check_bits > crate::verdict::MAX_CHECK_BITS {
+            return Err(Error::InvalidParameter("check_bits must be at most 32"));
+        }
+        if self.check_bits > 0 && self.check_bits >= self.bits {
+            return Err(Error::InvalidParameter(
+                "check_bits must leave at least one payload bit (check_bits < bits)",
+            ));
+        }
         if let Some(c) = self.cho() {
             return c.validate();
         }

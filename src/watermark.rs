@@ -13,6 +13,7 @@ use crate::mesh::Mesh;
 use crate::params::Params;
 use crate::segment::{self, SegmentParams, Segmentation};
 use crate::spectral::{self, LowBand};
+use crate::verdict::{self, Verdict};
 use faer::Mat;
 use nalgebra::{Matrix3, SymmetricEigen};
 use rayon::prelude::*;
@@ -56,15 +57,48 @@ pub struct Embedding {
     pub report: EmbedReport,
 }
 
-/// What blind detection read.
+/// What blind detection read, and whether it is this key's watermark (`verdict`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Detection {
+    /// The M carried bits, unscrambled: the payload, then the check value if any.
     pub bits: Vec<bool>,
     /// λ1/λ3 of each bit's patch (eq. 21): the soft value; bit = ratio > T.
     pub ratios: Vec<f64>,
     /// Smallest distance of a ratio from T, as max(ratio/T, T/ratio) >= 1.
     pub min_margin: f64,
     pub capacity: usize,
+    /// Found only when the score is significant and the check value (if any) matches.
+    pub verdict: Verdict,
+    /// Fraction of the carrier patches whose ratio sits where embedding puts it.
+    pub score: f64,
+    /// Modelled probability that an unmarked mesh scores at least `score`.
+    pub p_score: f64,
+    /// Whether the check value matches; `None` in raw mode (`Params::check_bits` = 0).
+    pub check: Option<bool>,
+    /// Probability that a mesh without this key's watermark is reported found (see
+    /// `verdict::judge`); 1 when not found.
+    pub p_false: f64,
+    /// Length of the payload at the front of `bits`.
+    pub payload_bits: usize,
+}
+
+impl Detection {
+    /// The payload: `bits` without the check value.
+    pub fn payload(&self) -> &[bool] {
+        &self.bits[..self.payload_bits.min(self.bits.len())]
+    }
+
+    /// Fills the verdict fields from `ratios` and `bits` (method and check bits of `params`).
+    pub(crate) fn judge(mut self, params: &Params) -> Detection {
+        let j = verdict::judge(&self.ratios, &self.bits, params);
+        self.verdict = j.verdict;
+        self.score = j.score;
+        self.p_score = j.p_score;
+        self.check = j.check;
+        self.p_false = j.p_false;
+        self.payload_bits = params.payload_bits();
+        self
+    }
 }
 
 /// The PCA of one patch's high-band cloud (eqs. 15-16 with the second moment about 0).
@@ -118,9 +152,27 @@ fn analyse_with(
     ks: &KeySchedule,
     params: &Params,
 ) -> Result<Analysis> {
+    let (frame, segmentation) =
+        segment_at(mesh, positions, params.alpha.unwrap_or(ks.alpha), params)?;
+    let (carriers, capacity) = carriers_of(&segmentation, ks, params)?;
+    Ok(Analysis {
+        frame,
+        segmentation,
+        carriers,
+        capacity,
+    })
+}
+
+/// Sections 2-3 for one α: everything of the analysis the key decides through α alone.
+fn segment_at(
+    mesh: &Mesh,
+    positions: &[[f64; 3]],
+    alpha: f64,
+    params: &Params,
+) -> Result<(Frame, Segmentation)> {
     let frame = align::frame_of(mesh, positions)?;
     let sp = SegmentParams {
-        alpha: params.alpha.unwrap_or(ks.alpha),
+        alpha,
         layers: params.layers,
         patches: params.patches,
         min_patch_vertices: params.min_patch_vertices,
@@ -128,6 +180,15 @@ fn analyse_with(
         smoothing: params.segment_smoothing,
     };
     let segmentation = segment::segment(mesh, positions, &frame, &sp);
+    Ok((frame, segmentation))
+}
+
+/// The keyed choice of carriers among the usable patches, and the capacity.
+fn carriers_of(
+    segmentation: &Segmentation,
+    ks: &KeySchedule,
+    params: &Params,
+) -> Result<(Vec<usize>, usize)> {
     let mut usable: Vec<(u64, usize)> = segmentation
         .patches
         .iter()
@@ -144,12 +205,7 @@ fn analyse_with(
         });
     }
     let carriers = usable[..params.bits].iter().map(|&(_, i)| i).collect();
-    Ok(Analysis {
-        frame,
-        segmentation,
-        carriers,
-        capacity,
-    })
+    Ok((carriers, capacity))
 }
 
 type BandCache = HashMap<Vec<u32>, Arc<LowBand>>;
@@ -254,17 +310,24 @@ fn apply(positions: &mut [[f64; 3]], verts: &[u32], m: &PatchMeasure, k: f64) {
 /// the previous one (a fixed point: detection then sees exactly the enforced ratios). The
 /// Laplacian bases depend on connectivity only, so a patch that keeps its vertices reuses its
 /// decomposition. The report comes from the same analysis `detect` runs.
+///
+/// With `params.check_bits` = c > 0 the payload has M - c bits and the check value of
+/// `verdict::check_value` fills the last c carriers.
 pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Result<Embedding> {
+    params.validate()?;
+    if payload.len() != params.payload_bits() {
+        return Err(Error::PayloadLength {
+            expected: params.payload_bits(),
+            got: payload.len(),
+        });
+    }
+    let mut full = payload.to_vec();
+    full.extend(verdict::check_value(payload, params.check_bits));
+    let payload = &full[..];
     if let Some(cho) = params.cho() {
         return crate::cho::embed(mesh, key, payload, &cho);
     }
     check_common(mesh, key, params)?;
-    if payload.len() != params.bits {
-        return Err(Error::PayloadLength {
-            expected: params.bits,
-            got: payload.len(),
-        });
-    }
     let ks = KeySchedule::new(key);
     let carried = carried_bits(&ks, payload);
     let mut cache = BandCache::new();
@@ -332,28 +395,102 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
 }
 
 /// Blind detection (section 5.2): reads `params.bits` bits with `key`, without the original,
-/// by `params.method`.
+/// by `params.method`, and judges whether they are this key's watermark (`verdict::judge`).
 pub fn detect(mesh: &Mesh, key: &[u8], params: &Params) -> Result<Detection> {
     if let Some(cho) = params.cho() {
-        return crate::cho::detect(mesh, key, &cho);
+        params.validate()?;
+        return Ok(crate::cho::detect(mesh, key, &cho)?.judge(params));
     }
     check_common(mesh, key, params)?;
     let ks = KeySchedule::new(key);
     let an = analyse_with(mesh, mesh.positions(), &ks, params)?;
     let measures = measure(mesh, mesh.positions(), &an, params, &mut BandCache::new())?;
     let ratios: Vec<f64> = measures.iter().map(PatchMeasure::ratio).collect();
+    Ok(read(&ks, ratios, an.capacity, params))
+}
+
+/// The bits, margin and verdict from the carriers' ratios, in bit order.
+fn read(ks: &KeySchedule, ratios: Vec<f64>, capacity: usize, params: &Params) -> Detection {
     let raw: Vec<bool> = ratios.iter().map(|&r| r > params.threshold).collect();
-    let bits = carried_bits(&ks, &raw);
+    let bits = carried_bits(ks, &raw);
     let min_margin = ratios
         .iter()
         .map(|&r| margin(r > params.threshold, r, params.threshold))
         .fold(f64::INFINITY, f64::min);
-    Ok(Detection {
+    Detection {
         bits,
         ratios,
         min_margin,
-        capacity: an.capacity,
-    })
+        capacity,
+        verdict: Verdict::NotFound,
+        score: 0.0,
+        p_score: 1.0,
+        check: None,
+        p_false: 1.0,
+        payload_bits: 0,
+    }
+    .judge(params)
+}
+
+/// `detect` for many keys against one mesh, sharing the analyses: the key reaches the
+/// segmentation through α alone (one of `key::ALPHA_LEVELS` values), so the mesh is
+/// segmented and every usable patch measured once per distinct α, and each key then only
+/// chooses, orders and unscrambles its carriers. Result i is exactly `detect(mesh, keys[i],
+/// params)`. For calibration (many wrong keys) and for users holding several keys.
+pub fn detect_many(mesh: &Mesh, keys: &[&[u8]], params: &Params) -> Result<Vec<Detection>> {
+    params.validate()?;
+    if keys.iter().any(|k| k.is_empty()) {
+        return Err(Error::EmptyKey);
+    }
+    if params.cho().is_some() {
+        // Cho's histogram is cheap next to a spectral analysis and key-independent anyway.
+        return keys.iter().map(|k| detect(mesh, k, params)).collect();
+    }
+    if keys.is_empty() {
+        return Ok(Vec::new());
+    }
+    check_common(mesh, keys[0], params)?;
+    let schedules: Vec<KeySchedule> = keys.iter().map(|k| KeySchedule::new(k)).collect();
+    let alpha_of = |ks: &KeySchedule| params.alpha.unwrap_or(ks.alpha);
+    let mut alphas: Vec<f64> = schedules.iter().map(alpha_of).collect();
+    alphas.sort_by(f64::total_cmp);
+    alphas.dedup();
+    let mut cache = BandCache::new();
+    // Per α: the segmentation, its capacity and the ratio of every usable patch.
+    let mut shared: Vec<(f64, Segmentation, Vec<Option<f64>>)> = Vec::new();
+    for &alpha in &alphas {
+        let (frame, segmentation) = segment_at(mesh, mesh.positions(), alpha, params)?;
+        let usable: Vec<usize> = (0..segmentation.patches.len())
+            .filter(|&i| segmentation.patches[i].usable)
+            .collect();
+        let all = Analysis {
+            frame,
+            segmentation,
+            carriers: usable.clone(),
+            capacity: usable.len(),
+        };
+        let measures = measure(mesh, mesh.positions(), &all, params, &mut cache)?;
+        let mut ratios = vec![None; all.segmentation.patches.len()];
+        for (&i, m) in usable.iter().zip(&measures) {
+            ratios[i] = Some(m.ratio());
+        }
+        shared.push((alpha, all.segmentation, ratios));
+    }
+    schedules
+        .iter()
+        .map(|ks| {
+            let (_, segmentation, ratios) = shared
+                .iter()
+                .find(|s| s.0 == alpha_of(ks))
+                .expect("every α analysed");
+            let (carriers, capacity) = carriers_of(segmentation, ks, params)?;
+            let r = carriers
+                .iter()
+                .map(|&c| ratios[c].expect("carriers are usable"))
+                .collect();
+            Ok(read(ks, r, capacity, params))
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -1,10 +1,12 @@
 //! `spectralmark`: embed and blindly detect a watermark in mesh files.
 //!
-//! Exit codes: 0 success; 1 other failure (e.g. a file cannot be written); 2 usage;
-//! 3 input (unreadable file, unsupported format, invalid mesh); 4 capacity (mesh too small for
-//! the payload); 5 no watermark found; 6 bit errors against `--expect`.
+//! Exit codes: 0 success (for `detect`: watermark found, or no bit errors against
+//! `--expect`); 1 other failure (e.g. a file cannot be written); 2 usage; 3 input (unreadable
+//! file, unsupported format, invalid mesh); 4 capacity (mesh too small for the payload); 5 no
+//! watermark found (`detect` without `--expect`); 6 bit errors against `--expect`.
 
 mod bench;
+mod calibrate;
 mod formats;
 mod obj;
 mod render;
@@ -91,6 +93,11 @@ struct MethodArgs {
     /// Method: the paper's spectral method, or the Cho et al. 2007 baselines.
     #[arg(long, value_enum, default_value_t = MethodName::Spectral)]
     method: MethodName,
+    /// Check bits c (0-32) carried after the payload: a CRC-32 of the payload truncated to c
+    /// bits, so that detection can tell this key's watermark from anything else with
+    /// false-alarm probability 2^-c. They take patches: M = payload bits + c. 0: raw mode.
+    #[arg(long, default_value_t = 0)]
+    check: usize,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, PartialEq, Eq, Debug)]
@@ -111,15 +118,17 @@ impl MethodName {
 }
 
 impl MethodArgs {
+    /// The parameters for a payload of `bits` bits (M = bits + check bits).
     fn params(&self, bits: usize) -> Params {
         Params {
+            check_bits: self.check,
             patches: self.patches,
             layers: self.layers,
             strength: self.strength,
             threshold: self.threshold,
             alpha: self.alpha,
             method: self.method.method(),
-            bits,
+            bits: bits + self.check,
             ..Params::default()
         }
     }
@@ -199,6 +208,22 @@ enum Command {
         #[arg(long)]
         quick: bool,
     },
+    /// Calibration of the verdict: scores and check passes of unmarked meshes and of wrong
+    /// keys on marked meshes; writes samples.csv, summary.md and plots into --out.
+    Calibrate {
+        meshes: Vec<String>,
+        /// Random keys per mesh.
+        #[arg(long, default_value_t = 1000)]
+        keys: usize,
+        #[arg(long, default_value = "bench/calibration")]
+        out: String,
+        /// Leave out the generated smooth, noisy and CAD-like solids.
+        #[arg(long)]
+        no_generated: bool,
+        /// Measure nothing: redo summary.md and the plots from this samples.csv.
+        #[arg(long)]
+        from_samples: Option<String>,
+    },
     /// Mesh statistics, topology, volume moments, frame and the capacity at the paper preset.
     Inspect {
         input: String,
@@ -275,26 +300,6 @@ fn load(path: &str) -> Result<formats::MeshFile, Fail> {
     let f = formats::read(path).map_err(fail(INPUT))?;
     Mesh::new(&f.positions, &f.triangles).map_err(lib(path))?;
     Ok(f)
-}
-
-/// Bits that sit where embedding puts them (ratio near 1 or near K): a marked, unattacked mesh
-/// has all of them there, an unmarked one or a wrong key few. A rough verdict until detection
-/// is calibrated; the ratios themselves are always reported.
-fn embedded_like(ratios: &[f64], p: &Params) -> usize {
-    if p.cho().is_some() {
-        // Cho: embedding pushes each bin's statistic at least α away from neutral (ratio 1).
-        return ratios
-            .iter()
-            .filter(|&&r| r.max(1.0 / r) >= 1.0 + p.cho_strength / 2.0)
-            .count();
-    }
-    ratios
-        .iter()
-        .filter(|&&r| {
-            r < p.threshold.sqrt()
-                || (r / p.strength).ln().abs() < (p.strength / p.threshold).sqrt().ln()
-        })
-        .count()
 }
 
 fn bit_errors(a: &[bool], b: &[bool]) -> usize {
@@ -400,15 +405,25 @@ fn run(cli: Cli) -> Result<(), Fail> {
             progress.step("detecting");
             let d = spectralmark::detect(&mesh, key.as_bytes(), &params).map_err(lib(&input))?;
             progress.done();
-            let errors = expect.as_ref().map(|e| bit_errors(e, &d.bits));
-            let clear = embedded_like(&d.ratios, &params);
-            let found = clear * 4 >= d.bits.len() * 3;
-            let hex = bits_to_hex(&d.bits);
+            let payload = d.payload();
+            let errors = expect.as_ref().map(|e| bit_errors(e, payload));
+            let found = d.verdict == spectralmark::Verdict::Found;
+            let hex = bits_to_hex(payload);
+            let (k0, k1) = spectralmark::verdict::counts(&d.ratios, &params);
+            let check = match d.check {
+                None => "null".to_string(),
+                Some(ok) => ok.to_string(),
+            };
             if json {
                 let ratios: Vec<String> = d.ratios.iter().map(|r| format!("{r:?}")).collect();
                 let mut s = format!(
-                    "{{\"found\":{found},\"payload\":\"{hex}\",\"bits\":{},\"embedded_like\":{clear},\"ratios\":[{}],\"min_margin\":{:?}",
-                    d.bits.len(),
+                    "{{\"verdict\":\"{}\",\"found\":{found},\"p_false\":{:?},\"score\":{:?},\"p_score\":{:?},\"check\":{check},\"check_bits\":{},\"payload\":\"{hex}\",\"bits\":{},\"near_zero\":{k0},\"near_one\":{k1},\"ratios\":[{}],\"min_margin\":{:?}",
+                    if found { "found" } else { "not found" },
+                    d.p_false,
+                    d.score,
+                    d.p_score,
+                    params.check_bits,
+                    payload.len(),
                     ratios.join(","),
                     d.min_margin
                 );
@@ -416,26 +431,41 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     s += &format!(",\"bit_errors\":{e}");
                 }
                 println!("{s}}}");
-            } else if found {
-                println!(
-                    "watermark found: {clear} of {} bits sit where embedding puts them",
-                    d.bits.len()
-                );
-                println!("payload {hex}");
-                if message {
-                    println!("message {:?}", bits_to_message(&d.bits));
-                }
-                println!("smallest margin {:.3} (1 = on the threshold)", d.min_margin);
             } else {
+                let n = d.bits.len();
+                let why = match d.check {
+                    Some(true) => format!("check value matches ({} bits)", params.check_bits),
+                    Some(false) => format!("check value does not match ({} bits)", params.check_bits),
+                    None => "raw mode: no check value, so another key's mark with the same segmentation would score alike".to_string(),
+                };
+                if found {
+                    println!("watermark found (p_false = {:.3e})", d.p_false);
+                    println!("payload {hex}");
+                } else {
+                    println!("no watermark found");
+                    println!("best guess (unreliable) {hex}");
+                }
+                if message {
+                    println!(
+                        "message {:?}{}",
+                        bits_to_message(payload),
+                        if found {
+                            ""
+                        } else {
+                            " (best guess, unreliable)"
+                        }
+                    );
+                }
                 println!(
-                    "no watermark found with this key: only {clear} of {} bits look embedded (the mesh is unmarked, the key is wrong, or an attack erased it)",
-                    d.bits.len()
+                    "score {:.3}: {k1} of {n} carriers near K, {k0} near 1 (an unmarked mesh scores this high with p = {:.3e})",
+                    d.score, d.p_score
                 );
-                println!("best guess (unreliable) {hex}");
+                println!("{why}");
+                println!("smallest margin {:.3} (1 = on the threshold)", d.min_margin);
             }
             if let Some(e) = errors {
                 if !json {
-                    println!("bit errors {e} / {}", d.bits.len());
+                    println!("bit errors {e} / {}", payload.len());
                 }
                 if e > 0 {
                     return Err(Fail {
@@ -444,6 +474,8 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     });
                 }
             }
+            // With --expect the bit errors decide: n bits matching a payload known in advance
+            // are evidence of their own (chance 2^-n).
             if !found && expect.is_none() {
                 return Err(Fail {
                     code: NOT_FOUND,
@@ -453,6 +485,29 @@ fn run(cli: Cli) -> Result<(), Fail> {
             Ok(())
         }
         Command::Inspect { input, key, method } => inspect(&input, key.as_deref(), &method),
+        Command::Calibrate {
+            meshes,
+            keys,
+            out,
+            no_generated,
+            from_samples,
+        } => {
+            if let Some(path) = from_samples {
+                return calibrate::from_samples(&path, &out, keys).map_err(fail(INPUT));
+            }
+            let opts = calibrate::Options {
+                meshes,
+                keys,
+                out,
+                generated: !no_generated,
+                quiet,
+            };
+            calibrate::run(&opts, &|path| {
+                let f = formats::read(path)?;
+                Ok((f.positions, f.triangles))
+            })
+            .map_err(fail(INPUT))
+        }
         Command::Bench {
             meshes,
             methods,

@@ -1,0 +1,601 @@
+//! `spectralmark calibrate`: the measurements behind the verdict's false-alarm model
+//! (`spectralmark::verdict`). For every mesh (the given ones and generated smooth, noisy and
+//! CAD-like solids):
+//! - unmarked: detect with `--keys` random keys (paper preset, raw reading), record the score
+//!   (carrier patches that look embedded) and whether the read bits pass a c-bit check for
+//!   c = 1..=8;
+//! - marked with an owner's key (48 payload bits + 16 check bits): detect with that key, then
+//!   with `--keys` other keys, and record the same.
+//!
+//! Writes samples.csv (one line per detection), summary.md (the beta-binomial fit, empirical
+//! against modelled false-alarm rates with event counts, the acceptance counts) and two SVG
+//! plots. `detect_many` shares one analysis per α level, so 1,000 keys cost 8 analyses.
+
+use spectralmark::eval::attacks;
+use spectralmark::verdict::{self, Verdict};
+use spectralmark::{Mesh, Params};
+use std::fmt::Write as _;
+
+pub struct Options {
+    pub meshes: Vec<String>,
+    pub keys: usize,
+    pub out: String,
+    pub generated: bool,
+    pub quiet: bool,
+}
+
+type Solid = (Vec<[f64; 3]>, Vec<[u32; 3]>);
+
+/// A closed UV ellipsoid with semi-axes 2, 1.3, 1.
+fn ellipsoid(rings: usize, segs: usize) -> Solid {
+    let mut p = vec![[0.0, 0.0, 1.0]];
+    for i in 1..rings {
+        let th = std::f64::consts::PI * i as f64 / rings as f64;
+        for j in 0..segs {
+            let ph = 2.0 * std::f64::consts::PI * j as f64 / segs as f64;
+            p.push([
+                2.0 * th.sin() * ph.cos(),
+                1.3 * th.sin() * ph.sin(),
+                th.cos(),
+            ]);
+        }
+    }
+    p.push([0.0, 0.0, -1.0]);
+    let id = |i: usize, j: usize| (1 + (i - 1) * segs + j % segs) as u32;
+    let mut t = Vec::new();
+    for j in 0..segs {
+        t.push([0, id(1, j), id(1, j + 1)]);
+        t.push([(p.len() - 1) as u32, id(rings - 1, j + 1), id(rings - 1, j)]);
+    }
+    for i in 1..rings - 1 {
+        for j in 0..segs {
+            t.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+            t.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+        }
+    }
+    (p, t)
+}
+
+/// A CAD-like solid: a 3 x 2 x 1 box, each face an n x n grid (edge vertices duplicated per
+/// face; the library welds them), so most patches are flat.
+fn block(n: usize) -> Solid {
+    let size = [3.0, 2.0, 1.0];
+    let mut p = Vec::new();
+    let mut t = Vec::new();
+    for axis in 0..3 {
+        for side in [0.0f64, 1.0] {
+            let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+            let base = p.len() as u32;
+            for i in 0..=n {
+                for j in 0..=n {
+                    let mut q = [0.0; 3];
+                    q[axis] = side * size[axis];
+                    q[u] = size[u] * i as f64 / n as f64;
+                    q[v] = size[v] * j as f64 / n as f64;
+                    p.push(q);
+                }
+            }
+            let id = |i: usize, j: usize| base + (i * (n + 1) + j) as u32;
+            for i in 0..n {
+                for j in 0..n {
+                    let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+                    // Outward winding: (u, v, axis) is right-handed, so the side at 1 keeps it.
+                    if side > 0.5 {
+                        t.push([a, b, c]);
+                        t.push([a, c, d]);
+                    } else {
+                        t.push([a, c, b]);
+                        t.push([a, d, c]);
+                    }
+                }
+            }
+        }
+    }
+    (p, t)
+}
+
+fn generated() -> Vec<(String, Solid)> {
+    let smooth = ellipsoid(70, 140);
+    let noisy = (attacks::noise(&smooth.0, 0.003, 17), smooth.1.clone());
+    vec![
+        ("gen-ellipsoid-smooth".into(), smooth),
+        ("gen-ellipsoid-noisy".into(), noisy),
+        ("gen-block-cad".into(), block(40)),
+    ]
+}
+
+/// One detection of the calibration: what was read, before any verdict (the verdict is
+/// recomputed from these with the library's current constants, see `--from-samples`).
+struct Sample {
+    mesh: String,
+    /// "unmarked", "wrong-key" (marked with the owner's key, read with another) or "own-key".
+    state: String,
+    key: usize,
+    /// Carrier patches whose ratio sits where embedding puts a 0, and a 1; the score model is
+    /// about `verdict::score_count`, k1.
+    k0: usize,
+    k: usize,
+    bits: usize,
+    /// Bit c-1: the read bits pass a c-bit check (last c bits = check value of the others).
+    checks: u32,
+    /// The read bits pass the 16-bit check.
+    check16: bool,
+    /// Own key only: the payload read equals the embedded one.
+    payload_exact: bool,
+}
+
+impl Sample {
+    fn p_score(&self) -> f64 {
+        verdict::beta_binomial_tail(
+            self.k,
+            self.bits,
+            verdict::UNMARKED_RATE,
+            verdict::UNMARKED_OVERDISPERSION,
+        )
+    }
+    fn found_raw(&self) -> bool {
+        self.p_score() <= verdict::SCORE_GATE
+    }
+    fn found_check16(&self) -> bool {
+        self.check16 && self.found_raw() && (self.state != "own-key" || self.payload_exact)
+    }
+}
+
+fn passes(bits: &[bool], c: usize) -> bool {
+    let m = bits.len();
+    verdict::check_value(&bits[..m - c], c) == bits[m - c..]
+}
+
+fn sample(mesh: &str, state: &str, key: usize, d: &spectralmark::Detection) -> Sample {
+    let p = Params::default();
+    let (k0, k) = verdict::counts(&d.ratios, &p);
+    let checks = (1..=8)
+        .filter(|&c| passes(&d.bits, c))
+        .fold(0u32, |a, c| a | 1 << (c - 1));
+    Sample {
+        mesh: mesh.to_string(),
+        state: state.to_string(),
+        key,
+        k0,
+        k,
+        bits: d.bits.len(),
+        checks,
+        check16: passes(&d.bits, 16),
+        payload_exact: false,
+    }
+}
+
+/// Reads a samples.csv written by `run` (to redo the summary and plots without measuring).
+pub fn from_samples(path: &str, out: &str, keys: usize) -> Result<(), String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
+    let mut samples = Vec::new();
+    for (n, line) in text.lines().enumerate().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let bad = || format!("{path}:{}: malformed line", n + 1);
+        if f.len() < 9 {
+            return Err(bad());
+        }
+        let num = |i: usize| f[i].parse::<usize>().map_err(|_| bad());
+        samples.push(Sample {
+            mesh: f[0].to_string(),
+            state: f[1].to_string(),
+            key: num(2)?,
+            k0: num(3)?,
+            k: num(4)?,
+            bits: num(5)?,
+            checks: u32::from_str_radix(&f[6].chars().rev().collect::<String>(), 2)
+                .map_err(|_| bad())?,
+            check16: f[7] == "1",
+            payload_exact: f[8] == "1",
+        });
+    }
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {out}: {e}"))?;
+    write_csv(out, &samples)?;
+    write_summary(out, &samples, &[], keys)
+}
+
+pub fn run(opts: &Options, load: &dyn Fn(&str) -> Result<Solid, String>) -> Result<(), String> {
+    std::fs::create_dir_all(&opts.out).map_err(|e| format!("cannot create {}: {e}", opts.out))?;
+    let mut solids: Vec<(String, Solid)> = Vec::new();
+    for path in &opts.meshes {
+        let name = std::path::Path::new(path)
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or(path)
+            .to_string();
+        solids.push((name, load(path)?));
+    }
+    if opts.generated {
+        solids.extend(generated());
+    }
+    let keys: Vec<Vec<u8>> = (0..opts.keys)
+        .map(|i| format!("calibration key {i}").into_bytes())
+        .collect();
+    let key_refs: Vec<&[u8]> = keys.iter().map(|k| k.as_slice()).collect();
+    let owner = b"the owner's key";
+    let raw = Params::default();
+    let checked = Params {
+        check_bits: 16,
+        ..raw
+    };
+    let mut samples = Vec::new();
+    let mut notes = Vec::new();
+    for (name, (p, t)) in &solids {
+        let mesh = Mesh::new(p, t).map_err(|e| format!("{name}: {e}"))?;
+        if !opts.quiet {
+            eprintln!("calibrate: {name}: {} unmarked detections", keys.len());
+        }
+        match spectralmark::detect_many(&mesh, &key_refs, &raw) {
+            Ok(ds) => {
+                for (i, d) in ds.iter().enumerate() {
+                    samples.push(sample(name, "unmarked", i, d));
+                }
+            }
+            Err(e) => {
+                notes.push(format!("{name}: unmarked detection refused: {e}"));
+                continue;
+            }
+        }
+        if !opts.quiet {
+            eprintln!("calibrate: {name}: embedding with the owner's key, 48 + 16 check bits");
+        }
+        let payload: Vec<bool> = (0..checked.payload_bits())
+            .map(|i| (i * 37 + name.len()) % 5 < 2)
+            .collect();
+        let marked = match spectralmark::embed(&mesh, owner, &payload, &checked) {
+            Ok(m) => m,
+            Err(e) => {
+                notes.push(format!("{name}: embedding refused: {e}"));
+                continue;
+            }
+        };
+        let mm = Mesh::new(&marked.positions, t).map_err(|e| e.to_string())?;
+        let own = spectralmark::detect(&mm, owner, &checked).map_err(|e| e.to_string())?;
+        let mut s = sample(name, "own-key", 0, &own);
+        s.payload_exact = own.payload() == &payload[..];
+        if own.verdict != Verdict::Found {
+            notes.push(format!("{name}: the owner's key is not found ({own:?})"));
+        }
+        samples.push(s);
+        if !opts.quiet {
+            eprintln!("calibrate: {name}: {} wrong-key detections", keys.len());
+        }
+        let ds = spectralmark::detect_many(&mm, &key_refs, &raw).map_err(|e| e.to_string())?;
+        for (i, d) in ds.iter().enumerate() {
+            samples.push(sample(name, "wrong-key", i, d));
+        }
+    }
+    write_csv(&opts.out, &samples)?;
+    write_summary(&opts.out, &samples, &notes, opts.keys)?;
+    if !opts.quiet {
+        eprintln!(
+            "calibrate: wrote {}/samples.csv, summary.md and plots",
+            opts.out
+        );
+    }
+    Ok(())
+}
+
+fn write_csv(dir: &str, samples: &[Sample]) -> Result<(), String> {
+    let mut s = String::from(
+        "mesh,state,key,k0,k1,bits,checks_c1_to_c8,check16,payload_exact,p_score,found_raw,found_check16\n",
+    );
+    for x in samples {
+        let c: String = (0..8)
+            .map(|i| if x.checks >> i & 1 == 1 { '1' } else { '0' })
+            .collect();
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{c},{},{},{:e},{},{}",
+            x.mesh,
+            x.state,
+            x.key,
+            x.k0,
+            x.k,
+            x.bits,
+            x.check16 as u8,
+            x.payload_exact as u8,
+            x.p_score(),
+            x.found_raw() as u8,
+            x.found_check16() as u8
+        );
+    }
+    std::fs::write(format!("{dir}/samples.csv"), s).map_err(|e| e.to_string())
+}
+
+/// Method-of-moments beta-binomial fit of counts out of n: mean q and overdispersion ρ from
+/// Var = n q (1-q) (1 + (n-1) ρ).
+fn fit(ks: &[usize], n: usize) -> (f64, f64) {
+    let len = ks.len().max(1) as f64;
+    let mean = ks.iter().sum::<usize>() as f64 / len;
+    let var = ks.iter().map(|&k| (k as f64 - mean).powi(2)).sum::<f64>() / len;
+    let q = mean / n as f64;
+    let nf = n as f64;
+    let rho = ((var / (nf * q * (1.0 - q)) - 1.0) / (nf - 1.0)).clamp(0.0, 1.0);
+    (q, rho)
+}
+
+fn write_summary(
+    dir: &str,
+    samples: &[Sample],
+    notes: &[String],
+    keys: usize,
+) -> Result<(), String> {
+    let unmarked: Vec<&Sample> = samples.iter().filter(|s| s.state == "unmarked").collect();
+    let wrong: Vec<&Sample> = samples.iter().filter(|s| s.state == "wrong-key").collect();
+    let own: Vec<&Sample> = samples.iter().filter(|s| s.state == "own-key").collect();
+    let n = unmarked.first().map_or(64, |s| s.bits);
+    let ks: Vec<usize> = unmarked.iter().map(|s| s.k).collect();
+    let (q, rho) = fit(&ks, n);
+    let mut s = format!(
+        "# Calibration of the verdict\n\nWritten by `spectralmark calibrate` (paper preset, M = {n}, {keys} keys per mesh; α quantised to {} levels, so {keys} keys cost that many analyses per mesh).\n\n",
+        8
+    );
+    s += "## Score of unmarked meshes\n\nScore k1 (`verdict::score_count`): carrier patches (of M) whose λ1/λ3 sits where embedding puts a 1 (near K); k0: near 1, where embedding puts a 0 (for information).\n\n| mesh | detections | mean k0 | mean k1 | min k1 | max k1 |\n|---|---|---|---|---|---|\n";
+    let mut meshes: Vec<&str> = Vec::new();
+    for x in samples {
+        if !meshes.contains(&x.mesh.as_str()) {
+            meshes.push(&x.mesh);
+        }
+    }
+    for m in &meshes {
+        let v: Vec<usize> = unmarked
+            .iter()
+            .filter(|s| s.mesh == *m)
+            .map(|s| s.k)
+            .collect();
+        if v.is_empty() {
+            continue;
+        }
+        let k0 = unmarked
+            .iter()
+            .filter(|s| s.mesh == *m)
+            .map(|s| s.k0)
+            .sum::<usize>();
+        let _ = writeln!(
+            s,
+            "| {m} | {} | {:.2} | {:.2} | {} | {} |",
+            v.len(),
+            k0 as f64 / v.len() as f64,
+            v.iter().sum::<usize>() as f64 / v.len() as f64,
+            v.iter().min().unwrap(),
+            v.iter().max().unwrap()
+        );
+    }
+    let _ = write!(
+        s,
+        "\nBeta-binomial fit over all {} unmarked detections (method of moments): q = {q:.4}, ρ = {rho:.4}. Library constants: q = {}, ρ = {}.\n\n",
+        ks.len(),
+        verdict::UNMARKED_RATE,
+        verdict::UNMARKED_OVERDISPERSION
+    );
+    s += "## False-alarm rate of the score: P(k1 >= x) on unmarked meshes\n\n| x | events | empirical | model (library constants) | ratio model/empirical |\n|---|---|---|---|---|\n";
+    let mut curve = Vec::new();
+    for x in 0..=n {
+        let events = ks.iter().filter(|&&k| k >= x).count();
+        let emp = events as f64 / ks.len().max(1) as f64;
+        let model = verdict::beta_binomial_tail(
+            x,
+            n,
+            verdict::UNMARKED_RATE,
+            verdict::UNMARKED_OVERDISPERSION,
+        );
+        curve.push((x, events, emp, model));
+        if events > 0 || model > 1e-12 {
+            let _ = writeln!(
+                s,
+                "| {x} | {events} | {emp:.3e} | {model:.3e} | {} |",
+                if events > 0 {
+                    format!("{:.2}", model / emp)
+                } else {
+                    "-".into()
+                }
+            );
+        }
+    }
+    let worst = curve
+        .iter()
+        .filter(|c| c.1 >= 100)
+        .map(|c| (c.3 / c.2).max(c.2 / c.3))
+        .fold(1.0f64, f64::max);
+    let _ = write!(
+        s,
+        "\nWhere at least 100 events were measured, the model is within a factor {worst:.2} of the empirical rate.\n\n"
+    );
+    s += "## Check value: pass rate of a c-bit check on the bits a wrong reading returns\n\n| c | model 2^-c | unmarked: passes / detections | rate | wrong key on marked: passes / detections | rate |\n|---|---|---|---|---|---|\n";
+    let mut checks = Vec::new();
+    for c in 1..=8 {
+        let pu = unmarked
+            .iter()
+            .filter(|x| x.checks >> (c - 1) & 1 == 1)
+            .count();
+        let pw = wrong
+            .iter()
+            .filter(|x| x.checks >> (c - 1) & 1 == 1)
+            .count();
+        let model = 0.5f64.powi(c);
+        let ru = pu as f64 / unmarked.len().max(1) as f64;
+        let rw = pw as f64 / wrong.len().max(1) as f64;
+        checks.push((c, model, pu, ru, pw, rw));
+        let _ = writeln!(
+            s,
+            "| {c} | {model:.3e} | {pu} / {} | {ru:.3e} | {pw} / {} | {rw:.3e} |",
+            unmarked.len(),
+            wrong.len()
+        );
+    }
+    s += "\n## Acceptance counts\n\n| mesh | unmarked found (raw) | unmarked found (16-bit check) | own key found (16-bit check, payload exact) | wrong keys found (raw) | wrong keys found (16-bit check) | wrong keys: mean k1 |\n|---|---|---|---|---|---|---|\n";
+    for m in &meshes {
+        let u: Vec<&&Sample> = unmarked.iter().filter(|s| s.mesh == *m).collect();
+        let w: Vec<&&Sample> = wrong.iter().filter(|s| s.mesh == *m).collect();
+        let o = own.iter().find(|s| s.mesh == *m);
+        let _ = writeln!(
+            s,
+            "| {m} | {} / {} | {} / {} | {} | {} / {} | {} / {} | {:.2} |",
+            u.iter().filter(|s| s.found_raw()).count(),
+            u.len(),
+            u.iter().filter(|s| s.found_check16()).count(),
+            u.len(),
+            o.map_or("not embedded".into(), |o| (if o.found_check16() {
+                "yes"
+            } else {
+                "NO"
+            })
+            .to_string()),
+            w.iter().filter(|s| s.found_raw()).count(),
+            w.len(),
+            w.iter().filter(|s| s.found_check16()).count(),
+            w.len(),
+            w.iter().map(|s| s.k).sum::<usize>() as f64 / w.len().max(1) as f64
+        );
+    }
+    for note in notes {
+        let _ = writeln!(s, "\nNote: {note}");
+    }
+    s += "\nPlots: `plot-false-alarm.svg` (score), `plot-check.svg` (check value).\n";
+    std::fs::write(format!("{dir}/summary.md"), s).map_err(|e| e.to_string())?;
+    plot_score(dir, &curve, n)?;
+    plot_check(dir, &checks)
+}
+
+const W: f64 = 520.0;
+const H: f64 = 360.0;
+const MARGIN: f64 = 60.0;
+
+fn svg_frame(title: &str, xlabel: &str, ylabel: &str) -> String {
+    let mut svg = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{}\" y=\"20\" text-anchor=\"middle\">{title}</text>\n",
+        W / 2.0
+    );
+    let _ = writeln!(
+        svg,
+        "<line x1=\"{MARGIN}\" y1=\"{0}\" x2=\"{1}\" y2=\"{0}\" stroke=\"black\"/><line x1=\"{MARGIN}\" y1=\"{MARGIN}\" x2=\"{MARGIN}\" y2=\"{0}\" stroke=\"black\"/>",
+        H - MARGIN,
+        W - MARGIN
+    );
+    let _ = writeln!(
+        svg,
+        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{xlabel}</text><text x=\"16\" y=\"{}\" transform=\"rotate(-90 16 {})\" text-anchor=\"middle\">{ylabel}</text>",
+        W / 2.0,
+        H - 20.0,
+        H / 2.0,
+        H / 2.0
+    );
+    svg
+}
+
+/// Log-scale y from 10^lo to 1.
+fn log_axis(svg: &mut String, lo: i32) -> impl Fn(f64) -> f64 + use<> {
+    let py = move |p: f64| {
+        let l = p.max(10f64.powi(lo)).log10();
+        H - MARGIN - (l - lo as f64) / (-lo as f64) * (H - 2.0 * MARGIN)
+    };
+    for e in lo..=0 {
+        let y = py(10f64.powi(e));
+        let _ = writeln!(
+            svg,
+            "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">1e{e}</text><line x1=\"{MARGIN}\" y1=\"{y}\" x2=\"{}\" y2=\"{y}\" stroke=\"#ddd\"/>",
+            MARGIN - 5.0,
+            y + 4.0,
+            W - MARGIN
+        );
+    }
+    py
+}
+
+fn polyline(
+    svg: &mut String,
+    pts: &[(f64, f64)],
+    colour: &str,
+    dash: bool,
+    label: &str,
+    row: usize,
+) {
+    let p: Vec<String> = pts.iter().map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
+    let _ = writeln!(
+        svg,
+        "<polyline fill=\"none\" stroke=\"{colour}\" stroke-width=\"2\"{} points=\"{}\"/>",
+        if dash {
+            " stroke-dasharray=\"6 4\""
+        } else {
+            ""
+        },
+        p.join(" ")
+    );
+    let _ = writeln!(
+        svg,
+        "<text x=\"{}\" y=\"{}\" fill=\"{colour}\" text-anchor=\"end\">{label}</text>",
+        W - MARGIN - 5.0,
+        MARGIN + 14.0 + 14.0 * row as f64
+    );
+}
+
+fn plot_score(dir: &str, curve: &[(usize, usize, f64, f64)], n: usize) -> Result<(), String> {
+    let mut svg = svg_frame(
+        "false-alarm rate of the score, unmarked meshes",
+        "score k1 (carriers near K, of M)",
+        "P(k1 >= x)",
+    );
+    let lo = -12;
+    let py = log_axis(&mut svg, lo);
+    let px = |x: f64| MARGIN + x / n as f64 * (W - 2.0 * MARGIN);
+    for x in (0..=n).step_by(8) {
+        let _ = writeln!(
+            svg,
+            "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{x}</text>",
+            px(x as f64),
+            H - MARGIN + 16.0
+        );
+    }
+    let emp: Vec<(f64, f64)> = curve
+        .iter()
+        .filter(|c| c.1 > 0)
+        .map(|c| (px(c.0 as f64), py(c.2)))
+        .collect();
+    let model: Vec<(f64, f64)> = curve.iter().map(|c| (px(c.0 as f64), py(c.3))).collect();
+    polyline(&mut svg, &emp, "#d62728", false, "empirical", 0);
+    polyline(&mut svg, &model, "#1f77b4", true, "beta-binomial model", 1);
+    let gate = py(verdict::SCORE_GATE);
+    let _ = writeln!(
+        svg,
+        "<line x1=\"{MARGIN}\" y1=\"{gate}\" x2=\"{}\" y2=\"{gate}\" stroke=\"#888\" stroke-dasharray=\"2 3\"/><text x=\"{}\" y=\"{}\" fill=\"#888\">score gate</text>",
+        W - MARGIN,
+        MARGIN + 4.0,
+        gate - 4.0
+    );
+    svg += "</svg>\n";
+    std::fs::write(format!("{dir}/plot-false-alarm.svg"), svg).map_err(|e| e.to_string())
+}
+
+fn plot_check(dir: &str, checks: &[(i32, f64, usize, f64, usize, f64)]) -> Result<(), String> {
+    let mut svg = svg_frame(
+        "check value: pass rate of wrong readings",
+        "check bits c",
+        "pass rate",
+    );
+    let py = log_axis(&mut svg, -4);
+    let px = |c: f64| MARGIN + (c - 1.0) / 7.0 * (W - 2.0 * MARGIN);
+    for c in 1..=8 {
+        let _ = writeln!(
+            svg,
+            "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{c}</text>",
+            px(c as f64),
+            H - MARGIN + 16.0
+        );
+    }
+    let pick = |f: &dyn Fn(&(i32, f64, usize, f64, usize, f64)) -> f64| -> Vec<(f64, f64)> {
+        checks.iter().map(|c| (px(c.0 as f64), py(f(c)))).collect()
+    };
+    polyline(&mut svg, &pick(&|c| c.1), "#1f77b4", true, "model 2^-c", 0);
+    polyline(&mut svg, &pick(&|c| c.3), "#d62728", false, "unmarked", 1);
+    polyline(
+        &mut svg,
+        &pick(&|c| c.5),
+        "#2ca02c",
+        false,
+        "wrong key on marked",
+        2,
+    );
+    svg += "</svg>\n";
+    std::fs::write(format!("{dir}/plot-check.svg"), svg).map_err(|e| e.to_string())
+}
