@@ -56,7 +56,7 @@ typedef enum SmStatus {
      */
     SM_ERR_CAPACITY = 8,
     /**
-     * The payload length differs from `SmParams.bits`.
+     * The payload length differs from `SmParams.bits` - `SmParams.check_bits`.
      */
     SM_ERR_PAYLOAD_LENGTH = 9,
     /**
@@ -90,6 +90,22 @@ typedef enum SmStatus {
      */
     SM_ERR_UNSTABLE = 16,
 } SmStatus;
+
+/**
+ * The answer of `sm_detect_verdict`.
+ */
+typedef enum SmVerdict {
+    /**
+     * No watermark of this key: an unmarked mesh, another key's mark, or one erased by an
+     * attack. The bits are an unreliable best guess.
+     */
+    SM_VERDICT_NOT_FOUND = 0,
+    /**
+     * This key's watermark: the score is significant (`p_score` <= 1e-4) and, with check
+     * bits, the check value matches. Cho methods need check bits to be found.
+     */
+    SM_VERDICT_FOUND = 1,
+} SmVerdict;
 
 /**
  * Which moments define the aligned frame.
@@ -189,6 +205,13 @@ typedef struct SmParams {
      * Cho's number of histogram bins, at least `bits` (default 64).
      */
     size_t cho_bins;
+    /**
+     * c, check bits among the `bits` (0..=32, < bits; default 0, raw mode): the last c
+     * carried bits are the top c bits of a CRC-32 of the first bits - c, the payload, so that
+     * `sm_detect_verdict` can tell this key's watermark from anything else with false-alarm
+     * probability 2^-c. The payload given to `sm_embed` then has bits - c bits.
+     */
+    size_t check_bits;
 } SmParams;
 
 /**
@@ -221,6 +244,40 @@ typedef struct SmEmbedReport {
      */
     uint8_t converged;
 } SmEmbedReport;
+
+/**
+ * What `sm_detect_verdict` concluded, with the numbers behind it.
+ */
+typedef struct SmDetection {
+    enum SmVerdict verdict;
+    /**
+     * 1: the check value matches; 0: it does not; -1: raw mode (`check_bits` = 0).
+     */
+    int32_t check;
+    /**
+     * Fraction of the carriers whose ratio λ1/λ3 sits near K, where embedding puts a 1:
+     * about 0.5 for a watermark (the key scrambles the bits), near 0 for most unmarked meshes.
+     */
+    double score;
+    /**
+     * Modelled probability that an unmarked mesh scores at least `score`.
+     */
+    double p_score;
+    /**
+     * Probability that a mesh without this key's watermark is reported found: 2^-check_bits
+     * with check bits (the chance another key's mark passes the check), `p_score` in raw mode
+     * (against unmarked meshes only: raw mode cannot tell keys apart); 1 when not found.
+     */
+    double p_false;
+    /**
+     * Smallest max(ratio/T, T/ratio) over the bits, as `sm_detect`'s `out_min_margin`.
+     */
+    double min_margin;
+    /**
+     * Payload bits at the front of `out_bits` (bits - check_bits); the check value follows.
+     */
+    size_t payload_bits;
+} SmDetection;
 
 /**
  * Volume moments and the aligned frame of a mesh, in the mesh's units.
@@ -280,7 +337,8 @@ enum SmStatus sm_params_default(struct SmParams *out);
  *   The mesh should be a solid; open meshes are closed virtually for the alignment, and a
  *   sheet falls back to surface moments (see `SmMoments.basis`).
  * - `key`: `key_length` (> 0) arbitrary secret bytes; detection needs the same key.
- * - `payload`: `payload_bits` bytes, each 0 or 1; `payload_bits` must equal `params->bits`.
+ * - `payload`: `payload_bits` bytes, each 0 or 1; `payload_bits` must equal `params->bits`
+ *   minus `params->check_bits` (the check value fills the other carriers).
  * - `params`: NULL for `sm_params_default`; detection needs the same parameters.
  * - `out_positions`: receives the watermarked positions in the input's layout (same count
  *   and stride); only the 3 coordinates of each record are written, other bytes of the
@@ -378,6 +436,50 @@ enum SmStatus sm_detect_f32(const float *vertex_positions,
                             uint8_t *out_bits,
                             double *out_ratios,
                             double *out_min_margin);
+
+/**
+ * Blind detection with a verdict: "is this my watermark?". Reads `params->bits` bits like
+ * `sm_detect` and judges them (`SmDetection`): found when the score is significant and,
+ * with `params->check_bits` > 0, the check value matches.
+ *
+ * - mesh arguments, `key`, `params`, `bit_count`, `out_bits` and `out_ratios` as in
+ *   `sm_detect` (`out_bits` receives the payload followed by the check bits);
+ * - `out_detection`: receives the verdict, the check result, the score and the
+ *   probabilities; required.
+ *
+ * Returns the statuses of `sm_detect`; "no watermark found" is not an error (SM_OK with
+ * `verdict` = SM_VERDICT_NOT_FOUND). On failure nothing is written. Thread safe; no memory
+ * is retained after return.
+ */
+enum SmStatus sm_detect_verdict(const double *vertex_positions,
+                                size_t vertex_count,
+                                size_t vertex_positions_stride,
+                                const uint32_t *indices,
+                                size_t triangle_count,
+                                const uint8_t *key,
+                                size_t key_length,
+                                const struct SmParams *params,
+                                size_t bit_count,
+                                uint8_t *out_bits,
+                                double *out_ratios,
+                                struct SmDetection *out_detection);
+
+/**
+ * `sm_detect_verdict` for single-precision positions (x, y, z as `float`, stride >= 12
+ * bytes). Same arguments, statuses and guarantees.
+ */
+enum SmStatus sm_detect_verdict_f32(const float *vertex_positions,
+                                    size_t vertex_count,
+                                    size_t vertex_positions_stride,
+                                    const uint32_t *indices,
+                                    size_t triangle_count,
+                                    const uint8_t *key,
+                                    size_t key_length,
+                                    const struct SmParams *params,
+                                    size_t bit_count,
+                                    uint8_t *out_bits,
+                                    double *out_ratios,
+                                    struct SmDetection *out_detection);
 
 /**
  * Volume moments and aligned frame of a triangle mesh with double-precision positions (mesh
