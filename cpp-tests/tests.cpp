@@ -611,6 +611,47 @@ void test_inplace() {
     CHECK(bits == payload);
 }
 
+// "Is this my watermark?": sm_detect_verdict with a 16-bit check value on the paper preset.
+void test_verdict() {
+    const Buffers spot = buffers_of(load("spot.obj"));
+    SmParams p = paper_params();
+    p.check_bits = 16;
+    std::vector<uint8_t> payload = random_bits(p.bits - p.check_bits, 9);
+    std::vector<double> out(spot.pos.size());
+    CHECK_STATUS(sm_embed(spot.pos.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), (const uint8_t*)kKey,
+                          kKeyLen, payload.data(), payload.size(), &p, out.data(), nullptr),
+                 SM_OK);
+    std::vector<uint8_t> bits(p.bits, 0xFF);
+    SmDetection d;
+    CHECK_STATUS(sm_detect_verdict(out.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), (const uint8_t*)kKey,
+                                   kKeyLen, &p, bits.size(), bits.data(), nullptr, &d),
+                 SM_OK);
+    CHECK(d.verdict == SM_VERDICT_FOUND && d.check == 1 && d.payload_bits == 48);
+    CHECK(d.p_false == std::ldexp(1.0, -16) && d.p_score <= 1e-4 && d.min_margin > 1.0);
+    CHECK(std::equal(payload.begin(), payload.end(), bits.begin()));
+    std::printf("  own key: found, score %.3f, p_score %.3g, p_false %.3g\n", d.score, d.p_score, d.p_false);
+    const char other[] = "another key";
+    SmDetection w;
+    CHECK_STATUS(sm_detect_verdict(out.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), (const uint8_t*)other,
+                                   sizeof other - 1, &p, bits.size(), bits.data(), nullptr, &w),
+                 SM_OK);
+    CHECK(w.verdict == SM_VERDICT_NOT_FOUND && w.check == 0 && w.p_false == 1.0);
+    // The result is required; on error nothing is written.
+    std::vector<uint8_t> sentinel(p.bits, 7);
+    CHECK_STATUS(sm_detect_verdict(out.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), (const uint8_t*)kKey,
+                                   kKeyLen, &p, sentinel.size(), sentinel.data(), nullptr, nullptr),
+                 SM_ERR_NULL_POINTER);
+    CHECK(sentinel == std::vector<uint8_t>(p.bits, 7));
+    // Check bits that leave no payload are refused.
+    SmParams bad = p;
+    bad.check_bits = p.bits;
+    SmDetection untouched = w;
+    CHECK_STATUS(sm_detect_verdict(out.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), (const uint8_t*)kKey,
+                                   kKeyLen, &bad, sentinel.size(), sentinel.data(), nullptr, &untouched),
+                 SM_ERR_INVALID_PARAMETER);
+    CHECK(std::memcmp(&untouched, &w, sizeof w) == 0 && sentinel == std::vector<uint8_t>(p.bits, 7));
+}
+
 // ---------------------------------------------------------------------------------------
 // Bad inputs: the status, and output buffers untouched.
 
@@ -891,6 +932,7 @@ int main(int argc, char** argv) {
     if (t == "bad_inputs") test_bad_inputs();
     else if (t == "threads") test_threads();
     else if (t == "inplace") test_inplace();
+    else if (t == "verdict") test_verdict();
     else if (t.rfind("moments:", 0) == 0) test_moments(t.substr(8));
     else if (t.rfind("roundtrip_attacks:", 0) == 0) test_roundtrip(t.substr(18), true);
     else if (t.rfind("roundtrip:", 0) == 0) test_roundtrip(t.substr(10), false);

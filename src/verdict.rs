@@ -4,10 +4,11 @@
 //!
 //! Two questions, two tests:
 //! - *Is there a mark where this key looks?* The score: how many carrier patches have a ratio
-//!   λ1/λ3 where embedding puts it (near 1 for a 0, near K for a 1, eqs. 18-19). Unmarked
-//!   patches land there by chance; their rate varies from mesh to mesh, so the count over M
-//!   patches is modelled as beta-binomial (a binomial whose rate is itself Beta-distributed
-//!   across meshes), fitted to the unmarked patches of `bench/calibration`.
+//!   λ1/λ3 where embedding puts a 0, near 1 (eqs. 18-19 with K = 1: a spherical cloud).
+//!   Unmarked patches land there rarely and at a rate that varies from mesh to mesh, so the
+//!   count over M patches is modelled as beta-binomial (a binomial whose rate is itself
+//!   Beta-distributed across meshes and keys), fitted to the unmarked meshes of
+//!   `bench/calibration`.
 //! - *Is it this key's mark?* The check value: the last `check_bits` = c of the M carried bits
 //!   are the top c bits of a CRC-32 of the payload. Any other key unscrambles other bits
 //!   (`key::scramble`), which match with probability 2^-c exactly (the truncated CRC is linear
@@ -23,8 +24,8 @@ pub const MAX_CHECK_BITS: usize = 32;
 /// ρ = 1 / (a + b + 1) of its Beta law across meshes and keys: the fit of
 /// `spectralmark calibrate` on every shared mesh and the generated ones
 /// (bench/calibration/summary.md), paper preset.
-pub const UNMARKED_RATE: f64 = 0.25;
-pub const UNMARKED_OVERDISPERSION: f64 = 0.05;
+pub const UNMARKED_RATE: f64 = 0.0083;
+pub const UNMARKED_OVERDISPERSION: f64 = 0.03;
 
 /// A detection is significant when an unmarked mesh reaches its score with at most this
 /// probability (the beta-binomial tail).
@@ -44,8 +45,8 @@ pub enum Verdict {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Judgement {
     pub verdict: Verdict,
-    /// Fraction of the M carrier patches whose ratio sits where embedding puts a 1, near K
-    /// (`score_count`); about 1/2 for a mark, near 0 for most unmarked meshes.
+    /// Fraction of the M carrier patches whose ratio sits where embedding puts a 0, near 1
+    /// (`score_count`); about 1/2 for a mark, near 0 for unmarked meshes.
     pub score: f64,
     /// Probability that an unmarked mesh scores at least this high (modelled).
     pub p_score: f64,
@@ -112,29 +113,31 @@ pub fn counts(ratios: &[f64], p: &Params) -> (usize, usize) {
         })
 }
 
-/// The count the score model is about: k1, the carriers near K. Unmarked patches of smooth
-/// meshes have an almost isotropic, faint high band, so they sit near 1 (a 0) by nature and
-/// k0 says little; a ratio near K is rare without embedding, while the scrambling makes about
-/// half of a mark's bits ones whatever the payload (Binomial(M, 1/2)).
+/// The count the score model is about: k0, the carriers near 1. A cloud of high-frequency
+/// coefficients that is nearly a sphere is rare without embedding (bench/calibration: 0 to 3
+/// of 64 carriers on the shared and generated meshes, where 20 to 56 sit near K by nature:
+/// the high band of a surface is flat, so λ3 is small), while the scrambling makes about half
+/// of a mark's bits zeros whatever the payload (Binomial(M, 1/2)).
 pub fn score_count(ratios: &[f64], p: &Params) -> usize {
-    counts(ratios, p).1
+    score_of_counts(counts(ratios, p))
 }
 
-/// P(X >= k) for X beta-binomial over n trials with mean `q` and overdispersion `rho`
-/// (ρ = 0 is the binomial). Summed in the log domain from the pmf recurrence
-/// f(j+1)/f(j) = (n-j)/(j+1) · (j+a)/(n-j-1+b).
-pub fn beta_binomial_tail(k: usize, n: usize, q: f64, rho: f64) -> f64 {
-    if k == 0 {
-        return 1.0;
-    }
-    if k > n {
-        return 0.0;
-    }
+/// `score_count` from (k0, k1).
+pub fn score_of_counts((k0, _k1): (usize, usize)) -> usize {
+    k0
+}
+
+/// ln P(X = j), j = 0..=n, for X beta-binomial over n trials with mean `q` and
+/// overdispersion `rho` (ρ = 0 is the binomial), from the pmf recurrence
+/// f(j+1)/f(j) = (n-j)/(j+1) · (j+a)/(n-j-1+b), a = q(1/ρ - 1), b = (1-q)(1/ρ - 1).
+pub fn beta_binomial_ln_pmf(n: usize, q: f64, rho: f64) -> Vec<f64> {
     let mut logf = vec![0.0f64; n + 1];
+    let nf = n as f64;
     if rho <= 0.0 {
-        logf[0] = n as f64 * (1.0 - q).ln();
+        logf[0] = nf * (1.0 - q).ln();
         for j in 0..n {
-            logf[j + 1] = logf[j] + ((n - j) as f64 / (j + 1) as f64).ln() + (q / (1.0 - q)).ln();
+            let jf = j as f64;
+            logf[j + 1] = logf[j] + ((nf - jf) / (jf + 1.0)).ln() + (q / (1.0 - q)).ln();
         }
     } else {
         let s = 1.0 / rho - 1.0;
@@ -144,11 +147,23 @@ pub fn beta_binomial_tail(k: usize, n: usize, q: f64, rho: f64) -> f64 {
             .map(|j| ((b + j as f64) / (a + b + j as f64)).ln())
             .sum();
         for j in 0..n {
-            let (jf, nf) = (j as f64, n as f64);
+            let jf = j as f64;
             logf[j + 1] =
                 logf[j] + ((nf - jf) / (jf + 1.0)).ln() + ((jf + a) / (nf - jf - 1.0 + b)).ln();
         }
     }
+    logf
+}
+
+/// P(X >= k) for X beta-binomial as in `beta_binomial_ln_pmf`, summed in the log domain.
+pub fn beta_binomial_tail(k: usize, n: usize, q: f64, rho: f64) -> f64 {
+    if k == 0 {
+        return 1.0;
+    }
+    if k > n {
+        return 0.0;
+    }
+    let logf = beta_binomial_ln_pmf(n, q, rho);
     let top = logf[k..].iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let sum: f64 = logf[k..].iter().map(|&l| (l - top).exp()).sum();
     (top + sum.ln()).exp().min(1.0)

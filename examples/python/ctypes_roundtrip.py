@@ -35,6 +35,7 @@ class SmParams(C.Structure):
         ("method", C.c_int32),
         ("cho_strength", C.c_double),
         ("cho_bins", C.c_size_t),
+        ("check_bits", C.c_size_t),
     ]
 
 
@@ -46,6 +47,18 @@ class SmEmbedReport(C.Structure):
         ("iterations", C.c_size_t),
         ("min_margin", C.c_double),
         ("converged", C.c_uint8),
+    ]
+
+
+class SmDetection(C.Structure):
+    _fields_ = [
+        ("verdict", C.c_int),  # enum SmVerdict: 0 not found, 1 found
+        ("check", C.c_int32),  # 1 matches, 0 does not, -1 raw mode
+        ("score", C.c_double),
+        ("p_score", C.c_double),
+        ("p_false", C.c_double),
+        ("min_margin", C.c_double),
+        ("payload_bits", C.c_size_t),
     ]
 
 
@@ -80,6 +93,9 @@ def load_library(path):
     lib.sm_detect.restype = C.c_int
     lib.sm_detect.argtypes = mesh + [u8_p, C.c_size_t, C.POINTER(SmParams), C.c_size_t, u8_p,
                                      dbl_p, dbl_p]
+    lib.sm_detect_verdict.restype = C.c_int
+    lib.sm_detect_verdict.argtypes = mesh + [u8_p, C.c_size_t, C.POINTER(SmParams), C.c_size_t,
+                                             u8_p, dbl_p, C.POINTER(SmDetection)]
     lib.sm_volume_moments.restype = C.c_int
     lib.sm_volume_moments.argtypes = mesh + [C.POINTER(SmMoments)]
     return lib
@@ -155,6 +171,14 @@ def main():
                              params.bits, bits, ratios, C.byref(margin)), "sm_detect")
     errors = sum(a != b for a, b in zip(bits, payload))
     print(f"detected: {errors} bit errors of {params.bits} (min margin {margin.value:.3f})")
+
+    # Is it this key's watermark? The verdict, with the false-alarm probability.
+    verdict = SmDetection()
+    check(lib, lib.sm_detect_verdict(marked, nv, stride, idx, nt, key_buf, len(key),
+                                     C.byref(params), params.bits, bits, None,
+                                     C.byref(verdict)), "sm_detect_verdict")
+    print(f"verdict: {'found' if verdict.verdict == 1 else 'not found'} "
+          f"(score {verdict.score:.3f}, p_false {verdict.p_false:.3e})")
 
     # A bad call reports a status and leaves the output alone.
     sentinel = (C.c_uint8 * params.bits)(*([7] * params.bits))

@@ -24,7 +24,7 @@ Key = Union[bytes, bytearray, memoryview, str]
 METHODS: Dict[str, int] = {"spectral": 0, "cho-mean": 1, "cho-var": 2}
 _METHOD_NAMES = {v: k for k, v in METHODS.items()}
 _SIZE_FIELDS = ("patches", "layers", "bits", "max_iterations", "min_patch_vertices",
-                "segment_smoothing", "cho_bins")
+                "segment_smoothing", "cho_bins", "check_bits")
 _FLOAT_FIELDS = ("strength", "threshold", "high_band", "alpha", "min_piece_fraction",
                  "cho_strength")
 PARAM_NAMES = tuple(name for name, _ in _lib.SmParams._fields_)
@@ -63,28 +63,41 @@ class EmbedResult:
 
 @dataclass(frozen=True, eq=False)
 class Detection:
-    """Result of blind detection.
+    """Result of blind detection, with the verdict of ``sm_detect_verdict``.
 
     Attributes:
-        bits: the payload read, one ``np.uint8`` (0 or 1) per bit.
+        bits: the payload read, one ``np.uint8`` (0 or 1) per bit (without the check bits).
         payload: the bits as hex (4 per digit, most significant first; the last digit padded
             with zeros), as printed by ``spectralmark detect``.
-        ratios: per bit the patch's λ1/λ3 (the soft value), ``float64``.
+        ratios: per carried bit (payload, then check bits) the patch's λ1/λ3 (the soft value),
+            ``float64``.
         min_margin: the smallest max(ratio/T, T/ratio): how close the weakest bit is to
             flipping (>= 1).
-        embedded_like: how many bits sit where embedding puts them (the CLI's rough verdict).
+        verdict: ``"found"`` (this key's watermark) or ``"not found"``.
+        score: fraction of the carriers whose ratio sits near K, where embedding puts a 1
+            (about 0.5 for a watermark, near 0 for most unmarked meshes).
+        p_score: modelled probability that an unmarked mesh scores at least ``score``.
+        p_false: probability that a mesh without this key's watermark is reported found
+            (2^-check_bits with check bits, ``p_score`` in raw mode); 1 when not found.
+        check: whether the check value matches, ``None`` in raw mode (``check_bits=0``).
+        check_bits: the check bits read after the payload, ``np.uint8``.
     """
 
     bits: np.ndarray
     payload: str
     ratios: np.ndarray
     min_margin: float
-    embedded_like: int
+    verdict: str
+    score: float
+    p_score: float
+    p_false: float
+    check: Optional[bool]
+    check_bits: np.ndarray
 
     @property
     def found(self) -> bool:
-        """The CLI's verdict: at least 3/4 of the bits look embedded (uncalibrated)."""
-        return self.embedded_like * 4 >= len(self.bits) * 3
+        """This key's watermark: the calibrated verdict of the library."""
+        return self.verdict == "found"
 
     @property
     def payload_bytes(self) -> bytes:
@@ -309,7 +322,7 @@ def embed_with_report(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: 
     v = _vertices(vertices)
     f = _faces(faces)
     bits = payload_bits(payload)
-    p = _params(params, bits=bits.size)
+    p = _params(params, bits=bits.size + _size("check_bits", params.get("check_bits", 0)))
     kbuf, klen = _key_buffer(key)
     n, stride, item = v.shape[0], _row_stride(v), v.itemsize
 
@@ -348,15 +361,18 @@ def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
             already so).
         key: secret key, ``bytes`` or ``str`` (UTF-8). Detection needs the same key.
         payload: the bits to embed: ``bytes`` (8 bits per byte, MSB first), a hex ``str``
-            (4 bits per digit, MSB first) or a sequence of 0/1. Its length sets ``bits``
-            unless ``bits`` is given (then they must agree, else :class:`PayloadLengthError`).
+            (4 bits per digit, MSB first) or a sequence of 0/1. Its length plus
+            ``check_bits`` sets ``bits`` unless ``bits`` is given (then they must agree, else
+            :class:`PayloadLengthError`).
         out: optional array to write the result into (e.g. ``vertices`` itself, for in-place
             embedding into an interleaved buffer: only the 3 coordinates are written).
         **params: ``SmParams`` fields (see :func:`default_params`): ``patches``, ``layers``,
             ``bits``, ``strength``, ``threshold``, ``high_band``, ``alpha``,
             ``max_iterations``, ``min_patch_vertices``, ``min_piece_fraction``,
             ``segment_smoothing``, ``method`` (``"spectral"``, ``"cho-mean"``, ``"cho-var"``),
-            ``cho_strength``, ``cho_bins``. Detection needs the same values.
+            ``cho_strength``, ``cho_bins``, ``check_bits`` (c check bits after the payload:
+            detection then tells this key's mark from any other with false-alarm probability
+            2^-c). Detection needs the same values.
 
     Returns:
         The watermarked positions, same dtype and shape as the (converted) input; for a
@@ -376,10 +392,12 @@ def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
 
 def detect(vertices: ArrayLike, faces: ArrayLike, key: Key, bits: int = 64,
            **params: Any) -> Detection:
-    """Reads ``bits`` bits blindly (without the original) from a possibly edited copy.
+    """Reads ``bits`` bits blindly (without the original) from a possibly edited copy, and
+    judges whether they are this key's watermark (``sm_detect_verdict``).
 
-    Arguments as in :func:`embed`; ``bits`` and ``**params`` must equal the embedding's.
-    Raises the same exceptions. The GIL is released during the call.
+    Arguments as in :func:`embed`; ``bits`` and ``**params`` must equal the embedding's. With
+    ``check_bits=c`` the carried bits are ``bits`` = payload + c and ``Detection.bits`` is the
+    payload. Raises the same exceptions. The GIL is released during the call.
     """
     lib = _lib.load()
     v = _vertices(vertices)
@@ -389,25 +407,16 @@ def detect(vertices: ArrayLike, faces: ArrayLike, key: Key, bits: int = 64,
     count = p.bits
     out_bits = np.zeros(max(count, 1), dtype=np.uint8)
     ratios = np.zeros(max(count, 1), dtype=np.float64)
-    margin = C.c_double(math.nan)
-    fn = lib.sm_detect_f32 if v.dtype == np.float32 else lib.sm_detect
+    d = _lib.SmDetection()
+    fn = lib.sm_detect_verdict_f32 if v.dtype == np.float32 else lib.sm_detect_verdict
     _check(fn(v.ctypes.data, v.shape[0], _row_stride(v), f.ctypes.data, f.shape[0],
               C.addressof(kbuf), klen, C.byref(p), count, out_bits.ctypes.data,
-              ratios.ctypes.data, C.byref(margin)))
+              ratios.ctypes.data, C.byref(d)))
     out_bits, ratios = out_bits[:count], ratios[:count]
-    return Detection(out_bits, bits_to_hex(out_bits), ratios, margin.value,
-                     _embedded_like(ratios, p))
-
-
-def _embedded_like(ratios: np.ndarray, p: _lib.SmParams) -> int:
-    """Bits whose ratio sits where embedding puts them (mirrors the CLI)."""
-    if p.method in (METHODS["cho-mean"], METHODS["cho-var"]):
-        r = np.maximum(ratios, 1.0 / ratios)
-        return int(np.count_nonzero(r >= 1.0 + p.cho_strength / 2.0))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        near_one = ratios < math.sqrt(p.threshold)
-        near_k = np.abs(np.log(ratios / p.strength)) < math.log(math.sqrt(p.strength / p.threshold))
-    return int(np.count_nonzero(near_one | near_k))
+    n = d.payload_bits
+    return Detection(out_bits[:n], bits_to_hex(out_bits[:n]), ratios, d.min_margin,
+                     "found" if d.verdict == 1 else "not found", d.score, d.p_score, d.p_false,
+                     None if d.check < 0 else bool(d.check), out_bits[n:])
 
 
 def volume_moments(vertices: ArrayLike, faces: ArrayLike) -> Moments:

@@ -41,6 +41,7 @@ class SmParams(C.Structure):
         ("method", C.c_int32),
         ("cho_strength", C.c_double),
         ("cho_bins", C.c_size_t),
+        ("check_bits", C.c_size_t),
     ]
 
 
@@ -52,6 +53,18 @@ class SmEmbedReport(C.Structure):
         ("iterations", C.c_size_t),
         ("min_margin", C.c_double),
         ("converged", C.c_uint8),
+    ]
+
+
+class SmDetection(C.Structure):
+    _fields_ = [
+        ("verdict", C.c_int),  # enum SmVerdict: 0 not found, 1 found
+        ("check", C.c_int32),  # 1 matches, 0 does not, -1 raw mode
+        ("score", C.c_double),
+        ("p_score", C.c_double),
+        ("p_false", C.c_double),
+        ("min_margin", C.c_double),
+        ("payload_bits", C.c_size_t),
     ]
 
 
@@ -112,6 +125,11 @@ def _declare(lib: C.CDLL) -> None:
         f = getattr(lib, name)
         f.restype = C.c_int
         f.argtypes = _MESH + [_u8p, C.c_size_t, C.POINTER(SmParams), C.c_size_t, _u8p, _vp, _vp]
+    for name in ("sm_detect_verdict", "sm_detect_verdict_f32"):
+        f = getattr(lib, name)
+        f.restype = C.c_int
+        f.argtypes = _MESH + [_u8p, C.c_size_t, C.POINTER(SmParams), C.c_size_t, _u8p, _vp,
+                              C.POINTER(SmDetection)]
     for name in ("sm_volume_moments", "sm_volume_moments_f32"):
         f = getattr(lib, name)
         f.restype = C.c_int

@@ -114,6 +114,8 @@ struct Sample {
     /// Carrier patches whose ratio sits where embedding puts a 0, and a 1; the score model is
     /// about `verdict::score_count`, k1.
     k0: usize,
+    k1: usize,
+    /// The score count, `verdict::score_of_counts`.
     k: usize,
     bits: usize,
     /// Bit c-1: the read bits pass a c-bit check (last c bits = check value of the others).
@@ -148,7 +150,7 @@ fn passes(bits: &[bool], c: usize) -> bool {
 
 fn sample(mesh: &str, state: &str, key: usize, d: &spectralmark::Detection) -> Sample {
     let p = Params::default();
-    let (k0, k) = verdict::counts(&d.ratios, &p);
+    let (k0, k1) = verdict::counts(&d.ratios, &p);
     let checks = (1..=8)
         .filter(|&c| passes(&d.bits, c))
         .fold(0u32, |a, c| a | 1 << (c - 1));
@@ -157,7 +159,8 @@ fn sample(mesh: &str, state: &str, key: usize, d: &spectralmark::Detection) -> S
         state: state.to_string(),
         key,
         k0,
-        k,
+        k1,
+        k: verdict::score_of_counts((k0, k1)),
         bits: d.bits.len(),
         checks,
         check16: passes(&d.bits, 16),
@@ -181,7 +184,8 @@ pub fn from_samples(path: &str, out: &str, keys: usize) -> Result<(), String> {
             state: f[1].to_string(),
             key: num(2)?,
             k0: num(3)?,
-            k: num(4)?,
+            k1: num(4)?,
+            k: verdict::score_of_counts((num(3)?, num(4)?)),
             bits: num(5)?,
             checks: u32::from_str_radix(&f[6].chars().rev().collect::<String>(), 2)
                 .map_err(|_| bad())?,
@@ -213,11 +217,6 @@ pub fn run(opts: &Options, load: &dyn Fn(&str) -> Result<Solid, String>) -> Resu
         .collect();
     let key_refs: Vec<&[u8]> = keys.iter().map(|k| k.as_slice()).collect();
     let owner = b"the owner's key";
-    let raw = Params::default();
-    let checked = Params {
-        check_bits: 16,
-        ..raw
-    };
     let mut samples = Vec::new();
     let mut notes = Vec::new();
     for (name, (p, t)) in &solids {
@@ -225,19 +224,37 @@ pub fn run(opts: &Options, load: &dyn Fn(&str) -> Result<Solid, String>) -> Resu
         if !opts.quiet {
             eprintln!("calibrate: {name}: {} unmarked detections", keys.len());
         }
-        match spectralmark::detect_many(&mesh, &key_refs, &raw) {
-            Ok(ds) => {
-                for (i, d) in ds.iter().enumerate() {
-                    samples.push(sample(name, "unmarked", i, d));
+        // The paper's M = 64, or as many bits (a multiple of 8) as every α level can carry.
+        let mut raw = Params::default();
+        let ds = loop {
+            match spectralmark::detect_many(&mesh, &key_refs, &raw) {
+                Ok(ds) => break Some(ds),
+                Err(spectralmark::Error::Capacity { available, .. }) if available >= 24 => {
+                    raw.bits = available / 8 * 8;
+                    notes.push(format!(
+                        "{name}: M = {} (capacity {available} at some α)",
+                        raw.bits
+                    ));
+                }
+                Err(e) => {
+                    notes.push(format!("{name}: unmarked detection refused: {e}"));
+                    break None;
                 }
             }
-            Err(e) => {
-                notes.push(format!("{name}: unmarked detection refused: {e}"));
-                continue;
-            }
+        };
+        let Some(ds) = ds else { continue };
+        for (i, d) in ds.iter().enumerate() {
+            samples.push(sample(name, "unmarked", i, d));
         }
+        let checked = Params {
+            check_bits: 16,
+            ..raw
+        };
         if !opts.quiet {
-            eprintln!("calibrate: {name}: embedding with the owner's key, 48 + 16 check bits");
+            eprintln!(
+                "calibrate: {name}: embedding with the owner's key, {} + 16 check bits",
+                checked.payload_bits()
+            );
         }
         let payload: Vec<bool> = (0..checked.payload_bits())
             .map(|i| (i * 37 + name.len()) % 5 < 2)
@@ -254,7 +271,10 @@ pub fn run(opts: &Options, load: &dyn Fn(&str) -> Result<Solid, String>) -> Resu
         let mut s = sample(name, "own-key", 0, &own);
         s.payload_exact = own.payload() == &payload[..];
         if own.verdict != Verdict::Found {
-            notes.push(format!("{name}: the owner's key is not found ({own:?})"));
+            notes.push(format!(
+                "{name}: the owner's key is not found (score {:.3}, p_score {:.3e}, check {:?})",
+                own.score, own.p_score, own.check
+            ));
         }
         samples.push(s);
         if !opts.quiet {
@@ -291,7 +311,7 @@ fn write_csv(dir: &str, samples: &[Sample]) -> Result<(), String> {
             x.state,
             x.key,
             x.k0,
-            x.k,
+            x.k1,
             x.bits,
             x.check16 as u8,
             x.payload_exact as u8,
@@ -303,16 +323,31 @@ fn write_csv(dir: &str, samples: &[Sample]) -> Result<(), String> {
     std::fs::write(format!("{dir}/samples.csv"), s).map_err(|e| e.to_string())
 }
 
-/// Method-of-moments beta-binomial fit of counts out of n: mean q and overdispersion ρ from
-/// Var = n q (1-q) (1 + (n-1) ρ).
-fn fit(ks: &[usize], n: usize) -> (f64, f64) {
-    let len = ks.len().max(1) as f64;
-    let mean = ks.iter().sum::<usize>() as f64 / len;
-    let var = ks.iter().map(|&k| (k as f64 - mean).powi(2)).sum::<f64>() / len;
-    let q = mean / n as f64;
-    let nf = n as f64;
-    let rho = ((var / (nf * q * (1.0 - q)) - 1.0) / (nf - 1.0)).clamp(0.0, 1.0);
-    (q, rho)
+/// Maximum-likelihood beta-binomial fit of counts (k out of n, n may vary) on a grid: q
+/// log-spaced in [1e-4, 0.5], ρ in [0, 0.95].
+fn fit(samples: &[(usize, usize)]) -> (f64, f64) {
+    let mut ns: Vec<usize> = samples.iter().map(|s| s.1).collect();
+    ns.sort_unstable();
+    ns.dedup();
+    let mut best = (f64::NEG_INFINITY, 0.0, 0.0);
+    for i in 0..=160 {
+        let q = 1e-4 * (0.5f64 / 1e-4).powf(i as f64 / 160.0);
+        for j in 0..=95 {
+            let rho = j as f64 / 100.0;
+            let pmfs: Vec<(usize, Vec<f64>)> = ns
+                .iter()
+                .map(|&n| (n, verdict::beta_binomial_ln_pmf(n, q, rho)))
+                .collect();
+            let ll: f64 = samples
+                .iter()
+                .map(|&(k, n)| pmfs.iter().find(|p| p.0 == n).expect("every n").1[k])
+                .sum();
+            if ll > best.0 {
+                best = (ll, q, rho);
+            }
+        }
+    }
+    (best.1, best.2)
 }
 
 fn write_summary(
@@ -326,12 +361,12 @@ fn write_summary(
     let own: Vec<&Sample> = samples.iter().filter(|s| s.state == "own-key").collect();
     let n = unmarked.first().map_or(64, |s| s.bits);
     let ks: Vec<usize> = unmarked.iter().map(|s| s.k).collect();
-    let (q, rho) = fit(&ks, n);
+    let (q, rho) = fit(&unmarked.iter().map(|s| (s.k, s.bits)).collect::<Vec<_>>());
     let mut s = format!(
         "# Calibration of the verdict\n\nWritten by `spectralmark calibrate` (paper preset, M = {n}, {keys} keys per mesh; α quantised to {} levels, so {keys} keys cost that many analyses per mesh).\n\n",
         8
     );
-    s += "## Score of unmarked meshes\n\nScore k1 (`verdict::score_count`): carrier patches (of M) whose λ1/λ3 sits where embedding puts a 1 (near K); k0: near 1, where embedding puts a 0 (for information).\n\n| mesh | detections | mean k0 | mean k1 | min k1 | max k1 |\n|---|---|---|---|---|---|\n";
+    s += "## Score of unmarked meshes\n\nScore k0 (`verdict::score_count`): carrier patches (of M) whose λ1/λ3 sits where embedding puts a 0 (within √T of 1); k1: near K, where embedding puts a 1 (for information: common on unmarked meshes, hence not the score).\n\n| mesh | M | detections | mean k0 (the score) | min k0 | max k0 | mean k1 |\n|---|---|---|---|---|---|---|\n";
     let mut meshes: Vec<&str> = Vec::new();
     for x in samples {
         if !meshes.contains(&x.mesh.as_str()) {
@@ -347,39 +382,47 @@ fn write_summary(
         if v.is_empty() {
             continue;
         }
-        let k0 = unmarked
+        let k1 = unmarked
             .iter()
             .filter(|s| s.mesh == *m)
-            .map(|s| s.k0)
+            .map(|s| s.k1)
             .sum::<usize>();
+        let bits = unmarked.iter().find(|s| s.mesh == *m).map_or(0, |s| s.bits);
         let _ = writeln!(
             s,
-            "| {m} | {} | {:.2} | {:.2} | {} | {} |",
+            "| {m} | {bits} | {} | {:.2} | {} | {} | {:.2} |",
             v.len(),
-            k0 as f64 / v.len() as f64,
             v.iter().sum::<usize>() as f64 / v.len() as f64,
             v.iter().min().unwrap(),
-            v.iter().max().unwrap()
+            v.iter().max().unwrap(),
+            k1 as f64 / v.len() as f64
         );
     }
     let _ = write!(
         s,
-        "\nBeta-binomial fit over all {} unmarked detections (method of moments): q = {q:.4}, ρ = {rho:.4}. Library constants: q = {}, ρ = {}.\n\n",
+        "\nBeta-binomial fit over all {} unmarked detections (maximum likelihood on a grid): q = {q:.5}, ρ = {rho:.2}. Library constants: q = {}, ρ = {}.\n\n",
         ks.len(),
         verdict::UNMARKED_RATE,
         verdict::UNMARKED_OVERDISPERSION
     );
-    s += "## False-alarm rate of the score: P(k1 >= x) on unmarked meshes\n\n| x | events | empirical | model (library constants) | ratio model/empirical |\n|---|---|---|---|---|\n";
+    s += "## False-alarm rate of the score: P(k0 >= x) on unmarked meshes\n\n| x | events | empirical | model (library constants) | ratio model/empirical |\n|---|---|---|---|---|\n";
     let mut curve = Vec::new();
     for x in 0..=n {
         let events = ks.iter().filter(|&&k| k >= x).count();
         let emp = events as f64 / ks.len().max(1) as f64;
-        let model = verdict::beta_binomial_tail(
-            x,
-            n,
-            verdict::UNMARKED_RATE,
-            verdict::UNMARKED_OVERDISPERSION,
-        );
+        // The samples' M may differ (small meshes): the model is the mixture of their tails.
+        let model = unmarked
+            .iter()
+            .map(|s| {
+                verdict::beta_binomial_tail(
+                    x,
+                    s.bits,
+                    verdict::UNMARKED_RATE,
+                    verdict::UNMARKED_OVERDISPERSION,
+                )
+            })
+            .sum::<f64>()
+            / unmarked.len().max(1) as f64;
         curve.push((x, events, emp, model));
         if events > 0 || model > 1e-12 {
             let _ = writeln!(
@@ -424,7 +467,7 @@ fn write_summary(
             wrong.len()
         );
     }
-    s += "\n## Acceptance counts\n\n| mesh | unmarked found (raw) | unmarked found (16-bit check) | own key found (16-bit check, payload exact) | wrong keys found (raw) | wrong keys found (16-bit check) | wrong keys: mean k1 |\n|---|---|---|---|---|---|---|\n";
+    s += "\n## Acceptance counts\n\n| mesh | unmarked found (raw) | unmarked found (16-bit check) | own key found (16-bit check, payload exact) | wrong keys found (raw) | wrong keys found (16-bit check) | wrong keys: mean k0 |\n|---|---|---|---|---|---|---|\n";
     for m in &meshes {
         let u: Vec<&&Sample> = unmarked.iter().filter(|s| s.mesh == *m).collect();
         let w: Vec<&&Sample> = wrong.iter().filter(|s| s.mesh == *m).collect();
@@ -533,8 +576,8 @@ fn polyline(
 fn plot_score(dir: &str, curve: &[(usize, usize, f64, f64)], n: usize) -> Result<(), String> {
     let mut svg = svg_frame(
         "false-alarm rate of the score, unmarked meshes",
-        "score k1 (carriers near K, of M)",
-        "P(k1 >= x)",
+        "score k0 (carriers near 1, of M)",
+        "P(k0 >= x)",
     );
     let lo = -12;
     let py = log_axis(&mut svg, lo);
