@@ -99,3 +99,64 @@ fn embed_then_detect_keeps_the_file_and_reads_the_payload() {
     assert!(!missing.exists());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn detect_says_found_with_p_false_or_no_watermark_and_exits_accordingly() {
+    let dir = std::env::temp_dir().join(format!("sm-cli-verdict-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let src = common::shared_mesh_path("spot.obj");
+    let marked = dir.join("marked.obj");
+    let fast = ["--patches", "24", "--check", "8"];
+    let st = bin()
+        .args(["embed", src.to_str().unwrap(), marked.to_str().unwrap()])
+        .args(["--key", "right", "--payload", "a5"])
+        .args(fast)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let detect = |path: &std::path::Path, key: &str, json: bool| {
+        let mut c = bin();
+        c.args([
+            "detect",
+            path.to_str().unwrap(),
+            "--key",
+            key,
+            "--bits",
+            "8",
+        ])
+        .args(fast);
+        if json {
+            c.arg("--json");
+        }
+        c.output().unwrap()
+    };
+    // 8 payload bits + 8 check bits: found with p_false = 2^-8, the payload read back.
+    let own = detect(&marked, "right", false);
+    let text = String::from_utf8_lossy(&own.stdout);
+    assert_eq!(own.status.code(), Some(0), "{text}");
+    assert!(
+        text.starts_with("watermark found (p_false = 3.906e-3)"),
+        "{text}"
+    );
+    assert!(text.contains("payload a5") && text.contains("check value matches (8 bits)"));
+    let json = String::from_utf8_lossy(&detect(&marked, "right", true).stdout).into_owned();
+    for field in [
+        "\"verdict\":\"found\"",
+        "\"found\":true",
+        "\"p_false\":0.00390625",
+        "\"check\":true",
+        "\"check_bits\":8",
+        "\"payload\":\"a5\"",
+    ] {
+        assert!(json.contains(field), "{field} in {json}");
+    }
+    // Another key, and the unmarked original: "no watermark found", exit 5.
+    for (path, key) in [(&marked, "wrong"), (&src, "right")] {
+        let o = detect(path, key, false);
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert_eq!(o.status.code(), Some(5), "{text}");
+        assert!(text.starts_with("no watermark found"), "{text}");
+        let json = String::from_utf8_lossy(&detect(path, key, true).stdout).into_owned();
+        assert!(json.contains("\"verdict\":\"not found\"") && json.contains("\"p_false\":1.0"));
+    }
+}

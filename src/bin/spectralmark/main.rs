@@ -417,7 +417,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             if json {
                 let ratios: Vec<String> = d.ratios.iter().map(|r| format!("{r:?}")).collect();
                 let mut s = format!(
-                    "{{\"verdict\":\"{}\",\"found\":{found},\"p_false\":{:?},\"score\":{:?},\"p_score\":{:?},\"check\":{check},\"check_bits\":{},\"payload\":\"{hex}\",\"bits\":{},\"near_zero\":{k0},\"near_one\":{k1},\"ratios\":[{}],\"min_margin\":{:?}",
+                    "{{\"verdict\":\"{}\",\"found\":{found},\"p_false\":{:?},\"score\":{:?},\"p_score\":{:?},\"check\":{check},\"check_bits\":{},\"payload\":\"{hex}\",\"bits\":{},\"carriers_near_1\":{k0},\"carriers_near_k\":{k1},\"ratios\":[{}],\"min_margin\":{:?}",
                     if found { "found" } else { "not found" },
                     d.p_false,
                     d.score,
@@ -457,7 +457,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     );
                 }
                 println!(
-                    "score {:.3}: {k1} of {n} carriers near K, {k0} near 1 (an unmarked mesh scores this high with p = {:.3e})",
+                    "score {:.3}: {k0} of {n} carriers near ratio 1 where embedding puts a 0, {k1} near K (an unmarked mesh scores this high with p = {:.3e})",
                     d.score, d.p_score
                 );
                 println!("{why}");
