@@ -55,6 +55,9 @@ struct Run {
     /// (attack label, family, strength, bit errors) with "none" first; errors None when the
     /// attacked mesh could not be analysed at all (counts as BER 0.5).
     rows: Vec<(String, &'static str, f64, Option<usize>)>,
+    /// Per row: the verdict with the embedding key (found) and the score with its modelled
+    /// false-alarm probability; None when the attacked mesh could not be analysed.
+    verdicts: Vec<Option<(bool, f64, f64)>>,
     bits: usize,
 }
 
@@ -111,7 +114,15 @@ pub fn run(
                     .map_err(|e| e.to_string())?;
                 let detect_s = t1.elapsed().as_secs_f64();
                 let errors = |b: &[bool]| b.iter().zip(&payload).filter(|(x, y)| x != y).count();
+                let judged = |d: &spectralmark::Detection| {
+                    (
+                        d.verdict == spectralmark::Verdict::Found,
+                        d.score,
+                        d.p_false.min(d.p_score),
+                    )
+                };
                 let mut rows = vec![("none".to_string(), "none", 0.0, Some(errors(&own.bits)))];
+                let mut verdicts = vec![Some(judged(&own))];
                 for (i, attack) in attacks.iter().enumerate() {
                     if !opts.quiet {
                         eprintln!(
@@ -121,10 +132,11 @@ pub fn run(
                     }
                     let (q, u) =
                         attack.apply(&out.positions, &t, splitmix(seed ^ (i as u64) << 32));
-                    let e = Mesh::new(&q, &u)
+                    let d = Mesh::new(&q, &u)
                         .ok()
-                        .and_then(|m| spectralmark::detect(&m, key.as_bytes(), &params).ok())
-                        .map(|d| errors(&d.bits));
+                        .and_then(|m| spectralmark::detect(&m, key.as_bytes(), &params).ok());
+                    let e = d.as_ref().map(|d| errors(&d.bits));
+                    verdicts.push(d.as_ref().map(judged));
                     rows.push((attack.to_string(), attack.family(), attack.strength(), e));
                 }
                 runs.push(Run {
@@ -136,6 +148,7 @@ pub fn run(
                     embed_s,
                     detect_s,
                     rows,
+                    verdicts,
                     bits: params.bits,
                 });
             }
@@ -163,9 +176,14 @@ fn write_json(dir: &str, runs: &[Run]) -> Result<(), String> {
         let rows: Vec<String> = r
             .rows
             .iter()
-            .map(|(label, fam, st, e)| {
+            .zip(&r.verdicts)
+            .map(|((label, fam, st, e), v)| {
                 let errors = e.map_or("null".to_string(), |e| e.to_string());
-                format!("{{\"attack\":{label:?},\"family\":{fam:?},\"strength\":{st:?},\"bit_errors\":{errors},\"ber\":{:?}}}", ber(*e, r.bits))
+                let verdict = v.map_or(
+                    "\"found\":null,\"score\":null,\"p_score\":null".to_string(),
+                    |(f, sc, p)| format!("\"found\":{f},\"score\":{sc:?},\"p_score\":{p:?}"),
+                );
+                format!("{{\"attack\":{label:?},\"family\":{fam:?},\"strength\":{st:?},\"bit_errors\":{errors},\"ber\":{:?},{verdict}}}", ber(*e, r.bits))
             })
             .collect();
         let _ = write!(
@@ -273,7 +291,35 @@ fn write_markdown(dir: &str, runs: &[Run], methods: &[Method]) -> Result<(), Str
             s += "\n";
         }
     }
-    s += "\nPlots: `plot-<mesh>-<family>.svg` (correlation against attack strength, one line per method).\n";
+    for mesh in meshes(runs) {
+        let _ = write!(
+            s,
+            "\n## Verdict on {mesh}: found with the embedding key / runs (mean score; BER 0 runs not found)\n\nScore: fraction of carriers near ratio 1 (`verdict::score_count`), about 0.5 for an intact mark; found when an unmarked mesh would score as high with p <= 1e-4. Raw mode (no check bits): Cho methods are never found.\n\n"
+        );
+        s += &table_header("attack", methods);
+        let first = runs.iter().find(|r| r.mesh == mesh).expect("mesh has runs");
+        for (row, (label, ..)) in first.rows.iter().enumerate() {
+            let _ = write!(s, "| {label} |");
+            for &m in methods {
+                let sel: Vec<&Run> = runs
+                    .iter()
+                    .filter(|r| r.mesh == mesh && r.method == m)
+                    .collect();
+                let found = sel
+                    .iter()
+                    .filter(|r| r.verdicts[row].is_some_and(|v| v.0))
+                    .count();
+                let missed = sel
+                    .iter()
+                    .filter(|r| r.rows[row].3 == Some(0) && !r.verdicts[row].is_some_and(|v| v.0))
+                    .count();
+                let score = mean(sel.iter().filter_map(|r| r.verdicts[row].map(|v| v.1)));
+                let _ = write!(s, " {found}/{} ({score:.2}; {missed}) |", sel.len());
+            }
+            s += "\n";
+        }
+    }
+    s += "\nPlots: `plot-<mesh>-<family>.svg` (correlation against attack strength, one line per method; dashed: the detection score).\n";
     std::fs::write(format!("{dir}/results.md"), s).map_err(|e| e.to_string())
 }
 
@@ -331,7 +377,7 @@ fn write_plots(dir: &str, runs: &[Run], methods: &[Method]) -> Result<(), String
             }
             let _ = writeln!(
                 svg,
-                "<text x=\"14\" y=\"{}\" transform=\"rotate(-90 14 {})\" text-anchor=\"middle\">correlation</text>",
+                "<text x=\"14\" y=\"{}\" transform=\"rotate(-90 14 {})\" text-anchor=\"middle\">correlation (dashed: score)</text>",
                 h / 2.0,
                 h / 2.0
             );
@@ -353,6 +399,23 @@ fn write_plots(dir: &str, runs: &[Run], methods: &[Method]) -> Result<(), String
                     svg,
                     "<polyline fill=\"none\" stroke=\"{col}\" stroke-width=\"2\" points=\"{}\"/>",
                     pts.join(" ")
+                );
+                let scores: Vec<String> = rows
+                    .iter()
+                    .zip(&xs)
+                    .map(|(&i, &x)| {
+                        let sc = mean(
+                            runs.iter()
+                                .filter(|r| r.mesh == mesh && r.method == meth)
+                                .map(|r| r.verdicts[i].map_or(0.0, |v| v.1)),
+                        );
+                        format!("{:.1},{:.1}", px(x), py(sc))
+                    })
+                    .collect();
+                let _ = writeln!(
+                    svg,
+                    "<polyline fill=\"none\" stroke=\"{col}\" stroke-width=\"1.5\" stroke-dasharray=\"5 3\" points=\"{}\"/>",
+                    scores.join(" ")
                 );
                 let _ = writeln!(
                     svg,
