@@ -194,3 +194,18 @@ def test_library_lookup():
         assert path == Path(os.environ["SPECTRALMARK_LIB"])
     elif os.environ.get("SM_EXPECT_BUNDLED"):  # set by .ci/python-tests.sh: the wheel's copy
         assert path.parent == Path(sm.__file__).resolve().parent
+
+
+def test_check_bits_verdict(spot):
+    v, f = spot
+    out = sm.embed(v, f, b"right", "a5", check_bits=8, **FAST)  # M = 8 + 8 bits
+    d = sm.detect(out, f, b"right", bits=16, check_bits=8, **FAST)
+    assert d.found and d.verdict == "found" and d.check is True
+    assert d.payload == "a5" and d.bits.shape == (8,) and d.check_bits.shape == (8,)
+    assert d.p_false == 2.0 ** -8 and d.p_score <= 1e-4 and d.ratios.shape == (16,)
+    w = sm.detect(out, f, b"wrong", bits=16, check_bits=8, **FAST)
+    assert not w.found and w.check is False and w.p_false == 1.0
+    u = sm.detect(v, f, b"right", bits=16, check_bits=8, **FAST)
+    assert u.verdict == "not found"
+    with pytest.raises(sm.InvalidParameterError):
+        sm.detect(out, f, b"right", bits=16, check_bits=16, **FAST)
