@@ -611,23 +611,27 @@ void test_inplace() {
     CHECK(bits == payload);
 }
 
-// "Is this my watermark?": sm_detect_verdict with a 16-bit check value on the paper preset.
+// "Is this my watermark?": sm_detect_verdict with an 8-bit check value (the CLI test's case:
+// spot, 24 patches, payload a5 + 8 check bits, key "right").
 void test_verdict() {
     const Buffers spot = buffers_of(load("spot.obj"));
-    SmParams p = paper_params();
-    p.check_bits = 16;
-    std::vector<uint8_t> payload = random_bits(p.bits - p.check_bits, 9);
+    SmParams p = small_params();
+    p.check_bits = 8;
+    const char right[] = "right";
+    const uint8_t* key = (const uint8_t*)right;
+    const size_t key_len = sizeof right - 1;
+    std::vector<uint8_t> payload = {1, 0, 1, 0, 0, 1, 0, 1};
     std::vector<double> out(spot.pos.size());
-    CHECK_STATUS(sm_embed(spot.pos.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), (const uint8_t*)kKey,
-                          kKeyLen, payload.data(), payload.size(), &p, out.data(), nullptr),
+    CHECK_STATUS(sm_embed(spot.pos.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), key,
+                          key_len, payload.data(), payload.size(), &p, out.data(), nullptr),
                  SM_OK);
     std::vector<uint8_t> bits(p.bits, 0xFF);
     SmDetection d;
-    CHECK_STATUS(sm_detect_verdict(out.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), (const uint8_t*)kKey,
-                                   kKeyLen, &p, bits.size(), bits.data(), nullptr, &d),
+    CHECK_STATUS(sm_detect_verdict(out.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), key,
+                                   key_len, &p, bits.size(), bits.data(), nullptr, &d),
                  SM_OK);
-    CHECK(d.verdict == SM_VERDICT_FOUND && d.check == 1 && d.payload_bits == 48);
-    CHECK(d.p_false == std::ldexp(1.0, -16) && d.p_score <= 1e-4 && d.min_margin > 1.0);
+    CHECK(d.verdict == SM_VERDICT_FOUND && d.check == 1 && d.payload_bits == 8);
+    CHECK(d.p_false == std::ldexp(1.0, -8) && d.p_score <= 1e-4 && d.min_margin > 1.0);
     CHECK(std::equal(payload.begin(), payload.end(), bits.begin()));
     std::printf("  own key: found, score %.3f, p_score %.3g, p_false %.3g\n", d.score, d.p_score, d.p_false);
     const char other[] = "another key";
@@ -638,16 +642,16 @@ void test_verdict() {
     CHECK(w.verdict == SM_VERDICT_NOT_FOUND && w.check == 0 && w.p_false == 1.0);
     // The result is required; on error nothing is written.
     std::vector<uint8_t> sentinel(p.bits, 7);
-    CHECK_STATUS(sm_detect_verdict(out.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), (const uint8_t*)kKey,
-                                   kKeyLen, &p, sentinel.size(), sentinel.data(), nullptr, nullptr),
+    CHECK_STATUS(sm_detect_verdict(out.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), key,
+                                   key_len, &p, sentinel.size(), sentinel.data(), nullptr, nullptr),
                  SM_ERR_NULL_POINTER);
     CHECK(sentinel == std::vector<uint8_t>(p.bits, 7));
     // Check bits that leave no payload are refused.
     SmParams bad = p;
     bad.check_bits = p.bits;
     SmDetection untouched = w;
-    CHECK_STATUS(sm_detect_verdict(out.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), (const uint8_t*)kKey,
-                                   kKeyLen, &bad, sentinel.size(), sentinel.data(), nullptr, &untouched),
+    CHECK_STATUS(sm_detect_verdict(out.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), key,
+                                   key_len, &bad, sentinel.size(), sentinel.data(), nullptr, &untouched),
                  SM_ERR_INVALID_PARAMETER);
     CHECK(std::memcmp(&untouched, &w, sizeof w) == 0 && sentinel == std::vector<uint8_t>(p.bits, 7));
 }
