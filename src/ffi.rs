@@ -684,7 +684,8 @@ unsafe fn detect_impl<T: Coord>(
 /// - `params`: NULL for `sm_params_default`; must equal the embedding parameters;
 /// - `bit_count`: the length, in elements, of `out_bits` and of `out_ratios`; at least
 ///   `params->bits`. Exactly `params->bits` elements are written, the rest are left alone;
-/// - `out_bits`: receives one byte per bit, 0 or 1;
+/// - `out_bits`: receives one byte per bit, 0 or 1 (with `params->check_bits` > 0: the
+///   payload, then the check bits; `sm_detect_verdict` also checks them);
 /// - `out_ratios`: optional (may be NULL), receives per bit the patch's λ1/λ3, the soft
 ///   value: the bit is 1 when it exceeds `params->threshold` (before descrambling by key);
 /// - `out_min_margin`: optional (may be NULL), receives the smallest max(ratio/T, T/ratio)
