@@ -31,6 +31,7 @@ mod mesh;
 mod params;
 pub mod segment;
 mod spectral;
+pub mod verdict;
 pub mod watermark;
 mod zolotarev;
 
@@ -39,8 +40,9 @@ pub use error::{Error, Result};
 pub use mesh::{MAX_TRIANGLES, MAX_VERTICES, Mesh, Topology};
 pub use params::{DEFAULT_MEMORY_BUDGET, Method, Params};
 pub use segment::{Patch, Segmentation};
+pub use verdict::Verdict;
 pub use watermark::{
-    Analysis, Detection, EmbedReport, Embedding, analyse, detect, detect_auto, embed,
+    Analysis, Detection, EmbedReport, Embedding, analyse, detect, detect_auto, detect_many, embed,
 };
 
 /// Not part of the API: hooks for the benchmarks (benches/eigensolver.rs).

@@ -74,6 +74,10 @@ pub struct Params {
     /// rational one: see `check_spectral_budget`). A
     /// larger need gives `Error::MemoryBudget` instead of an allocation failure.
     pub memory_budget: usize,
+    /// c, bits of the M that carry a check value (the top c bits of a CRC-32 of the other
+    /// M - c, the payload): detection then tells this key's mark from any other with false-alarm
+    /// probability 2^-c (`verdict`). 0, the default, is raw mode: all M bits are payload.
+    pub check_bits: usize,
 }
 
 /// Defaults of the decoupled method (K, T, band, gain), chosen on the bunny alone (issue 6;
@@ -117,6 +121,7 @@ impl Default for Params {
             decoupled_high_band: DECOUPLED_DEFAULT.2,
             decoupled_gain: DECOUPLED_DEFAULT.3,
             memory_budget: DEFAULT_MEMORY_BUDGET,
+            check_bits: 0,
         }
     }
 }
@@ -221,7 +226,20 @@ impl Params {
         Ok(())
     }
 
+    /// Payload bits: M minus the check bits.
+    pub fn payload_bits(&self) -> usize {
+        self.bits.saturating_sub(self.check_bits)
+    }
+
     pub fn validate(&self) -> Result<()> {
+        if self.check_bits > crate::verdict::MAX_CHECK_BITS {
+            return Err(Error::InvalidParameter("check_bits must be at most 32"));
+        }
+        if self.check_bits > 0 && self.check_bits >= self.bits {
+            return Err(Error::InvalidParameter(
+                "check_bits must leave at least one payload bit (check_bits < bits)",
+            ));
+        }
         if let Some(c) = self.cho() {
             return c.validate();
         }
