@@ -75,7 +75,11 @@ fn check_bits_tell_the_owner_from_every_other_key() {
     // score like the owner. That is what the check value is for.
     let raw_score = wrong.iter().map(|d| d.score).fold(0.0f64, f64::max);
     println!("highest wrong-key score {raw_score:.3}");
-    assert!(raw_score >= 0.75 * own.score, "{raw_score} vs {}", own.score);
+    assert!(
+        raw_score >= 0.75 * own.score,
+        "{raw_score} vs {}",
+        own.score
+    );
     // The unmarked original: not found with any key.
     let unmarked = detect_many(&mesh, &refs, &params).unwrap();
     assert!(unmarked.iter().all(|d| d.verdict == Verdict::NotFound));

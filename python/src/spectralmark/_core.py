@@ -75,7 +75,7 @@ class Detection:
         min_margin: the smallest max(ratio/T, T/ratio): how close the weakest bit is to
             flipping (>= 1).
         verdict: ``"found"`` (this key's watermark) or ``"not found"``.
-        score: fraction of the carriers whose ratio sits near K, where embedding puts a 1
+        score: fraction of the carriers whose ratio sits near 1, where embedding puts a 0
             (about 0.5 for a watermark, near 0 for most unmarked meshes).
         p_score: modelled probability that an unmarked mesh scores at least ``score``.
         p_false: probability that a mesh without this key's watermark is reported found
