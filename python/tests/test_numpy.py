@@ -171,9 +171,12 @@ def test_gil_released_during_call(rocker):
     done = {}
 
     def work():
-        t0 = time.perf_counter()
-        done["out"] = sm.embed(v, f, b"gil", PAYLOAD, **FAST)
-        done["seconds"] = time.perf_counter() - t0
+        # Calls until 0.6 s have passed, so the check stays meaningful however fast one is.
+        start, done["seconds"] = time.perf_counter(), 0.0
+        while time.perf_counter() - start < 0.6:
+            t0 = time.perf_counter()
+            done["out"] = sm.embed(v, f, b"gil", PAYLOAD, **FAST)
+            done["seconds"] = max(done["seconds"], time.perf_counter() - t0)
 
     t = threading.Thread(target=work)
     ticks, last, worst = 0, time.perf_counter(), 0.0
@@ -184,8 +187,8 @@ def test_gil_released_during_call(rocker):
         ticks += 1
         time.sleep(0.001)
     t.join()
-    # with the GIL held the loop would stall for the whole call (seconds)
-    assert done["seconds"] > 0.2
+    # with the GIL held the loop would stall for a whole call (seconds, the longest one)
+    assert done["seconds"] > 0.02
     assert ticks > 50 and worst < done["seconds"] / 2, (ticks, worst, done["seconds"])
 
 
