@@ -5,6 +5,7 @@
 //!
 //!     cargo bench --bench large_meshes
 //!     SM_LARGE_STEPS=1,3 cargo bench --bench large_meshes
+//!     SM_LARGE_STEPS=3 SM_LARGE_PRESETS=auto cargo bench --bench large_meshes
 #[path = "../tests/common/mod.rs"]
 mod common;
 use spectralmark::eval::attacks::Attack;
@@ -63,10 +64,20 @@ fn main() {
         }
         let mesh = Mesh::new(&p, &t).unwrap();
         let payload = common::Rng(5).bits(64);
+        let presets = std::env::var("SM_LARGE_PRESETS").unwrap_or_else(|_| "paper,auto".into());
         for (preset, params) in [
             ("paper", Params::default()),
             ("auto", Params::auto(mesh.vertex_count(), 64)),
         ] {
+            if !presets.split(',').any(|p| p.trim() == preset) {
+                continue;
+            }
+            // The budget's bound counts the dense fallback for every patch (tens of GB at
+            // millions of vertices); the bench measures the real peak instead.
+            let params = Params {
+                memory_budget: usize::MAX,
+                ..params
+            };
             let (t0, c0) = (Instant::now(), cpu_seconds());
             let out = embed(&mesh, b"large", &payload, &params).unwrap();
             let (te, ce) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
