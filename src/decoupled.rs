@@ -9,11 +9,9 @@
 //! and the bit lives in the top of R's Dirichlet spectrum. Only interior vertices move, so H
 //! (and the ring, and every neighbour patch) stays put and the constraint on P_h R is exact.
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::mesh::Mesh;
-use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::linalg::evd::{self, ComputeEigenvectors};
-use faer::{Mat, Par};
+use faer::Mat;
 
 /// Everything of a patch's decoupled analysis that depends on connectivity only.
 #[derive(Debug, Clone)]
@@ -98,20 +96,7 @@ pub(crate) fn band(mesh: &Mesh, vertices: &[u32], high_band: f64) -> Result<Diri
     let (interior, boundary) = split(mesh, vertices);
     let n = interior.len();
     let (lii, lib) = blocks(mesh, vertices, &interior, &boundary);
-    let mut s = faer::diag::Diag::<f64>::zeros(n);
-    let mut u = Mat::<f64>::zeros(n, n);
-    let params = Default::default();
-    let req = evd::self_adjoint_evd_scratch::<f64>(n, ComputeEigenvectors::Yes, Par::Seq, params);
-    let mut buf = MemBuffer::new(req);
-    evd::self_adjoint_evd(
-        lii.as_ref(),
-        s.as_mut(),
-        Some(u.as_mut()),
-        Par::Seq,
-        MemStack::new(&mut buf),
-        params,
-    )
-    .map_err(|_| Error::EigenFailure)?;
+    let (s, u) = crate::spectral::dense_eigen(&lii)?;
     // L_II is positive definite on every interior component that touches the ring. A component
     // that does not (a closed part wholly inside the patch) has a zero eigenvalue: the
     // pseudo-inverse gives it no extension, and the patch-mean centring of `residual` keeps

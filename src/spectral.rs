@@ -133,18 +133,18 @@ pub(crate) fn band(mesh: &Mesh, vertices: &[u32], high_band: f64) -> Result<Band
     }
 }
 
-/// Eq. 11, sequential inside (patches run in parallel outside, and a fixed schedule keeps the
-/// result bit-identical whatever the thread count).
-pub(crate) fn dense_band(mesh: &Mesh, vertices: &[u32], high_band: f64) -> Result<Band> {
-    let n = vertices.len();
-    let l = laplacian(mesh, vertices);
+/// Eigenvalues (ascending) and orthonormal eigenvectors of a dense symmetric matrix, by faer,
+/// sequential inside (patches run in parallel outside, and a fixed schedule keeps the result
+/// bit-identical whatever the thread count).
+pub(crate) fn dense_eigen(m: &Mat<f64>) -> Result<(faer::diag::Diag<f64>, Mat<f64>)> {
+    let n = m.nrows();
     let mut s = faer::diag::Diag::<f64>::zeros(n);
     let mut u = Mat::<f64>::zeros(n, n);
     let params = Default::default();
     let req = evd::self_adjoint_evd_scratch::<f64>(n, ComputeEigenvectors::Yes, Par::Seq, params);
     let mut buf = MemBuffer::new(req);
     evd::self_adjoint_evd(
-        l.as_ref(),
+        m.as_ref(),
         s.as_mut(),
         Some(u.as_mut()),
         Par::Seq,
@@ -152,6 +152,13 @@ pub(crate) fn dense_band(mesh: &Mesh, vertices: &[u32], high_band: f64) -> Resul
         params,
     )
     .map_err(|_| Error::EigenFailure)?;
+    Ok((s, u))
+}
+
+/// Eq. 11 by the dense eigendecomposition.
+pub(crate) fn dense_band(mesh: &Mesh, vertices: &[u32], high_band: f64) -> Result<Band> {
+    let n = vertices.len();
+    let (_, u) = dense_eigen(&laplacian(mesh, vertices))?;
     let nl = low_count(n, high_band);
     // Eigenvalues come in ascending order: the first columns are the low frequencies.
     Ok(Band::Dense {
