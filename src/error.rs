@@ -53,6 +53,8 @@ pub enum Error {
         "the analysis would need about {needed} bytes of memory, more than the budget of {budget} bytes (Params::memory_budget); raise the budget or use more patches"
     )]
     MemoryBudget { needed: u64, budget: u64 },
+    #[error("cancelled by the progress callback")]
+    Cancelled,
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

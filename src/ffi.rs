@@ -65,6 +65,8 @@ pub enum SmStatus {
     /// The call would need more memory than `SmParams.memory_budget`; refused before the
     /// large allocations. A larger budget or more patches may work.
     SM_ERR_MEMORY_BUDGET = 18,
+    /// The progress callback returned 0: the call stopped early and wrote nothing.
+    SM_ERR_CANCELLED = 19,
 }
 
 /// Most vertices a mesh may have: 2^26 (beyond: SM_ERR_MESH_TOO_LARGE). Rust only: C has the
@@ -93,6 +95,7 @@ impl From<Error> for SmStatus {
             Error::Unstable { .. } => SM_ERR_UNSTABLE,
             Error::MeshTooLarge { .. } => SM_ERR_MESH_TOO_LARGE,
             Error::MemoryBudget { .. } => SM_ERR_MEMORY_BUDGET,
+            Error::Cancelled => SM_ERR_CANCELLED,
         }
     }
 }
@@ -1035,6 +1038,7 @@ pub extern "C" fn sm_status_message(status: c_int) -> *const c_char {
             16 => b"the watermark would not read back from the marked mesh\0",
             17 => b"the mesh has more than 2^26 vertices or 2^27 triangles\0",
             18 => b"the call would need more memory than params.memory_budget\0",
+            19 => b"cancelled by the progress callback\0",
             _ => b"unknown status\0",
         }
     })

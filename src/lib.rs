@@ -29,6 +29,7 @@ pub mod formats;
 mod key;
 mod mesh;
 mod params;
+pub mod progress;
 pub mod segment;
 mod spectral;
 pub mod verdict;
@@ -39,10 +40,12 @@ pub use align::{Frame, MomentBasis, VolumeMoments, frame, volume_moments};
 pub use error::{Error, Result};
 pub use mesh::{MAX_TRIANGLES, MAX_VERTICES, Mesh, Topology};
 pub use params::{DEFAULT_MEMORY_BUDGET, Method, Params};
+pub use progress::{Control, Progress, Stage};
 pub use segment::{Patch, Segmentation};
 pub use verdict::Verdict;
 pub use watermark::{
-    Analysis, Detection, EmbedReport, Embedding, analyse, detect, detect_auto, detect_many, embed,
+    Analysis, Detection, EmbedReport, Embedding, analyse, detect, detect_auto, detect_auto_with,
+    detect_many, detect_with, embed, embed_with,
 };
 
 /// Not part of the API: hooks for the benchmarks (benches/eigensolver.rs).

@@ -68,11 +68,13 @@ pub struct Params {
     /// vertices least (1).
     pub decoupled_gain: f64,
     /// Most bytes of memory a call may need (default `DEFAULT_MEMORY_BUDGET`, 8 GiB). The need
-    /// is estimated before allocating, as an upper bound whatever the thread count: the mesh
-    /// (`linear` bytes per vertex and triangle) plus, for the spectral method, the bound of each
-    /// carrier patch's spectrum (32 n² bytes on the dense path, about 128 n log2 n on the
-    /// rational one: see `check_spectral_budget`). A
-    /// larger need gives `Error::MemoryBudget` instead of an allocation failure.
+    /// is estimated before allocating, as an upper bound: the mesh (`linear` bytes per vertex
+    /// and triangle) plus, for the spectral methods, what the carrier patches' bands keep
+    /// (about 8 n · 0.3 n bytes for a dense band of n vertices, 64 n log2 n + 1 KiB n for a
+    /// rational one) and, once per worker thread, the largest transient peak of forming one
+    /// band (32 n² dense, 128 n log2 n + 4 KiB n rational): see `check_spectral_budget`. The
+    /// estimate grows with the thread count by those per-thread peaks only. A larger need
+    /// gives `Error::MemoryBudget` instead of an allocation failure.
     pub memory_budget: usize,
     /// c, bits of the M that carry a check value (the top c bits of a CRC-32 of the other
     /// M - c, the payload): detection then tells this key's mark from any other with false-alarm
@@ -157,15 +159,24 @@ impl Params {
     /// repeats = ⌊0.95 (N - κ) / M⌋ (the last patch of each layer is unusable; 5 % margin for
     /// patches too small or dropped), at least 1.
     pub fn auto_level(k: u32, bits: usize) -> Self {
+        Params {
+            bits,
+            ..Self::default()
+        }
+        .at_auto_level(k)
+    }
+
+    /// These parameters at ladder level k of the automatic preset: `patches`, `layers` and
+    /// `repeats` as in [`Params::auto_level`] for `self.bits`, everything else kept.
+    pub fn at_auto_level(&self, k: u32) -> Self {
         let patches = 70usize << k;
         let layers = 2usize << k;
-        let repeats = ((0.95 * (patches - layers) as f64) as usize / bits.max(1)).max(1);
+        let repeats = ((0.95 * (patches - layers) as f64) as usize / self.bits.max(1)).max(1);
         Params {
             patches,
             layers,
-            bits,
             repeats,
-            ..Self::default()
+            ..*self
         }
     }
 
@@ -203,19 +214,34 @@ impl Params {
     }
 
     /// `Error::MemoryBudget` when the mesh and the spectra of patches of `patch_sizes`
-    /// vertices exceed the budget: `spectral::memory_bound(n)` each (32 n² bytes for the dense
-    /// path: Laplacian, eigenvectors, scratch and the cached low band; about 128 n log2 n for
-    /// the sparse factors of the rational path), counted as if all were in memory at once.
+    /// vertices exceed the budget: what each patch's band keeps while the call lasts (all of
+    /// them at once: the carriers' bands are kept between rounds) plus, once per worker
+    /// thread, the largest peak of forming and applying one band (`spectral::memory_bound`).
     pub(crate) fn check_spectral_budget(
         &self,
         vertices: usize,
         triangles: usize,
         patch_sizes: impl Iterator<Item = usize>,
+        high_band: f64,
     ) -> Result<()> {
-        let spectra = patch_sizes.fold(0u64, |acc, n| {
-            acc.saturating_add(crate::spectral::memory_bound(n))
-        });
-        self.check_budget(crate::mesh::linear_memory(vertices, triangles).saturating_add(spectra))
+        let threads = rayon::current_num_threads().max(1);
+        let mut resident = 0u64;
+        let mut peaks: Vec<u64> = Vec::new();
+        for n in patch_sizes {
+            let (keep, peak) = crate::spectral::memory_bound(n, high_band);
+            resident = resident.saturating_add(keep);
+            peaks.push(peak);
+        }
+        peaks.sort_unstable_by(|a, b| b.cmp(a));
+        let transient = peaks
+            .iter()
+            .take(threads)
+            .fold(0u64, |acc, &p| acc.saturating_add(p));
+        self.check_budget(
+            crate::mesh::linear_memory(vertices, triangles)
+                .saturating_add(resident)
+                .saturating_add(transient),
+        )
     }
 
     fn check_budget(&self, needed: u64) -> Result<()> {

@@ -34,6 +34,11 @@ const DENSE_FALLBACK_MAX: usize = 6000;
 /// Accuracy of sign() in the rational projector.
 const SIGN_TOLERANCE: f64 = 1e-10;
 const MAX_POLES: usize = 48;
+/// A relative half-gap ℓ this wide needs at most about 38 poles for `SIGN_TOLERANCE`.
+const WIDE_GAP: f64 = 2e-6;
+/// How far (a fraction of the spectrum) the cut of a patch above `DENSE_FALLBACK_MAX`
+/// vertices may move to find a wide gap.
+const CUT_WINDOW: f64 = 1e-3;
 
 /// The high band of a patch's spectrum. It depends on connectivity only, never on positions,
 /// so it can be reused when a patch keeps its vertex set.
@@ -100,22 +105,32 @@ pub(crate) fn low_count(n: usize, high_band: f64) -> usize {
     (((1.0 - high_band) * n as f64).round() as usize).clamp(1, n.saturating_sub(3).max(1))
 }
 
-/// Upper bound of the bytes the band of an n-vertex patch needs while it is formed and used:
-/// 32 n² on the dense path (Laplacian, eigenvectors, scratch, the kept low band); on the
-/// rational path the sparse Cholesky factor of A² (measured about 105 entries a vertex at
-/// n = 11,000 on planar patches, growing like log n), A², A and the inertia factor, bounded
-/// by 128 n log2(n) + 4 KiB n. A patch whose gap cannot be certified falls back to dense up
-/// to `DENSE_FALLBACK_MAX` vertices, so that is included there.
-pub(crate) fn memory_bound(n: usize) -> u64 {
+/// Upper bounds of the bytes of the band of an n-vertex patch with the top `high_band` of
+/// its spectrum: (kept: what the cached band holds while the call lasts; peak: the transient
+/// extra of forming and applying it, on one thread at a time).
+/// Dense path: the kept low band, 8 n m bytes; peak 32 n² (Laplacian, eigenvectors,
+/// scratch). Rational path: kept A, A², the symbolic factor, the last V and P_h V, within
+/// 64 n log2 n + 1 KiB n; peak the numeric Cholesky factor of A² (measured about 96 entries a
+/// vertex at n = 30,000 on subdivided patches, growing like log n) and its workspace, within
+/// 128 n log2 n + 4 KiB n. A patch whose gap cannot be certified falls back to dense up to
+/// `DENSE_FALLBACK_MAX` vertices, so there both are counted.
+pub(crate) fn memory_bound(n: usize, high_band: f64) -> (u64, u64) {
     let n64 = n as u64;
-    let dense = n64.saturating_mul(n64).saturating_mul(32);
+    let m = low_count(n.max(1), high_band) as u64;
+    let dense = (
+        n64.saturating_mul(m).saturating_mul(8),
+        n64.saturating_mul(n64).saturating_mul(32),
+    );
     if n <= DENSE_MAX {
         return dense;
     }
     let log = (usize::BITS - n.leading_zeros()) as u64;
-    let rational = n64.saturating_mul(128 * log + 4096);
+    let rational = (
+        n64.saturating_mul(64 * log + 1024),
+        n64.saturating_mul(128 * log + 4096),
+    );
     if n <= DENSE_FALLBACK_MAX {
-        rational.max(dense)
+        (rational.0.max(dense.0), rational.1.max(dense.1))
     } else {
         rational
     }
@@ -310,13 +325,46 @@ impl RationalBand {
             })
             .collect();
         let mut inertia = Inertia::new(csc(n, &lower))?;
-        let Some((b1, a2)) = certify_gap(&mut inertia, m, n, top) else {
+        // The cut below eigenvalue m, or, for a patch too large for the dense fallback whose
+        // gap at m is too narrow (a near-degenerate pair straddling the cut: measured once in
+        // 64 patches of 30,000 vertices), the nearest cut within CUT_WINDOW of the spectrum
+        // whose gap is wide: "the top 70 %" then means 70 % ± 0.1 %, decided by the
+        // connectivity alone, so embedding and detection still agree.
+        let window = if n > DENSE_FALLBACK_MAX {
+            ((n as f64 * CUT_WINDOW) as usize).max(2)
+        } else {
+            0
+        };
+        let mut best: Option<(f64, f64, f64)> = None; // (ℓ, σ, half gap)
+        for j in 0..=2 * window {
+            let cut = if j % 2 == 1 {
+                m + j.div_ceil(2)
+            } else {
+                match m.checked_sub(j / 2) {
+                    Some(c) => c,
+                    None => continue,
+                }
+            };
+            if cut == 0 || cut + 3 > n {
+                continue;
+            }
+            let Some((b1, a2)) = certify_gap(&mut inertia, cut, n, top) else {
+                continue;
+            };
+            let sigma = (b1 + a2) / 2.0;
+            let half_gap = (a2 - b1) / 2.0;
+            let ell = half_gap / sigma.max(top - sigma);
+            if best.is_none_or(|b| ell > b.0) {
+                best = Some((ell, sigma, half_gap));
+            }
+            if ell >= WIDE_GAP {
+                break;
+            }
+        }
+        let Some((ell, sigma, half_gap)) = best else {
             return Ok(None);
         };
-        let sigma = (b1 + a2) / 2.0;
-        let half_gap = (a2 - b1) / 2.0;
         let s = sigma.max(top - sigma);
-        let ell = half_gap / s;
         if !(ell > 1e-9) {
             return Ok(None);
         }

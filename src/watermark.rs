@@ -12,6 +12,7 @@ use crate::error::{Error, Result};
 use crate::key::KeySchedule;
 use crate::mesh::Mesh;
 use crate::params::{Method, Params};
+use crate::progress::{Control, Stage};
 use crate::segment::{self, SegmentParams, Segmentation};
 use crate::spectral::{self, Band};
 use crate::verdict::{self, Verdict};
@@ -150,7 +151,14 @@ pub fn analyse(
     if key.is_empty() {
         return Err(Error::EmptyKey);
     }
-    analyse_with(mesh, positions, &KeySchedule::new(key), params)
+    analyse_with(
+        mesh,
+        positions,
+        &KeySchedule::new(key),
+        params,
+        &Control::default(),
+        0,
+    )
 }
 
 fn analyse_with(
@@ -158,9 +166,13 @@ fn analyse_with(
     positions: &[[f64; 3]],
     ks: &KeySchedule,
     params: &Params,
+    ctl: &Control,
+    round: usize,
 ) -> Result<Analysis> {
+    ctl.begin(Stage::Segment, round, 1)?;
     let (frame, segmentation) =
         segment_at(mesh, positions, params.alpha.unwrap_or(ks.alpha), params)?;
+    ctl.step()?;
     let (carriers, capacity) = carriers_of(&segmentation, ks, params)?;
     Ok(Analysis {
         frame,
@@ -243,32 +255,56 @@ fn measure(
     params: &Params,
     cache: &mut BandCache,
     round: Option<usize>,
+    ctl: &Control,
 ) -> Result<Vec<PatchMeasure>> {
     let patches = &an.segmentation.patches;
+    // Keep only the bands of this round's carriers: memory stays the mesh's plus the
+    // carriers' bands, however many rounds the embedding loop takes.
+    {
+        let current: std::collections::HashSet<&Vec<u32>> =
+            an.carriers.iter().map(|&c| &patches[c].vertices).collect();
+        cache.bands.retain(|k, _| current.contains(k));
+        cache.last.retain(|k, _| current.contains(k));
+    }
     let mut missing: Vec<&Vec<u32>> = an
         .carriers
         .iter()
         .map(|&c| &patches[c].vertices)
         .filter(|v| !cache.bands.contains_key(*v))
         .collect();
+    missing.sort_unstable();
     missing.dedup();
+    let (_, _, high_band) = params.bit_rule();
     params.check_spectral_budget(
         mesh.vertex_count(),
         mesh.triangle_count(),
         an.carriers.iter().map(|&c| patches[c].vertices.len()),
+        high_band,
     )?;
-    let (_, _, high_band) = params.bit_rule();
+    ctl.begin(
+        Stage::Patches,
+        round.unwrap_or(0),
+        missing.len() + an.carriers.len(),
+    )?;
     let fresh: Vec<Result<PatchBand>> = missing
         .par_iter()
-        .map(|v| match params.method {
-            // A patch too thin to have an interior cloud of full rank is read whole, as the
-            // paper does, with the decoupled bit rule. Deciding per patch (by connectivity)
-            // keeps the carriers and their order the paper's: an attack that thins a patch
-            // changes how that one bit is read, never which patch carries the others.
-            Method::Decoupled if decoupled::interior_count(mesh, v) >= decoupled::MIN_INTERIOR => {
-                decoupled::band(mesh, v, high_band).map(PatchBand::Decoupled)
-            }
-            _ => spectral::band(mesh, v, high_band).map(PatchBand::Paper),
+        .map(|v| {
+            ctl.check()?;
+            let band = match params.method {
+                // A patch too thin to have an interior cloud of full rank is read whole, as
+                // the paper does, with the decoupled bit rule. Deciding per patch (by
+                // connectivity) keeps the carriers and their order the paper's: an attack
+                // that thins a patch changes how that one bit is read, never which patch
+                // carries the others.
+                Method::Decoupled
+                    if decoupled::interior_count(mesh, v) >= decoupled::MIN_INTERIOR =>
+                {
+                    decoupled::band(mesh, v, high_band).map(PatchBand::Decoupled)
+                }
+                _ => spectral::band(mesh, v, high_band).map(PatchBand::Paper),
+            }?;
+            ctl.step()?;
+            Ok(band)
         })
         .collect();
     for (v, band) in missing.into_iter().zip(fresh) {
@@ -279,6 +315,7 @@ fn measure(
         .carriers
         .par_iter()
         .map(|&c| {
+            ctl.check()?;
             let verts = &patches[c].vertices;
             let (rows, high, v) = match &*shared.bands[verts] {
                 PatchBand::Paper(band) => {
@@ -318,6 +355,7 @@ fn measure(
                 Method::Decoupled => decoupled::soft_ratio(lambda),
                 _ => lambda[0] / lambda[2],
             };
+            ctl.step()?;
             Ok((
                 PatchMeasure {
                     rows,
@@ -408,6 +446,18 @@ fn apply(positions: &mut [[f64; 3]], m: &PatchMeasure, s: [f64; 3]) {
 /// With `params.check_bits` = c > 0 the payload has M - c bits and the check value of
 /// `verdict::check_value` fills the last c carriers.
 pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Result<Embedding> {
+    embed_with(mesh, key, payload, params, &Control::default())
+}
+
+/// [`embed`] with progress reports and cancellation through `ctl` (the output does not
+/// depend on it).
+pub fn embed_with(
+    mesh: &Mesh,
+    key: &[u8],
+    payload: &[bool],
+    params: &Params,
+    ctl: &Control,
+) -> Result<Embedding> {
     params.validate()?;
     if payload.len() != params.payload_bits() {
         return Err(Error::PayloadLength {
@@ -432,9 +482,9 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
     let mut best: Option<(f64, Vec<[f64; 3]>, Vec<f64>, usize)> = None;
     let mut capacity = 0;
     for round in 0..=params.max_iterations {
-        let an = analyse_with(mesh, &current, &ks, params)?;
+        let an = analyse_with(mesh, &current, &ks, params, ctl, round)?;
         capacity = an.capacity;
-        let measures = measure(mesh, &current, &an, params, &mut cache, Some(round))?;
+        let measures = measure(mesh, &current, &an, params, &mut cache, Some(round), ctl)?;
         let sets: Vec<Vec<u32>> = an
             .carriers
             .iter()
@@ -500,19 +550,30 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Resu
 /// Blind detection (section 5.2): reads `params.bits` bits with `key`, without the original,
 /// by `params.method`, and judges whether they are this key's watermark (`verdict::judge`).
 pub fn detect(mesh: &Mesh, key: &[u8], params: &Params) -> Result<Detection> {
+    detect_with(mesh, key, params, &Control::default())
+}
+
+/// [`detect`] with progress reports and cancellation through `ctl`.
+pub fn detect_with(mesh: &Mesh, key: &[u8], params: &Params, ctl: &Control) -> Result<Detection> {
     params.check_mesh_budget(mesh.vertex_count(), mesh.triangle_count())?;
     if let Some(cho) = params.cho() {
         params.validate()?;
+        ctl.check()?;
         return Ok(crate::cho::detect(mesh, key, &cho)?.judge(params));
     }
-    detect_patches(mesh, key, params).map(|(d, _)| d)
+    detect_patches(mesh, key, params, ctl).map(|(d, _)| d)
 }
 
 /// [`detect`] for the spectral method, with the ratio of every carrier patch.
-fn detect_patches(mesh: &Mesh, key: &[u8], params: &Params) -> Result<(Detection, Vec<f64>)> {
+fn detect_patches(
+    mesh: &Mesh,
+    key: &[u8],
+    params: &Params,
+    ctl: &Control,
+) -> Result<(Detection, Vec<f64>)> {
     check_common(mesh, key, params)?;
     let ks = KeySchedule::new(key);
-    let an = analyse_with(mesh, mesh.positions(), &ks, params)?;
+    let an = analyse_with(mesh, mesh.positions(), &ks, params, ctl, 0)?;
     let measures = measure(
         mesh,
         mesh.positions(),
@@ -520,6 +581,7 @@ fn detect_patches(mesh: &Mesh, key: &[u8], params: &Params) -> Result<(Detection
         params,
         &mut BandCache::default(),
         None,
+        ctl,
     )?;
     let patch_ratios: Vec<f64> = measures.iter().map(PatchMeasure::ratio).collect();
     Ok((read(&ks, &patch_ratios, an.capacity, params), patch_ratios))
@@ -588,6 +650,22 @@ fn level_z(patch_ratios: &[f64], repeats: usize) -> f64 {
 /// when no level shows that structure the suspect's own level is read. Returns the detection
 /// and the parameters it used.
 pub fn detect_auto(mesh: &Mesh, key: &[u8], bits: usize) -> Result<(Detection, Params)> {
+    let base = Params {
+        bits,
+        ..Params::default()
+    };
+    detect_auto_with(mesh, key, &base, &Control::default())
+}
+
+/// [`detect_auto`] with the caller's parameters (`bits`, `check_bits`, `memory_budget`, the
+/// bit rule; the ladder sets `patches`, `layers` and `repeats`: [`Params::at_auto_level`]) and
+/// progress reports (each names the ladder level it reads) and cancellation through `ctl`.
+pub fn detect_auto_with(
+    mesh: &Mesh,
+    key: &[u8],
+    base: &Params,
+    ctl: &Control,
+) -> Result<(Detection, Params)> {
     let k = Params::auto_level_for(mesh.vertex_count());
     let mut levels = vec![k, k + 1];
     if k > 0 {
@@ -596,8 +674,12 @@ pub fn detect_auto(mesh: &Mesh, key: &[u8], bits: usize) -> Result<(Detection, P
     let mut own: Option<Result<(Detection, Params)>> = None;
     let mut best: Option<(f64, Detection, Params)> = None;
     for level in levels {
-        let params = Params::auto_level(level, bits);
-        let res = detect_patches(mesh, key, &params);
+        let params = base.at_auto_level(level);
+        ctl.set_level(level);
+        let res = detect_patches(mesh, key, &params, ctl);
+        if matches!(res, Err(Error::Cancelled)) {
+            return Err(Error::Cancelled);
+        }
         if let Ok((d, patch_ratios)) = &res {
             let z = level_z(patch_ratios, params.repeats);
             if z >= ACCEPT_LEVEL_Z && best.as_ref().is_none_or(|b| z > b.0) {
@@ -654,7 +736,15 @@ pub fn detect_many(mesh: &Mesh, keys: &[&[u8]], params: &Params) -> Result<Vec<D
             carriers: usable.clone(),
             capacity: usable.len(),
         };
-        let measures = measure(mesh, mesh.positions(), &all, params, &mut cache, None)?;
+        let measures = measure(
+            mesh,
+            mesh.positions(),
+            &all,
+            params,
+            &mut cache,
+            None,
+            &Control::default(),
+        )?;
         let mut ratios = vec![None; all.segmentation.patches.len()];
         for (&i, m) in usable.iter().zip(&measures) {
             ratios[i] = Some(m.ratio());
@@ -724,9 +814,18 @@ mod tests {
             ..Params::default()
         };
         let ks = KeySchedule::new(b"identity");
-        let an = analyse_with(&mesh, &p, &ks, &params).unwrap();
+        let an = analyse_with(&mesh, &p, &ks, &params, &Control::default(), 0).unwrap();
         let mut cache = BandCache::default();
-        let measures = measure(&mesh, &p, &an, &params, &mut cache, None).unwrap();
+        let measures = measure(
+            &mesh,
+            &p,
+            &an,
+            &params,
+            &mut cache,
+            None,
+            &Control::default(),
+        )
+        .unwrap();
         let scale = p
             .iter()
             .flat_map(|v| v.iter())
@@ -756,7 +855,16 @@ mod tests {
             let k = if i % 2 == 0 { params.strength } else { 1.0 };
             apply(&mut moved, m, paper_scales(m, k));
         }
-        let again = measure(&mesh, &moved, &an, &params, &mut cache, None).unwrap();
+        let again = measure(
+            &mesh,
+            &moved,
+            &an,
+            &params,
+            &mut cache,
+            None,
+            &Control::default(),
+        )
+        .unwrap();
         for (i, m) in again.iter().enumerate() {
             let want = if i % 2 == 0 { params.strength } else { 1.0 };
             assert!(
@@ -778,9 +886,18 @@ mod tests {
             ..Params::default()
         };
         let ks = KeySchedule::new(b"decoupled");
-        let an = analyse_with(&mesh, &p, &ks, &params).unwrap();
+        let an = analyse_with(&mesh, &p, &ks, &params, &Control::default(), 0).unwrap();
         let mut cache = BandCache::default();
-        let measures = measure(&mesh, &p, &an, &params, &mut cache, None).unwrap();
+        let measures = measure(
+            &mesh,
+            &p,
+            &an,
+            &params,
+            &mut cache,
+            None,
+            &Control::default(),
+        )
+        .unwrap();
         let k = params.decoupled_strength;
         let mut moved = p.clone();
         for (i, m) in measures.iter().enumerate() {
@@ -788,7 +905,16 @@ mod tests {
             apply(&mut moved, m, s);
         }
         // Same patches: ρ is exactly K for a 1 and 1 for a 0, and λ1/λ3 = K for both.
-        let again = measure(&mesh, &moved, &an, &params, &mut cache, None).unwrap();
+        let again = measure(
+            &mesh,
+            &moved,
+            &an,
+            &params,
+            &mut cache,
+            None,
+            &Control::default(),
+        )
+        .unwrap();
         for (i, m) in again.iter().enumerate() {
             let want = if i % 2 == 0 { k } else { 1.0 };
             assert!(
