@@ -656,6 +656,121 @@ void test_verdict() {
     CHECK(std::memcmp(&untouched, &w, sizeof w) == 0 && sentinel == std::vector<uint8_t>(p.bits, 7));
 }
 
+// Progress callback and cancellation, sm_params_auto and sm_detect_auto (spot, 24 patches).
+struct ProgressLog {
+    std::vector<SmProgress> reports;
+    size_t stop_after = SIZE_MAX;  // return 0 at this report
+    std::thread::id caller;
+    int concurrent = 0, max_concurrent = 0;
+};
+
+extern "C" int log_progress(void* user, const SmProgress* p) {
+    ProgressLog* log = static_cast<ProgressLog*>(user);
+    log->max_concurrent = std::max(log->max_concurrent, ++log->concurrent);
+    log->reports.push_back(*p);
+    const bool go_on = log->reports.size() <= log->stop_after;
+    --log->concurrent;
+    return go_on ? 1 : 0;
+}
+
+void test_progress() {
+    const Buffers spot = buffers_of(load("spot.obj"));
+    const char k[] = "progress";
+    const uint8_t* key = (const uint8_t*)k;
+    const size_t key_len = sizeof k - 1;
+    SmParams p = small_params();
+    std::vector<uint8_t> payload(p.bits);
+    for (size_t i = 0; i < payload.size(); ++i) payload[i] = (i * 7 + 3) % 5 < 2;
+    std::vector<double> plain(spot.pos.size()), heard(spot.pos.size());
+    CHECK_STATUS(sm_embed(spot.pos.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), key, key_len,
+                          payload.data(), payload.size(), &p, plain.data(), nullptr),
+                 SM_OK);
+    ProgressLog log;
+    SmParams q = p;
+    q.progress = log_progress;
+    q.progress_user_data = &log;
+    CHECK_STATUS(sm_embed(spot.pos.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), key, key_len,
+                          payload.data(), payload.size(), &q, heard.data(), nullptr),
+                 SM_OK);
+    // Listening changes nothing; reports are serialised, ordered within a stage, complete.
+    CHECK(heard == plain);
+    CHECK(log.max_concurrent == 1);
+    CHECK(!log.reports.empty() && log.reports.front().stage == SM_STAGE_SEGMENT);
+    size_t patch_stages = 0;
+    for (size_t i = 0; i < log.reports.size(); ++i) {
+        const SmProgress& r = log.reports[i];
+        CHECK(r.done <= r.total && r.level == 0);
+        if (r.done == 0) {
+            if (r.stage == SM_STAGE_PATCHES) ++patch_stages;
+        } else {
+            CHECK(i > 0 && log.reports[i - 1].stage == r.stage && log.reports[i - 1].done + 1 == r.done);
+        }
+    }
+    CHECK(patch_stages >= 2);  // at least two rounds of the embedding loop
+    CHECK(log.reports.back().stage == SM_STAGE_PATCHES && log.reports.back().done == log.reports.back().total);
+    std::printf("  embed: %zu reports over %zu rounds\n", log.reports.size(), patch_stages);
+    // Cancel at the 5th report: SM_ERR_CANCELLED, no report after it, output untouched.
+    ProgressLog stop;
+    stop.stop_after = 4;
+    q.progress_user_data = &stop;
+    std::vector<double> untouched(spot.pos.size(), 42.0);
+    CHECK_STATUS(sm_embed(spot.pos.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), key, key_len,
+                          payload.data(), payload.size(), &q, untouched.data(), nullptr),
+                 SM_ERR_CANCELLED);
+    CHECK(stop.reports.size() == 5);
+    CHECK(std::all_of(untouched.begin(), untouched.end(), [](double x) { return x == 42.0; }));
+    std::vector<uint8_t> bits(p.bits, 9);
+    ProgressLog stop_detect;
+    stop_detect.stop_after = 0;
+    q.progress_user_data = &stop_detect;
+    CHECK_STATUS(sm_detect(plain.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), key, key_len, &q,
+                           bits.size(), bits.data(), nullptr, nullptr),
+                 SM_ERR_CANCELLED);
+    CHECK(bits == std::vector<uint8_t>(p.bits, 9));
+    CHECK(std::strcmp(sm_status_message(SM_ERR_CANCELLED), "cancelled by the progress callback") == 0);
+
+    // The automatic preset: the paper's below ~50,000 vertices, more patches per bit above.
+    SmParams a;
+    CHECK_STATUS(sm_params_auto(spot.nv(), 64, &a), SM_OK);
+    CHECK(a.patches == 70 && a.layers == 2 && a.repeats == 1 && a.bits == 64);
+    CHECK_STATUS(sm_params_auto(140000, 64, &a), SM_OK);
+    CHECK(a.patches == 280 && a.layers == 8 && a.repeats == 4 && a.progress == nullptr);
+    CHECK_STATUS(sm_params_auto(140000, 0, &a), SM_ERR_INVALID_PARAMETER);
+    CHECK_STATUS(sm_params_auto(140000, 64, nullptr), SM_ERR_NULL_POINTER);
+    // sm_detect_auto reads spot's own level (0) with the base's bits and check bits, and
+    // reports the parameters it used; the base's patches do not matter.
+    SmParams base;
+    CHECK_STATUS(sm_params_auto(spot.nv(), 8, &base), SM_OK);
+    base.check_bits = 4;
+    std::vector<uint8_t> pay4 = {1, 0, 0, 1};
+    std::vector<double> marked(spot.pos.size());
+    CHECK_STATUS(sm_embed(spot.pos.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), key, key_len,
+                          pay4.data(), pay4.size(), &base, marked.data(), nullptr),
+                 SM_OK);
+    SmParams probe = base;
+    probe.patches = 12345;
+    ProgressLog levels;
+    probe.progress = log_progress;
+    probe.progress_user_data = &levels;
+    std::vector<uint8_t> got(8, 9);
+    SmDetection d;
+    SmParams used;
+    CHECK_STATUS(sm_detect_auto(marked.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), key, key_len, &probe,
+                                got.size(), got.data(), nullptr, &d, &used),
+                 SM_OK);
+    CHECK(std::equal(pay4.begin(), pay4.end(), got.begin()));
+    CHECK(d.check == 1 && d.payload_bits == 4);
+    CHECK(used.patches == 70 && used.layers == 2 && used.bits == 8 && used.check_bits == 4 && used.repeats == 1);
+    bool level1 = false;
+    for (const SmProgress& r : levels.reports) level1 |= r.level == 1;
+    CHECK(level1);  // the next level up was read too
+    // Cho methods have no ladder.
+    probe.method = SM_METHOD_CHO_MEAN;
+    CHECK_STATUS(sm_detect_auto(marked.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), key, key_len, &probe,
+                                got.size(), got.data(), nullptr, &d, nullptr),
+                 SM_ERR_INVALID_PARAMETER);
+}
+
 // ---------------------------------------------------------------------------------------
 // Bad inputs: the status, and output buffers untouched.
 
@@ -937,6 +1052,7 @@ int main(int argc, char** argv) {
     else if (t == "threads") test_threads();
     else if (t == "inplace") test_inplace();
     else if (t == "verdict") test_verdict();
+    else if (t == "progress") test_progress();
     else if (t.rfind("moments:", 0) == 0) test_moments(t.substr(8));
     else if (t.rfind("roundtrip_attacks:", 0) == 0) test_roundtrip(t.substr(18), true);
     else if (t.rfind("roundtrip:", 0) == 0) test_roundtrip(t.substr(10), false);

@@ -98,6 +98,10 @@ typedef enum SmStatus {
      * large allocations. A larger budget or more patches may work.
      */
     SM_ERR_MEMORY_BUDGET = 18,
+    /**
+     * The progress callback returned 0: the call stopped early and wrote nothing.
+     */
+    SM_ERR_CANCELLED = 19,
 } SmStatus;
 
 /**
@@ -154,6 +158,31 @@ typedef enum SmMethod {
      */
     SM_METHOD_DECOUPLED = 3,
 } SmMethod;
+
+/**
+ * One progress report: `done` of `total` units of `stage`.
+ */
+typedef struct SmProgress {
+    /**
+     * An `SmStage` value.
+     */
+    int32_t stage;
+    /**
+     * Round of the closed embedding loop (0 for detection).
+     */
+    uint32_t round;
+    /**
+     * Ladder level of the automatic preset that `sm_detect_auto` is reading (0 otherwise).
+     */
+    uint32_t level;
+    uint64_t done;
+    uint64_t total;
+} SmProgress;
+
+/**
+ * The progress callback of `SmParams.progress`: return nonzero to continue, 0 to cancel.
+ */
+typedef int (*SmProgressFn)(void *user_data, const struct SmProgress *progress);
 
 /**
  * Parameters of the method, shared by embedding and detection: both must use the same
@@ -242,9 +271,11 @@ typedef struct SmParams {
     double decoupled_gain;
     /**
      * Most bytes of memory a call may need, estimated before allocating as an upper bound
-     * whatever the thread count (default 8 GiB): 320 bytes per vertex and 256 per triangle,
-     * plus 32 n^2 for each carrier patch of n vertices (spectral method). Beyond it the call
-     * returns SM_ERR_MEMORY_BUDGET instead of exhausting memory.
+     * (default 8 GiB): 320 bytes per vertex and 256 per triangle, plus what the carrier
+     * patches' spectra keep (about 2.4 n^2 bytes for a patch of n <= 300 vertices, within
+     * 64 n log2 n + 1 KiB n above) and, once per worker thread, the largest transient of
+     * forming one (32 n^2 dense, 128 n log2 n + 4 KiB n above 300 vertices). Beyond it the
+     * call returns SM_ERR_MEMORY_BUDGET instead of exhausting memory.
      */
     size_t memory_budget;
     /**
@@ -254,6 +285,25 @@ typedef struct SmParams {
      * probability 2^-c. The payload given to `sm_embed` then has bits - c bits.
      */
     size_t check_bits;
+    /**
+     * Patches per payload bit, 1..=4096 (default 1, the paper; `sm_params_auto` sets more
+     * for large meshes): the key spreads each bit over this many patches and detection
+     * combines their soft ratios (geometric mean). Needs bits * repeats usable patches.
+     */
+    size_t repeats;
+    /**
+     * Optional (may be NULL): called with progress reports during long calls. Return
+     * nonzero to continue, 0 to cancel: the call then returns SM_ERR_CANCELLED and writes
+     * nothing. Calls are serialised (never two at once) but may come from the library's
+     * worker threads, not only the calling thread; the callback must not throw or unwind
+     * (C++ exceptions across it are undefined behaviour). Not a parameter of the method:
+     * embedding and detection may use different callbacks.
+     */
+    SmProgressFn progress;
+    /**
+     * Passed unchanged as the first argument of `progress`.
+     */
+    void *progress_user_data;
 } SmParams;
 
 /**
@@ -369,6 +419,17 @@ extern "C" {
  * Thread safe.
  */
 enum SmStatus sm_params_default(struct SmParams *out);
+
+/**
+ * Fills `*out` with the automatic preset for a mesh of `vertex_count` vertices and `bits`
+ * carried bits (beyond the paper): patches of about 500 vertices on the ladder
+ * N = 70 * 2^k, κ = 2^(k+1), every bit spread over `repeats` = floor(0.95 (N - κ) / bits)
+ * patches; up to about 50,000 vertices this is the paper's preset. Other fields as in
+ * `sm_params_default`. Detect with `sm_detect_auto`, which finds the level from the
+ * suspect. Returns SM_OK, SM_ERR_NULL_POINTER if `out` is NULL, or SM_ERR_INVALID_PARAMETER
+ * if `bits` is 0. Thread safe.
+ */
+enum SmStatus sm_params_auto(size_t vertex_count, size_t bits, struct SmParams *out);
 
 /**
  * Embeds a payload into a triangle mesh with double-precision positions.
@@ -525,6 +586,54 @@ enum SmStatus sm_detect_verdict_f32(const float *vertex_positions,
                                     uint8_t *out_bits,
                                     double *out_ratios,
                                     struct SmDetection *out_detection);
+
+/**
+ * Blind detection with the automatic preset (`sm_params_auto`) and a verdict, without
+ * knowing the embedding's ladder level: the suspect's vertex count gives a level, which
+ * simplification or subdivision changes, so the levels next to it are read too and the one
+ * whose patches agree within each bit wins (else the suspect's own level is read).
+ *
+ * - mesh arguments, `key`, `bit_count`, `out_bits`, `out_ratios` and `out_detection` as in
+ *   `sm_detect_verdict`;
+ * - `params`: NULL for the defaults, or the base whose `bits`, `check_bits`,
+ *   `memory_budget`, method and progress callback are used (`patches`, `layers` and
+ *   `repeats` come from the ladder);
+ * - `out_used`: optional (may be NULL), receives the parameters of the level read.
+ *
+ * Returns the statuses of `sm_detect_verdict`, and SM_ERR_INVALID_PARAMETER for a Cho
+ * method (no ladder). On failure nothing is written. Thread safe; no memory is retained.
+ */
+enum SmStatus sm_detect_auto(const double *vertex_positions,
+                             size_t vertex_count,
+                             size_t vertex_positions_stride,
+                             const uint32_t *indices,
+                             size_t triangle_count,
+                             const uint8_t *key,
+                             size_t key_length,
+                             const struct SmParams *params,
+                             size_t bit_count,
+                             uint8_t *out_bits,
+                             double *out_ratios,
+                             struct SmDetection *out_detection,
+                             struct SmParams *out_used);
+
+/**
+ * `sm_detect_auto` for single-precision positions (x, y, z as `float`, stride >= 12
+ * bytes). Same arguments, statuses and guarantees.
+ */
+enum SmStatus sm_detect_auto_f32(const float *vertex_positions,
+                                 size_t vertex_count,
+                                 size_t vertex_positions_stride,
+                                 const uint32_t *indices,
+                                 size_t triangle_count,
+                                 const uint8_t *key,
+                                 size_t key_length,
+                                 const struct SmParams *params,
+                                 size_t bit_count,
+                                 uint8_t *out_bits,
+                                 double *out_ratios,
+                                 struct SmDetection *out_detection,
+                                 struct SmParams *out_used);
 
 /**
  * Volume moments and aligned frame of a triangle mesh with double-precision positions (mesh

@@ -13,8 +13,8 @@
 //! - there is no global mutable state: every function may be called from any number of
 //!   threads at once, provided the output buffers of concurrent calls do not overlap.
 
-use crate::{Error, Mesh, Method, MomentBasis, Params, Verdict};
-use std::ffi::{c_char, c_int};
+use crate::{Control, Error, Mesh, Method, MomentBasis, Params, Progress, Stage, Verdict};
+use std::ffi::{c_char, c_int, c_void};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
 /// Result of every `sm_` call. `SM_OK` is 0; every other value is a failure, after which no
@@ -103,7 +103,7 @@ impl From<Error> for SmStatus {
 /// Parameters of the method, shared by embedding and detection: both must use the same
 /// values. Obtain the paper's preset from `sm_params_default`, then change fields.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 pub struct SmParams {
     /// N, number of patches of equal area (paper: 70).
     pub patches: usize,
@@ -150,15 +150,96 @@ pub struct SmParams {
     /// vertices least, in [0.5, 2] (default 1.02).
     pub decoupled_gain: f64,
     /// Most bytes of memory a call may need, estimated before allocating as an upper bound
-    /// whatever the thread count (default 8 GiB): 320 bytes per vertex and 256 per triangle,
-    /// plus 32 n^2 for each carrier patch of n vertices (spectral method). Beyond it the call
-    /// returns SM_ERR_MEMORY_BUDGET instead of exhausting memory.
+    /// (default 8 GiB): 320 bytes per vertex and 256 per triangle, plus what the carrier
+    /// patches' spectra keep (about 2.4 n^2 bytes for a patch of n <= 300 vertices, within
+    /// 64 n log2 n + 1 KiB n above) and, once per worker thread, the largest transient of
+    /// forming one (32 n^2 dense, 128 n log2 n + 4 KiB n above 300 vertices). Beyond it the
+    /// call returns SM_ERR_MEMORY_BUDGET instead of exhausting memory.
     pub memory_budget: usize,
     /// c, check bits among the `bits` (0..=32, < bits; default 0, raw mode): the last c
     /// carried bits are the top c bits of a CRC-32 of the first bits - c, the payload, so that
     /// `sm_detect_verdict` can tell this key's watermark from anything else with false-alarm
     /// probability 2^-c. The payload given to `sm_embed` then has bits - c bits.
     pub check_bits: usize,
+    /// Patches per payload bit, 1..=4096 (default 1, the paper; `sm_params_auto` sets more
+    /// for large meshes): the key spreads each bit over this many patches and detection
+    /// combines their soft ratios (geometric mean). Needs bits * repeats usable patches.
+    pub repeats: usize,
+    /// Optional (may be NULL): called with progress reports during long calls. Return
+    /// nonzero to continue, 0 to cancel: the call then returns SM_ERR_CANCELLED and writes
+    /// nothing. Calls are serialised (never two at once) but may come from the library's
+    /// worker threads, not only the calling thread; the callback must not throw or unwind
+    /// (C++ exceptions across it are undefined behaviour). Not a parameter of the method:
+    /// embedding and detection may use different callbacks.
+    pub progress: SmProgressFn,
+    /// Passed unchanged as the first argument of `progress`.
+    pub progress_user_data: *mut c_void,
+}
+
+/// What `SmProgress.stage` names.
+#[allow(non_camel_case_types)]
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SmStage {
+    /// Alignment and equal-area segmentation of the whole mesh (done is 0 or 1 of 1).
+    SM_STAGE_SEGMENT = 0,
+    /// The spectra of the carrier patches: one unit per band formed and per patch measured.
+    SM_STAGE_PATCHES = 1,
+}
+
+/// One progress report: `done` of `total` units of `stage`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SmProgress {
+    /// An `SmStage` value.
+    pub stage: i32,
+    /// Round of the closed embedding loop (0 for detection).
+    pub round: u32,
+    /// Ladder level of the automatic preset that `sm_detect_auto` is reading (0 otherwise).
+    pub level: u32,
+    pub done: u64,
+    pub total: u64,
+}
+
+/// The progress callback of `SmParams.progress`: return nonzero to continue, 0 to cancel.
+pub type SmProgressFn =
+    Option<unsafe extern "C" fn(user_data: *mut c_void, progress: *const SmProgress) -> c_int>;
+
+/// The C callback and its user data as the Rust API's `Control` callback.
+struct CProgress(
+    unsafe extern "C" fn(*mut c_void, *const SmProgress) -> c_int,
+    *mut c_void,
+);
+// SAFETY: the library calls the callback serialised (one call at a time, `Control` holds a
+// lock around it), which is the contract documented on `SmParams.progress`; the user data
+// pointer is only passed back to the callback.
+unsafe impl Sync for CProgress {}
+
+impl CProgress {
+    fn report(&self, p: &Progress) -> bool {
+        let r = SmProgress {
+            stage: match p.stage {
+                Stage::Segment => SmStage::SM_STAGE_SEGMENT,
+                Stage::Patches => SmStage::SM_STAGE_PATCHES,
+            } as i32,
+            round: p.round.min(u32::MAX as usize) as u32,
+            level: p.level,
+            done: p.done as u64,
+            total: p.total as u64,
+        };
+        // SAFETY: a callback the caller gave with its own user data, per its contract.
+        unsafe { (self.0)(self.1, &r) != 0 }
+    }
+}
+
+/// The callback of a non-NULL `params`, if any.
+unsafe fn read_progress(params: *const SmParams) -> Option<CProgress> {
+    if params.is_null() {
+        return None;
+    }
+    // SAFETY: as in `read_params`.
+    let p = unsafe { params.read_unaligned() };
+    p.progress.map(|f| CProgress(f, p.progress_user_data))
 }
 
 /// Values of `SmParams.method`.
@@ -206,6 +287,9 @@ impl From<&Params> for SmParams {
             decoupled_gain: p.decoupled_gain,
             memory_budget: p.memory_budget,
             check_bits: p.check_bits,
+            repeats: p.repeats,
+            progress: None,
+            progress_user_data: std::ptr::null_mut(),
         }
     }
 }
@@ -253,6 +337,7 @@ impl SmParams {
             decoupled_gain: self.decoupled_gain,
             memory_budget: self.memory_budget,
             check_bits: self.check_bits,
+            repeats: self.repeats,
             ..Params::default()
         })
     }
@@ -512,6 +597,32 @@ pub unsafe extern "C" fn sm_params_default(out: *mut SmParams) -> SmStatus {
     })
 }
 
+/// Fills `*out` with the automatic preset for a mesh of `vertex_count` vertices and `bits`
+/// carried bits (beyond the paper): patches of about 500 vertices on the ladder
+/// N = 70 * 2^k, κ = 2^(k+1), every bit spread over `repeats` = floor(0.95 (N - κ) / bits)
+/// patches; up to about 50,000 vertices this is the paper's preset. Other fields as in
+/// `sm_params_default`. Detect with `sm_detect_auto`, which finds the level from the
+/// suspect. Returns SM_OK, SM_ERR_NULL_POINTER if `out` is NULL, or SM_ERR_INVALID_PARAMETER
+/// if `bits` is 0. Thread safe.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_params_auto(
+    vertex_count: usize,
+    bits: usize,
+    out: *mut SmParams,
+) -> SmStatus {
+    guard(|| {
+        if out.is_null() {
+            return Err(SM_ERR_NULL_POINTER);
+        }
+        if bits == 0 {
+            return Err(SM_ERR_INVALID_PARAMETER);
+        }
+        // SAFETY: non-NULL and, per the contract, pointing to writable SmParams.
+        unsafe { out.write_unaligned(SmParams::from(&Params::auto(vertex_count, bits))) };
+        Ok(())
+    })
+}
+
 #[allow(clippy::too_many_arguments)]
 unsafe fn embed_impl<T: Coord>(
     vertex_positions: *const T,
@@ -528,6 +639,7 @@ unsafe fn embed_impl<T: Coord>(
     out_report: *mut SmEmbedReport,
 ) -> SmStatus {
     guard(|| {
+        let params_ptr = params;
         // Read first for the memory budget; an invalid struct is reported in its usual turn.
         let params = unsafe { read_params(params) };
         let budget = params.clone().unwrap_or_default();
@@ -554,8 +666,14 @@ unsafe fn embed_impl<T: Coord>(
             })
             .collect::<Result<_, _>>()?;
         let params = params?;
+        let cb = unsafe { read_progress(params_ptr) };
+        let report = |p: &Progress| cb.as_ref().is_none_or(|c| c.report(p));
+        let ctl = match cb {
+            Some(_) => Control::new(&report),
+            None => Control::default(),
+        };
         let mesh = Mesh::new(&input.positions, &input.triangles)?;
-        let marked = crate::embed(&mesh, &key, &payload, &params)?;
+        let marked = crate::embed_with(&mesh, &key, &payload, &params, &ctl)?;
         // Everything is computed and owned by now, so the output may alias the input.
         unsafe { write_positions(out_positions, vertex_positions_stride, &marked.positions) };
         if !out_report.is_null() {
@@ -684,8 +802,10 @@ unsafe fn detect_impl<T: Coord>(
     out_ratios: *mut f64,
     out_min_margin: *mut f64,
     out_detection: Option<*mut SmDetection>,
+    auto: Option<*mut SmParams>,
 ) -> SmStatus {
     guard(|| {
+        let params_ptr = params;
         // Read first for the memory budget; an invalid struct is reported in its usual turn.
         let params = unsafe { read_params(params) };
         let budget = params.clone().unwrap_or_default();
@@ -710,8 +830,23 @@ unsafe fn detect_impl<T: Coord>(
         if bit_count < params.bits {
             return Err(SM_ERR_BUFFER_TOO_SMALL);
         }
+        if auto.is_some() && params.cho().is_some() {
+            return Err(SM_ERR_INVALID_PARAMETER);
+        }
+        let cb = unsafe { read_progress(params_ptr) };
+        let report = |p: &Progress| cb.as_ref().is_none_or(|c| c.report(p));
+        let ctl = match cb {
+            Some(_) => Control::new(&report),
+            None => Control::default(),
+        };
         let mesh = Mesh::new(&input.positions, &input.triangles)?;
-        let found = crate::detect(&mesh, &key, &params)?;
+        let (found, used) = match auto {
+            None => (crate::detect_with(&mesh, &key, &params, &ctl)?, None),
+            Some(_) => {
+                let (d, used) = crate::detect_auto_with(&mesh, &key, &params, &ctl)?;
+                (d, Some(used))
+            }
+        };
         for (i, (&b, &r)) in found.bits.iter().zip(&found.ratios).enumerate() {
             unsafe {
                 out_bits.add(i).write(b as u8);
@@ -737,6 +872,15 @@ unsafe fn detect_impl<T: Coord>(
                 payload_bits: found.payload_bits,
             };
             unsafe { out.write_unaligned(d) };
+        }
+        if let (Some(out), Some(used)) = (auto, used) {
+            if !out.is_null() {
+                let mut u = SmParams::from(&used);
+                if let Some(c) = &cb {
+                    (u.progress, u.progress_user_data) = (Some(c.0), c.1);
+                }
+                unsafe { out.write_unaligned(u) };
+            }
         }
         Ok(())
     })
@@ -793,6 +937,7 @@ pub unsafe extern "C" fn sm_detect(
             out_ratios,
             out_min_margin,
             None,
+            None,
         )
     }
 }
@@ -828,6 +973,7 @@ pub unsafe extern "C" fn sm_detect_f32(
             out_bits,
             out_ratios,
             out_min_margin,
+            None,
             None,
         )
     }
@@ -875,6 +1021,7 @@ pub unsafe extern "C" fn sm_detect_verdict(
             out_ratios,
             std::ptr::null_mut(),
             Some(out_detection),
+            None,
         )
     }
 }
@@ -911,6 +1058,95 @@ pub unsafe extern "C" fn sm_detect_verdict_f32(
             out_ratios,
             std::ptr::null_mut(),
             Some(out_detection),
+            None,
+        )
+    }
+}
+
+/// Blind detection with the automatic preset (`sm_params_auto`) and a verdict, without
+/// knowing the embedding's ladder level: the suspect's vertex count gives a level, which
+/// simplification or subdivision changes, so the levels next to it are read too and the one
+/// whose patches agree within each bit wins (else the suspect's own level is read).
+///
+/// - mesh arguments, `key`, `bit_count`, `out_bits`, `out_ratios` and `out_detection` as in
+///   `sm_detect_verdict`;
+/// - `params`: NULL for the defaults, or the base whose `bits`, `check_bits`,
+///   `memory_budget`, method and progress callback are used (`patches`, `layers` and
+///   `repeats` come from the ladder);
+/// - `out_used`: optional (may be NULL), receives the parameters of the level read.
+///
+/// Returns the statuses of `sm_detect_verdict`, and SM_ERR_INVALID_PARAMETER for a Cho
+/// method (no ladder). On failure nothing is written. Thread safe; no memory is retained.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_detect_auto(
+    vertex_positions: *const f64,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    key: *const u8,
+    key_length: usize,
+    params: *const SmParams,
+    bit_count: usize,
+    out_bits: *mut u8,
+    out_ratios: *mut f64,
+    out_detection: *mut SmDetection,
+    out_used: *mut SmParams,
+) -> SmStatus {
+    unsafe {
+        detect_impl(
+            vertex_positions,
+            vertex_count,
+            vertex_positions_stride,
+            indices,
+            triangle_count,
+            key,
+            key_length,
+            params,
+            bit_count,
+            out_bits,
+            out_ratios,
+            std::ptr::null_mut(),
+            Some(out_detection),
+            Some(out_used),
+        )
+    }
+}
+
+/// `sm_detect_auto` for single-precision positions (x, y, z as `float`, stride >= 12
+/// bytes). Same arguments, statuses and guarantees.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_detect_auto_f32(
+    vertex_positions: *const f32,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    key: *const u8,
+    key_length: usize,
+    params: *const SmParams,
+    bit_count: usize,
+    out_bits: *mut u8,
+    out_ratios: *mut f64,
+    out_detection: *mut SmDetection,
+    out_used: *mut SmParams,
+) -> SmStatus {
+    unsafe {
+        detect_impl(
+            vertex_positions,
+            vertex_count,
+            vertex_positions_stride,
+            indices,
+            triangle_count,
+            key,
+            key_length,
+            params,
+            bit_count,
+            out_bits,
+            out_ratios,
+            std::ptr::null_mut(),
+            Some(out_detection),
+            Some(out_used),
         )
     }
 }

@@ -3,6 +3,7 @@
 
 use crate::align::Frame;
 use crate::mesh::{Mesh, cross, norm, sub};
+use rayon::prelude::*;
 
 /// One patch of Algorithm 1.
 #[derive(Debug, Clone, PartialEq)]
@@ -55,11 +56,12 @@ pub(crate) fn low_pass(mesh: &Mesh, positions: &[[f64; 3]], steps: usize) -> Vec
     let mut cur = positions.to_vec();
     let mut next = cur.clone();
     for _ in 0..steps {
-        for (v, out) in next.iter_mut().enumerate() {
+        // Each output depends on the previous step alone: parallel and still bit-identical.
+        next.par_iter_mut().enumerate().for_each(|(v, out)| {
             let nb = mesh.neighbours.row(v);
             if nb.is_empty() {
                 *out = cur[v];
-                continue;
+                return;
             }
             let mut m = [0.0; 3];
             for &u in nb {
@@ -69,10 +71,21 @@ pub(crate) fn low_pass(mesh: &Mesh, positions: &[[f64; 3]], steps: usize) -> Vec
             }
             let inv = 1.0 / nb.len() as f64;
             *out = [0, 1, 2].map(|k| 0.5 * cur[v][k] + 0.5 * m[k] * inv);
-        }
+        });
         std::mem::swap(&mut cur, &mut next);
     }
     cur
+}
+
+/// Σ f(i) for i < n in a fixed order of fixed-size chunks: parallel, and the same bits
+/// whatever the thread count.
+fn ordered_sum(n: usize, f: impl Fn(usize) -> f64 + Sync) -> f64 {
+    const CHUNK: usize = 1 << 14;
+    let parts: Vec<f64> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| (c * CHUNK..((c + 1) * CHUNK).min(n)).map(&f).sum::<f64>())
+        .collect();
+    parts.into_iter().sum()
 }
 
 /// Area of the part of triangle `t` (in frame coordinates) with lo[k] <= t_k <= hi[k] for the
@@ -137,7 +150,7 @@ pub(crate) fn segment(
 ) -> Segmentation {
     let n = positions.len();
     let smooth = low_pass(mesh, positions, sp.smoothing);
-    let local: Vec<[f64; 3]> = smooth.iter().map(|&p| frame.to_local(p)).collect();
+    let local: Vec<[f64; 3]> = smooth.par_iter().map(|&p| frame.to_local(p)).collect();
     // Welded triangles: duplicates of a vertex are one vertex for the sweep.
     let tris = &mesh.welded;
     let tri_local = |f: usize| tris[f].map(|i| local[i as usize]);
@@ -157,15 +170,13 @@ pub(crate) fn segment(
         .zip(&mesh.in_use)
         .map(|(p, &used)| used && p[0] >= b_min && p[0] < b_max)
         .collect();
-    let trimmed_area: f64 = (0..tris.len())
-        .map(|f| {
-            clipped_area(
-                tri_local(f),
-                [b_min, f64::NEG_INFINITY],
-                [b_max, f64::INFINITY],
-            )
-        })
-        .sum();
+    let trimmed_area = ordered_sum(tris.len(), |f| {
+        clipped_area(
+            tri_local(f),
+            [b_min, f64::NEG_INFINITY],
+            [b_max, f64::INFINITY],
+        )
+    });
     let target_area = trimmed_area / sp.patches as f64;
 
     // Eq. 7: κ + 1 layer boundaries across w2, over the trimmed vertices.
@@ -201,64 +212,93 @@ pub(crate) fn segment(
         })
         .collect();
 
+    // The layers are swept independently (in parallel; each sweep in its own order, so the
+    // result does not depend on the thread count): per layer, the patch of each of its
+    // vertices (numbered within the layer) and the swept area of each patch.
+    let mut members: Vec<Vec<u32>> = vec![Vec::new(); kappa];
+    for v in 0..n {
+        if layer_of[v] >= 0 {
+            members[layer_of[v] as usize].push(v as u32);
+        }
+    }
+    type Sweep = (Vec<(u32, u32)>, Vec<f64>);
+    let sweeps: Vec<Sweep> = members
+        .into_par_iter()
+        .enumerate()
+        .map_init(
+            || (vec![u32::MAX; tris.len()], vec![false; n]),
+            |(face_stamp, assigned), (layer, mut order)| {
+                // Ascending x; ties (rare) broken by the other coordinates so that re-ordering
+                // the file cannot change the sweep.
+                order.sort_by(|&a, &b| {
+                    let (pa, pb) = (local[a as usize], local[b as usize]);
+                    pa[0]
+                        .total_cmp(&pb[0])
+                        .then(pa[1].total_cmp(&pb[1]))
+                        .then(pa[2].total_cmp(&pb[2]))
+                        .then(a.cmp(&b))
+                });
+                let mut labelled = Vec::with_capacity(order.len());
+                let mut areas = Vec::new();
+                if order.is_empty() {
+                    return (labelled, areas);
+                }
+                let lo = [b_min, bound(layer)];
+                let hi = [b_max, bound(layer + 1)];
+                let mut seg = 0u32;
+                areas.push(0.0);
+                let mut acc = 0.0;
+                for &v in &order {
+                    let v = v as usize;
+                    let mut label = seg;
+                    // This thread's `assigned` is only read for this layer's vertices, which
+                    // only this sweep writes.
+                    assigned[v] = true;
+                    for &f in mesh.vertex_faces.row(v) {
+                        let f = f as usize;
+                        if face_stamp[f] == layer as u32 {
+                            continue;
+                        }
+                        // Out-of-layer vertices count as assigned: a face crossing a layer
+                        // boundary would otherwise never be counted.
+                        if tris[f]
+                            .iter()
+                            .all(|&u| layer_of[u as usize] != layer as i32 || assigned[u as usize])
+                        {
+                            face_stamp[f] = layer as u32;
+                            let a_in = clipped_area(tri_local(f), lo, hi);
+                            acc += a_in;
+                            areas[seg as usize] += a_in;
+                            if acc > target_area {
+                                seg += 1;
+                                areas.push(0.0);
+                                label = seg;
+                                acc -= target_area;
+                            }
+                        }
+                    }
+                    labelled.push((v as u32, label));
+                }
+                for &v in &order {
+                    assigned[v as usize] = false;
+                }
+                (labelled, areas)
+            },
+        )
+        .collect();
     let mut labels = vec![-1i32; n];
     let mut patch_layer: Vec<(usize, usize, f64)> = Vec::new(); // (layer, index in layer, swept area)
-    let mut face_stamp = vec![usize::MAX; tris.len()];
-    let mut assigned = vec![false; n];
     let mut last_of_layer = Vec::with_capacity(kappa);
-    for layer in 0..kappa {
-        let mut order: Vec<u32> = (0..n as u32)
-            .filter(|&v| layer_of[v as usize] == layer as i32)
-            .collect();
-        // Ascending x; ties (rare) broken by the other coordinates so that re-ordering the
-        // file cannot change the sweep.
-        order.sort_by(|&a, &b| {
-            let (pa, pb) = (local[a as usize], local[b as usize]);
-            pa[0]
-                .total_cmp(&pb[0])
-                .then(pa[1].total_cmp(&pb[1]))
-                .then(pa[2].total_cmp(&pb[2]))
-                .then(a.cmp(&b))
-        });
-        if order.is_empty() {
+    for (layer, (labelled, areas)) in sweeps.into_iter().enumerate() {
+        if areas.is_empty() {
             continue;
         }
-        let lo = [b_min, bound(layer)];
-        let hi = [b_max, bound(layer + 1)];
-        let mut seg = patch_layer.len();
-        let mut index_in_layer = 0;
-        patch_layer.push((layer, index_in_layer, 0.0));
-        let mut acc = 0.0;
-        for &v in &order {
-            let v = v as usize;
-            labels[v] = seg as i32;
-            assigned[v] = true;
-            for &f in mesh.vertex_faces.row(v) {
-                let f = f as usize;
-                if face_stamp[f] == layer {
-                    continue;
-                }
-                // Out-of-layer vertices count as assigned: a face crossing a layer boundary
-                // would otherwise never be counted.
-                if tris[f]
-                    .iter()
-                    .all(|&u| layer_of[u as usize] != layer as i32 || assigned[u as usize])
-                {
-                    face_stamp[f] = layer;
-                    let a_in = clipped_area(tri_local(f), lo, hi);
-                    acc += a_in;
-                    patch_layer[seg].2 += a_in;
-                    if acc > target_area {
-                        seg += 1;
-                        index_in_layer += 1;
-                        patch_layer.push((layer, index_in_layer, 0.0));
-                        labels[v] = seg as i32;
-                        acc -= target_area;
-                    }
-                }
-            }
+        let first = patch_layer.len();
+        for (v, l) in labelled {
+            labels[v as usize] = (first + l as usize) as i32;
         }
-        last_of_layer.push(seg);
+        patch_layer.extend(areas.into_iter().enumerate().map(|(i, a)| (layer, i, a)));
+        last_of_layer.push(patch_layer.len() - 1);
     }
 
     let mut patches: Vec<Patch> = patch_layer
@@ -278,11 +318,21 @@ pub(crate) fn segment(
             patches[labels[v] as usize].vertices.push(v as u32);
         }
     }
-    for (i, patch) in patches.iter_mut().enumerate() {
-        drop_small_pieces(mesh, &mut labels, i as i32, patch, sp.min_piece_fraction);
-        if patch.vertices.len() < sp.min_patch_vertices {
-            patch.usable = false;
-        }
+    // Patches are disjoint and a piece search reads only its own patch's labels, so every
+    // patch is searched at once and the drops applied after.
+    let dropped: Vec<Vec<u32>> = patches
+        .par_iter_mut()
+        .enumerate()
+        .map(|(i, patch)| {
+            let d = drop_small_pieces(mesh, &labels, i as i32, patch, sp.min_piece_fraction);
+            if patch.vertices.len() < sp.min_patch_vertices {
+                patch.usable = false;
+            }
+            d
+        })
+        .collect();
+    for v in dropped.into_iter().flatten() {
+        labels[v as usize] = -1;
     }
     for v in 0..n {
         // Welded copies carry their representative's label.
@@ -298,7 +348,14 @@ pub(crate) fn segment(
 
 /// Removes connected pieces of the patch (in its induced subgraph) smaller than `fraction` of
 /// its vertices: watermarking such islands would show (section 3, last paragraph).
-fn drop_small_pieces(mesh: &Mesh, labels: &mut [i32], id: i32, patch: &mut Patch, fraction: f64) {
+/// Returns the dropped vertices, whose labels the caller clears.
+fn drop_small_pieces(
+    mesh: &Mesh,
+    labels: &[i32],
+    id: i32,
+    patch: &mut Patch,
+    fraction: f64,
+) -> Vec<u32> {
     let verts = &patch.vertices;
     let mut piece = vec![usize::MAX; verts.len()];
     let local_index = |v: u32| verts.binary_search(&v).ok();
@@ -327,19 +384,21 @@ fn drop_small_pieces(mesh: &Mesh, labels: &mut [i32], id: i32, patch: &mut Patch
         }
     }
     if sizes.len() <= 1 {
-        return;
+        return Vec::new();
     }
     let min = fraction * verts.len() as f64;
     let keep: Vec<bool> = sizes.iter().map(|&s| s as f64 >= min).collect();
     let mut kept = Vec::with_capacity(verts.len());
+    let mut dropped = Vec::new();
     for (i, &v) in verts.iter().enumerate() {
         if keep[piece[i]] {
             kept.push(v);
         } else {
-            labels[v as usize] = -1;
+            dropped.push(v);
         }
     }
     patch.vertices = kept;
+    dropped
 }
 
 #[cfg(test)]

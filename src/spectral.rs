@@ -60,7 +60,7 @@ pub(crate) struct RationalBand {
     a2: SparseColMat<usize, f64>,
     a2_diag: Vec<usize>,
     a2_symbolic: SymbolicCholesky<usize>,
-    sign: Zolotarev,
+    sign: std::sync::Arc<Zolotarev>,
     /// σ and the half-width of the certified gap around it.
     #[allow(dead_code)] // kept for debugging output ({:?})
     pub sigma: f64,
@@ -368,7 +368,7 @@ impl RationalBand {
         if !(ell > 1e-9) {
             return Ok(None);
         }
-        let Some(sign) = Zolotarev::for_tolerance(ell, SIGN_TOLERANCE, MAX_POLES) else {
+        let Some(sign) = Zolotarev::cached_for_tolerance(ell, SIGN_TOLERANCE, MAX_POLES) else {
             return Ok(None);
         };
         // A = (L - σI) / s, all entries; A² by the product of its rows (A is symmetric).

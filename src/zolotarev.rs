@@ -110,6 +110,38 @@ impl Zolotarev {
         }
     }
 
+    /// [`Zolotarev::for_tolerance`] for the gap ℓ rounded down to the grid 2^(-j/16), from a
+    /// process-wide cache: a smaller ℓ is valid for every wider gap, and forming the
+    /// coefficients (thousands of elliptic-function and power evaluations) measured about
+    /// half the cost of a 500-vertex patch. The result depends on ℓ, `tol` and `max_poles`
+    /// alone, so the cache never changes an output.
+    pub(crate) fn cached_for_tolerance(
+        ell: f64,
+        tol: f64,
+        max_poles: usize,
+    ) -> Option<std::sync::Arc<Self>> {
+        use std::collections::HashMap;
+        use std::sync::{Arc, Mutex, OnceLock};
+        type Key = (i64, u64, usize);
+        static CACHE: OnceLock<Mutex<HashMap<Key, Option<Arc<Zolotarev>>>>> = OnceLock::new();
+        if !(ell > 0.0 && ell < 1.0) {
+            return None;
+        }
+        let j = (-16.0 * ell.log2()).ceil() as i64;
+        let key = (j, tol.to_bits(), max_poles);
+        let cache = CACHE.get_or_init(Default::default);
+        if let Some(z) = cache.lock().unwrap_or_else(|e| e.into_inner()).get(&key) {
+            return z.clone();
+        }
+        let ell_q = (-(j as f64) / 16.0).exp2();
+        let z = Self::for_tolerance(ell_q, tol, max_poles).map(Arc::new);
+        cache
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .insert(key, z.clone());
+        z
+    }
+
     /// The fewest poles (at most `max_poles`) whose error is at most `tol`.
     pub(crate) fn for_tolerance(ell: f64, tol: f64, max_poles: usize) -> Option<Self> {
         // Start near the asymptotic count r ≈ ln(4/ℓ) ln(4/tol) / π².

@@ -24,11 +24,14 @@ Key = Union[bytes, bytearray, memoryview, str]
 METHODS: Dict[str, int] = {"spectral": 0, "cho-mean": 1, "cho-var": 2, "decoupled": 3}
 _METHOD_NAMES = {v: k for k, v in METHODS.items()}
 _SIZE_FIELDS = ("patches", "layers", "bits", "max_iterations", "min_patch_vertices",
-                "segment_smoothing", "cho_bins", "memory_budget", "check_bits")
+                "segment_smoothing", "cho_bins", "memory_budget", "check_bits",
+                "repeats")
 _FLOAT_FIELDS = ("strength", "threshold", "high_band", "alpha", "min_piece_fraction",
                  "cho_strength", "decoupled_strength", "decoupled_threshold",
                  "decoupled_high_band", "decoupled_gain")
-PARAM_NAMES = tuple(name for name, _ in _lib.SmParams._fields_)
+# The progress callback fields are not parameters of the method (left NULL from Python).
+PARAM_NAMES = tuple(name for name, _ in _lib.SmParams._fields_
+                    if not name.startswith("progress"))
 _SIZE_MAX = 2 ** (8 * C.sizeof(C.c_size_t)) - 1
 
 

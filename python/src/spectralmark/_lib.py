@@ -47,6 +47,9 @@ class SmParams(C.Structure):
         ("decoupled_gain", C.c_double),
         ("memory_budget", C.c_size_t),
         ("check_bits", C.c_size_t),
+        ("repeats", C.c_size_t),
+        ("progress", C.c_void_p),  # SmProgressFn, NULL here
+        ("progress_user_data", C.c_void_p),
     ]
 
 
