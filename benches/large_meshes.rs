@@ -6,9 +6,11 @@
 //!     cargo bench --bench large_meshes
 //!     SM_LARGE_STEPS=1,3 cargo bench --bench large_meshes
 //!     SM_LARGE_STEPS=3 SM_LARGE_PRESETS=auto cargo bench --bench large_meshes
+//!     SM_LARGE_ATTACKS=1 ...   # then bit errors after noise, smoothing, quantisation and
+//!                              # simplification of the marked mesh (one level each)
 #[path = "../tests/common/mod.rs"]
 mod common;
-use spectralmark::eval::attacks::Attack;
+use spectralmark::eval::attacks::{Attack, SMOOTH_LAMBDA};
 use spectralmark::{Mesh, Params, detect, detect_auto, embed};
 use std::time::Instant;
 
@@ -90,6 +92,36 @@ fn main() {
             };
             let (td, cd) = (t1.elapsed().as_secs_f64(), cpu_seconds() - c1);
             let errors = d.bits.iter().zip(&payload).filter(|(a, b)| a != b).count();
+            let attacks = std::env::var("SM_LARGE_ATTACKS").is_ok_and(|v| v != "0");
+            let attacked: Vec<(String, usize, f64)> = if attacks {
+                [
+                    Attack::Noise(0.001),
+                    Attack::Smooth {
+                        lambda: SMOOTH_LAMBDA,
+                        iterations: 5,
+                    },
+                    Attack::Quantize(9),
+                    Attack::Simplify(0.7),
+                ]
+                .iter()
+                .map(|a| {
+                    let (q, u) = a.apply(&out.positions, &t, 1);
+                    let t2 = Instant::now();
+                    let m = Mesh::new(&q, &u).unwrap();
+                    let d = if preset == "auto" {
+                        detect_auto(&m, b"large", 64).map(|d| d.0)
+                    } else {
+                        detect(&m, b"large", &params)
+                    };
+                    let e = d.map_or(64, |d| {
+                        d.bits.iter().zip(&payload).filter(|(a, b)| a != b).count()
+                    });
+                    (a.to_string(), e, t2.elapsed().as_secs_f64())
+                })
+                .collect()
+            } else {
+                Vec::new()
+            };
             println!(
                 "{:<16} {:>9} {:<7} {:>5} {:>7} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>6} {:>9.0}",
                 format!("bunny x{s} subdiv"),
@@ -104,6 +136,9 @@ fn main() {
                 errors,
                 peak_rss_mib()
             );
+            for (label, e, secs) in attacked {
+                println!("    after {label:<28} {e:>3} / 64 bit errors  (detect {secs:.1} s)");
+            }
         }
     }
 }

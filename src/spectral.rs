@@ -60,6 +60,10 @@ pub(crate) struct RationalBand {
     a2: SparseColMat<usize, f64>,
     a2_diag: Vec<usize>,
     a2_symbolic: SymbolicCholesky<usize>,
+    /// The fill-reducing order of A and A²: row i of them is patch vertex `fwd[i]`, and
+    /// patch vertex j is row `inv[j]`.
+    fwd: Vec<usize>,
+    inv: Vec<usize>,
     sign: std::sync::Arc<Zolotarev>,
     /// σ and the half-width of the certified gap around it.
     #[allow(dead_code)] // kept for debugging output ({:?})
@@ -401,13 +405,44 @@ impl RationalBand {
                 touched.into_iter().map(|i| (i, acc[i])).collect()
             })
             .collect();
-        let a = csc(n, &rows);
-        let a2 = csc(n, &sq);
+        // The fill-reducing order (AMD on A²) is applied to A and A² once here, and the
+        // factorisation told to keep the order: otherwise every pole re-permutes A² (measured
+        // a fifth of the cost of a 500-vertex patch).
+        let order = cholesky::factorize_symbolic_cholesky(
+            csc(n, &sq).symbolic(),
+            Side::Lower,
+            Default::default(),
+            Default::default(),
+        )
+        .map_err(|_| Error::EigenFailure)?;
+        let (fwd, inv): (Vec<usize>, Vec<usize>) = match order.perm() {
+            Some(p) => (p.arrays().0.to_vec(), p.arrays().1.to_vec()),
+            None => ((0..n).collect(), (0..n).collect()),
+        };
+        let permute = |cols: &[Vec<(usize, f64)>]| -> Vec<Vec<(usize, f64)>> {
+            fwd.iter()
+                .map(|&old| {
+                    let mut c: Vec<(usize, f64)> =
+                        cols[old].iter().map(|&(i, x)| (inv[i], x)).collect();
+                    c.sort_unstable_by_key(|e| e.0);
+                    c
+                })
+                .collect()
+        };
+        let a = csc(n, &permute(&rows));
+        // Only the upper triangle of A²: what the factorisation reads (without a copy in the
+        // simplicial case, the one of small patches).
+        let upper: Vec<Vec<(usize, f64)>> = permute(&sq)
+            .into_iter()
+            .enumerate()
+            .map(|(j, c)| c.into_iter().filter(|&(i, _)| i <= j).collect())
+            .collect();
+        let a2 = csc(n, &upper);
         let a2_diag = diag_positions(&a2);
         let a2_symbolic = cholesky::factorize_symbolic_cholesky(
             a2.symbolic(),
-            Side::Lower,
-            Default::default(),
+            Side::Upper,
+            cholesky::SymmetricOrdering::Identity,
             Default::default(),
         )
         .map_err(|_| Error::EigenFailure)?;
@@ -416,6 +451,8 @@ impl RationalBand {
             a2,
             a2_diag,
             a2_symbolic,
+            fwd,
+            inv,
             sign,
             sigma,
             half_gap,
@@ -428,9 +465,11 @@ impl RationalBand {
     }
 
     /// P_h V = (V + A (m0 V + Σ_j w_j (A² + c_j I)^{-1} V)) / 2.
-    fn high_part(&self, v: &Mat<f64>) -> Result<Mat<f64>> {
-        let n = v.nrows();
+    fn high_part(&self, v_patch: &Mat<f64>) -> Result<Mat<f64>> {
+        let n = v_patch.nrows();
+        let v = &Mat::<f64>::from_fn(n, v_patch.ncols(), |i, k| v_patch[(self.fwd[i], k)]);
         let sym = &self.a2_symbolic;
+        let side = Side::Upper;
         let mut values = vec![0.0f64; sym.len_val()];
         let mut shifted = self.a2.clone();
         let mut buf = MemBuffer::new(
@@ -447,7 +486,7 @@ impl RationalBand {
             sym.factorize_numeric_llt(
                 &mut values,
                 shifted.as_ref(),
-                Side::Lower,
+                side,
                 Default::default(),
                 Par::Seq,
                 MemStack::new(&mut buf),
@@ -475,7 +514,7 @@ impl RationalBand {
                 }
             }
         }
-        Ok(high)
+        Ok(Mat::from_fn(n, v.ncols(), |j, k| high[(self.inv[j], k)]))
     }
 }
 
