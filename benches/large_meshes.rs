@@ -6,6 +6,7 @@
 //!     cargo bench --bench large_meshes
 //!     SM_LARGE_STEPS=1,3 cargo bench --bench large_meshes
 //!     SM_LARGE_STEPS=3 SM_LARGE_PRESETS=auto cargo bench --bench large_meshes
+//!     SM_LARGE_MESH=horse.obj SM_LARGE_STEPS=2 ...   # another shared mesh
 //!     SM_LARGE_ATTACKS=1 ...   # then bit errors after noise, smoothing, quantisation and
 //!                              # simplification of the marked mesh (one level each)
 #[path = "../tests/common/mod.rs"]
@@ -57,7 +58,8 @@ fn main() {
         "errors",
         "peak MiB"
     );
-    let (mut p, mut t) = common::load("bunny.obj");
+    let base = std::env::var("SM_LARGE_MESH").unwrap_or_else(|_| "bunny.obj".into());
+    let (mut p, mut t) = common::load(&base);
     let mut done = 0;
     for &s in &steps {
         while done < s {
@@ -124,7 +126,7 @@ fn main() {
             };
             println!(
                 "{:<16} {:>9} {:<7} {:>5} {:>7} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>6} {:>9.0}",
-                format!("bunny x{s} subdiv"),
+                format!("{} x{s}", base.trim_end_matches(".obj")),
                 mesh.vertex_count(),
                 preset,
                 params.patches,

@@ -617,6 +617,10 @@ fn read(ks: &KeySchedule, patch_ratios: &[f64], capacity: usize, params: &Params
 /// be for [`detect_auto`] to take it, and to stop trying other levels.
 const ACCEPT_LEVEL_Z: f64 = 5.0;
 const CERTAIN_LEVEL_Z: f64 = 20.0;
+/// A level without that structure is taken when its score's p-value (`verdict`) is at most
+/// this and the smallest of the levels tried. It only picks which bits are read: the verdict
+/// keeps its own gate, so trying 4 levels at most quadruples its false-alarm probability.
+const LEVEL_P_SCORE: f64 = 1e-2;
 
 /// One-way analysis of variance of ln(ratio) grouped by bit: between-bit over within-bit
 /// mean squares, as a z-score against its null distribution (F ≈ 1 with variance about
@@ -646,9 +650,12 @@ fn level_z(patch_ratios: &[f64], repeats: usize) -> f64 {
 /// ladder level follows the vertex count, which simplification or subdivision of the suspect
 /// changes, so the levels next to the suspect's own are tried as well: the level whose
 /// patches agree within each bit (largest F statistic of ln ratio by bit, at least 5
-/// standard deviations above its null mean) wins;
-/// when no level shows that structure the suspect's own level is read. Returns the detection
-/// and the parameters it used.
+/// standard deviations above its null mean) wins; else the level whose score is least likely
+/// on an unmarked mesh, if p_score <= 0.01 (that is how level 0, one patch per bit, is
+/// recognised: its false alarms then at most quadruple, one chance per level tried);
+/// else the suspect's own level is read. The levels tried are the suspect's own k, k + 1,
+/// k - 1 and k - 2 (subdivision quadruples the vertex count). Returns the detection and the
+/// parameters it used.
 pub fn detect_auto(mesh: &Mesh, key: &[u8], bits: usize) -> Result<(Detection, Params)> {
     let base = Params {
         bits,
@@ -667,12 +674,14 @@ pub fn detect_auto_with(
     ctl: &Control,
 ) -> Result<(Detection, Params)> {
     let k = Params::auto_level_for(mesh.vertex_count());
+    // Simplification lowers the suspect's level by about one, subdivision (4x the vertices)
+    // raises it by two.
     let mut levels = vec![k, k + 1];
-    if k > 0 {
-        levels.push(k - 1);
-    }
+    levels.extend(k.checked_sub(1));
+    levels.extend(k.checked_sub(2));
     let mut own: Option<Result<(Detection, Params)>> = None;
     let mut best: Option<(f64, Detection, Params)> = None;
+    let mut found: Option<(Detection, Params)> = None;
     for level in levels {
         let params = base.at_auto_level(level);
         ctl.set_level(level);
@@ -685,6 +694,12 @@ pub fn detect_auto_with(
             if z >= ACCEPT_LEVEL_Z && best.as_ref().is_none_or(|b| z > b.0) {
                 best = Some((z, d.clone(), params));
             }
+            // With one patch per bit (level 0, the paper's preset) there is nothing to group:
+            // the level is recognised by its score instead, the one least likely unmarked.
+            if d.p_score <= LEVEL_P_SCORE && found.as_ref().is_none_or(|f| d.p_score < f.0.p_score)
+            {
+                found = Some((d.clone(), params));
+            }
         }
         if level == k {
             own = Some(res.map(|(d, _)| (d, params)));
@@ -693,9 +708,10 @@ pub fn detect_auto_with(
             break;
         }
     }
-    match best {
-        Some((_, d, p)) => Ok((d, p)),
-        None => own.expect("the own level ran first"),
+    match (best, found) {
+        (Some((_, d, p)), _) => Ok((d, p)),
+        (None, Some((d, p))) => Ok((d, p)),
+        (None, None) => own.expect("the own level ran first"),
     }
 }
 

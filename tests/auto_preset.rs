@@ -61,3 +61,27 @@ fn repeated_bits_round_trip_on_a_subdivided_bunny() {
     let (_, used) = detect_auto(&mesh, b"auto preset", 64).unwrap();
     assert_eq!(used, params);
 }
+
+#[test]
+fn a_paper_preset_mark_is_found_on_a_subdivided_suspect() {
+    // Subdivision quadruples the vertex count: the suspect's own ladder level is 2, while the
+    // mark (one patch per bit) is at level 0, which only the verdict can recognise.
+    let (p, t) = load("bunny.obj");
+    let mesh = Mesh::new(&p, &t).unwrap();
+    let payload = Rng(21).bits(64);
+    let out = embed(&mesh, b"subdivided", &payload, &Params::default()).unwrap();
+    let (s, st) = Attack::Subdivide.apply(&out.positions, &t, 0);
+    let suspect = Mesh::new(&s, &st).unwrap();
+    assert_eq!(Params::auto_level_for(suspect.vertex_count()), 2);
+    let (d, used) = detect_auto(&suspect, b"subdivided", 64).unwrap();
+    let paper = detect(&suspect, b"subdivided", &Params::default()).unwrap();
+    eprintln!(
+        "paper preset read: {} errors (p_score {:e}); automatic: {} errors",
+        errors(&paper.bits, &payload),
+        paper.p_score,
+        errors(&d.bits, &payload)
+    );
+    // The level is found, and what is read there is exactly the paper preset's detection.
+    assert_eq!(used, Params::default());
+    assert_eq!(d, paper);
+}
