@@ -215,3 +215,171 @@ fn detect_says_found_with_p_false_or_no_watermark_and_exits_accordingly() {
         assert!(json.contains("\"verdict\":\"not found\"") && json.contains("\"p_false\":1.0"));
     }
 }
+
+/// The bundled bunny (34,834 vertices), where the automatic preset is the paper's.
+fn bunny() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/data/bunny.obj")
+}
+
+#[test]
+fn the_automatic_preset_round_trips_and_reports_its_level() {
+    let dir = std::env::temp_dir().join(format!("sm-cli-auto-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (auto, paper) = (dir.join("auto.obj"), dir.join("paper.obj"));
+    let embed = |out: &std::path::Path, preset: &str| {
+        bin()
+            .args(["embed", bunny().to_str().unwrap(), out.to_str().unwrap()])
+            .args(["--key", "auto key", "--payload", "0123456789abcdef"])
+            .args(["--preset", preset, "--progress"])
+            .output()
+            .unwrap()
+    };
+    let e = embed(&auto, "auto");
+    let err = String::from_utf8_lossy(&e.stderr);
+    assert!(e.status.success(), "{err}");
+    // --progress on a pipe: a line per stage and about every 10 %, not one per patch.
+    for needle in [
+        "reading...",
+        "embed: round 0: segmenting 0/1",
+        "embed: round 0: patches 0/",
+        "embed: round 1: segmenting",
+        "writing...",
+        "preset auto: level 0 (N = 70, κ = 2, repeats = 1)",
+    ] {
+        assert!(err.contains(needle), "stderr lacks {needle:?}:\n{err}");
+    }
+    assert!(!err.contains('\r'), "no carriage returns in a log:\n{err}");
+    let lines = err.lines().filter(|l| l.starts_with("embed: ")).count();
+    assert!(lines < 200, "{lines} progress lines:\n{err}");
+    // Below the ladder the automatic preset is the paper's: the same file.
+    assert!(embed(&paper, "paper").status.success());
+    assert_eq!(
+        std::fs::read(&auto).unwrap(),
+        std::fs::read(&paper).unwrap(),
+        "auto = paper on the bunny"
+    );
+
+    let detect = |preset: &str| {
+        bin()
+            .args(["detect", auto.to_str().unwrap(), "--key", "auto key"])
+            .args(["--expect", "0123456789abcdef", "--json", "--preset", preset])
+            .output()
+            .unwrap()
+    };
+    let d = detect("auto");
+    let json = String::from_utf8_lossy(&d.stdout);
+    assert!(d.status.success(), "{json}");
+    for field in [
+        "\"bit_errors\":0",
+        "\"preset\":\"auto\"",
+        "\"level\":0",
+        "\"patches\":70",
+        "\"layers\":2",
+        "\"repeats\":1",
+    ] {
+        assert!(json.contains(field), "{field} in {json}");
+    }
+    let d = detect("paper");
+    let json = String::from_utf8_lossy(&d.stdout);
+    assert!(d.status.success(), "{json}");
+    assert!(json.contains("\"preset\":\"paper\",\"level\":null,\"patches\":70"));
+
+    // Human output names the level; --no-progress silences the progress.
+    let d = bin()
+        .args(["detect", auto.to_str().unwrap(), "--key", "auto key"])
+        .args(["--preset", "auto", "--progress", "--no-progress"])
+        .output()
+        .unwrap();
+    assert_eq!(d.status.code(), Some(2), "the two flags conflict");
+    let d = bin()
+        .args(["detect", auto.to_str().unwrap(), "--key", "auto key"])
+        .args(["--preset", "auto", "--no-progress"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&d.stdout);
+    assert!(d.status.success(), "{text}");
+    assert!(
+        text.contains("preset auto: read at level 0 (N = 70, κ = 2, repeats = 1)"),
+        "{text}"
+    );
+    assert!(!String::from_utf8_lossy(&d.stderr).contains("detect:"));
+
+    // The Cho baselines have no patches: refused with a usage error, nothing written.
+    let cho = dir.join("cho.obj");
+    let r = bin()
+        .args(["embed", bunny().to_str().unwrap(), cho.to_str().unwrap()])
+        .args(["--key", "k", "--preset", "auto", "--method", "cho-mean"])
+        .output()
+        .unwrap();
+    assert_eq!(r.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&r.stderr)
+            .contains("--preset auto is for --method spectral or decoupled")
+    );
+    assert!(!cho.exists());
+
+    // inspect shows the automatic preset beside the paper preset's capacity.
+    let r = bin()
+        .args(["inspect", bunny().to_str().unwrap()])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&r.stdout);
+    assert!(r.status.success(), "{text}");
+    assert!(text.contains("bits (the paper preset)"), "{text}");
+    assert!(
+        text.contains(
+            "auto preset level 0: N = 70, κ = 2, repeats = 1 for M = 64 bits (= the paper preset)"
+        ),
+        "{text}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn ctrl_c_cancels_an_embedding_with_exit_code_130_and_no_output() {
+    use std::io::{BufRead, BufReader};
+    let dir = std::env::temp_dir().join(format!("sm-cli-sigint-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // The bunny subdivided once (139k vertices): an embedding of many seconds.
+    let (p, t) = common::load("bunny.obj");
+    let (q, u) = spectralmark::eval::attacks::Attack::Subdivide.apply(&p, &t, 1);
+    let mut text = String::new();
+    for v in &q {
+        text += &format!("v {} {} {}\n", v[0], v[1], v[2]);
+    }
+    for f in &u {
+        text += &format!("f {} {} {}\n", f[0] + 1, f[1] + 1, f[2] + 1);
+    }
+    let input = dir.join("big.obj");
+    let output = dir.join("out.obj");
+    std::fs::write(&input, text).unwrap();
+    let mut child = bin()
+        .args(["embed", input.to_str().unwrap(), output.to_str().unwrap()])
+        .args(["--key", "k", "--progress"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut seen = String::new();
+    // The first report of the library: the handler is installed before the work starts.
+    loop {
+        let mut line = String::new();
+        assert!(err.read_line(&mut line).unwrap() > 0, "no progress: {seen}");
+        seen += &line;
+        if line.starts_with("embed: ") {
+            break;
+        }
+    }
+    // SAFETY: a signal to our own child process.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut err, &mut rest).unwrap();
+    let st = child.wait().unwrap();
+    assert_eq!(st.code(), Some(130), "{seen}{rest}");
+    assert!(
+        rest.contains("interrupted: nothing written"),
+        "{seen}{rest}"
+    );
+    assert!(!output.exists(), "no output file after Ctrl-C");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -11,9 +11,18 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::time::Instant;
 
+/// A bench method: one of the library's methods at the paper preset, or the automatic preset
+/// (`Params::auto`, the spectral bit rule) embedded at the mesh's own ladder level and read
+/// after every attack by `detect_auto_with`, which picks the level.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BenchMethod {
+    Paper(Method),
+    Auto,
+}
+
 pub struct Options {
     pub meshes: Vec<String>,
-    pub methods: Vec<Method>,
+    pub methods: Vec<BenchMethod>,
     pub seeds: u64,
     pub out: String,
     pub quick: bool,
@@ -23,13 +32,29 @@ pub struct Options {
     pub reuse: Option<String>,
 }
 
-pub fn method_name(m: Method) -> &'static str {
+/// The name in results.json, the tables and `--methods`.
+pub fn method_name(m: BenchMethod) -> &'static str {
     match m {
-        Method::Spectral => "spectral",
-        Method::ChoMean => "cho-mean",
-        Method::ChoVar => "cho-var",
-        Method::Decoupled => "decoupled",
+        BenchMethod::Paper(Method::Spectral) => "spectral",
+        BenchMethod::Paper(Method::ChoMean) => "cho-mean",
+        BenchMethod::Paper(Method::ChoVar) => "cho-var",
+        BenchMethod::Paper(Method::Decoupled) => "decoupled",
+        BenchMethod::Auto => "auto",
     }
+}
+
+/// Every bench method, in the tables' order.
+const ALL_METHODS: [BenchMethod; 5] = [
+    BenchMethod::Paper(Method::Spectral),
+    BenchMethod::Paper(Method::ChoMean),
+    BenchMethod::Paper(Method::ChoVar),
+    BenchMethod::Paper(Method::Decoupled),
+    BenchMethod::Auto,
+];
+
+/// Ladder level k of the automatic preset that parameters are at (N = 70 · 2^k).
+fn auto_level(p: &Params) -> u32 {
+    (p.patches / 70).max(1).trailing_zeros()
 }
 
 /// A few levels of each family for a fast check (the CI run).
@@ -50,7 +75,7 @@ fn quick_attacks() -> Vec<Attack> {
 /// One (mesh, method, seed) run.
 struct Run {
     mesh: String,
-    method: Method,
+    method: BenchMethod,
     seed: u64,
     mrms: f64,
     hausdorff: f64,
@@ -62,7 +87,15 @@ struct Run {
     /// Per row: the verdict with the embedding key (found) and the score with its modelled
     /// false-alarm probability; None when the attacked mesh could not be analysed.
     verdicts: Vec<Option<(bool, f64, f64)>>,
+    /// Per row, for the `auto` method: the ladder level detection read (None otherwise, or
+    /// when the attacked mesh could not be analysed).
+    levels: Vec<Option<u32>>,
     bits: usize,
+}
+
+/// The key of a seed's run.
+fn key_bytes(seed: u64) -> String {
+    format!("bench key {seed}")
 }
 
 fn splitmix(mut z: u64) -> u64 {
@@ -111,11 +144,39 @@ pub fn run(
                     runs.push(earlier.swap_remove(k));
                     continue;
                 }
-                let params = Params {
-                    method,
-                    ..Params::default()
+                let params = match method {
+                    BenchMethod::Paper(method) => Params {
+                        method,
+                        ..Params::default()
+                    },
+                    BenchMethod::Auto => Params::auto(mesh.vertex_count(), Params::default().bits),
                 };
-                let key = format!("bench key {seed}");
+                // Detection: the paper preset reads with the embedding's parameters, the
+                // automatic one chooses the ladder level from the suspect (base: bits and
+                // bit rule of the paper preset).
+                let detect =
+                    |m: &Mesh| -> spectralmark::Result<(spectralmark::Detection, Option<u32>)> {
+                        match method {
+                            BenchMethod::Paper(_) => {
+                                spectralmark::detect(m, key_bytes(seed).as_bytes(), &params)
+                                    .map(|d| (d, None))
+                            }
+                            BenchMethod::Auto => {
+                                let base = Params {
+                                    bits: params.bits,
+                                    ..Params::default()
+                                };
+                                spectralmark::detect_auto_with(
+                                    m,
+                                    key_bytes(seed).as_bytes(),
+                                    &base,
+                                    &spectralmark::Control::default(),
+                                )
+                                .map(|(d, p)| (d, Some(auto_level(&p))))
+                            }
+                        }
+                    };
+                let key = key_bytes(seed);
                 let payload: Vec<bool> = (0..params.bits)
                     .map(|i| splitmix(seed * 1000 + i as u64) & 1 == 1)
                     .collect();
@@ -132,8 +193,7 @@ pub fn run(
                 let d = metrics::distortion(&p, &t, &out.positions, &t);
                 let marked = Mesh::new(&out.positions, &t).map_err(|e| e.to_string())?;
                 let t1 = Instant::now();
-                let own = spectralmark::detect(&marked, key.as_bytes(), &params)
-                    .map_err(|e| e.to_string())?;
+                let (own, own_level) = detect(&marked).map_err(|e| e.to_string())?;
                 let detect_s = t1.elapsed().as_secs_f64();
                 let errors = |b: &[bool]| b.iter().zip(&payload).filter(|(x, y)| x != y).count();
                 let judged = |d: &spectralmark::Detection| {
@@ -145,6 +205,7 @@ pub fn run(
                 };
                 let mut rows = vec![("none".to_string(), "none", 0.0, Some(errors(&own.bits)))];
                 let mut verdicts = vec![Some(judged(&own))];
+                let mut levels = vec![own_level];
                 for (i, attack) in attacks.iter().enumerate() {
                     if !opts.quiet {
                         eprintln!(
@@ -154,11 +215,10 @@ pub fn run(
                     }
                     let (q, u) =
                         attack.apply(&out.positions, &t, splitmix(seed ^ (i as u64) << 32));
-                    let d = Mesh::new(&q, &u)
-                        .ok()
-                        .and_then(|m| spectralmark::detect(&m, key.as_bytes(), &params).ok());
-                    let e = d.as_ref().map(|d| errors(&d.bits));
-                    verdicts.push(d.as_ref().map(judged));
+                    let d = Mesh::new(&q, &u).ok().and_then(|m| detect(&m).ok());
+                    let e = d.as_ref().map(|d| errors(&d.0.bits));
+                    verdicts.push(d.as_ref().map(|d| judged(&d.0)));
+                    levels.push(d.as_ref().and_then(|d| d.1));
                     rows.push((attack.to_string(), attack.family(), attack.strength(), e));
                 }
                 runs.push(Run {
@@ -171,6 +231,7 @@ pub fn run(
                     detect_s,
                     rows,
                     verdicts,
+                    levels,
                     bits: params.bits,
                 });
             }
@@ -199,13 +260,15 @@ fn write_json(dir: &str, runs: &[Run]) -> Result<(), String> {
             .rows
             .iter()
             .zip(&r.verdicts)
-            .map(|((label, fam, st, e), v)| {
+            .zip(&r.levels)
+            .map(|(((label, fam, st, e), v), level)| {
                 let errors = e.map_or("null".to_string(), |e| e.to_string());
                 let verdict = v.map_or(
                     "\"found\":null,\"score\":null,\"p_score\":null".to_string(),
                     |(f, sc, p)| format!("\"found\":{f},\"score\":{sc:?},\"p_score\":{p:?}"),
                 );
-                format!("{{\"attack\":{label:?},\"family\":{fam:?},\"strength\":{st:?},\"bit_errors\":{errors},\"ber\":{:?},{verdict}}}", ber(*e, r.bits))
+                let level = level.map_or(String::new(), |k| format!(",\"level\":{k}"));
+                format!("{{\"attack\":{label:?},\"family\":{fam:?},\"strength\":{st:?},\"bit_errors\":{errors},\"ber\":{:?},{verdict}{level}}}", ber(*e, r.bits))
             })
             .collect();
         let _ = write!(
@@ -242,12 +305,7 @@ fn field<'a>(obj: &'a str, name: &str) -> Option<&'a str> {
 fn read_json(file: &str, attacks: &[Attack]) -> Result<Vec<Run>, String> {
     let text = std::fs::read_to_string(file).map_err(|e| format!("cannot read {file}: {e}"))?;
     let bad = || format!("{file}: not a results.json written by spectralmark bench");
-    let methods = [
-        Method::Spectral,
-        Method::ChoMean,
-        Method::ChoVar,
-        Method::Decoupled,
-    ];
+    let methods = ALL_METHODS;
     let mut runs = Vec::new();
     for line in text.lines().filter(|l| l.trim_start().starts_with('{')) {
         let (head, rows) = line.split_once("\"attacks\":[").ok_or_else(bad)?;
@@ -278,20 +336,22 @@ fn read_json(file: &str, attacks: &[Attack]) -> Result<Vec<Run>, String> {
                 },
                 _ => None,
             };
-            parsed.push((label, errors, verdict));
+            let level = field(&row, "level").and_then(|v| v.parse().ok());
+            parsed.push((label, errors, verdict, level));
         }
         let same = parsed.len() == attacks.len() + 1
             && parsed[0].0 == "none"
             && parsed[1..]
                 .iter()
                 .zip(attacks)
-                .all(|((l, _, _), a)| *l == a.to_string());
+                .all(|((l, ..), a)| *l == a.to_string());
         if !same {
             continue;
         }
         let verdicts = parsed.iter().map(|p| p.2).collect();
+        let levels = parsed.iter().map(|p| p.3).collect();
         let mut out = vec![("none".to_string(), "none", 0.0, parsed[0].1)];
-        for ((label, e, _), a) in parsed.into_iter().skip(1).zip(attacks) {
+        for ((label, e, ..), a) in parsed.into_iter().skip(1).zip(attacks) {
             out.push((label, a.family(), a.strength(), e));
         }
         runs.push(Run {
@@ -304,6 +364,7 @@ fn read_json(file: &str, attacks: &[Attack]) -> Result<Vec<Run>, String> {
             detect_s: num("detect_s")?,
             rows: out,
             verdicts,
+            levels,
             bits: num("bits")? as usize,
         });
     }
@@ -326,7 +387,7 @@ fn meshes(runs: &[Run]) -> Vec<String> {
 }
 
 /// `| first | method | method |` and its separator line.
-fn table_header(first: &str, methods: &[Method]) -> String {
+fn table_header(first: &str, methods: &[BenchMethod]) -> String {
     let mut s = format!("| {first} |");
     for m in methods {
         let _ = write!(s, " {} |", method_name(*m));
@@ -334,7 +395,7 @@ fn table_header(first: &str, methods: &[Method]) -> String {
     s + "\n|---|" + &"---|".repeat(methods.len()) + "\n"
 }
 
-fn write_markdown(dir: &str, runs: &[Run], methods: &[Method]) -> Result<(), String> {
+fn write_markdown(dir: &str, runs: &[Run], methods: &[BenchMethod]) -> Result<(), String> {
     let seeds = runs.iter().map(|r| r.seed).max().map_or(0, |s| s + 1);
     let mut s = format!(
         "# spectralmark bench\n\nMeans over {seeds} seed(s) (random payload and key per seed), 64 bits, blind detection. Written by `spectralmark bench`.\n\n## Distortion (MRMS x 1e-4, as the paper's Table 1; Hausdorff x 1e-4 in brackets)\n\n"
@@ -428,8 +489,8 @@ fn write_markdown(dir: &str, runs: &[Run], methods: &[Method]) -> Result<(), Str
     std::fs::write(format!("{dir}/results.md"), s).map_err(|e| e.to_string())
 }
 
-fn write_plots(dir: &str, runs: &[Run], methods: &[Method]) -> Result<(), String> {
-    let colours = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd"];
+fn write_plots(dir: &str, runs: &[Run], methods: &[BenchMethod]) -> Result<(), String> {
+    let colours = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e"];
     for mesh in meshes(runs) {
         let first = runs.iter().find(|r| r.mesh == mesh).expect("mesh has runs");
         let mut families: BTreeMap<&str, Vec<usize>> = BTreeMap::new();

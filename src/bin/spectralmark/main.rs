@@ -3,7 +3,8 @@
 //! Exit codes: 0 success (for `detect`: watermark found, or no bit errors against
 //! `--expect`); 1 other failure (e.g. a file cannot be written); 2 usage; 3 input (unreadable
 //! file, unsupported format, invalid mesh); 4 capacity (mesh too small for the payload); 5 no
-//! watermark found (`detect` without `--expect`); 6 bit errors against `--expect`.
+//! watermark found (`detect` without `--expect`); 6 bit errors against `--expect`; 130
+//! interrupted (Ctrl-C during `embed` or `detect`: the work stops, no output file is written).
 
 mod bench;
 mod calibrate;
@@ -14,6 +15,8 @@ use spectralmark::formats;
 use spectralmark::{Error, Mesh, Params};
 use std::io::IsTerminal;
 use std::process::ExitCode;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// A failure with the exit code that classifies it.
 struct Fail {
@@ -26,6 +29,45 @@ const INPUT: u8 = 3;
 const CAPACITY: u8 = 4;
 const NOT_FOUND: u8 = 5;
 const BIT_ERRORS: u8 = 6;
+/// Interrupted by SIGINT (128 + 2, the shell's convention).
+const INTERRUPTED: u8 = 130;
+
+/// Set by the SIGINT handler; the progress callback then cancels the library call.
+static SIGINT_SEEN: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_sigint(_: libc::c_int) {
+    // A second Ctrl-C stops at once (e.g. while a large file is read, which no callback
+    // watches). Both calls are async-signal-safe.
+    if SIGINT_SEEN.swap(true, Ordering::SeqCst) {
+        // SAFETY: _exit is async-signal-safe and ends the process without unwinding.
+        unsafe { libc::_exit(INTERRUPTED as libc::c_int) };
+    }
+}
+
+/// Ctrl-C cancels the running `embed` or `detect` (exit code 130, no output file).
+fn catch_sigint() {
+    let handler: extern "C" fn(libc::c_int) = on_sigint;
+    // SAFETY: the handler only touches an atomic and calls _exit.
+    unsafe {
+        libc::signal(libc::SIGINT, handler as libc::sighandler_t);
+    }
+}
+
+/// `Err(interrupted)` once Ctrl-C was pressed: checked before an output file is written.
+fn not_interrupted() -> Result<(), Fail> {
+    if SIGINT_SEEN.load(Ordering::SeqCst) {
+        Err(interrupted())
+    } else {
+        Ok(())
+    }
+}
+
+fn interrupted() -> Fail {
+    Fail {
+        code: INTERRUPTED,
+        msg: "interrupted: nothing written".into(),
+    }
+}
 
 fn fail(code: u8) -> impl Fn(String) -> Fail {
     move |msg| Fail { code, msg }
@@ -34,6 +76,9 @@ fn fail(code: u8) -> impl Fn(String) -> Fail {
 /// Library errors: capacity problems are the user's to fix by a smaller payload or mesh choice.
 fn lib(path: &str) -> impl Fn(Error) -> Fail + '_ {
     move |e| {
+        if matches!(e, Error::Cancelled) {
+            return interrupted();
+        }
         let code = match e {
             Error::Capacity { .. } | Error::TooFewVertices { .. } => CAPACITY,
             Error::InvalidParameter(_) | Error::PayloadLength { .. } | Error::EmptyKey => 2,
@@ -70,16 +115,39 @@ struct Cli {
     /// No progress or summary on stderr.
     #[arg(long, short, global = true)]
     quiet: bool,
+    /// Show progress on stderr even when it is not a terminal (then one line per stage and
+    /// about every 10 %, for logs). By default progress shows only on a terminal, as one line
+    /// rewritten in place.
+    #[arg(long, global = true, conflicts_with = "no_progress")]
+    progress: bool,
+    /// Never show progress.
+    #[arg(long, global = true)]
+    no_progress: bool,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, PartialEq, Eq, Debug)]
+enum Preset {
+    /// The paper's N = 70 patches, κ = 2 layers, one patch per bit.
+    Paper,
+    /// Beyond the paper: N = 70 · 2^k, κ = 2^(k+1) with the ladder level k from the vertex
+    /// count (patches of about 500 vertices), each bit repeated over the patches available;
+    /// the paper preset up to about 50,000 vertices. Detection tries the levels next to the
+    /// suspect's own and reports the one it used.
+    Auto,
 }
 
 #[derive(clap::Args, Clone)]
 struct MethodArgs {
-    /// Patches N (eq. 9).
-    #[arg(long, default_value_t = Params::default().patches)]
-    patches: usize,
-    /// Layers κ (eq. 7).
-    #[arg(long, default_value_t = Params::default().layers)]
-    layers: usize,
+    /// Parameter preset: the paper's, or the automatic one that follows the mesh size (for
+    /// the spectral and decoupled methods).
+    #[arg(long, value_enum, default_value_t = Preset::Paper)]
+    preset: Preset,
+    /// Patches N (eq. 9) of the paper preset (default 70).
+    #[arg(long)]
+    patches: Option<usize>,
+    /// Layers κ (eq. 7) of the paper preset (default 2).
+    #[arg(long)]
+    layers: Option<usize>,
     /// Embedding strength K (eq. 18).
     /// (default: the method's, 15 for spectral, 10 for decoupled).
     #[arg(long)]
@@ -121,13 +189,67 @@ impl MethodName {
     }
 }
 
+/// A method of `bench --methods`: the library's methods at the paper preset, or `auto`.
+#[derive(clap::ValueEnum, Clone, Copy, PartialEq, Eq, Debug)]
+enum BenchMethodName {
+    Spectral,
+    ChoMean,
+    ChoVar,
+    Decoupled,
+    /// The automatic preset (spectral bit rule), detected by trying ladder levels.
+    Auto,
+}
+
+impl BenchMethodName {
+    fn bench(self) -> bench::BenchMethod {
+        use bench::BenchMethod::{Auto, Paper};
+        match self {
+            BenchMethodName::Spectral => Paper(spectralmark::Method::Spectral),
+            BenchMethodName::ChoMean => Paper(spectralmark::Method::ChoMean),
+            BenchMethodName::ChoVar => Paper(spectralmark::Method::ChoVar),
+            BenchMethodName::Decoupled => Paper(spectralmark::Method::Decoupled),
+            BenchMethodName::Auto => Auto,
+        }
+    }
+}
+
 impl MethodArgs {
-    /// The parameters for a payload of `bits` bits (M = bits + check bits).
+    /// Refuses combinations the automatic preset has no meaning for.
+    fn check_preset(&self) -> Result<(), Fail> {
+        if self.preset != Preset::Auto {
+            return Ok(());
+        }
+        if matches!(self.method, MethodName::ChoMean | MethodName::ChoVar) {
+            return Err(Fail {
+                code: 2,
+                msg: "--preset auto is for --method spectral or decoupled: the Cho baselines have no patches (use --preset paper)".into(),
+            });
+        }
+        if self.patches.is_some() || self.layers.is_some() {
+            return Err(Fail {
+                code: 2,
+                msg: "--patches and --layers set the paper preset; --preset auto chooses N and κ from the mesh".into(),
+            });
+        }
+        Ok(())
+    }
+
+    /// The parameters for a payload of `bits` bits (M = bits + check bits) on a mesh of
+    /// `vertices` vertices: the paper preset, or the automatic one at the mesh's level.
+    fn params_for(&self, bits: usize, vertices: usize) -> Params {
+        let p = self.params(bits);
+        match self.preset {
+            Preset::Paper => p,
+            Preset::Auto => p.at_auto_level(Params::auto_level_for(vertices)),
+        }
+    }
+
+    /// The paper-preset parameters for a payload of `bits` bits (M = bits + check bits).
     fn params(&self, bits: usize) -> Params {
         let mut p = Params {
             check_bits: self.check,
-            patches: self.patches,
-            layers: self.layers,
+            patches: self.patches.unwrap_or(Params::default().patches),
+            layers: self.layers.unwrap_or(Params::default().layers),
             alpha: self.alpha,
             method: self.method.method(),
             bits: bits + self.check,
@@ -209,7 +331,7 @@ enum Command {
             value_delimiter = ',',
             default_value = "spectral,decoupled,cho-mean,cho-var"
         )]
-        methods: Vec<MethodName>,
+        methods: Vec<BenchMethodName>,
         /// Random payloads and keys per mesh and method.
         #[arg(long, default_value_t = 3)]
         seeds: u64,
@@ -288,26 +410,135 @@ fn bits_to_message(bits: &[bool]) -> String {
     String::from_utf8_lossy(&bytes).into_owned()
 }
 
-/// Status lines on stderr for a person at a terminal; silent in pipes and with --quiet.
+/// How progress shows on stderr.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Show {
+    Off,
+    /// One line rewritten in place (a terminal).
+    Line,
+    /// A line per stage and about every 10 % (a log).
+    Log,
+}
+
+/// What the display last showed (for `Log`: the stage and the tenth reached; for `Line`: when
+/// it was last drawn, to redraw a few times a second only).
+#[derive(Default)]
+struct Shown {
+    drawn: bool,
+    stage: Option<(&'static str, usize, u32, usize)>,
+    tenth: usize,
+    last: Option<std::time::Instant>,
+}
+
+/// Progress on stderr: the tool's own steps (reading, writing) and the library's reports.
 struct Progress {
-    on: bool,
+    show: Show,
+    shown: Mutex<Shown>,
 }
 
 impl Progress {
-    fn new(quiet: bool) -> Progress {
+    fn new(quiet: bool, force: bool, never: bool) -> Progress {
+        let terminal = std::io::stderr().is_terminal();
+        let show = if never || (quiet && !force) {
+            Show::Off
+        } else if terminal {
+            Show::Line
+        } else if force {
+            Show::Log
+        } else {
+            Show::Off
+        };
         Progress {
-            on: !quiet && std::io::stderr().is_terminal(),
+            show,
+            shown: Mutex::new(Shown::default()),
         }
     }
+
+    fn shown(&self) -> std::sync::MutexGuard<'_, Shown> {
+        self.shown.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// One of the tool's own steps ("reading", "writing").
     fn step(&self, what: &str) {
-        if self.on {
-            eprint!("\r\x1b[2K{what}...");
+        match self.show {
+            Show::Off => {}
+            Show::Line => {
+                let mut s = self.shown();
+                if s.drawn {
+                    eprintln!();
+                    s.drawn = false;
+                }
+                eprint!("\r\x1b[2K{what}...");
+            }
+            Show::Log => {
+                eprintln!("{what}...");
+                self.shown().stage = None;
+            }
         }
     }
-    fn done(&self) {
-        if self.on {
-            eprint!("\r\x1b[2K");
+
+    /// One report of the library's call `what` ("embed", "detect"). Returns whether to go on:
+    /// false once Ctrl-C was pressed.
+    fn report(&self, what: &str, p: &spectralmark::Progress) -> bool {
+        if self.show != Show::Off {
+            let stage = match p.stage {
+                spectralmark::Stage::Segment => "segmenting",
+                spectralmark::Stage::Patches => "patches",
+            };
+            let mut text = format!("{what}: ");
+            if p.level > 0 {
+                text += &format!("level {}: ", p.level);
+            }
+            if what == "embed" {
+                text += &format!("round {}: ", p.round);
+            }
+            text += &format!("{stage} {}/{}", p.done, p.total);
+            let mut s = self.shown();
+            let key = (stage, p.round, p.level, p.total);
+            let tenth = if p.total == 0 {
+                10
+            } else {
+                p.done * 10 / p.total
+            };
+            let fresh = s.stage != Some(key);
+            match self.show {
+                Show::Line => {
+                    let now = std::time::Instant::now();
+                    let due = s
+                        .last
+                        .is_none_or(|t| now.duration_since(t).as_millis() >= 100);
+                    if fresh || due || p.done == p.total {
+                        eprint!("\r\x1b[2K{text}");
+                        s.last = Some(now);
+                        s.drawn = true;
+                    }
+                }
+                Show::Log => {
+                    if fresh || tenth > s.tenth {
+                        eprintln!("{text}");
+                    }
+                }
+                Show::Off => {}
+            }
+            s.stage = Some(key);
+            s.tenth = tenth;
         }
+        !SIGINT_SEEN.load(Ordering::SeqCst)
+    }
+
+    /// Ends the display: a line of the library's progress is finished with a newline, one
+    /// of the tool's own steps is erased.
+    fn done(&self) {
+        let mut s = self.shown();
+        if self.show == Show::Line {
+            if s.drawn {
+                eprintln!();
+            } else {
+                eprint!("\r\x1b[2K");
+            }
+        }
+        s.drawn = false;
+        s.stage = None;
     }
 }
 
@@ -322,7 +553,7 @@ fn bit_errors(a: &[bool], b: &[bool]) -> usize {
 }
 
 fn run(cli: Cli) -> Result<(), Fail> {
-    let progress = Progress::new(cli.quiet);
+    let progress = Progress::new(cli.quiet, cli.progress, cli.no_progress);
     let quiet = cli.quiet;
     match cli.command {
         Command::Demo { mesh, output } => demo(&mesh, &output, &progress),
@@ -342,6 +573,8 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 (None, None) => hex_to_bits("5a17c0de2026beef").expect("valid"),
             };
             formats::Kind::of(&output).map_err(fail(2))?;
+            method.check_preset()?;
+            catch_sigint();
             progress.step("reading");
             let file = load(&input)?;
             let mesh = Mesh::new(&file.positions, &file.triangles).map_err(lib(&input))?;
@@ -350,10 +583,21 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     eprintln!("note: {input}: {note}");
                 }
             }
-            let params = method.params(bits.len());
+            let params = method.params_for(bits.len(), mesh.vertex_count());
             progress.step("embedding");
-            let out =
-                spectralmark::embed(&mesh, key.as_bytes(), &bits, &params).map_err(lib(&input))?;
+            let cb = |p: &spectralmark::Progress| progress.report("embed", p);
+            let out = spectralmark::embed_with(
+                &mesh,
+                key.as_bytes(),
+                &bits,
+                &params,
+                &spectralmark::Control::new(&cb),
+            )
+            .map_err(lib(&input));
+            progress.done();
+            let out = out?;
+            // Written only after a successful embedding, and not once Ctrl-C was pressed.
+            not_interrupted()?;
             progress.step("writing");
             file.write(&output, &out.positions).map_err(fail(OTHER))?;
             if let Some(path) = segmentation_out {
@@ -383,6 +627,15 @@ fn run(cli: Cli) -> Result<(), Fail> {
             progress.done();
             let r = &out.report;
             if !quiet {
+                if method.preset == Preset::Auto {
+                    eprintln!(
+                        "preset auto: level {} (N = {}, κ = {}, repeats = {})",
+                        auto_level(&params),
+                        params.patches,
+                        params.layers,
+                        params.repeats
+                    );
+                }
                 eprintln!(
                     "embedded {} bits into {} of {} usable patches; smallest margin {:.3} after {} round(s){}",
                     r.bits,
@@ -413,13 +666,28 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 .transpose()
                 .map_err(fail(2))?;
             let bits = expect.as_ref().map_or(bits, Vec::len);
+            method.check_preset()?;
+            catch_sigint();
             progress.step("reading");
             let file = load(&input)?;
             let mesh = Mesh::new(&file.positions, &file.triangles).map_err(lib(&input))?;
-            let params = method.params(bits);
             progress.step("detecting");
-            let d = spectralmark::detect(&mesh, key.as_bytes(), &params).map_err(lib(&input))?;
+            let cb = |p: &spectralmark::Progress| progress.report("detect", p);
+            let ctl = spectralmark::Control::new(&cb);
+            let base = method.params(bits);
+            let res = match method.preset {
+                Preset::Paper => {
+                    spectralmark::detect_with(&mesh, key.as_bytes(), &base, &ctl).map(|d| (d, base))
+                }
+                Preset::Auto => spectralmark::detect_auto_with(&mesh, key.as_bytes(), &base, &ctl),
+            };
             progress.done();
+            let (d, params) = res.map_err(lib(&input))?;
+            not_interrupted()?;
+            let level = match method.preset {
+                Preset::Paper => None,
+                Preset::Auto => Some(auto_level(&params)),
+            };
             let payload = d.payload();
             let errors = expect.as_ref().map(|e| bit_errors(e, payload));
             let found = d.verdict == spectralmark::Verdict::Found;
@@ -445,6 +713,14 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 if let Some(e) = errors {
                     s += &format!(",\"bit_errors\":{e}");
                 }
+                s += &format!(
+                    ",\"preset\":\"{}\",\"level\":{},\"patches\":{},\"layers\":{},\"repeats\":{}",
+                    if level.is_some() { "auto" } else { "paper" },
+                    level.map_or("null".to_string(), |k| k.to_string()),
+                    params.patches,
+                    params.layers,
+                    params.repeats
+                );
                 println!("{s}}}");
             } else {
                 let n = d.bits.len();
@@ -477,6 +753,12 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 );
                 println!("{why}");
                 println!("smallest margin {:.3} (1 = on the threshold)", d.min_margin);
+                if let Some(k) = level {
+                    println!(
+                        "preset auto: read at level {k} (N = {}, κ = {}, repeats = {})",
+                        params.patches, params.layers, params.repeats
+                    );
+                }
             }
             if let Some(e) = errors {
                 if !json {
@@ -539,7 +821,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             }
             let opts = bench::Options {
                 meshes,
-                methods: methods.iter().map(|m| m.method()).collect(),
+                methods: methods.iter().map(|m| m.bench()).collect(),
                 seeds,
                 out,
                 quick,
@@ -553,6 +835,11 @@ fn run(cli: Cli) -> Result<(), Fail> {
             .map_err(fail(INPUT))
         }
     }
+}
+
+/// Ladder level k of the automatic preset that parameters are at (N = 70 · 2^k).
+fn auto_level(p: &Params) -> u32 {
+    (p.patches / 70).max(1).trailing_zeros()
 }
 
 /// What the method does with an imperfect mesh, in words a person can act on.
@@ -612,6 +899,7 @@ fn picture(
 }
 
 fn inspect(input: &str, key: Option<&str>, method: &MethodArgs) -> Result<(), Fail> {
+    method.check_preset()?;
     let file = formats::read(input).map_err(fail(INPUT))?;
     let (p, t) = (&file.positions, &file.triangles);
     println!("file        {input} ({:?})", file.kind);
@@ -681,7 +969,7 @@ fn inspect(input: &str, key: Option<&str>, method: &MethodArgs) -> Result<(), Fa
         );
     }
     println!("M300, M030  {:.6e}, {:.6e}", f.m300, f.m030);
-    let mut params = method.params(1);
+    let mut params = method.params_for(1, p.len());
     if key.is_none() {
         params.alpha = params.alpha.or(Some(0.1));
     }
@@ -713,7 +1001,29 @@ fn inspect(input: &str, key: Option<&str>, method: &MethodArgs) -> Result<(), Fa
             sizes[sizes.len() - 1]
         );
     }
-    println!("capacity    {} bits", an.capacity);
+    let preset = match method.preset {
+        Preset::Paper => "paper",
+        Preset::Auto => "auto",
+    };
+    println!("capacity    {} bits (the {preset} preset)", an.capacity);
+    let level = Params::auto_level_for(p.len());
+    let m = 64 + method.check;
+    let auto = Params {
+        bits: m,
+        ..Params::default()
+    }
+    .at_auto_level(level);
+    println!(
+        "auto preset level {level}: N = {}, κ = {}, repeats = {} for M = {m} bits{}",
+        auto.patches,
+        auto.layers,
+        auto.repeats,
+        if level == 0 && auto.repeats == 1 {
+            " (= the paper preset)"
+        } else {
+            ""
+        }
+    );
     Ok(())
 }
 
