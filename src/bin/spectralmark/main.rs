@@ -104,7 +104,8 @@ fn lib(path: &str) -> impl Fn(Error) -> Fail + '_ {
 #[command(
     name = "spectralmark",
     version,
-    about = "Blind spectral watermarking of triangle meshes (Luo et al. 2009)"
+    about = "Blind spectral watermarking of triangle meshes (Luo et al. 2009)",
+    after_help = "Exit codes: 0 success (detect: watermark found, or no bit errors against --expect); 1 other failure (e.g. a file cannot be written); 2 usage; 3 input (unreadable file, unsupported format, invalid mesh); 4 capacity (mesh too small for the payload); 5 no watermark found (detect without --expect); 6 bit errors against --expect; 130 interrupted by Ctrl-C (embed, detect: no output file is written)."
 )]
 struct Cli {
     #[command(subcommand)]
