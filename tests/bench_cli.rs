@@ -133,5 +133,30 @@ fn the_auto_method_is_the_paper_method_below_the_ladder_and_reuses() {
             "{f} differs after --reuse"
         );
     }
+    // A results.json from before the verdict columns (no found/score/p_score) is reused and
+    // written back as it was.
+    let old: String = json
+        .split(",\"found\":")
+        .enumerate()
+        .map(|(i, part)| {
+            if i == 0 {
+                part
+            } else {
+                {
+                    let end = part.find('}').unwrap();
+                    &part[part[..end].find(",\"level\"").unwrap_or(end)..]
+                }
+            }
+        })
+        .collect();
+    assert!(!old.contains("p_score") && old.contains("\"level\":0"));
+    let old_file = out.join("old.json");
+    std::fs::write(&old_file, &old).unwrap();
+    let third = out.join("third");
+    bench(&third, Some(&old_file));
+    assert_eq!(
+        std::fs::read_to_string(third.join("results.json")).unwrap(),
+        old
+    );
     std::fs::remove_dir_all(&out).ok();
 }

@@ -90,6 +90,9 @@ struct Run {
     /// Per row, for the `auto` method: the ladder level detection read (None otherwise, or
     /// when the attacked mesh could not be analysed).
     levels: Vec<Option<u32>>,
+    /// Whether results.json has the verdict columns for this run: false for a run reused from
+    /// a file older than them, which is then written back as it was.
+    verdict_fields: bool,
     bits: usize,
 }
 
@@ -232,6 +235,7 @@ pub fn run(
                     rows,
                     verdicts,
                     levels,
+                    verdict_fields: true,
                     bits: params.bits,
                 });
             }
@@ -263,12 +267,15 @@ fn write_json(dir: &str, runs: &[Run]) -> Result<(), String> {
             .zip(&r.levels)
             .map(|(((label, fam, st, e), v), level)| {
                 let errors = e.map_or("null".to_string(), |e| e.to_string());
-                let verdict = v.map_or(
-                    "\"found\":null,\"score\":null,\"p_score\":null".to_string(),
-                    |(f, sc, p)| format!("\"found\":{f},\"score\":{sc:?},\"p_score\":{p:?}"),
-                );
+                let verdict = match v {
+                    _ if !r.verdict_fields => String::new(),
+                    None => ",\"found\":null,\"score\":null,\"p_score\":null".to_string(),
+                    Some((f, sc, p)) => {
+                        format!(",\"found\":{f},\"score\":{sc:?},\"p_score\":{p:?}")
+                    }
+                };
                 let level = level.map_or(String::new(), |k| format!(",\"level\":{k}"));
-                format!("{{\"attack\":{label:?},\"family\":{fam:?},\"strength\":{st:?},\"bit_errors\":{errors},\"ber\":{:?},{verdict}{level}}}", ber(*e, r.bits))
+                format!("{{\"attack\":{label:?},\"family\":{fam:?},\"strength\":{st:?},\"bit_errors\":{errors},\"ber\":{:?}{verdict}{level}}}", ber(*e, r.bits))
             })
             .collect();
         let _ = write!(
@@ -365,6 +372,7 @@ fn read_json(file: &str, attacks: &[Attack]) -> Result<Vec<Run>, String> {
             rows: out,
             verdicts,
             levels,
+            verdict_fields: rows.contains("\"found\":"),
             bits: num("bits")? as usize,
         });
     }
