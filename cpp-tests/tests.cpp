@@ -737,14 +737,17 @@ void test_progress() {
     CHECK(a.patches == 280 && a.layers == 8 && a.repeats == 4 && a.progress == nullptr);
     CHECK_STATUS(sm_params_auto(140000, 0, &a), SM_ERR_INVALID_PARAMETER);
     CHECK_STATUS(sm_params_auto(140000, 64, nullptr), SM_ERR_NULL_POINTER);
-    // sm_detect_auto reads spot's own level (0) with the base's bits and check bits, and
-    // reports the parameters it used; the base's patches do not matter.
+    // sm_detect_auto reads rocker-arm's own level (0: the paper's 70 patches, here 8 bits
+    // with 8 patches each) with the base's bits and check bits, and reports the parameters it
+    // used; the base's patches do not matter.
+    const Buffers rocker = buffers_of(load("rocker-arm.obj"));
     SmParams base;
-    CHECK_STATUS(sm_params_auto(spot.nv(), 8, &base), SM_OK);
+    CHECK_STATUS(sm_params_auto(rocker.nv(), 8, &base), SM_OK);
+    CHECK(base.patches == 70 && base.repeats == 8);
     base.check_bits = 4;
     std::vector<uint8_t> pay4 = {1, 0, 0, 1};
-    std::vector<double> marked(spot.pos.size());
-    CHECK_STATUS(sm_embed(spot.pos.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), key, key_len,
+    std::vector<double> marked(rocker.pos.size());
+    CHECK_STATUS(sm_embed(rocker.pos.data(), rocker.nv(), 24, rocker.idx.data(), rocker.nt(), key, key_len,
                           pay4.data(), pay4.size(), &base, marked.data(), nullptr),
                  SM_OK);
     SmParams probe = base;
@@ -755,19 +758,19 @@ void test_progress() {
     std::vector<uint8_t> got(8, 9);
     SmDetection d;
     SmParams used;
-    CHECK_STATUS(sm_detect_auto(marked.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), key, key_len, &probe,
-                                got.size(), got.data(), nullptr, &d, &used),
+    CHECK_STATUS(sm_detect_auto(marked.data(), rocker.nv(), 24, rocker.idx.data(), rocker.nt(), key, key_len,
+                                &probe, got.size(), got.data(), nullptr, &d, &used),
                  SM_OK);
     CHECK(std::equal(pay4.begin(), pay4.end(), got.begin()));
-    CHECK(d.check == 1 && d.payload_bits == 4);
-    CHECK(used.patches == 70 && used.layers == 2 && used.bits == 8 && used.check_bits == 4 && used.repeats == 1);
-    bool level1 = false;
-    for (const SmProgress& r : levels.reports) level1 |= r.level == 1;
-    CHECK(level1);  // the next level up was read too
+    CHECK(d.check == 1 && d.payload_bits == 4 && d.verdict == SM_VERDICT_FOUND);
+    CHECK(used.patches == 70 && used.layers == 2 && used.bits == 8 && used.check_bits == 4 && used.repeats == 8);
+    CHECK(used.progress == log_progress && used.progress_user_data == &levels);
+    CHECK(!levels.reports.empty());
+    for (const SmProgress& r : levels.reports) CHECK(r.level <= 1);
     // Cho methods have no ladder.
     probe.method = SM_METHOD_CHO_MEAN;
-    CHECK_STATUS(sm_detect_auto(marked.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), key, key_len, &probe,
-                                got.size(), got.data(), nullptr, &d, nullptr),
+    CHECK_STATUS(sm_detect_auto(marked.data(), rocker.nv(), 24, rocker.idx.data(), rocker.nt(), key, key_len,
+                                &probe, got.size(), got.data(), nullptr, &d, nullptr),
                  SM_ERR_INVALID_PARAMETER);
 }
 

@@ -105,6 +105,20 @@ typedef enum SmStatus {
 } SmStatus;
 
 /**
+ * What `SmProgress.stage` names.
+ */
+typedef enum SmStage {
+    /**
+     * Alignment and equal-area segmentation of the whole mesh (done is 0 or 1 of 1).
+     */
+    SM_STAGE_SEGMENT = 0,
+    /**
+     * The spectra of the carrier patches: one unit per band formed and per patch measured.
+     */
+    SM_STAGE_PATCHES = 1,
+} SmStage;
+
+/**
  * The answer of `sm_detect_verdict`.
  */
 typedef enum SmVerdict {
@@ -163,10 +177,7 @@ typedef enum SmMethod {
  * One progress report: `done` of `total` units of `stage`.
  */
 typedef struct SmProgress {
-    /**
-     * An `SmStage` value.
-     */
-    int32_t stage;
+    enum SmStage stage;
     /**
      * Round of the closed embedding loop (0 for detection).
      */

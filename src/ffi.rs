@@ -191,8 +191,7 @@ pub enum SmStage {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SmProgress {
-    /// An `SmStage` value.
-    pub stage: i32,
+    pub stage: SmStage,
     /// Round of the closed embedding loop (0 for detection).
     pub round: u32,
     /// Ladder level of the automatic preset that `sm_detect_auto` is reading (0 otherwise).
@@ -221,7 +220,7 @@ impl CProgress {
             stage: match p.stage {
                 Stage::Segment => SmStage::SM_STAGE_SEGMENT,
                 Stage::Patches => SmStage::SM_STAGE_PATCHES,
-            } as i32,
+            },
             round: p.round.min(u32::MAX as usize) as u32,
             level: p.level,
             done: p.done as u64,
