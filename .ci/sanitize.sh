@@ -4,7 +4,7 @@
 # misaligned raw pointers, slice::from_raw_parts sizes, ... in every inlined std call). Stable
 # toolchain: RUSTC_BOOTSTRAP=1 lets rustc accept -Z flags.
 #
-#   bash .ci/sanitize.sh          # CI: lib unit tests, hardening, watermark, cho. Only this
+#   bash .ci/sanitize.sh          # CI: lib unit tests, hardening, cho. Only this
 #                                 # crate and those tests are instrumented, so the dependencies
 #                                 # of the ordinary release build in target/ are reused
 #   bash .ci/sanitize.sh full     # every lib, integration and CLI test with every crate (faer,
@@ -46,7 +46,7 @@ case "${1:-ci}" in
     ;;
   ci)
     unset RUSTC_BOOTSTRAP
-    tests=(hardening watermark cho)
+    tests=(hardening cho) # watermark: 3+ min under ASan, in "full"
     export SM_ASAN_CRATES="spectralmark ${tests[*]}"
     export RUSTC_WRAPPER="$PWD/.ci/sanitize.sh"
     # cargo test --release builds the crate's bins too (integration tests may run them), over
