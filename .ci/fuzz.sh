@@ -6,7 +6,7 @@
 # flags, so RUSTC_BOOTSTRAP=1 lets stable rustc accept them.
 #
 #   bash .ci/fuzz.sh [SECONDS] [TARGET...]      # SECONDS 0 skips (SM_FUZZ_SECONDS in test-all)
-#   SM_FUZZ_SANITIZER=none bash .ci/fuzz.sh 600 parse_ply   # no ASan: ~2-5x the executions
+#   SM_FUZZ_SANITIZER=none bash .ci/fuzz.sh 600 parse_ply   # no ASan: more executions
 #
 # A cold build (fresh clone: faer and the rest under ASan) takes a few minutes; warm, the
 # build is a few seconds and the runs SECONDS × ceil(targets / JOBS).
