@@ -90,7 +90,8 @@ pub struct Params {
 /// leaving out the top 30 % or 60 % as well did not help; gain 1.02 spends part of the
 /// distortion left under half the paper method's MRMS (0.74 to 0.81e-4 on those payloads;
 /// 1.04 gave 0.91e-4, over it). The bench's payloads, with thin patches read whole, then
-/// measured 0.96e-4 on the bunny: above half the paper's 1.76e-4.
+/// measured 0.96e-4 on the bunny, above half the paper's 1.76e-4; a fresh run of every
+/// method with the current segmentation (session 3) measures 0.75e-4 against 1.95e-4.
 const DECOUPLED_DEFAULT: (f64, f64, f64, f64) = (10.0, 2.25, 0.9, 1.02);
 
 /// The default `Params::memory_budget`: 8 GiB (on 32-bit targets, the address space).
