@@ -16,6 +16,7 @@
 use crate::error::{Error, Result};
 use crate::mesh::{Mesh, cross, dot, norm, sub};
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use rayon::prelude::*;
 
 /// Which moments define the frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -104,60 +105,67 @@ const TRIANGLE: Rule = Rule {
     d3: 10.0,
 };
 
-/// Calls `f(part, weight, a, b, c)` for every simplex of the chosen basis, with corner positions
-/// given by `at` (already relative to a reference point). For volumes the weight is the signed
-/// tetrahedron volume times the part's orientation, and boundary loops are closed by fans.
-fn for_each_simplex(
+/// Folds `f(acc, part, weight, a, b, c)` over every simplex of the chosen basis, with corner
+/// positions given by `at` (already relative to a reference point). For volumes the weight is
+/// the signed tetrahedron volume times the part's orientation, and boundary loops are closed by
+/// fans. The faces are folded in parallel in fixed chunks merged in order, then the fans, so
+/// the result does not depend on the thread count.
+fn fold_simplices<A: Send>(
     mesh: &Mesh,
     p: &[[f64; 3]],
-    at: &dyn Fn([f64; 3]) -> [f64; 3],
+    at: &(dyn Fn([f64; 3]) -> [f64; 3] + Sync),
     basis: MomentBasis,
     part_sign: &[f64],
-    f: &mut dyn FnMut(usize, f64, [f64; 3], [f64; 3], [f64; 3]),
-) {
+    zero: impl Fn() -> A + Sync,
+    f: impl Fn(&mut A, usize, f64, [f64; 3], [f64; 3], [f64; 3]) + Sync,
+    merge: impl Fn(&mut A, A),
+) -> A {
+    const CHUNK: usize = 1 << 14;
     let tris = &mesh.welded;
-    match basis {
-        MomentBasis::Surface => {
-            for (t, &part) in tris.iter().zip(&mesh.face_part) {
-                let [a, b, c] = t.map(|i| at(p[i as usize]));
-                f(
-                    part as usize,
-                    0.5 * norm(cross(sub(b, a), sub(c, a))),
-                    a,
-                    b,
-                    c,
-                );
+    let face = |acc: &mut A, t: usize| {
+        let part = mesh.face_part[t] as usize;
+        let [a, b, c] = tris[t].map(|i| at(p[i as usize]));
+        let w = match basis {
+            MomentBasis::Surface => 0.5 * norm(cross(sub(b, a), sub(c, a))),
+            MomentBasis::Volume => part_sign[part] * dot(a, cross(b, c)) / 6.0,
+        };
+        f(acc, part, w, a, b, c);
+    };
+    let parts: Vec<A> = (0..tris.len().div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|k| {
+            let mut acc = zero();
+            for t in k * CHUNK..((k + 1) * CHUNK).min(tris.len()) {
+                face(&mut acc, t);
             }
-        }
-        MomentBasis::Volume => {
-            for (t, &part) in tris.iter().zip(&mesh.face_part) {
-                let [a, b, c] = t.map(|i| at(p[i as usize]));
-                f(
-                    part as usize,
-                    part_sign[part as usize] * dot(a, cross(b, c)) / 6.0,
-                    a,
-                    b,
-                    c,
-                );
-            }
-            let centroids = loop_centroids(mesh, p);
-            for e in &mesh.boundary {
-                // The face runs a→b, so the closing fan runs b→a.
-                let (c, b, a) = (
-                    at(centroids[e.lp as usize]),
-                    at(p[e.b as usize]),
-                    at(p[e.a as usize]),
-                );
-                f(
-                    e.part as usize,
-                    part_sign[e.part as usize] * dot(c, cross(b, a)) / 6.0,
-                    c,
-                    b,
-                    a,
-                );
-            }
+            acc
+        })
+        .collect();
+    let mut total = zero();
+    for a in parts {
+        merge(&mut total, a);
+    }
+    if basis == MomentBasis::Volume {
+        let centroids = loop_centroids(mesh, p);
+        for e in &mesh.boundary {
+            // The face runs a→b, so the closing fan runs b→a.
+            let (c, b, a) = (
+                at(centroids[e.lp as usize]),
+                at(p[e.b as usize]),
+                at(p[e.a as usize]),
+            );
+            let part = e.part as usize;
+            f(
+                &mut total,
+                part,
+                part_sign[part] * dot(c, cross(b, a)) / 6.0,
+                c,
+                b,
+                a,
+            );
         }
     }
+    total
 }
 
 /// Mean of the distinct vertices of each boundary loop.
@@ -199,16 +207,19 @@ fn reference(mesh: &Mesh, p: &[[f64; 3]]) -> ([f64; 3], f64) {
 /// Signed volume of each part (boundary loops closed), and the orientation sign of each.
 fn part_signs(mesh: &Mesh, p: &[[f64; 3]], o: [f64; 3]) -> (Vec<f64>, f64) {
     let unit = vec![1.0; mesh.topology().parts];
-    let mut vol = vec![0.0; unit.len()];
     let rel = |q: [f64; 3]| sub(q, o);
-    for_each_simplex(
+    let vol = fold_simplices(
         mesh,
         p,
         &rel,
         MomentBasis::Volume,
         &unit,
-        &mut |part, w, _, _, _| {
-            vol[part] += w;
+        || vec![0.0; unit.len()],
+        |vol, part, w, _, _, _| vol[part] += w,
+        |vol, other| {
+            for (v, o) in vol.iter_mut().zip(other) {
+                *v += o;
+            }
         },
     );
     let signed: f64 = vol.iter().sum();
@@ -236,19 +247,35 @@ fn moments_with_signs(mesh: &Mesh, p: &[[f64; 3]]) -> Result<(VolumeMoments, Vec
         } else {
             TRIANGLE
         };
-        let (mut m0, mut m1, mut m2) = (0.0f64, [0.0f64; 3], [[0.0f64; 3]; 3]);
-        for_each_simplex(mesh, p, &rel, basis, &signs, &mut |_, w, a, b, c| {
-            m0 += w;
-            for i in 0..3 {
-                let si = a[i] + b[i] + c[i];
-                m1[i] += w * si / rule.d1;
-                for j in i..3 {
-                    let s = a[i] * a[j] + b[i] * b[j] + c[i] * c[j] + si * (a[j] + b[j] + c[j]);
-                    m2[i][j] += w * s / rule.d2;
+        type Sums = (f64, [f64; 3], [[f64; 3]; 3]);
+        fold_simplices(
+            mesh,
+            p,
+            &rel,
+            basis,
+            &signs,
+            || (0.0, [0.0; 3], [[0.0; 3]; 3]),
+            |acc: &mut Sums, _, w, a, b, c| {
+                acc.0 += w;
+                for i in 0..3 {
+                    let si = a[i] + b[i] + c[i];
+                    acc.1[i] += w * si / rule.d1;
+                    for j in i..3 {
+                        let s = a[i] * a[j] + b[i] * b[j] + c[i] * c[j] + si * (a[j] + b[j] + c[j]);
+                        acc.2[i][j] += w * s / rule.d2;
+                    }
                 }
-            }
-        });
-        (m0, m1, m2)
+            },
+            |acc, o| {
+                acc.0 += o.0;
+                for i in 0..3 {
+                    acc.1[i] += o.1[i];
+                    for j in 0..3 {
+                        acc.2[i][j] += o.2[i][j];
+                    }
+                }
+            },
+        )
     };
     let (mut basis, mut sums) = (MomentBasis::Volume, accumulate(MomentBasis::Volume));
     let area: f64 = mesh
@@ -309,7 +336,6 @@ pub(crate) fn frame_of(mesh: &Mesh, p: &[[f64; 3]]) -> Result<Frame> {
     // third-order sign test below would be blind to it.
     let w3 = w1.cross(&w2);
     let mut axes = [w1, w2, w3].map(|w| [w[0], w[1], w[2]]);
-    let (mut m300, mut m030) = (0.0, 0.0);
     let rule = if m.basis == MomentBasis::Volume {
         TETRA
     } else {
@@ -319,10 +345,22 @@ pub(crate) fn frame_of(mesh: &Mesh, p: &[[f64; 3]]) -> Result<Frame> {
         let d = sub(q, m.centre);
         [dot(axes[0], d), dot(axes[1], d), dot(axes[2], d)]
     };
-    for_each_simplex(mesh, p, &local, m.basis, &signs, &mut |_, w, a, b, c| {
-        m300 += w * h3(a[0], b[0], c[0]) / rule.d3;
-        m030 += w * h3(a[1], b[1], c[1]) / rule.d3;
-    });
+    let (mut m300, mut m030) = fold_simplices(
+        mesh,
+        p,
+        &local,
+        m.basis,
+        &signs,
+        || (0.0, 0.0),
+        |acc: &mut (f64, f64), _, w, a, b, c| {
+            acc.0 += w * h3(a[0], b[0], c[0]) / rule.d3;
+            acc.1 += w * h3(a[1], b[1], c[1]) / rule.d3;
+        },
+        |acc, o| {
+            acc.0 += o.0;
+            acc.1 += o.1;
+        },
+    );
     if m300 < 0.0 {
         // A half-turn about w2 negates x (and z), keeping the frame right-handed.
         axes[0] = axes[0].map(|x| -x);
