@@ -9,6 +9,7 @@
 //!     SM_LARGE_MESH=horse.obj SM_LARGE_STEPS=2 ...   # another shared mesh
 //!     SM_LARGE_ATTACKS=1 ...   # then bit errors after noise, smoothing, quantisation and
 //!                              # simplification of the marked mesh (one level each)
+//!     SM_LARGE_ATTACKS=2 ...   # ten levels: milder ones too
 #[path = "../tests/common/mod.rs"]
 mod common;
 use spectralmark::eval::attacks::{Attack, SMOOTH_LAMBDA};
@@ -94,33 +95,51 @@ fn main() {
             };
             let (td, cd) = (t1.elapsed().as_secs_f64(), cpu_seconds() - c1);
             let errors = d.bits.iter().zip(&payload).filter(|(a, b)| a != b).count();
-            let attacks = std::env::var("SM_LARGE_ATTACKS").is_ok_and(|v| v != "0");
-            let attacked: Vec<(String, usize, f64)> = if attacks {
-                [
+            let attacks = std::env::var("SM_LARGE_ATTACKS").unwrap_or_default();
+            let smooth = |iterations| Attack::Smooth {
+                lambda: SMOOTH_LAMBDA,
+                iterations,
+            };
+            let list: Vec<Attack> = match attacks.as_str() {
+                "" | "0" => Vec::new(),
+                // Milder levels as well: at millions of vertices the object-relative attacks
+                // of level 1 are far stronger against the per-vertex high band.
+                "2" => vec![
+                    Attack::Noise(0.0001),
+                    Attack::Noise(0.0003),
                     Attack::Noise(0.001),
-                    Attack::Smooth {
-                        lambda: SMOOTH_LAMBDA,
-                        iterations: 5,
-                    },
+                    smooth(5),
+                    smooth(10),
+                    Attack::Quantize(11),
+                    Attack::Quantize(10),
+                    Attack::Quantize(9),
+                    Attack::Simplify(0.9),
+                    Attack::Simplify(0.7),
+                ],
+                _ => vec![
+                    Attack::Noise(0.001),
+                    smooth(5),
                     Attack::Quantize(9),
                     Attack::Simplify(0.7),
-                ]
-                .iter()
-                .map(|a| {
-                    let (q, u) = a.apply(&out.positions, &t, 1);
-                    let t2 = Instant::now();
-                    let m = Mesh::new(&q, &u).unwrap();
-                    let d = if preset == "auto" {
-                        detect_auto(&m, b"large", 64).map(|d| d.0)
-                    } else {
-                        detect(&m, b"large", &params)
-                    };
-                    let e = d.map_or(64, |d| {
-                        d.bits.iter().zip(&payload).filter(|(a, b)| a != b).count()
-                    });
-                    (a.to_string(), e, t2.elapsed().as_secs_f64())
-                })
-                .collect()
+                ],
+            };
+            let attacked: Vec<(String, usize, f64)> = if !list.is_empty() {
+                list.iter()
+                    .map(|a| {
+                        let (q, u) = a.apply(&out.positions, &t, 1);
+                        let t2 = Instant::now();
+                        let m = Mesh::new(&q, &u).unwrap();
+                        let d = if preset == "auto" {
+                            detect_auto(&m, b"large", 64).map(|d| d.0)
+                        } else {
+                            detect(&m, b"large", &params)
+                        };
+                        let e = d.map_or(64, |d| {
+                            d.bits.iter().zip(&payload).filter(|(a, b)| a != b).count()
+                        });
+                        (a.to_string(), e, t2.elapsed().as_secs_f64())
+                    })
+                    .collect()
             } else {
                 Vec::new()
             };

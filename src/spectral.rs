@@ -9,20 +9,22 @@
 //!   tests hold the other way to.
 //! - rational: P_h = (I + sign(A)) / 2 with A = (L - σI) / s, σ in the spectral gap at the
 //!   cut, sign() by Zolotarev's rational function (src/zolotarev.rs) through sparse Cholesky
-//!   solves with A² + c_j I. σ and a guaranteed lower bound on the gap come from inertia
-//!   counts (Sylvester's law: the number of negative pivots of an LDL^T factorisation of
-//!   L - xI is the number of eigenvalues below x), by bisection. Its cost grows like a
-//!   sparse factorisation of a planar graph, about n^1.5, instead of n³.
+//!   solves with A² + c_j I (on large patches the well-conditioned poles, c_j >= 1e-2, by
+//!   one multi-shift conjugate-gradient run instead). σ and a guaranteed lower bound on the
+//!   gap come from inertia counts (Sylvester's law: the number of negative pivots of an
+//!   LDL^T factorisation of L - xI is the number of eigenvalues below x), searched by
+//!   regula falsi. Its cost grows like a sparse factorisation of a planar graph, about
+//!   n^1.5, instead of n³.
 
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 use crate::zolotarev::Zolotarev;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::evd::{self, ComputeEigenvectors};
-use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::linalg::cholesky::{
     self, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw,
 };
+use faer::sparse::linalg::{SupernodalThreshold, amd};
 use faer::sparse::{SparseColMat, Triplet};
 use faer::{Conj, Mat, Par, Side};
 
@@ -31,10 +33,22 @@ use faer::{Conj, Mat, Par, Side};
 pub(crate) const DENSE_MAX: usize = 300;
 /// The dense path is the fallback when the rational one cannot certify its gap, up to here.
 const DENSE_FALLBACK_MAX: usize = 6000;
-/// Accuracy of sign() in the rational projector.
+/// Accuracy of sign() in the rational projector, where the dense path is its oracle (the
+/// tests hold the two to 1e-8).
 const SIGN_TOLERANCE: f64 = 1e-10;
+/// Above `DENSE_FALLBACK_MAX` vertices there is no oracle and the error only has to be small
+/// against the high band it measures: an error ε in sign() moves P_h V by at most ε/2 |V|,
+/// and on the smoothest patches measured (bunny subdivided three times, 30,000 vertices)
+/// |P_h V| ≈ 3e-4 |V|, so 1e-7 keeps the cloud within 2e-4 of itself, far inside any bit's
+/// margin, with a third fewer poles than 1e-10 (about 22 instead of 30 at ℓ = 2e-5).
+const SIGN_TOLERANCE_LARGE: f64 = 1e-7;
 const MAX_POLES: usize = 48;
-/// A relative half-gap ℓ this wide needs at most about 38 poles for `SIGN_TOLERANCE`.
+/// Poles with c_j at least this are solved by multi-shift conjugate gradients instead of a
+/// factorisation, on patches above `DENSE_FALLBACK_MAX` vertices (measured on 30,000-vertex
+/// patches: a fifth to a quarter of the poles, about 90 products with A² for all of them at
+/// once, where each factorisation of A² + c_j I costs about as much as 60).
+const KRYLOV_SHIFT: f64 = 1e-2;
+/// A relative half-gap ℓ this wide needs at most about 26 poles for `SIGN_TOLERANCE_LARGE`.
 const WIDE_GAP: f64 = 2e-6;
 /// How far (a fraction of the spectrum) the cut of a patch above `DENSE_FALLBACK_MAX`
 /// vertices may move to find a wide gap.
@@ -317,8 +331,17 @@ impl RationalBand {
         let m = low_count(n, high_band);
         let adj = adjacency(mesh, vertices);
         let deg: Vec<f64> = adj.iter().map(|nb| nb.len() as f64).collect();
-        // Gershgorin: every eigenvalue of L lies in [0, 2 max degree].
-        let top = 2.0 * deg.iter().cloned().fold(0.0, f64::max) + 1.0;
+        // Every eigenvalue of L lies in [0, max over edges uv of d_u + d_v] (Anderson and
+        // Morley, 1985; tighter than Gershgorin's 2 max degree): the tighter the interval,
+        // the wider the relative gap ℓ and the fewer the poles. The margin keeps the top
+        // eigenvalue strictly inside it.
+        let edge_max = adj
+            .iter()
+            .enumerate()
+            .flat_map(|(j, nb)| nb.iter().map(move |&i| (j, i)))
+            .map(|(j, i)| deg[j] + deg[i])
+            .fold(0.0, f64::max);
+        let top = edge_max.max(1.0) * (1.0 + 1e-6);
         let lower: Vec<Vec<(usize, f64)>> = adj
             .iter()
             .enumerate()
@@ -372,7 +395,12 @@ impl RationalBand {
         if !(ell > 1e-9) {
             return Ok(None);
         }
-        let Some(sign) = Zolotarev::cached_for_tolerance(ell, SIGN_TOLERANCE, MAX_POLES) else {
+        let tolerance = if n > DENSE_FALLBACK_MAX {
+            SIGN_TOLERANCE_LARGE
+        } else {
+            SIGN_TOLERANCE
+        };
+        let Some(sign) = Zolotarev::cached_for_tolerance(ell, tolerance, MAX_POLES) else {
             return Ok(None);
         };
         // A = (L - σI) / s, all entries; A² by the product of its rows (A is symmetric).
@@ -408,16 +436,20 @@ impl RationalBand {
         // The fill-reducing order (AMD on A²) is applied to A and A² once here, and the
         // factorisation told to keep the order: otherwise every pole re-permutes A² (measured
         // a fifth of the cost of a 500-vertex patch).
-        let order = cholesky::factorize_symbolic_cholesky(
-            csc(n, &sq).symbolic(),
-            Side::Lower,
-            Default::default(),
-            Default::default(),
-        )
-        .map_err(|_| Error::EigenFailure)?;
-        let (fwd, inv): (Vec<usize>, Vec<usize>) = match order.perm() {
-            Some(p) => (p.arrays().0.to_vec(), p.arrays().1.to_vec()),
-            None => ((0..n).collect(), (0..n).collect()),
+        let (fwd, inv) = {
+            let pattern = csc(n, &sq);
+            let (mut fwd, mut inv) = (vec![0usize; n], vec![0usize; n]);
+            let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(n, pattern.compute_nnz()))
+                .map_err(|_| Error::EigenFailure)?;
+            amd::order(
+                &mut fwd,
+                &mut inv,
+                pattern.symbolic(),
+                amd::Control::default(),
+                MemStack::new(&mut mem),
+            )
+            .map_err(|_| Error::EigenFailure)?;
+            (fwd, inv)
         };
         let permute = |cols: &[Vec<(usize, f64)>]| -> Vec<Vec<(usize, f64)>> {
             fwd.iter()
@@ -459,34 +491,27 @@ impl RationalBand {
         }))
     }
 
-    /// Number of poles of the sign approximation.
-    pub(crate) fn poles(&self) -> usize {
-        self.sign.shifts.len()
-    }
-
-    /// P_h V = (V + A (m0 V + Σ_j w_j (A² + c_j I)^{-1} V)) / 2.
-    fn high_part(&self, v_patch: &Mat<f64>) -> Result<Mat<f64>> {
-        let n = v_patch.nrows();
-        let v = &Mat::<f64>::from_fn(n, v_patch.ncols(), |i, k| v_patch[(self.fwd[i], k)]);
+    /// Σ_j w_j (A² + c_j I)^{-1} V over the poles `js`, one sparse Cholesky factorisation
+    /// each (sharing the symbolic one).
+    fn factored(&self, v: &Mat<f64>, js: &[usize]) -> Result<Mat<f64>> {
         let sym = &self.a2_symbolic;
-        let side = Side::Upper;
         let mut values = vec![0.0f64; sym.len_val()];
         let mut shifted = self.a2.clone();
         let mut buf = MemBuffer::new(
             sym.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
                 .or(sym.solve_in_place_scratch::<f64>(v.ncols(), Par::Seq)),
         );
-        let mut acc = v * faer::Scale(self.sign.m0);
-        for (&w, &c) in self.sign.weights.iter().zip(&self.sign.shifts) {
+        let mut acc = Mat::<f64>::zeros(v.nrows(), v.ncols());
+        for &j in js {
             let vals = shifted.val_mut();
             vals.copy_from_slice(self.a2.val());
             for &d in &self.a2_diag {
-                vals[d] += c;
+                vals[d] += self.sign.shifts[j];
             }
             sym.factorize_numeric_llt(
                 &mut values,
                 shifted.as_ref(),
-                side,
+                Side::Upper,
                 Default::default(),
                 Par::Seq,
                 MemStack::new(&mut buf),
@@ -500,8 +525,148 @@ impl RationalBand {
                 Par::Seq,
                 MemStack::new(&mut buf),
             );
-            acc += x * faer::Scale(w);
+            acc += x * faer::Scale(self.sign.weights[j]);
         }
+        Ok(acc)
+    }
+
+    /// y = A x (A symmetric, all entries stored).
+    fn apply_a(&self, x: &[f64], y: &mut [f64]) {
+        let sa = self.a.symbolic();
+        let (cp, ri, av) = (sa.col_ptr(), sa.row_idx(), self.a.val());
+        y.fill(0.0);
+        for (j, &xj) in x.iter().enumerate() {
+            for p in cp[j]..cp[j + 1] {
+                y[ri[p]] += av[p] * xj;
+            }
+        }
+    }
+
+    /// Σ_j w_j (A² + c_j I)^{-1} V over the poles `js` (ascending c_j), by one conjugate-
+    /// gradient run per column on the best conditioned system of them, A² + c_0 I with c_0
+    /// their smallest shift: Krylov spaces do not depend on the shift, so every shifted
+    /// system is solved from the same iterates (multi-shift CG: B. Jegerlehner, "Krylov space
+    /// solvers for shifted linear systems", 1996). The spectrum of A² lies in [ℓ², 1], so the
+    /// condition number is at most (1 + c_0) / c_0. It stops when the residual r has
+    /// |r| Σ_j |w_j| / c_j <= (the sign approximation's own error) |v|, which bounds what the
+    /// solves add to the error of sign(A) V by that error. None if it does not converge
+    /// within twice the iterations the condition number predicts (the poles are then
+    /// factorised instead).
+    fn multishift(&self, v: &Mat<f64>, js: &[usize]) -> Option<Mat<f64>> {
+        let n = v.nrows();
+        let c0 = js
+            .iter()
+            .map(|&j| self.sign.shifts[j])
+            .fold(f64::INFINITY, f64::min);
+        let sigma: Vec<f64> = js.iter().map(|&j| self.sign.shifts[j] - c0).collect();
+        let w: Vec<f64> = js.iter().map(|&j| self.sign.weights[j]).collect();
+        let gain: f64 = js
+            .iter()
+            .map(|&j| self.sign.weights[j].abs() / self.sign.shifts[j])
+            .sum();
+        let tau = self.sign.error.max(1e-16) / gain;
+        let kappa = (1.0 + c0) / c0;
+        let cap = (kappa.sqrt() * (2.0 / tau).ln()) as usize + 100;
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        let mut out = Mat::<f64>::zeros(n, v.ncols());
+        let (mut tmp, mut ap) = (vec![0.0; n], vec![0.0; n]);
+        for k in 0..v.ncols() {
+            let b: Vec<f64> = (0..n).map(|i| v[(i, k)]).collect();
+            let bb = dot(&b, &b);
+            if bb == 0.0 {
+                continue;
+            }
+            let s = js.len();
+            let (mut r, mut p) = (b.clone(), b.clone());
+            let mut xs = vec![vec![0.0; n]; s];
+            let mut ps = vec![b.clone(); s];
+            let (mut z_old, mut z) = (vec![1.0f64; s], vec![1.0f64; s]);
+            let mut z_new = vec![0.0f64; s];
+            // A shifted system whose residual ζ_t r is far below the target stops updating
+            // (its ζ would underflow: the larger shifts converge much faster than c_0's).
+            let mut active = vec![true; s];
+            let (mut alpha_prev, mut beta_prev) = (1.0f64, 0.0f64);
+            let mut rr = bb;
+            let mut converged = false;
+            for _ in 0..cap {
+                if rr <= tau * tau * bb {
+                    converged = true;
+                    break;
+                }
+                self.apply_a(&p, &mut tmp);
+                self.apply_a(&tmp, &mut ap);
+                for (a, &pi) in ap.iter_mut().zip(&p) {
+                    *a += c0 * pi;
+                }
+                let alpha = rr / dot(&p, &ap);
+                for t in (0..s).filter(|&t| active[t]) {
+                    let den = alpha * beta_prev * (z_old[t] - z[t])
+                        + z_old[t] * alpha_prev * (1.0 + sigma[t] * alpha);
+                    z_new[t] = z[t] * z_old[t] * alpha_prev / den;
+                    let a_t = alpha * z_new[t] / z[t];
+                    for (x, &pi) in xs[t].iter_mut().zip(&ps[t]) {
+                        *x += a_t * pi;
+                    }
+                }
+                for (ri, &a) in r.iter_mut().zip(&ap) {
+                    *ri -= alpha * a;
+                }
+                let rr_new = dot(&r, &r);
+                let beta = rr_new / rr;
+                for t in 0..s {
+                    if !active[t] {
+                        continue;
+                    }
+                    let b_t = beta * (z_new[t] / z[t]).powi(2);
+                    for (pi, &ri) in ps[t].iter_mut().zip(&r) {
+                        *pi = z_new[t] * ri + b_t * *pi;
+                    }
+                    z_old[t] = z[t];
+                    z[t] = z_new[t];
+                    active[t] = z[t].abs() * rr_new.sqrt() > 1e-3 * tau * bb.sqrt();
+                }
+                for (pi, &ri) in p.iter_mut().zip(&r) {
+                    *pi = ri + beta * *pi;
+                }
+                (alpha_prev, beta_prev, rr) = (alpha, beta, rr_new);
+                if !rr.is_finite() {
+                    return None;
+                }
+            }
+            if !converged {
+                return None;
+            }
+            for (t, x) in xs.iter().enumerate() {
+                for i in 0..n {
+                    out[(i, k)] += w[t] * x[i];
+                }
+            }
+        }
+        Some(out)
+    }
+
+    /// Number of poles of the sign approximation.
+    pub(crate) fn poles(&self) -> usize {
+        self.sign.shifts.len()
+    }
+
+    /// P_h V = (V + A (m0 V + Σ_j w_j (A² + c_j I)^{-1} V)) / 2.
+    fn high_part(&self, v_patch: &Mat<f64>) -> Result<Mat<f64>> {
+        let n = v_patch.nrows();
+        let v = &Mat::<f64>::from_fn(n, v_patch.ncols(), |i, k| v_patch[(self.fwd[i], k)]);
+        let cs = &self.sign.shifts;
+        let mut acc = v * faer::Scale(self.sign.m0);
+        let mut factored: Vec<usize> = (0..cs.len()).collect();
+        if n > DENSE_FALLBACK_MAX {
+            let krylov: Vec<usize> = (0..cs.len()).filter(|&j| cs[j] >= KRYLOV_SHIFT).collect();
+            if !krylov.is_empty() {
+                if let Some(sum) = self.multishift(v, &krylov) {
+                    acc += sum;
+                    factored.retain(|j| !krylov.contains(j));
+                }
+            }
+        }
+        acc += self.factored(v, &factored)?;
         // high = (V + A acc) / 2, with A applied column by column.
         let sa = self.a.symbolic();
         let av = self.a.val();
@@ -518,69 +683,133 @@ impl RationalBand {
     }
 }
 
-/// Bisection on inertia counts for the gap between eigenvalues λ_{m-1} and λ_m (ascending,
-/// 0-based): returns (b1, a2) with λ_{m-1} < b1 < a2 <= λ_m, refined until the certified gap
-/// (b1, a2) is at least 2/3 of the true one. None when no point with ν = m is found
-/// (λ_{m-1} = λ_m to working precision) or a count cannot be trusted.
+/// Regula falsi on inertia counts (Illinois variant) for the point where ν crosses a target
+/// in a bracket [lo, hi]: the counts grow smoothly with x at scales above the eigenvalue
+/// spacing, so interpolating them lands next to the eigenvalue sought in a few counts where
+/// bisection from [0, top] needs log2 of the ratio of the bracket to the gap (14-20 counts on
+/// 30,000-vertex patches). An end kept twice has its weight halved, and every point is kept
+/// inside the inner 62/64 of the bracket, so it is never much slower than bisection.
+#[derive(Default)]
+struct Falsi {
+    /// Which end the last step replaced (-1 lo, 1 hi) and the current weights of the ends.
+    side: i8,
+    w_lo: f64,
+    w_hi: f64,
+}
+
+impl Falsi {
+    fn next(&self, lo: (f64, usize), hi: (f64, usize), target: f64) -> f64 {
+        let f_lo = (lo.1 as f64 - target) * if self.side == 1 { self.w_lo } else { 1.0 };
+        let f_hi = (hi.1 as f64 - target) * if self.side == -1 { self.w_hi } else { 1.0 };
+        let t = if f_hi > f_lo {
+            -f_lo / (f_hi - f_lo)
+        } else {
+            0.5
+        };
+        lo.0 + (hi.0 - lo.0) * t.clamp(1.0 / 64.0, 63.0 / 64.0)
+    }
+
+    /// Records that the step replaced the low end (`low`) or the high one.
+    fn replaced(&mut self, low: bool) {
+        let side = if low { -1 } else { 1 };
+        if side == self.side {
+            if low {
+                self.w_hi /= 2.0;
+            } else {
+                self.w_lo /= 2.0;
+            }
+        } else {
+            (self.w_lo, self.w_hi) = (1.0, 1.0);
+        }
+        self.side = side;
+    }
+}
+
+/// (x, ν(x)) bracketing λ_{m-1} ∈ [a1, b1) and λ_m ∈ [a2, b2): ν(a1) < m <= ν(b1) and
+/// ν(a2) <= m < ν(b2).
+struct Brackets {
+    m: usize,
+    a1: (f64, usize),
+    b1: (f64, usize),
+    a2: (f64, usize),
+    b2: (f64, usize),
+}
+
+impl Brackets {
+    fn record(&mut self, x: f64, c: usize) {
+        let m = self.m;
+        if c < m && x > self.a1.0 {
+            self.a1 = (x, c);
+        }
+        if c >= m && x < self.b1.0 {
+            self.b1 = (x, c);
+        }
+        if c <= m && x > self.a2.0 {
+            self.a2 = (x, c);
+        }
+        if c > m && x < self.b2.0 {
+            self.b2 = (x, c);
+        }
+    }
+}
+
+/// Inertia counts for the gap between eigenvalues λ_{m-1} and λ_m (ascending, 0-based):
+/// returns (b1, a2) with λ_{m-1} < b1 < a2 <= λ_m, refined until each eigenvalue's bracket is
+/// at most half the certified gap (b1, a2) (one more count costs about half a pole and
+/// doubling ℓ saves little more than one: refining further does not pay). None when no point
+/// with ν = m is found (λ_{m-1} = λ_m to working precision) or a count cannot be trusted.
 fn certify_gap(inertia: &mut Inertia, m: usize, n: usize, top: f64) -> Option<(f64, f64)> {
-    // λ_{m-1} ∈ [a1, b1), λ_m ∈ [a2, b2).
-    let (mut a1, mut b1, mut a2, mut b2) = (0.0f64, top, 0.0f64, top);
-    let update = |x: f64, c: usize, a1: &mut f64, b1: &mut f64, a2: &mut f64, b2: &mut f64| {
-        if c < m {
-            *a1 = a1.max(x);
-        } else {
-            *b1 = b1.min(x);
-        }
-        if c <= m {
-            *a2 = a2.max(x);
-        } else {
-            *b2 = b2.min(x);
-        }
+    let mut br = Brackets {
+        m,
+        a1: (0.0, 0),
+        b1: (top, n),
+        a2: (0.0, 0),
+        b2: (top, n),
     };
     let count = |inertia: &mut Inertia, x: f64| -> Option<usize> {
         // A pivot too small to trust: step aside by a hair, deterministically.
         (0..4).find_map(|t| inertia.count(x * (1.0 + 1e-9 * t as f64), top))
     };
-    let _ = n;
-    // Phase 1: a point with exactly m eigenvalues below it.
-    let (mut lo, mut hi) = (0.0f64, top);
+    // Phase 1: a point with exactly m eigenvalues below it, between br.a1 and br.b2.
+    let mut falsi = Falsi::default();
     let mut found = false;
-    for _ in 0..64 {
-        let x = (lo + hi) / 2.0;
+    for _ in 0..96 {
+        let x = falsi.next(br.a1, br.b2, m as f64);
         let c = count(inertia, x)?;
-        update(x, c, &mut a1, &mut b1, &mut a2, &mut b2);
+        br.record(x, c);
         if c == m {
             found = true;
             break;
         }
-        if c < m {
-            lo = x
-        } else {
-            hi = x
-        }
-        if hi - lo <= 1e-14 * top {
+        falsi.replaced(c < m);
+        if br.b2.0 - br.a1.0 <= 1e-14 * top {
             break;
         }
     }
     if !found {
         return None;
     }
-    // Phase 2: shrink the brackets of λ_{m-1} and λ_m until each is small against the gap.
+    // Phase 2: shrink the brackets of λ_{m-1} (ν crosses m - 1/2) and λ_m (m + 1/2).
+    let (mut below, mut above) = (Falsi::default(), Falsi::default());
     for _ in 0..64 {
-        let gap = a2 - b1;
-        if b1 - a1 > 0.25 * gap {
-            let x = (a1 + b1) / 2.0;
-            let c = count(inertia, x)?;
-            update(x, c, &mut a1, &mut b1, &mut a2, &mut b2);
-        } else if b2 - a2 > 0.25 * gap {
-            let x = (a2 + b2) / 2.0;
-            let c = count(inertia, x)?;
-            update(x, c, &mut a1, &mut b1, &mut a2, &mut b2);
-        } else {
+        let gap = br.a2.0 - br.b1.0;
+        let (w1, w2) = (br.b1.0 - br.a1.0, br.b2.0 - br.a2.0);
+        if w1.max(w2) <= 0.5 * gap {
             break;
         }
+        if w1 >= w2 {
+            let x = below.next(br.a1, br.b1, m as f64 - 0.5);
+            let c = count(inertia, x)?;
+            br.record(x, c);
+            below.replaced(c < m);
+        } else {
+            let x = above.next(br.a2, br.b2, m as f64 + 0.5);
+            let c = count(inertia, x)?;
+            br.record(x, c);
+            above.replaced(c <= m);
+        }
     }
-    Some((b1, a2))
+    Some((br.b1.0, br.a2.0))
 }
 
 /// P_h V for the patch coordinates `v` (n × 3, already centred): the high-band part.
@@ -730,6 +959,30 @@ mod tests {
         let (b1, a2) = certify_gap(&mut inertia, m, n, 13.0).unwrap();
         assert!(lam[m - 1] < b1 && b1 < a2 && a2 <= lam[m]);
         assert!(a2 - b1 >= 0.6 * (lam[m] - lam[m - 1]));
+    }
+
+    #[test]
+    fn multishift_cg_agrees_with_the_factorised_poles() {
+        let (p, t) = grid(41, 37);
+        let mesh = Mesh::new(&p, &t).unwrap();
+        let verts: Vec<u32> = (0..p.len() as u32).collect();
+        let n = verts.len();
+        let band = band(&mesh, &verts, 0.7).unwrap();
+        let Band::Rational(r) = &band else {
+            panic!("expected the rational path")
+        };
+        let v = Mat::<f64>::from_fn(n, 3, |i, k| p[i][k] + 0.01 * ((i * (k + 3)) % 7) as f64);
+        let cs = &r.sign.shifts;
+        for lowest in [KRYLOV_SHIFT, 1e-4] {
+            let js: Vec<usize> = (0..cs.len()).filter(|&j| cs[j] >= lowest).collect();
+            assert!(js.len() >= 2, "{cs:?}");
+            let cg = r.multishift(&v, &js).expect("converges");
+            let direct = r.factored(&v, &js).unwrap();
+            // The stopping rule bounds the difference by the sign approximation's error.
+            let err = (&cg - &direct).norm_l2() / v.norm_l2();
+            assert!(err <= 2.0 * r.sign.error + 1e-12, "c >= {lowest}: {err:e}");
+            assert!((&direct).norm_l2() > 1e-3 * v.norm_l2());
+        }
     }
 
     #[test]
