@@ -111,7 +111,7 @@ pub(crate) fn band(mesh: &Mesh, vertices: &[u32], high_band: f64) -> Result<Diri
         }
     });
     let extension = &u * scaled;
-    let nl = low_count(n, high_band);
+    let nl = crate::spectral::gap_cut(|k| s[k], n, low_count(n, high_band), top);
     Ok(DirichletBand {
         interior,
         boundary,
@@ -305,6 +305,58 @@ mod tests {
         let l = [4.0, 1.5, 0.25];
         let r = soft_ratio(l);
         assert!((soft_ratio(l.map(|x| 3.0 * x + 0.7)) - r).abs() < 1e-12 * r);
+    }
+
+    #[test]
+    fn the_band_does_not_depend_on_the_vertex_order() {
+        // Square grids are symmetric under (i, j) -> (j, i): their Dirichlet spectra have
+        // equal pairs, and a cut inside one made the band follow the vertex order.
+        let gcd = |mut a: usize, mut b: usize| {
+            while b != 0 {
+                (a, b) = (b, a % b);
+            }
+            a
+        };
+        let mut moved = 0;
+        for w in 9..=18 {
+            let (p, t) = grid(w, w);
+            let p: Vec<[f64; 3]> = p.iter().map(|q| [q[0], q[1], 0.3 * q[2]]).collect();
+            let n = p.len();
+            let a = (7..).find(|&a| gcd(a, n) == 1).unwrap();
+            let perm: Vec<u32> = (0..n).map(|v| ((v * a + 3) % n) as u32).collect();
+            let mut p2 = vec![[0.0; 3]; n];
+            for v in 0..n {
+                p2[perm[v] as usize] = p[v];
+            }
+            let t2: Vec<[u32; 3]> = t.iter().map(|f| f.map(|v| perm[v as usize])).collect();
+            let (m1, m2) = (Mesh::new(&p, &t).unwrap(), Mesh::new(&p2, &t2).unwrap());
+            let verts = inner(w, w);
+            let mut verts2: Vec<u32> = verts.iter().map(|&v| perm[v as usize]).collect();
+            verts2.sort_unstable();
+            let (b1, b2) = (
+                band(&m1, &verts, 0.7).unwrap(),
+                band(&m2, &verts2, 0.7).unwrap(),
+            );
+            let (h1, h2) = (
+                high_part(&b1, &residual(&b1, &p)),
+                high_part(&b2, &residual(&b2, &p2)),
+            );
+            let scale = h1.norm_max();
+            for (i, &v) in b1.interior.iter().enumerate() {
+                let j = b2.interior.binary_search(&perm[v as usize]).unwrap();
+                for k in 0..3 {
+                    assert!(
+                        (h1[(i, k)] - h2[(j, k)]).abs() < 1e-9 * scale,
+                        "grid {w}: vertex {v}: {} vs {}",
+                        h1[(i, k)],
+                        h2[(j, k)]
+                    );
+                }
+            }
+            moved += (b1.q.ncols() != low_count(b1.interior.len(), 0.7)) as usize;
+        }
+        // Some of these cuts fell inside an equal pair and were moved.
+        assert!(moved > 0);
     }
 
     #[test]

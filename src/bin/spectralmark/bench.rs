@@ -488,7 +488,14 @@ fn write_markdown(dir: &str, runs: &[Run], methods: &[BenchMethod]) -> Result<()
                     .filter(|r| r.rows[row].3 == Some(0) && !r.verdicts[row].is_some_and(|v| v.0))
                     .count();
                 let score = mean(sel.iter().filter_map(|r| r.verdicts[row].map(|v| v.1)));
-                let _ = write!(s, " {found}/{} ({score:.2}; {missed}) |", sel.len());
+                // No score when every detection failed (a capacity error after heavy
+                // simplification, say).
+                let score = if score.is_nan() {
+                    "—".to_string()
+                } else {
+                    format!("{score:.2}")
+                };
+                let _ = write!(s, " {found}/{} ({score}; {missed}) |", sel.len());
             }
             s += "\n";
         }
