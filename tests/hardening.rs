@@ -207,6 +207,26 @@ mod parsers {
     }
 
     #[test]
+    fn an_ascii_ply_number_too_large_for_its_type_is_an_error() {
+        // Found by parse_ply (ASan run in CI): "-1.456e76" as a `float` read as -inf, which the
+        // ASCII writer cannot write back, so the rewritten file did not parse.
+        let head = |ty: &str| {
+            format!(
+                "ply\nformat ascii 1.0\nelement vertex 3\nproperty {ty} x\nproperty {ty} y\n\
+                 property {ty} z\nelement face 1\nproperty list uchar int vertex_indices\n\
+                 end_header\n0 0 0\n1 0 -1.456e76\n0 1 0\n3 0 1 2\n"
+            )
+        };
+        let e = parse(Kind::Ply, head("float").as_bytes()).err().unwrap();
+        assert!(e.contains("vertex 1") && e.contains("'z'"), "{e}");
+        // As a double it fits, and the file rewrites and parses back to the same value.
+        let f = parse(Kind::Ply, head("double").as_bytes()).unwrap();
+        assert_eq!(f.positions[1][2], -1.456e76);
+        let g = parse(Kind::Ply, &f.rewrite(&f.positions).unwrap()).unwrap();
+        assert_eq!(g.positions, f.positions);
+    }
+
+    #[test]
     fn a_negative_off_face_size_is_an_error_not_a_panic() {
         let text = "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n-1 0 1 2\n";
         let e = parse(Kind::Off, text.as_bytes()).err().unwrap();

@@ -81,6 +81,7 @@ pub fn parse(kind: Kind, bytes: &[u8]) -> Result<MeshFile, String> {
             let ply = Parser::<DefaultElement>::new()
                 .read_ply(&mut &bytes[..])
                 .map_err(|e| format!("bad PLY: {e}"))?;
+            ascii_values_fit(&ply)?;
             let (positions, triangles, polygons) = ply_geometry(&ply)?;
             MeshFile {
                 kind,
@@ -261,6 +262,34 @@ fn fan(poly: &[i64], count: usize, tris: &mut Vec<[u32; 3]>, what: &str) -> Resu
     }
     for k in 1..poly.len() - 1 {
         tris.push([poly[0] as u32, poly[k] as u32, poly[k + 1] as u32]);
+    }
+    Ok(())
+}
+
+/// An ASCII PLY number too large for its property type (1e76 as a `float`) reads as ±inf,
+/// which the ASCII grammar cannot write back: refused, so that a file that parses can always
+/// be rewritten (found by fuzzing parse_ply). Binary files keep their bits and are not checked.
+fn ascii_values_fit(ply: &Ply<DefaultElement>) -> Result<(), String> {
+    if ply.header.encoding != ply_rs_bw::ply::Encoding::Ascii {
+        return Ok(());
+    }
+    for (name, elements) in &ply.payload {
+        for (i, e) in elements.iter().enumerate() {
+            for (prop, v) in e.iter() {
+                let fits = match v {
+                    Property::Float(x) => x.is_finite(),
+                    Property::Double(x) => x.is_finite(),
+                    Property::ListFloat(xs) => xs.iter().all(|x| x.is_finite()),
+                    Property::ListDouble(xs) => xs.iter().all(|x| x.is_finite()),
+                    _ => true,
+                };
+                if !fits {
+                    return Err(format!(
+                        "bad PLY: {name} {i}: '{prop}' is out of range for its type"
+                    ));
+                }
+            }
+        }
     }
     Ok(())
 }
