@@ -217,7 +217,8 @@ typedef struct SmParams {
      */
     double strength;
     /**
-     * T, detection threshold on λ1/λ3 (paper: 2.25); 1 < T < K.
+     * T, detection threshold on λ1/λ3 (paper: 2.25); 1 < T < K. With `repeats` > 1 and at
+     * least 32 bits, detection reads with the mesh's own split and T only when it finds none.
      */
     double threshold;
     /**
@@ -299,7 +300,8 @@ typedef struct SmParams {
     /**
      * Patches per payload bit, 1..=4096 (default 1, the paper; `sm_params_auto` sets more
      * for large meshes): the key spreads each bit over this many patches and detection
-     * combines their soft ratios (geometric mean). Needs bits * repeats usable patches.
+     * combines their soft ratios (geometric mean), read with the mesh's own threshold (see
+     * `sm_detect`). Needs bits * repeats usable patches.
      */
     size_t repeats;
     /**
@@ -373,7 +375,8 @@ typedef struct SmDetection {
      */
     double p_false;
     /**
-     * Smallest max(ratio/T, T/ratio) over the bits, as `sm_detect`'s `out_min_margin`.
+     * Smallest max(ratio/t, t/ratio) over the bits (t the threshold the bits were read with),
+     * as `sm_detect`'s `out_min_margin`.
      */
     double min_margin;
     /**
@@ -512,9 +515,13 @@ enum SmStatus sm_embed_f32(const float *vertex_positions,
  *   `params->bits`. Exactly `params->bits` elements are written, the rest are left alone;
  * - `out_bits`: receives one byte per bit, 0 or 1 (with `params->check_bits` > 0: the
  *   payload, then the check bits; `sm_detect_verdict` also checks them);
- * - `out_ratios`: optional (may be NULL), receives per bit the patch's λ1/λ3, the soft
- *   value: the bit is 1 when it exceeds `params->threshold` (before descrambling by key);
- * - `out_min_margin`: optional (may be NULL), receives the smallest max(ratio/T, T/ratio)
+ * - `out_ratios`: optional (may be NULL), receives per bit the patch's λ1/λ3 (with
+ *   `params->repeats` > 1 the geometric mean over the bit's patches), the soft value: the
+ *   bit is 1 when it exceeds the threshold t (before descrambling by key). t is
+ *   `params->threshold`; with `repeats` > 1 and at least 32 bits it is the mesh's own split
+ *   of the two clusters of ratios (an attack moves a cluster as a whole: Rust
+ *   `bit_threshold`), `params->threshold` when the ratios do not form two clusters;
+ * - `out_min_margin`: optional (may be NULL), receives the smallest max(ratio/t, t/ratio)
  *   over the bits, >= 1: how close the weakest bit is to flipping.
  *
  * Returns SM_OK, or SM_ERR_NULL_POINTER, SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH,

@@ -461,6 +461,7 @@ pub fn detect(mesh: &Mesh, key: &[u8], p: &ChoParams) -> Result<Detection> {
     Ok(Detection {
         bits: ck.xor(&raw),
         ratios: soft.iter().map(|s| s.0).collect(),
+        threshold: 1.0,
         min_margin: soft.iter().map(|s| s.1).fold(f64::INFINITY, f64::min),
         capacity: p.bins,
         // Judged by `watermark::detect`, which knows the check bits.

@@ -113,7 +113,8 @@ pub struct SmParams {
     pub bits: usize,
     /// K, the ratio λ1/λk enforced for a bit of 1 (paper: 15); finite, > 1.
     pub strength: f64,
-    /// T, detection threshold on λ1/λ3 (paper: 2.25); 1 < T < K.
+    /// T, detection threshold on λ1/λ3 (paper: 2.25); 1 < T < K. With `repeats` > 1 and at
+    /// least 32 bits, detection reads with the mesh's own split and T only when it finds none.
     pub threshold: f64,
     /// Fraction of each patch spectrum, from the top, that carries the bit (paper: 0.7).
     pub high_band: f64,
@@ -163,7 +164,8 @@ pub struct SmParams {
     pub check_bits: usize,
     /// Patches per payload bit, 1..=4096 (default 1, the paper; `sm_params_auto` sets more
     /// for large meshes): the key spreads each bit over this many patches and detection
-    /// combines their soft ratios (geometric mean). Needs bits * repeats usable patches.
+    /// combines their soft ratios (geometric mean), read with the mesh's own threshold (see
+    /// `sm_detect`). Needs bits * repeats usable patches.
     pub repeats: usize,
     /// Optional (may be NULL): called with progress reports during long calls. Return
     /// nonzero to continue, 0 to cancel: the call then returns SM_ERR_CANCELLED and writes
@@ -390,7 +392,8 @@ pub struct SmDetection {
     /// with check bits (the chance another key's mark passes the check), `p_score` in raw mode
     /// (against unmarked meshes only: raw mode cannot tell keys apart); 1 when not found.
     pub p_false: f64,
-    /// Smallest max(ratio/T, T/ratio) over the bits, as `sm_detect`'s `out_min_margin`.
+    /// Smallest max(ratio/t, t/ratio) over the bits (t the threshold the bits were read with),
+    /// as `sm_detect`'s `out_min_margin`.
     pub min_margin: f64,
     /// Payload bits at the front of `out_bits` (bits - check_bits); the check value follows.
     pub payload_bits: usize,
@@ -895,9 +898,13 @@ unsafe fn detect_impl<T: Coord>(
 ///   `params->bits`. Exactly `params->bits` elements are written, the rest are left alone;
 /// - `out_bits`: receives one byte per bit, 0 or 1 (with `params->check_bits` > 0: the
 ///   payload, then the check bits; `sm_detect_verdict` also checks them);
-/// - `out_ratios`: optional (may be NULL), receives per bit the patch's λ1/λ3, the soft
-///   value: the bit is 1 when it exceeds `params->threshold` (before descrambling by key);
-/// - `out_min_margin`: optional (may be NULL), receives the smallest max(ratio/T, T/ratio)
+/// - `out_ratios`: optional (may be NULL), receives per bit the patch's λ1/λ3 (with
+///   `params->repeats` > 1 the geometric mean over the bit's patches), the soft value: the
+///   bit is 1 when it exceeds the threshold t (before descrambling by key). t is
+///   `params->threshold`; with `repeats` > 1 and at least 32 bits it is the mesh's own split
+///   of the two clusters of ratios (an attack moves a cluster as a whole: Rust
+///   `bit_threshold`), `params->threshold` when the ratios do not form two clusters;
+/// - `out_min_margin`: optional (may be NULL), receives the smallest max(ratio/t, t/ratio)
 ///   over the bits, >= 1: how close the weakest bit is to flipping.
 ///
 /// Returns SM_OK, or SM_ERR_NULL_POINTER, SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH,

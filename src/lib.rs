@@ -44,8 +44,8 @@ pub use progress::{Control, Progress, Stage};
 pub use segment::{Patch, Segmentation};
 pub use verdict::Verdict;
 pub use watermark::{
-    Analysis, Detection, EmbedReport, Embedding, analyse, detect, detect_auto, detect_auto_with,
-    detect_many, detect_with, embed, embed_with,
+    Analysis, Detection, EmbedReport, Embedding, SPLIT_MIN_BITS, analyse, bit_threshold, detect,
+    detect_auto, detect_auto_with, detect_many, detect_with, embed, embed_with,
 };
 
 /// Not part of the API: hooks for the benchmarks (benches/eigensolver.rs).

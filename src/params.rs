@@ -32,7 +32,8 @@ pub struct Params {
     pub bits: usize,
     /// K of eq. 18: the ratio λ1/λk enforced for a bit of 1.
     pub strength: f64,
-    /// T of eq. 21: detection threshold on λ1/λ3.
+    /// T of eq. 21: detection threshold on λ1/λ3 (with `repeats` > 1 and at least
+    /// `SPLIT_MIN_BITS` bits only when the ratios do not form two clusters: `bit_threshold`).
     pub threshold: f64,
     /// Fraction of the spectrum, from the top, that carries the bit (0.7 in the paper).
     pub high_band: f64,
@@ -55,7 +56,9 @@ pub struct Params {
     /// Cho's number of bins of the norm histogram (64); at least `bits`.
     pub cho_bins: usize,
     /// Patches per payload bit (1 in the paper). Beyond the paper: with more, the key spreads
-    /// each bit over this many patches and detection combines their soft ratios.
+    /// each bit over this many patches and detection combines their soft ratios, and reads
+    /// them (at least `SPLIT_MIN_BITS` bits) with the mesh's own threshold between the two
+    /// clusters of ratios instead of T (`crate::bit_threshold`).
     pub repeats: usize,
     /// K of the decoupled method: both bits get λ1/λ3 = K, and the soft value
     /// ρ = (λ1 - λ3)/(λ2 - λ3) is K for a bit of 1 (a prolate cloud), 1 for a bit of 0 (oblate).

@@ -65,9 +65,13 @@ pub struct Detection {
     /// The M carried bits, unscrambled: the payload, then the check value if any.
     pub bits: Vec<bool>,
     /// λ1/λ3 of each bit's patch (eq. 21), or the geometric mean over its patches when
-    /// `repeats` > 1: the soft value; bit = ratio > T.
+    /// `repeats` > 1: the soft value; bit = ratio > `threshold`.
     pub ratios: Vec<f64>,
-    /// Smallest distance of a ratio from T, as max(ratio/T, T/ratio) >= 1.
+    /// The threshold the bits were read with: T (eq. 21), or with `repeats` > 1 and at least
+    /// [`SPLIT_MIN_BITS`] bits the mesh's own split of the two clusters of ratios
+    /// (`bit_threshold`). Cho: 1.
+    pub threshold: f64,
+    /// Smallest distance of a ratio from `threshold`, as max(ratio/t, t/ratio) >= 1.
     pub min_margin: f64,
     pub capacity: usize,
     /// Found only when the score is significant and the check value (if any) matches.
@@ -383,14 +387,80 @@ fn measure(
 /// The soft value of each bit from the ratios of its `repeats` patches: their geometric mean,
 /// so that the bit is 1 when Σ ln(ratio / T) > 0 (each patch a vote weighted by how far it
 /// is from the threshold). With one patch per bit it is that patch's ratio (the paper).
-fn combine(patch_ratios: &[f64], repeats: usize) -> Vec<f64> {
-    if repeats == 1 {
+fn combine(patch_ratios: &[f64], params: &Params) -> Vec<f64> {
+    if params.repeats == 1 {
         return patch_ratios.to_vec();
     }
+    let cap = vote_cap(params);
     patch_ratios
-        .chunks(repeats)
-        .map(|c| (c.iter().map(|r| r.max(1e-300).ln()).sum::<f64>() / c.len() as f64).exp())
+        .chunks(params.repeats)
+        .map(|c| (c.iter().map(|&r| vote(r, cap)).sum::<f64>() / c.len() as f64).exp())
         .collect()
+}
+
+/// Largest ln ratio one patch votes with: 2 ln K, twice an embedded 1. A patch the attack
+/// flattened (λ3 = 0 after quantisation: ratio +inf) would otherwise outvote every other
+/// patch of its bit, and poison the statistics of `level_z` and `bit_threshold`.
+fn vote_cap(params: &Params) -> f64 {
+    2.0 * params.bit_rule().0.ln()
+}
+
+fn vote(ratio: f64, cap: f64) -> f64 {
+    // NaN (never produced by `measure`, but cheap to rule out) votes like a sphere.
+    if ratio.is_nan() {
+        0.0
+    } else {
+        ratio.max(1e-300).ln().min(cap)
+    }
+}
+
+/// Fewest bits for which [`bit_threshold`] reads a mesh's own threshold: the key scrambles
+/// the carried bits, so both values are present with probability 1 - 2^(1-M), and each
+/// cluster holds at least M/8 of them except with probability below 3e-6 at M = 32.
+pub const SPLIT_MIN_BITS: usize = 32;
+/// Smallest difference of the two clusters' mean ln ratio for a split to be believed:
+/// exactly embedded bits of one value are equal to rounding and must not be cut apart.
+const SPLIT_MIN_LOG_GAP: f64 = 0.05;
+
+/// The threshold the carried bits are read with (embedding checks its output with the same
+/// rule). The paper's fixed T for one patch per bit. Beyond the paper, with `repeats` > 1
+/// each bit's ratio is a mean over many patches, so the bits form two tight clusters, and an
+/// attack moves a cluster as a whole: smoothing and quantisation lengthen every bit-0 cloud
+/// alike (2.2M vertices, 10 iterations of smoothing: bit-0 ratios 3.7-4.3, past T), noise
+/// rounds every bit-1 cloud (0.1 % noise: bit-1 ratios 1.4-1.6, under T), and a fixed T then
+/// misreads whole clusters although they stay apart. The mesh's own threshold is the best
+/// two-cluster split of the ln ratios (Otsu's: largest between-cluster variance, each
+/// cluster at least M/8 bits), halfway between the clusters' facing members; T when the
+/// clusters are not apart (`SPLIT_MIN_LOG_GAP`) or M < [`SPLIT_MIN_BITS`].
+pub fn bit_threshold(ratios: &[f64], params: &Params) -> f64 {
+    let (_, t, _) = params.bit_rule();
+    if params.repeats < 2 || ratios.len() < SPLIT_MIN_BITS {
+        return t;
+    }
+    let cap = vote_cap(params);
+    let mut logs: Vec<f64> = ratios.iter().map(|&r| vote(r, cap)).collect();
+    logs.sort_by(f64::total_cmp);
+    let n = logs.len();
+    let least = n.div_ceil(8);
+    let total: f64 = logs.iter().sum();
+    let mut below = 0.0;
+    let mut best: Option<(f64, usize, f64)> = None;
+    for i in 1..n {
+        below += logs[i - 1];
+        if i < least || n - i < least {
+            continue;
+        }
+        let (a, b) = (i as f64, (n - i) as f64);
+        let d = (total - below) / b - below / a;
+        let between = a * b * d * d;
+        if best.is_none_or(|(v, _, _)| between > v) {
+            best = Some((between, i, d));
+        }
+    }
+    match best {
+        Some((_, i, d)) if d >= SPLIT_MIN_LOG_GAP => ((logs[i - 1] + logs[i]) / 2.0).exp(),
+        _ => t,
+    }
 }
 
 fn margin(bit: bool, ratio: f64, t: f64) -> f64 {
@@ -474,7 +544,7 @@ pub fn embed_with(
     }
     check_common(mesh, key, params)?;
     let ks = KeySchedule::new(key);
-    let (strength, threshold, _) = params.bit_rule();
+    let (strength, _, _) = params.bit_rule();
     let carried = carried_bits(&ks, payload);
     let mut cache = BandCache::default();
     let mut current = mesh.positions().to_vec();
@@ -492,7 +562,8 @@ pub fn embed_with(
             .collect();
         if round > 0 {
             let patch_ratios: Vec<f64> = measures.iter().map(PatchMeasure::ratio).collect();
-            let ratios = combine(&patch_ratios, params.repeats);
+            let ratios = combine(&patch_ratios, params);
+            let threshold = bit_threshold(&ratios, params);
             let m = carried
                 .iter()
                 .zip(&ratios)
@@ -506,6 +577,7 @@ pub fn embed_with(
                 let (min_margin, positions, ratios, iterations) = best.expect("set above");
                 // Never a silent wrong answer: if even the best round does not read back,
                 // refuse rather than hand out a mesh whose payload is lost.
+                let threshold = bit_threshold(&ratios, params);
                 let wrong = carried
                     .iter()
                     .zip(&ratios)
@@ -590,8 +662,8 @@ fn detect_patches(
 /// The bits, margin and verdict from the carriers' patch ratios, in carrier order (with
 /// `repeats` > 1 each bit's patches combined first).
 fn read(ks: &KeySchedule, patch_ratios: &[f64], capacity: usize, params: &Params) -> Detection {
-    let ratios = combine(patch_ratios, params.repeats);
-    let (_, threshold, _) = params.bit_rule();
+    let ratios = combine(patch_ratios, params);
+    let threshold = bit_threshold(&ratios, params);
     let raw: Vec<bool> = ratios.iter().map(|&r| r > threshold).collect();
     let bits = carried_bits(ks, &raw);
     let min_margin = ratios
@@ -601,6 +673,7 @@ fn read(ks: &KeySchedule, patch_ratios: &[f64], capacity: usize, params: &Params
     Detection {
         bits,
         ratios,
+        threshold,
         min_margin,
         capacity,
         verdict: Verdict::NotFound,
@@ -628,11 +701,13 @@ const LEVEL_P_SCORE: f64 = 1e-2;
 /// embedding's level the patches of a bit agree (all near K or all near 1) and F is large;
 /// at another level the groups are arbitrary patches and F is about 1, whatever the mesh's
 /// own elongation (an unmarked mesh can have most ratios near K).
-fn level_z(patch_ratios: &[f64], repeats: usize) -> f64 {
+fn level_z(patch_ratios: &[f64], params: &Params) -> f64 {
+    let repeats = params.repeats;
     if repeats < 2 || patch_ratios.len() < 2 * repeats {
         return f64::NEG_INFINITY;
     }
-    let logs: Vec<f64> = patch_ratios.iter().map(|r| r.max(1e-300).ln()).collect();
+    let cap = vote_cap(params);
+    let logs: Vec<f64> = patch_ratios.iter().map(|&r| vote(r, cap)).collect();
     let groups = logs.len() / repeats;
     let mean = logs.iter().sum::<f64>() / logs.len() as f64;
     let (mut between, mut within) = (0.0, 0.0);
@@ -690,7 +765,7 @@ pub fn detect_auto_with(
             return Err(Error::Cancelled);
         }
         if let Ok((d, patch_ratios)) = &res {
-            let z = level_z(patch_ratios, params.repeats);
+            let z = level_z(patch_ratios, &params);
             if z >= ACCEPT_LEVEL_Z && best.as_ref().is_none_or(|b| z > b.0) {
                 best = Some((z, d.clone(), params));
             }
@@ -787,6 +862,87 @@ pub fn detect_many(mesh: &Mesh, keys: &[&[u8]], params: &Params) -> Result<Vec<D
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// 64 carried bits from a fixed LCG (about half ones, as the key's scrambling makes them),
+    /// and ratios: bit 0 at `r0`, bit 1 at `r1`, each times exp(±spread) of a second LCG.
+    fn clusters(r0: f64, r1: f64, spread: f64, bits: usize) -> (Vec<bool>, Vec<f64>) {
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let b: Vec<bool> = (0..bits).map(|_| next() < 0.5).collect();
+        let r = b
+            .iter()
+            .map(|&b| (if b { r1 } else { r0 }) * (spread * (2.0 * next() - 1.0)).exp())
+            .collect();
+        (b, r)
+    }
+
+    fn misread(b: &[bool], r: &[f64], t: f64) -> usize {
+        b.iter().zip(r).filter(|&(&b, &r)| b != (r > t)).count()
+    }
+
+    #[test]
+    fn the_split_threshold_follows_clusters_an_attack_moved() {
+        let auto = Params::auto_level(6, 64);
+        assert!(auto.repeats > 1);
+        // Smoothing-like: every bit-0 ratio past T = 2.25; noise-like: every bit-1 under it.
+        for (r0, r1, spread) in [(4.0, 15.0, 0.08), (1.25, 1.5, 0.03), (1.0, 15.0, 0.0)] {
+            let (b, r) = clusters(r0, r1, spread, 64);
+            let t = bit_threshold(&r, &auto);
+            assert_eq!(misread(&b, &r, t), 0, "{r0} {r1}: {t}");
+            // Halfway (in ln) between the clusters' facing members.
+            let lo = r
+                .iter()
+                .zip(&b)
+                .filter(|p| !*p.1)
+                .map(|p| p.0.ln())
+                .fold(f64::MIN, f64::max);
+            let hi = r
+                .iter()
+                .zip(&b)
+                .filter(|p| *p.1)
+                .map(|p| p.0.ln())
+                .fold(f64::MAX, f64::min);
+            assert!((t.ln() - (lo + hi) / 2.0).abs() < 1e-12, "{t}");
+            if r0 > 2.25 || r1 < 2.25 {
+                assert!(
+                    misread(&b, &r, 2.25) >= 20,
+                    "T would misread a whole cluster"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn without_two_clusters_or_with_few_bits_the_threshold_is_t() {
+        let auto = Params::auto_level(6, 64);
+        // All carried bits equal, embedded exactly: equal to rounding, never cut apart.
+        for r in [1.0, 15.0] {
+            let ratios: Vec<f64> = (0..64).map(|i| r * (1.0 + 1e-13 * i as f64)).collect();
+            assert_eq!(bit_threshold(&ratios, &auto), 2.25);
+        }
+        // One patch per bit (the paper) or fewer than SPLIT_MIN_BITS bits: T, even where a
+        // split would read better.
+        let (_, r) = clusters(4.0, 15.0, 0.05, 64);
+        assert_eq!(bit_threshold(&r, &Params::default()), 2.25);
+        let (_, r) = clusters(4.0, 15.0, 0.05, SPLIT_MIN_BITS - 1);
+        assert_eq!(
+            bit_threshold(&r, &Params::auto_level(6, SPLIT_MIN_BITS - 1)),
+            2.25
+        );
+        // A flattened patch (ratio +inf) votes 2 ln K at most, so its bit stays finite.
+        let p = Params::auto_level(1, 32);
+        let mut patch = vec![1.0; 32 * p.repeats];
+        patch[0] = f64::INFINITY;
+        let bits = combine(&patch, &p);
+        let expect = (2.0 * 15f64.ln() / p.repeats as f64).exp();
+        assert!((bits[0] - expect).abs() < 1e-12 * expect, "{}", bits[0]);
+        assert!(bits[1..].iter().all(|&r| r == 1.0));
+    }
 
     /// A closed bumpy ellipsoid, big enough for the paper preset with few bits.
     fn blob() -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {

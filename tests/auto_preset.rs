@@ -60,6 +60,32 @@ fn repeated_bits_round_trip_on_a_subdivided_bunny() {
     // An unmarked mesh shows no level's structure: the suspect's own level is read.
     let (_, used) = detect_auto(&mesh, b"auto preset", 64).unwrap();
     assert_eq!(used, params);
+    // Attacks that move a whole cluster of bit ratios past T: the mesh's own threshold
+    // (`bit_threshold`) reads what the fixed T misreads.
+    let smooth = Attack::Smooth {
+        lambda: spectralmark::eval::attacks::SMOOTH_LAMBDA,
+        iterations: 10,
+    };
+    for (attack, most) in [(Attack::Simplify(0.9), 0), (smooth, 2)] {
+        let (q, u) = attack.apply(&out.positions, &t, 1);
+        let (d, used) = detect_auto(&Mesh::new(&q, &u).unwrap(), b"auto preset", 64).unwrap();
+        assert_eq!(used, params);
+        let split = errors(&d.bits, &payload);
+        // The bits T would read: those the two thresholds put on different sides flip.
+        let by_t = d
+            .bits
+            .iter()
+            .zip(&d.ratios)
+            .zip(&payload)
+            .filter(|&((&b, &r), &p)| (b ^ ((r > params.threshold) != (r > d.threshold))) != p)
+            .count();
+        eprintln!("{attack}: split {split} (t {:.3}), T {by_t}", d.threshold);
+        assert!(split <= most, "{attack}: {split} errors");
+        assert!(
+            by_t >= 5 && by_t >= 4 * split.max(1),
+            "{attack}: T misreads {by_t}"
+        );
+    }
 }
 
 #[test]
