@@ -365,13 +365,17 @@ typedef struct SmDetection {
      */
     double score;
     /**
-     * Modelled probability that an unmarked mesh scores at least `score`.
+     * Modelled probability that an unmarked mesh scores at least `score`. With
+     * `repeats` > 1 instead: the probability that a grouping of the patches which is not
+     * this key's makes each bit's patches agree as much (an F test, exact under the key's
+     * random grouping), which another key's mark does not pass either.
      */
     double p_score;
     /**
      * Probability that a mesh without this key's watermark is reported found: 2^-check_bits
      * with check bits (the chance another key's mark passes the check), `p_score` in raw mode
-     * (against unmarked meshes only: raw mode cannot tell keys apart); 1 when not found.
+     * (with one patch per bit against unmarked meshes only: raw mode then cannot tell keys
+     * apart); 1 when not found.
      */
     double p_false;
     /**

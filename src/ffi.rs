@@ -386,11 +386,15 @@ pub struct SmDetection {
     /// Fraction of the carriers whose ratio λ1/λ3 sits near K, where embedding puts a 1:
     /// about 0.5 for a watermark (the key scrambles the bits), near 0 for most unmarked meshes.
     pub score: f64,
-    /// Modelled probability that an unmarked mesh scores at least `score`.
+    /// Modelled probability that an unmarked mesh scores at least `score`. With
+    /// `repeats` > 1 instead: the probability that a grouping of the patches which is not
+    /// this key's makes each bit's patches agree as much (an F test, exact under the key's
+    /// random grouping), which another key's mark does not pass either.
     pub p_score: f64,
     /// Probability that a mesh without this key's watermark is reported found: 2^-check_bits
     /// with check bits (the chance another key's mark passes the check), `p_score` in raw mode
-    /// (against unmarked meshes only: raw mode cannot tell keys apart); 1 when not found.
+    /// (with one patch per bit against unmarked meshes only: raw mode then cannot tell keys
+    /// apart); 1 when not found.
     pub p_false: f64,
     /// Smallest max(ratio/t, t/ratio) over the bits (t the threshold the bits were read with),
     /// as `sm_detect`'s `out_min_margin`.

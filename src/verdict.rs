@@ -14,6 +14,10 @@
 //!   (`key::scramble`), which match with probability 2^-c exactly (the truncated CRC is linear
 //!   and onto, so uniform bits give a uniform check value). The score cannot do this: a wrong
 //!   key whose α equals the right one's reads the same, marked patches.
+//! - With several patches per bit (`repeats` > 1) the first question is asked of this key's
+//!   grouping instead: do each bit's patches agree more than a random grouping makes them
+//!   (one-way analysis of variance of their ln ratios, Fisher's F)? Another key groups the
+//!   same patches at random, so this test does tell keys apart.
 
 use crate::params::Params;
 
@@ -48,7 +52,8 @@ pub struct Judgement {
     /// Fraction of the M carrier patches whose ratio sits where embedding puts a 0, near 1
     /// (`score_count`); about 1/2 for a mark, near 0 for unmarked meshes.
     pub score: f64,
-    /// Probability that an unmarked mesh scores at least this high (modelled).
+    /// Probability that an unmarked mesh scores at least this high (modelled); with `repeats`
+    /// > 1 that another grouping's patches agree as much (the F test of `judge`).
     pub p_score: f64,
     /// `Some(matches)` when the parameters carry a check value, `None` in raw mode.
     pub check: Option<bool>,
@@ -169,6 +174,90 @@ pub fn beta_binomial_tail(k: usize, n: usize, q: f64, rho: f64) -> f64 {
     (top + sum.ln()).exp().min(1.0)
 }
 
+/// ln Γ(x) for x > 0: Lanczos (g = 7, 9 coefficients), relative error ~1e-15.
+fn ln_gamma(x: f64) -> f64 {
+    const G: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if x < 0.5 {
+        // Reflection: Γ(x) Γ(1 - x) = π / sin(π x).
+        return (std::f64::consts::PI / (std::f64::consts::PI * x).sin()).ln() - ln_gamma(1.0 - x);
+    }
+    let x = x - 1.0;
+    let t = x + 7.5;
+    let sum = G[1..]
+        .iter()
+        .enumerate()
+        .fold(G[0], |a, (i, &g)| a + g / (x + i as f64 + 1.0));
+    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + sum.ln()
+}
+
+/// The continued fraction of I_x(a, b) (modified Lentz), for x < (a + 1) / (a + b + 2).
+fn beta_fraction(x: f64, a: f64, b: f64) -> f64 {
+    const TINY: f64 = 1e-300;
+    let (qab, qap, qam) = (a + b, a + 1.0, a - 1.0);
+    let mut c = 1.0;
+    let mut d = 1.0 - qab * x / qap;
+    d = 1.0 / if d.abs() < TINY { TINY } else { d };
+    let mut h = d;
+    for m in 1..=100_000 {
+        let m = m as f64;
+        let m2 = 2.0 * m;
+        for aa in [
+            m * (b - m) * x / ((qam + m2) * (a + m2)),
+            -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2)),
+        ] {
+            d = 1.0 + aa * d;
+            d = 1.0 / if d.abs() < TINY { TINY } else { d };
+            c = 1.0 + aa / c;
+            if c.abs() < TINY {
+                c = TINY;
+            }
+            h *= d * c;
+        }
+        if (d * c - 1.0).abs() < 1e-15 {
+            break;
+        }
+    }
+    h
+}
+
+/// I_x(a, b), the regularised incomplete beta function, a, b > 0, 0 <= x <= 1.
+pub fn incomplete_beta(x: f64, a: f64, b: f64) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    if x >= 1.0 {
+        return 1.0;
+    }
+    let front =
+        (ln_gamma(a + b) - ln_gamma(a) - ln_gamma(b) + a * x.ln() + b * (1.0 - x).ln()).exp();
+    if x < (a + 1.0) / (a + b + 2.0) {
+        front * beta_fraction(x, a, b) / a
+    } else {
+        1.0 - front * beta_fraction(1.0 - x, b, a) / b
+    }
+}
+
+/// P(F >= f) for F distributed as Fisher's F with (d1, d2) degrees of freedom.
+pub fn f_tail(f: f64, d1: f64, d2: f64) -> f64 {
+    if f.is_nan() || f <= 0.0 {
+        return 1.0;
+    }
+    if f.is_infinite() {
+        return 0.0;
+    }
+    incomplete_beta(d2 / (d2 + d1 * f), d2 / 2.0, d1 / 2.0).clamp(0.0, 1.0)
+}
+
 /// The verdict on one detection: `ratios` of the M carriers and the unscrambled `bits`.
 ///
 /// - Spectral, raw mode (c = 0): `Found` when the score is significant; `p_false` = p_score,
@@ -180,7 +269,13 @@ pub fn beta_binomial_tail(k: usize, n: usize, q: f64, rho: f64) -> f64 {
 /// - Cho (bins and therefore the score do not depend on the key, and the score has no
 ///   calibrated model): only the check value can answer, `Found` when it matches, p_false =
 ///   2^-c; in raw mode a Cho detection is never `Found`.
-pub fn judge(ratios: &[f64], bits: &[bool], p: &Params) -> Judgement {
+///
+/// `p_agree` (with `repeats` > 1): the probability that a grouping of the patches which is
+/// not this key's makes each bit's patches agree as much (`watermark::agreement`), and
+/// p_score is that instead of the count's tail. It asks for this key's structure, so raw
+/// mode then tells keys apart too, and it survives attacks that move the bits' ratios away
+/// from 1 and K (smoothing: every bit 0 at 3.7-4.3 at 2.2M vertices) and empty the count.
+pub fn judge(ratios: &[f64], bits: &[bool], p: &Params, p_agree: Option<f64>) -> Judgement {
     let m = ratios.len();
     let k = score_count(ratios, p);
     let score = k as f64 / m.max(1) as f64;
@@ -188,7 +283,7 @@ pub fn judge(ratios: &[f64], bits: &[bool], p: &Params) -> Judgement {
     let p_score = if cho {
         1.0
     } else {
-        beta_binomial_tail(k, m, UNMARKED_RATE, UNMARKED_OVERDISPERSION)
+        p_agree.unwrap_or_else(|| beta_binomial_tail(k, m, UNMARKED_RATE, UNMARKED_OVERDISPERSION))
     };
     let c = p.check_bits;
     let check = (c > 0 && bits.len() > c).then(|| {
@@ -218,6 +313,39 @@ pub fn judge(ratios: &[f64], bits: &[bool], p: &Params) -> Judgement {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn f_tail_matches_closed_forms() {
+        // ln Γ: Γ(1/2) = √π, Γ(10) = 9!, Γ(0.1) by reflection.
+        assert!((ln_gamma(0.5) - std::f64::consts::PI.sqrt().ln()).abs() < 1e-14);
+        assert!((ln_gamma(10.0) - 362_880f64.ln()).abs() < 1e-12);
+        assert!((ln_gamma(0.1) - 9.513_507_698_668_732f64.ln()).abs() < 1e-12);
+        // d1 = 2: P(F >= f) = (1 + 2f/d2)^(-d2/2).
+        for d2 in [10.0f64, 61.0, 4032.0] {
+            for f in [0.5, 1.0, 3.0, 30.0] {
+                let exact = (1.0 + 2.0 * f / d2).powf(-d2 / 2.0);
+                let got = f_tail(f, 2.0, d2);
+                // ln Γ of ~2000 carries ~1e-12 absolute: 1e-10 relative at d2 = 4032.
+                assert!(
+                    (got - exact).abs() <= 1e-10 * exact,
+                    "{d2} {f} {got:e} {exact:e}"
+                );
+            }
+        }
+        // d1 = d2 = 1: P(F >= f) = 1 - (2/π) atan √f; d1 = d2: P(F >= 1) = 1/2.
+        for f in [0.2f64, 1.0, 3.0, 100.0] {
+            let exact = 1.0 - 2.0 / std::f64::consts::PI * f.sqrt().atan();
+            assert!((f_tail(f, 1.0, 1.0) - exact).abs() < 1e-13, "{f}");
+        }
+        for d in [3.0, 63.0, 4000.0] {
+            assert!((f_tail(1.0, d, d) - 0.5).abs() < 1e-12, "{d}");
+        }
+        assert_eq!(f_tail(0.0, 63.0, 4000.0), 1.0);
+        assert_eq!(f_tail(f64::INFINITY, 63.0, 4000.0), 0.0);
+        // Far tail: no underflow to a wrong 1, monotone.
+        let (a, b) = (f_tail(5.0, 63.0, 4032.0), f_tail(50.0, 63.0, 4032.0));
+        assert!(a > 0.0 && a < 1e-30 && b < a, "{a} {b}");
+    }
 
     #[test]
     fn crc32_matches_the_standard_check_value() {

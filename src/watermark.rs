@@ -78,7 +78,8 @@ pub struct Detection {
     pub verdict: Verdict,
     /// Fraction of the carrier patches whose ratio sits where embedding puts it.
     pub score: f64,
-    /// Modelled probability that an unmarked mesh scores at least `score`.
+    /// Modelled probability that an unmarked mesh scores at least `score`; with `repeats` > 1
+    /// the agreement test's instead (`verdict::judge`).
     pub p_score: f64,
     /// Whether the check value matches; `None` in raw mode (`Params::check_bits` = 0).
     pub check: Option<bool>,
@@ -96,8 +97,8 @@ impl Detection {
     }
 
     /// Fills the verdict fields from `ratios` and `bits` (method and check bits of `params`).
-    pub(crate) fn judge(mut self, params: &Params) -> Detection {
-        let j = verdict::judge(&self.ratios, &self.bits, params);
+    pub(crate) fn judge(mut self, params: &Params, p_agree: Option<f64>) -> Detection {
+        let j = verdict::judge(&self.ratios, &self.bits, params, p_agree);
         self.verdict = j.verdict;
         self.score = j.score;
         self.p_score = j.p_score;
@@ -631,7 +632,7 @@ pub fn detect_with(mesh: &Mesh, key: &[u8], params: &Params, ctl: &Control) -> R
     if let Some(cho) = params.cho() {
         params.validate()?;
         ctl.check()?;
-        return Ok(crate::cho::detect(mesh, key, &cho)?.judge(params));
+        return Ok(crate::cho::detect(mesh, key, &cho)?.judge(params, None));
     }
     detect_patches(mesh, key, params, ctl).map(|(d, _)| d)
 }
@@ -683,7 +684,7 @@ fn read(ks: &KeySchedule, patch_ratios: &[f64], capacity: usize, params: &Params
         p_false: 1.0,
         payload_bits: 0,
     }
-    .judge(params)
+    .judge(params, agreement(patch_ratios, params))
 }
 
 /// How many standard deviations above its null mean the F statistic of a ladder level must
@@ -695,16 +696,19 @@ const CERTAIN_LEVEL_Z: f64 = 20.0;
 /// keeps its own gate, so trying 4 levels at most quadruples its false-alarm probability.
 const LEVEL_P_SCORE: f64 = 1e-2;
 
-/// One-way analysis of variance of ln(ratio) grouped by bit: between-bit over within-bit
-/// mean squares, as a z-score against its null distribution (F ≈ 1 with variance about
-/// 2/d1 + 2/d2 for the d1 = bits - 1 and d2 = patches - bits degrees of freedom). At the
-/// embedding's level the patches of a bit agree (all near K or all near 1) and F is large;
-/// at another level the groups are arbitrary patches and F is about 1, whatever the mesh's
-/// own elongation (an unmarked mesh can have most ratios near K).
-fn level_z(patch_ratios: &[f64], params: &Params) -> f64 {
+/// One-way analysis of variance of the patches' ln ratios (votes) grouped by bit: the F
+/// statistic, between-bit over within-bit mean squares, with its d1 = bits - 1 and
+/// d2 = patches - bits degrees of freedom. At the embedding's level with its key the patches
+/// of a bit agree (all near K or all near 1) and F is large; with another grouping (another
+/// level, another key, an unmarked mesh) the groups are arbitrary patches and F is about 1,
+/// whatever the mesh's own elongation (an unmarked mesh can have most ratios near K). The
+/// carriers are keyed ranks, so under a grouping that is not this key's the groups are a
+/// random partition of the patches: F then follows Fisher's F(d1, d2) closely (the
+/// permutation null of a balanced one-way design), however the patches depend on each other.
+fn anova(patch_ratios: &[f64], params: &Params) -> Option<(f64, f64, f64)> {
     let repeats = params.repeats;
     if repeats < 2 || patch_ratios.len() < 2 * repeats {
-        return f64::NEG_INFINITY;
+        return None;
     }
     let cap = vote_cap(params);
     let logs: Vec<f64> = patch_ratios.iter().map(|&r| vote(r, cap)).collect();
@@ -717,8 +721,21 @@ fn level_z(patch_ratios: &[f64], params: &Params) -> f64 {
         within += g.iter().map(|x| (x - m).powi(2)).sum::<f64>();
     }
     let (d1, d2) = ((groups - 1) as f64, (logs.len() - groups) as f64);
-    let f = (between / d1) / (within / d2).max(1e-300);
-    (f - 1.0) / (2.0 / d1 + 2.0 / d2).sqrt()
+    Some(((between / d1) / (within / d2).max(1e-300), d1, d2))
+}
+
+/// `anova`'s F as a z-score against its null (mean about 1, variance about 2/d1 + 2/d2):
+/// how [`detect_auto`] tells the embedding's ladder level.
+fn level_z(patch_ratios: &[f64], params: &Params) -> f64 {
+    anova(patch_ratios, params).map_or(f64::NEG_INFINITY, |(f, d1, d2)| {
+        (f - 1.0) / (2.0 / d1 + 2.0 / d2).sqrt()
+    })
+}
+
+/// P(F(d1, d2) >= F) for `anova`'s F: the probability that a grouping which is not this
+/// key's makes the bits' patches agree as much; None with one patch per bit.
+fn agreement(patch_ratios: &[f64], params: &Params) -> Option<f64> {
+    anova(patch_ratios, params).map(|(f, d1, d2)| verdict::f_tail(f, d1, d2))
 }
 
 /// Blind detection with the automatic preset ([`Params::auto`]) for `bits` payload bits. The
@@ -883,6 +900,60 @@ mod tests {
 
     fn misread(b: &[bool], r: &[f64], t: f64) -> usize {
         b.iter().zip(r).filter(|&(&b, &r)| b != (r > t)).count()
+    }
+
+    #[test]
+    fn the_agreement_test_holds_its_level_under_another_grouping() {
+        // Patches grouped by another key (or unmarked): a random partition of fixed ratios.
+        // Skewed ratios (1 + 10 Exp(1), capped votes) and another key's mark (K or 1, each
+        // with a little noise); groups of 4 (N = 280) and of 64 (N = 4,480) patches.
+        let mut x = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for level in [2, 6] {
+            let p = Params::auto_level(level, 64);
+            for kind in 0..2 {
+                let trials = 1500;
+                let (mut at5, mut at1) = (0, 0);
+                for _ in 0..trials {
+                    let ratios: Vec<f64> = (0..64 * p.repeats)
+                        .map(|_| match kind {
+                            0 => 1.0 - 10.0 * (1.0 - next()).ln(),
+                            _ => (if next() < 0.5 { 15.0 } else { 1.0 }) * (0.05 * next()).exp(),
+                        })
+                        .collect();
+                    let pa = agreement(&ratios, &p).unwrap();
+                    at5 += (pa <= 0.05) as usize;
+                    at1 += (pa <= 0.01) as usize;
+                }
+                let (r5, r1) = (at5 as f64 / trials as f64, at1 as f64 / trials as f64);
+                eprintln!("level {level} kind {kind}: {r5} {r1}");
+                // Binomial sd at 1,500 trials: 0.0056 and 0.0026; 3.5 sd either side.
+                assert!((r5 - 0.05).abs() < 0.02, "level {level} kind {kind}: {r5}");
+                assert!((r1 - 0.01).abs() < 0.009, "level {level} kind {kind}: {r1}");
+            }
+        }
+        // This key's grouping of a mark: its patches agree, p is astronomically small.
+        let p = Params::auto_level(2, 64);
+        let (b, _) = clusters(1.0, 15.0, 0.0, 64);
+        let ratios: Vec<f64> = b
+            .iter()
+            .flat_map(|&b| {
+                (0..p.repeats).map(move |i| {
+                    if b {
+                        9.0 + i as f64
+                    } else {
+                        1.2 + 0.1 * i as f64
+                    }
+                })
+            })
+            .collect();
+        assert!(agreement(&ratios, &p).unwrap() < 1e-30);
+        assert!(agreement(&ratios, &Params::default()).is_none());
     }
 
     #[test]

@@ -3,7 +3,7 @@
 mod common;
 use common::{Rng, load, similarity_and_shuffle};
 use spectralmark::eval::attacks::Attack;
-use spectralmark::{Mesh, Params, detect, detect_auto, embed};
+use spectralmark::{Mesh, Params, Verdict, detect, detect_auto, embed};
 
 fn errors(a: &[bool], b: &[bool]) -> usize {
     a.iter().zip(b).filter(|(x, y)| x != y).count()
@@ -58,8 +58,16 @@ fn repeated_bits_round_trip_on_a_subdivided_bunny() {
     let (_, used) = detect_auto(&simplified, b"auto preset", 64).unwrap();
     assert_eq!(used, params);
     // An unmarked mesh shows no level's structure: the suspect's own level is read.
-    let (_, used) = detect_auto(&mesh, b"auto preset", 64).unwrap();
+    let (d, used) = detect_auto(&mesh, b"auto preset", 64).unwrap();
     assert_eq!(used, params);
+    assert_eq!(d.verdict, Verdict::NotFound, "{}", d.p_score);
+    // At the embedding's level another key groups the marked patches otherwise: they agree
+    // no more than chance (the F test), so even raw mode tells this key from others there.
+    for other in [&b"not the auto preset key"[..], b"another"] {
+        let d = detect(&marked, other, &params).unwrap();
+        assert_eq!(d.verdict, Verdict::NotFound, "{}", d.p_score);
+        assert!(d.p_score > 1e-3, "{}", d.p_score);
+    }
     // Attacks that move a whole cluster of bit ratios past T: the mesh's own threshold
     // (`bit_threshold`) reads what the fixed T misreads.
     let smooth = Attack::Smooth {
@@ -79,7 +87,12 @@ fn repeated_bits_round_trip_on_a_subdivided_bunny() {
             .zip(&payload)
             .filter(|&((&b, &r), &p)| (b ^ ((r > params.threshold) != (r > d.threshold))) != p)
             .count();
-        eprintln!("{attack}: split {split} (t {:.3}), T {by_t}", d.threshold);
+        eprintln!(
+            "{attack}: split {split} (t {:.3}), T {by_t}, p {:e} score {}",
+            d.threshold, d.p_score, d.score
+        );
+        // The bits' patches still agree (the F test), though few ratios are left near 1.
+        assert_eq!(d.verdict, Verdict::Found, "{attack}: p_score {}", d.p_score);
         assert!(split <= most, "{attack}: {split} errors");
         assert!(
             by_t >= 5 && by_t >= 4 * split.max(1),
