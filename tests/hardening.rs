@@ -227,6 +227,54 @@ mod parsers {
     }
 
     #[test]
+    fn a_ply_count_the_bytes_cannot_hold_is_refused_before_reading() {
+        // Found by parse_ply (long run): a binary element without properties costs no bytes
+        // per record, so "element vertex 555555555555555555" grew past 7 GB.
+        let head = |fmt: &str, n: &str, props: &str| {
+            format!("ply\nformat {fmt} 1.0\nelement vertex {n}\n{props}end_header\n").into_bytes()
+        };
+        let xyz = "property float x\nproperty float y\nproperty float z\n";
+        let le = "binary_little_endian";
+        let e = parse(Kind::Ply, &head(le, "555555555555555555", ""))
+            .err()
+            .unwrap();
+        assert!(e.contains("more than the limit of 67108864"), "{e}");
+        let empty = head(le, "0", &format!("{xyz}element note 555555555555555555\n"));
+        let e = parse(Kind::Ply, &empty).err().unwrap();
+        assert!(
+            e.contains("555555555555555555 note") && e.contains("only 0 bytes"),
+            "{e}"
+        );
+        // Three vertices of 12 bytes: 36 bytes hold them, 35 do not.
+        let mut ok = head(le, "3", xyz);
+        for i in 0..9u8 {
+            ok.extend_from_slice(&f32::from(i).to_le_bytes());
+        }
+        assert_eq!(parse(Kind::Ply, &ok).unwrap().positions[2], [6.0, 7.0, 8.0]);
+        let e = parse(Kind::Ply, &ok[..ok.len() - 1]).err().unwrap();
+        assert!(e.contains("at least 12 bytes each, but only 35"), "{e}");
+        // A count the text cannot hold.
+        let mut text = head("ascii", "3", xyz);
+        text.extend_from_slice(b"0 0 0\n1 0 0\n0 1 0");
+        assert_eq!(
+            parse(Kind::Ply, &text).unwrap().positions[1],
+            [1.0, 0.0, 0.0]
+        );
+        let mut short = head("ascii", "4", xyz);
+        short.extend_from_slice(b"0 0 0\n1 0 0\n0 1 0");
+        assert!(
+            parse(Kind::Ply, &short)
+                .err()
+                .unwrap()
+                .contains("only 17 bytes")
+        );
+        // The reader merges a second declaration into the first: refused, not half-kept.
+        let twice = head(le, "1", &format!("{xyz}element vertex 1\n"));
+        let e = parse(Kind::Ply, &twice).err().unwrap();
+        assert!(e.contains("declared twice"), "{e}");
+    }
+
+    #[test]
     fn a_negative_off_face_size_is_an_error_not_a_panic() {
         let text = "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n-1 0 1 2\n";
         let e = parse(Kind::Off, text.as_bytes()).err().unwrap();

@@ -78,6 +78,7 @@ pub fn parse(kind: Kind, bytes: &[u8]) -> Result<MeshFile, String> {
             }
         }
         Kind::Ply => {
+            ply_counts_fit(bytes)?;
             let ply = Parser::<DefaultElement>::new()
                 .read_ply(&mut &bytes[..])
                 .map_err(|e| format!("bad PLY: {e}"))?;
@@ -262,6 +263,75 @@ fn fan(poly: &[i64], count: usize, tris: &mut Vec<[u32; 3]>, what: &str) -> Resu
     }
     for k in 1..poly.len() - 1 {
         tris.push([poly[0] as u32, poly[k] as u32, poly[k + 1] as u32]);
+    }
+    Ok(())
+}
+
+/// The header's element counts, checked before the reader sees them: the reader keeps
+/// reading records until a count is reached, and a binary element without properties costs no
+/// bytes per record, so `element vertex 555555555555555555` grew without bound (found by
+/// fuzzing parse_ply). Each record of an element takes at least its smallest encoding (binary:
+/// the sizes of its scalars and list counts; ASCII: a digit and a separator per property), so a
+/// count the remaining bytes cannot hold is refused, as are more vertices or faces than the
+/// mesh limits and an element declared twice (the reader would merge the two and a rewrite
+/// would lose one).
+fn ply_counts_fit(bytes: &[u8]) -> Result<(), String> {
+    use ply_rs_bw::ply::{Encoding, PropertyType, ScalarType};
+    let mut rest = bytes;
+    let header = Parser::<DefaultElement>::new()
+        .read_header(&mut rest)
+        .map_err(|e| format!("bad PLY: {e}"))?;
+    let head = String::from_utf8_lossy(&bytes[..bytes.len() - rest.len()]);
+    let declared = |word: &str| {
+        head.lines()
+            .filter(|l| l.split_whitespace().next() == Some(word))
+            .count()
+    };
+    let properties: usize = header.elements.values().map(|e| e.properties.len()).sum();
+    if declared("element") != header.elements.len() || declared("property") != properties {
+        return Err("bad PLY: an element or property is declared twice in the header".into());
+    }
+    let size = |t: &ScalarType| match t {
+        ScalarType::Char | ScalarType::UChar => 1,
+        ScalarType::Short | ScalarType::UShort => 2,
+        ScalarType::Int | ScalarType::UInt | ScalarType::Float => 4,
+        ScalarType::Double => 8,
+    };
+    let mut left = rest.len();
+    for (name, e) in &header.elements {
+        let limit = match name.as_str() {
+            "vertex" => crate::MAX_VERTICES,
+            "face" => crate::MAX_TRIANGLES,
+            _ => usize::MAX,
+        };
+        if e.count > limit {
+            return Err(format!(
+                "PLY declares {} {name} elements, more than the limit of {limit}",
+                e.count
+            ));
+        }
+        let least: usize = match header.encoding {
+            // "0 0 0": the last record may lack its newline.
+            Encoding::Ascii => (2 * e.properties.len()).saturating_sub(1),
+            _ => e
+                .properties
+                .values()
+                .map(|p| match &p.data_type {
+                    PropertyType::Scalar(t) => size(t),
+                    PropertyType::List(count, _) => size(count),
+                })
+                .sum(),
+        }
+        .max(1);
+        let need = e.count.saturating_mul(least);
+        if need > left {
+            return Err(format!(
+                "PLY declares {} {name} elements of at least {least} bytes each, but only {left} \
+                 bytes follow",
+                e.count
+            ));
+        }
+        left -= need;
     }
     Ok(())
 }
