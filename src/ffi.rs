@@ -357,7 +357,8 @@ pub struct SmEmbedReport {
     /// Embed-analyse rounds of the closed loop that produced the output.
     pub iterations: usize,
     /// Smallest detection margin on the output (max(ratio/T, T/ratio) on the correct side of
-    /// T); above 1 every bit reads back correctly from the unmodified output.
+    /// T); above 1 every bit reads back correctly from the unmodified output. +inf only when
+    /// every bit's ratio is +inf (flat high bands: λ3 = 0).
     pub min_margin: f64,
     /// Nonzero when the last round was an exact fixed point of the loop.
     pub converged: u8,
@@ -909,7 +910,8 @@ unsafe fn detect_impl<T: Coord>(
 ///   of the two clusters of ratios (an attack moves a cluster as a whole: Rust
 ///   `bit_threshold`), `params->threshold` when the ratios do not form two clusters;
 /// - `out_min_margin`: optional (may be NULL), receives the smallest max(ratio/t, t/ratio)
-///   over the bits, >= 1: how close the weakest bit is to flipping.
+///   over the bits, >= 1: how close the weakest bit is to flipping (+inf when every bit's
+///   ratio is +inf: flat high bands).
 ///
 /// Returns SM_OK, or SM_ERR_NULL_POINTER, SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH,
 /// SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE, SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME,

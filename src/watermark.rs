@@ -550,7 +550,7 @@ pub fn embed_with(
     let mut cache = BandCache::default();
     let mut current = mesh.positions().to_vec();
     let mut previous: Option<Vec<Vec<u32>>> = None;
-    let mut best: Option<(f64, Vec<[f64; 3]>, Vec<f64>, usize)> = None;
+    let mut best: Option<(f64, Vec<[f64; 3]>, Vec<f64>, f64, usize)> = None;
     let mut capacity = 0;
     for round in 0..=params.max_iterations {
         let an = analyse_with(mesh, &current, &ks, params, ctl, round)?;
@@ -572,13 +572,13 @@ pub fn embed_with(
                 .fold(f64::INFINITY, f64::min);
             let fixed = previous.as_ref() == Some(&sets);
             if best.as_ref().is_none_or(|b| m > b.0) {
-                best = Some((m, current.clone(), ratios, round));
+                best = Some((m, current.clone(), ratios, threshold, round));
             }
             if fixed || round == params.max_iterations {
-                let (min_margin, positions, ratios, iterations) = best.expect("set above");
+                let (min_margin, positions, ratios, threshold, iterations) =
+                    best.expect("set above");
                 // Never a silent wrong answer: if even the best round does not read back,
                 // refuse rather than hand out a mesh whose payload is lost.
-                let threshold = bit_threshold(&ratios, params);
                 let wrong = carried
                     .iter()
                     .zip(&ratios)

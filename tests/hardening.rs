@@ -171,7 +171,7 @@ fn mesh_new_refuses_only_beyond_the_maximum() {
 
 #[cfg(feature = "formats")]
 mod parsers {
-    use spectralmark::formats::{Kind, parse};
+    use spectralmark::formats::{Kind, MAX_EMPTY_PLY_RECORDS, parse};
 
     #[test]
     fn an_off_header_with_a_huge_count_is_an_error_not_an_abort() {
@@ -239,12 +239,19 @@ mod parsers {
             .err()
             .unwrap();
         assert!(e.contains("more than the limit of 67108864"), "{e}");
-        let empty = head(le, "0", &format!("{xyz}element note 555555555555555555\n"));
-        let e = parse(Kind::Ply, &empty).err().unwrap();
+        let empty = |n: usize| head(le, "0", &format!("{xyz}element note {n}\n"));
+        let e = parse(Kind::Ply, &empty(555555555555555555)).err().unwrap();
         assert!(
-            e.contains("555555555555555555 note") && e.contains("only 0 bytes"),
+            e.contains("555555555555555555 note elements without properties"),
             "{e}"
         );
+        // Up to the limit they take no bytes, and rewrite to a file that parses again.
+        let e = parse(Kind::Ply, &empty(MAX_EMPTY_PLY_RECORDS + 1))
+            .err()
+            .unwrap();
+        assert!(e.contains("limit of 65536"), "{e}");
+        let f = parse(Kind::Ply, &empty(MAX_EMPTY_PLY_RECORDS)).unwrap();
+        assert!(parse(Kind::Ply, &f.rewrite(&f.positions).unwrap()).is_ok());
         // Three vertices of 12 bytes: 36 bytes hold them, 35 do not.
         let mut ok = head(le, "3", xyz);
         for i in 0..9u8 {

@@ -267,14 +267,19 @@ fn fan(poly: &[i64], count: usize, tris: &mut Vec<[u32; 3]>, what: &str) -> Resu
     Ok(())
 }
 
+/// Records of a binary PLY element without properties take no bytes, so the file's length
+/// cannot bound their count (a rewrite writes none of the bytes that followed them): a fixed
+/// limit does, a few MB of empty records at most.
+pub const MAX_EMPTY_PLY_RECORDS: usize = 1 << 16;
+
 /// The header's element counts, checked before the reader sees them: the reader keeps
 /// reading records until a count is reached, and a binary element without properties costs no
 /// bytes per record, so `element vertex 555555555555555555` grew without bound (found by
 /// fuzzing parse_ply). Each record of an element takes at least its smallest encoding (binary:
 /// the sizes of its scalars and list counts; ASCII: a digit and a separator per property), so a
-/// count the remaining bytes cannot hold is refused, as are more vertices or faces than the
-/// mesh limits and an element declared twice (the reader would merge the two and a rewrite
-/// would lose one).
+/// count the remaining bytes cannot hold is refused, as are more empty binary records than
+/// `MAX_EMPTY_PLY_RECORDS`, more vertices or faces than the mesh limits, and an element or
+/// property declared twice (the reader would merge the two and a rewrite would lose one).
 fn ply_counts_fit(bytes: &[u8]) -> Result<(), String> {
     use ply_rs_bw::ply::{Encoding, PropertyType, ScalarType};
     let mut rest = bytes;
@@ -311,8 +316,8 @@ fn ply_counts_fit(bytes: &[u8]) -> Result<(), String> {
             ));
         }
         let least: usize = match header.encoding {
-            // "0 0 0": the last record may lack its newline.
-            Encoding::Ascii => (2 * e.properties.len()).saturating_sub(1),
+            // "0 0 0": the last record may lack its newline; a record is at least a line.
+            Encoding::Ascii => (2 * e.properties.len()).saturating_sub(1).max(1),
             _ => e
                 .properties
                 .values()
@@ -321,8 +326,14 @@ fn ply_counts_fit(bytes: &[u8]) -> Result<(), String> {
                     PropertyType::List(count, _) => size(count),
                 })
                 .sum(),
+        };
+        if least == 0 && e.count > MAX_EMPTY_PLY_RECORDS {
+            return Err(format!(
+                "PLY declares {} {name} elements without properties, more than the limit of \
+                 {MAX_EMPTY_PLY_RECORDS}",
+                e.count
+            ));
         }
-        .max(1);
         let need = e.count.saturating_mul(least);
         if need > left {
             return Err(format!(
