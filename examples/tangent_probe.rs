@@ -81,6 +81,22 @@ fn main() {
                 e[b][1] += dd - dn * dn;
             }
         }
+        // The mark with only its normal (or only its tangential) part of every vertex's move.
+        for (name, keep_normal) in [("normal part only", true), ("tangential part only", false)] {
+            let q: Vec<[f64; 3]> = (0..p.len())
+                .map(|v| {
+                    let d: [f64; 3] = std::array::from_fn(|k| out.positions[v][k] - p[v][k]);
+                    let dn = d[0] * nrm[v][0] + d[1] * nrm[v][1] + d[2] * nrm[v][2];
+                    std::array::from_fn(|k| {
+                        let normal = dn * nrm[v][k];
+                        p[v][k] + if keep_normal { normal } else { d[k] - normal }
+                    })
+                })
+                .collect();
+            let d = spectralmark::detect(&Mesh::new(&q, &t).unwrap(), key.as_bytes(), &params);
+            let wrong = d.map(|d| d.bits.iter().zip(&payload).filter(|(a, b)| a != b).count());
+            println!("  {name}: bit errors {wrong:?}");
+        }
         let before =
             spectralmark::detect(&Mesh::new(&p, &t).unwrap(), key.as_bytes(), &params).unwrap();
         let unmarked_ones = before.ratios.iter().filter(|&&r| r > thr).count();
