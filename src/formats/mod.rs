@@ -6,7 +6,7 @@ pub mod obj;
 
 use obj::ObjFile;
 use ply_rs_bw::parser::Parser;
-use ply_rs_bw::ply::{DefaultElement, Ply, Property};
+use ply_rs_bw::ply::{DefaultElement, Header, Ply, Property};
 use ply_rs_bw::writer::Writer;
 use std::fmt::Write as _;
 
@@ -78,10 +78,7 @@ pub fn parse(kind: Kind, bytes: &[u8]) -> Result<MeshFile, String> {
             }
         }
         Kind::Ply => {
-            ply_counts_fit(bytes)?;
-            let ply = Parser::<DefaultElement>::new()
-                .read_ply(&mut &bytes[..])
-                .map_err(|e| format!("bad PLY: {e}"))?;
+            let ply = read_ply(bytes)?;
             ascii_values_fit(&ply)?;
             let (positions, triangles, polygons) = ply_geometry(&ply)?;
             MeshFile {
@@ -272,7 +269,7 @@ fn fan(poly: &[i64], count: usize, tris: &mut Vec<[u32; 3]>, what: &str) -> Resu
 /// limit does, a few MB of empty records at most.
 pub const MAX_EMPTY_PLY_RECORDS: usize = 1 << 16;
 
-/// The header's element counts, checked before the reader sees them: the reader keeps
+/// The header's element counts, checked before the payload is read (`read_ply`): the reader keeps
 /// reading records until a count is reached, and a binary element without properties costs no
 /// bytes per record, so `element vertex 555555555555555555` grew without bound (found by
 /// fuzzing parse_ply). Each record of an element takes at least its smallest encoding (binary:
@@ -280,13 +277,25 @@ pub const MAX_EMPTY_PLY_RECORDS: usize = 1 << 16;
 /// count the remaining bytes cannot hold is refused, as are more empty binary records than
 /// `MAX_EMPTY_PLY_RECORDS`, more vertices or faces than the mesh limits, and an element or
 /// property declared twice (the reader would merge the two and a rewrite would lose one).
-fn ply_counts_fit(bytes: &[u8]) -> Result<(), String> {
-    use ply_rs_bw::ply::{Encoding, PropertyType, ScalarType};
+fn read_ply(bytes: &[u8]) -> Result<Ply<DefaultElement>, String> {
+    let parser = Parser::<DefaultElement>::new();
     let mut rest = bytes;
-    let header = Parser::<DefaultElement>::new()
+    let header = parser
         .read_header(&mut rest)
         .map_err(|e| format!("bad PLY: {e}"))?;
-    let head = String::from_utf8_lossy(&bytes[..bytes.len() - rest.len()]);
+    ply_counts_fit(&header, &bytes[..bytes.len() - rest.len()], rest.len())?;
+    let payload = parser
+        .read_payload(&mut rest, &header)
+        .map_err(|e| format!("bad PLY: {e}"))?;
+    let mut ply = Ply::new();
+    ply.header = header;
+    ply.payload = payload;
+    Ok(ply)
+}
+
+fn ply_counts_fit(header: &Header, head: &[u8], mut left: usize) -> Result<(), String> {
+    use ply_rs_bw::ply::{Encoding, PropertyType, ScalarType};
+    let head = String::from_utf8_lossy(head);
     let declared = |word: &str| {
         head.lines()
             .filter(|l| l.split_whitespace().next() == Some(word))
@@ -302,7 +311,6 @@ fn ply_counts_fit(bytes: &[u8]) -> Result<(), String> {
         ScalarType::Int | ScalarType::UInt | ScalarType::Float => 4,
         ScalarType::Double => 8,
     };
-    let mut left = rest.len();
     for (name, e) in &header.elements {
         let limit = match name.as_str() {
             "vertex" => crate::MAX_VERTICES,
