@@ -41,6 +41,7 @@ fn main() {
     let method = match a.get(2).map(String::as_str) {
         Some("spectral") => Method::Spectral,
         Some("cho-mean") => Method::ChoMean,
+        Some("surface") => Method::Surface,
         _ => Method::Decoupled,
     };
     let mut params = Params {
@@ -51,6 +52,12 @@ fn main() {
     params.decoupled_strength = arg(3, params.decoupled_strength);
     params.decoupled_threshold = arg(4, params.decoupled_threshold);
     params.decoupled_high_band = arg(5, params.decoupled_high_band);
+    if method == Method::Surface {
+        // K T BAND are the surface method's margin, wavelength and filter.
+        params.surface_margin = arg(3, params.surface_margin);
+        params.surface_wavelength = arg(4, params.surface_wavelength);
+        params.surface_filter = arg(5, params.surface_filter);
+    }
     let seeds = arg(6, 1.0) as u64;
     let attacks = [
         Attack::Smooth {
@@ -66,6 +73,7 @@ fn main() {
         Attack::Quantize(8),
         Attack::Quantize(7),
         Attack::Simplify(0.7),
+        Attack::Simplify(0.3),
     ];
     let mesh = Mesh::new(&p, &t).unwrap();
     let mut errs = vec![0usize; attacks.len()];

@@ -171,6 +171,16 @@ typedef enum SmMethod {
      * A bit is the shape of the cloud (prolate 1, oblate 0). Uses the `decoupled_*` fields.
      */
     SM_METHOD_DECOUPLED = 3,
+    /**
+     * Beyond the paper: the bit in the surface, not a patch spectrum. M regions of equal
+     * area by direction in the aligned frame; bit j is the sign of the correlation of the
+     * surface's heights over its heat-filtered copy with a smooth key-chosen pattern over
+     * region j; embedding moves vertices along the normals only as far as the margin needs.
+     * Survives simplification and subdivision best of all methods. Uses the `surface_*`
+     * fields, `bits` (1..=4096), `max_iterations` and `check_bits`; ignores patches, layers
+     * and repeats (sm_detect_auto reads it as sm_detect does).
+     */
+    SM_METHOD_SURFACE = 4,
 } SmMethod;
 
 /**
@@ -281,6 +291,22 @@ typedef struct SmParams {
      * vertices least, in [0.5, 2] (default 1.02).
      */
     double decoupled_gain;
+    /**
+     * Wavelength of SM_METHOD_SURFACE's patterns over the square root of the surface area,
+     * in [0.001, 1] (default 0.015).
+     */
+    double surface_wavelength;
+    /**
+     * t ω² of SM_METHOD_SURFACE's heat filter at the patterns' frequency, in [0.01, 100]
+     * (default 1): the heights keep t ω² / (1 + t ω²) of the mark.
+     */
+    double surface_filter;
+    /**
+     * SM_METHOD_SURFACE's margin, how far beyond 0 embedding puts each region's correlation,
+     * over the square root of the surface area, in (0, 0.01] (default 3.7e-5). It sets the
+     * distortion: MRMS about 2.5 x the margin on the bunny.
+     */
+    double surface_margin;
     /**
      * Most bytes of memory a call may need, estimated before allocating as an upper bound
      * (default 8 GiB): 320 bytes per vertex and 256 per triangle, plus what the carrier

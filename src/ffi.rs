@@ -150,6 +150,16 @@ pub struct SmParams {
     /// Size of SM_METHOD_DECOUPLED's target clouds relative to the size that moves the
     /// vertices least, in [0.5, 2] (default 1.02).
     pub decoupled_gain: f64,
+    /// Wavelength of SM_METHOD_SURFACE's patterns over the square root of the surface area,
+    /// in [0.001, 1] (default 0.015).
+    pub surface_wavelength: f64,
+    /// t ω² of SM_METHOD_SURFACE's heat filter at the patterns' frequency, in [0.01, 100]
+    /// (default 1): the heights keep t ω² / (1 + t ω²) of the mark.
+    pub surface_filter: f64,
+    /// SM_METHOD_SURFACE's margin, how far beyond 0 embedding puts each region's correlation,
+    /// over the square root of the surface area, in (0, 0.01] (default 3.7e-5). It sets the
+    /// distortion: MRMS about 2.5 x the margin on the bunny.
+    pub surface_margin: f64,
     /// Most bytes of memory a call may need, estimated before allocating as an upper bound
     /// (default 8 GiB): 320 bytes per vertex and 256 per triangle, plus what the carrier
     /// patches' spectra keep (about 2.4 n^2 bytes for a patch of n <= 300 vertices, within
@@ -258,6 +268,14 @@ pub enum SmMethod {
     /// extension of its boundary ring in the Dirichlet spectrum; only interior vertices move.
     /// A bit is the shape of the cloud (prolate 1, oblate 0). Uses the `decoupled_*` fields.
     SM_METHOD_DECOUPLED = 3,
+    /// Beyond the paper: the bit in the surface, not a patch spectrum. M regions of equal
+    /// area by direction in the aligned frame; bit j is the sign of the correlation of the
+    /// surface's heights over its heat-filtered copy with a smooth key-chosen pattern over
+    /// region j; embedding moves vertices along the normals only as far as the margin needs.
+    /// Survives simplification and subdivision best of all methods. Uses the `surface_*`
+    /// fields, `bits` (1..=4096), `max_iterations` and `check_bits`; ignores patches, layers
+    /// and repeats (sm_detect_auto reads it as sm_detect does).
+    SM_METHOD_SURFACE = 4,
 }
 
 impl From<&Params> for SmParams {
@@ -279,6 +297,7 @@ impl From<&Params> for SmParams {
                 Method::ChoMean => SmMethod::SM_METHOD_CHO_MEAN,
                 Method::ChoVar => SmMethod::SM_METHOD_CHO_VAR,
                 Method::Decoupled => SmMethod::SM_METHOD_DECOUPLED,
+                Method::Surface => SmMethod::SM_METHOD_SURFACE,
             } as i32,
             cho_strength: p.cho_strength,
             cho_bins: p.cho_bins,
@@ -286,6 +305,9 @@ impl From<&Params> for SmParams {
             decoupled_threshold: p.decoupled_threshold,
             decoupled_high_band: p.decoupled_high_band,
             decoupled_gain: p.decoupled_gain,
+            surface_wavelength: p.surface_wavelength,
+            surface_filter: p.surface_filter,
+            surface_margin: p.surface_margin,
             memory_budget: p.memory_budget,
             check_bits: p.check_bits,
             repeats: p.repeats,
@@ -304,6 +326,7 @@ impl SmParams {
             Method::ChoMean,
             Method::ChoVar,
             Method::Decoupled,
+            Method::Surface,
         ]
         .into_iter()
         .find(|&m| {
@@ -336,6 +359,9 @@ impl SmParams {
             decoupled_threshold: self.decoupled_threshold,
             decoupled_high_band: self.decoupled_high_band,
             decoupled_gain: self.decoupled_gain,
+            surface_wavelength: self.surface_wavelength,
+            surface_filter: self.surface_filter,
+            surface_margin: self.surface_margin,
             memory_budget: self.memory_budget,
             check_bits: self.check_bits,
             repeats: self.repeats,

@@ -67,6 +67,26 @@ impl KeySchedule {
         }
         out
     }
+
+    /// The plane waves of bit `bit`'s pattern in the surface method: `count` unit directions,
+    /// uniform on the sphere, and phases uniform in [0, 2π).
+    pub fn surface_waves(&self, bit: usize, count: usize) -> Vec<([f64; 3], f64)> {
+        let mut label = b"surface-pattern/".to_vec();
+        label.extend((bit as u64).to_le_bytes());
+        let mut rng = ChaCha20Rng::from_seed(derive(&self.seed, &label));
+        let mut unit = || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+        (0..count)
+            .map(|_| {
+                let z = 2.0 * unit() - 1.0;
+                let phi = 2.0 * std::f64::consts::PI * unit();
+                let r = (1.0 - z * z).max(0.0).sqrt();
+                (
+                    [r * phi.cos(), r * phi.sin(), z],
+                    2.0 * std::f64::consts::PI * unit(),
+                )
+            })
+            .collect()
+    }
 }
 
 /// Independent sub-seeds per use, so that no two uses of the key share a stream.

@@ -32,6 +32,7 @@ mod params;
 pub mod progress;
 pub mod segment;
 mod spectral;
+mod surface;
 pub mod verdict;
 pub mod watermark;
 mod zolotarev;

@@ -19,6 +19,13 @@ pub enum Method {
     /// (see `decoupled`). Uses the `decoupled_*` fields in place of `strength`, `threshold`
     /// and `high_band`.
     Decoupled,
+    /// Beyond the paper (issue 6): the bit in the surface instead of a patch spectrum. M
+    /// regions of equal area by direction in the aligned frame; bit j is the sign of the
+    /// correlation of the surface's heights over its heat-filtered copy with a smooth
+    /// key-chosen pattern over region j, and embedding moves vertices along the normals only
+    /// as far as that sign's margin needs (see `surface`). Uses the `surface_*` fields,
+    /// `bits`, `max_iterations` and `check_bits`; not patches, layers or repeats.
+    Surface,
 }
 
 /// Parameters shared by embedding and detection: both must use the same values.
@@ -70,6 +77,16 @@ pub struct Params {
     /// Size of the decoupled method's target clouds relative to the size that moves the
     /// vertices least (1).
     pub decoupled_gain: f64,
+    /// Wavelength of the surface method's patterns over √(surface area) (0.015: about 8
+    /// wavelengths across a region of 1/64 of the surface).
+    pub surface_wavelength: f64,
+    /// t ω² of the surface method's heat filter at the patterns' frequency: it keeps
+    /// t ω² / (1 + t ω²) of the mark in the heights and removes the shape above that scale.
+    pub surface_filter: f64,
+    /// The surface method's margin: how far beyond 0 embedding puts each region's
+    /// correlation, over √(surface area). Sets the distortion (MRMS about 2.5 × the margin
+    /// on the bunny).
+    pub surface_margin: f64,
     /// Most bytes of memory a call may need (default `DEFAULT_MEMORY_BUDGET`, 8 GiB). The need
     /// is estimated before allocating, as an upper bound: the mesh (`linear` bytes per vertex
     /// and triangle) plus, for the spectral methods, what the carrier patches' bands keep
@@ -96,6 +113,25 @@ pub struct Params {
 /// measured 0.96e-4 on the bunny, above half the paper's 1.76e-4; a fresh run of every
 /// method with the current segmentation (session 3) measures 0.75e-4 against 1.95e-4.
 const DECOUPLED_DEFAULT: (f64, f64, f64, f64) = (10.0, 2.25, 0.9, 1.02);
+
+/// Defaults of the surface method (wavelength, filter, margin), chosen on the bunny alone
+/// (issue 6; 3 payloads of `examples/decoupled_probe.rs`, each configuration's margin set for
+/// an MRMS near 0.93e-4, under half the paper method's 1.95e-4; BER after smoothing 5/10 it,
+/// noise 0.3/0.5 %, quantisation 8/7 bits, simplification 70/30 %): wavelength 0.02 lost
+/// more to smoothing (10 it: 0.14-0.20 against 0.016) and 0.01 to noise 0.5 % (0.45 against
+/// 0.23); filter t ω² = 2 and 4 let smoothing through (the heights keep more of the shape,
+/// which attacks then change), 0.5 moves more for the same margin (MRMS 1.19e-4 at a margin
+/// of 3e-5). Then confirmed on horse and rocker-arm without retuning (the bench).
+const SURFACE_DEFAULT: (f64, f64, f64) = (0.015, 1.0, 3.4e-5);
+
+/// Upper bound of what the surface method's analysis keeps per vertex beside the mesh: the
+/// Laplacian's rows while they are formed (about 12 neighbour entries of 16 bytes, plus the
+/// CSR copy), the three filtered coordinates and their conjugate-gradient vectors, normals,
+/// pattern, region and sort keys, and the embedding's copy of the positions.
+pub const SURFACE_BYTES_PER_VERTEX: u64 = 1024;
+
+/// Most bits the surface method carries (regions of 1/4096 of the surface).
+pub const MAX_SURFACE_BITS: usize = 4096;
 
 /// The default `Params::memory_budget`: 8 GiB (on 32-bit targets, the address space).
 pub const DEFAULT_MEMORY_BUDGET: usize = if usize::BITS >= 64 {
@@ -126,6 +162,9 @@ impl Default for Params {
             decoupled_threshold: DECOUPLED_DEFAULT.1,
             decoupled_high_band: DECOUPLED_DEFAULT.2,
             decoupled_gain: DECOUPLED_DEFAULT.3,
+            surface_wavelength: SURFACE_DEFAULT.0,
+            surface_filter: SURFACE_DEFAULT.1,
+            surface_margin: SURFACE_DEFAULT.2,
             memory_budget: DEFAULT_MEMORY_BUDGET,
             check_bits: 0,
         }
@@ -187,7 +226,7 @@ impl Params {
     /// The baseline's parameters, when `method` is one of Cho's.
     pub fn cho(&self) -> Option<ChoParams> {
         let variant = match self.method {
-            Method::Spectral | Method::Decoupled => return None,
+            Method::Spectral | Method::Decoupled | Method::Surface => return None,
             Method::ChoMean => ChoVariant::Mean,
             Method::ChoVar => ChoVariant::Var,
         };
@@ -196,6 +235,17 @@ impl Params {
             strength: self.cho_strength,
             bins: self.cho_bins,
             bits: self.bits,
+        })
+    }
+
+    /// The surface method's parameters, when `method` is `Surface`.
+    pub(crate) fn surface(&self) -> Option<crate::surface::SurfaceParams> {
+        (self.method == Method::Surface).then_some(crate::surface::SurfaceParams {
+            bits: self.bits,
+            wavelength: self.surface_wavelength,
+            filter: self.surface_filter,
+            margin: self.surface_margin,
+            max_iterations: self.max_iterations,
         })
     }
 
@@ -248,6 +298,15 @@ impl Params {
         )
     }
 
+    /// `Error::MemoryBudget` when the mesh and the surface method's per-vertex analysis
+    /// (`SURFACE_BYTES_PER_VERTEX`) exceed the budget.
+    pub(crate) fn check_surface_budget(&self, vertices: usize, triangles: usize) -> Result<()> {
+        self.check_budget(
+            crate::mesh::linear_memory(vertices, triangles)
+                .saturating_add(SURFACE_BYTES_PER_VERTEX.saturating_mul(vertices as u64)),
+        )
+    }
+
     fn check_budget(&self, needed: u64) -> Result<()> {
         let budget = self.memory_budget as u64;
         if needed > budget {
@@ -274,6 +333,26 @@ impl Params {
             return c.validate();
         }
         let bad = Error::InvalidParameter;
+        if self.method == Method::Surface {
+            if self.bits == 0 || self.bits > MAX_SURFACE_BITS {
+                return Err(bad(
+                    "bits must be between 1 and 4096 for the surface method",
+                ));
+            }
+            if !(self.max_iterations >= 1 && self.max_iterations <= 100) {
+                return Err(bad("max_iterations must be between 1 and 100"));
+            }
+            if !(self.surface_wavelength >= 1e-3 && self.surface_wavelength <= 1.0) {
+                return Err(bad("surface_wavelength must lie in [0.001, 1]"));
+            }
+            if !(self.surface_filter >= 0.01 && self.surface_filter <= 100.0) {
+                return Err(bad("surface_filter must lie in [0.01, 100]"));
+            }
+            if !(self.surface_margin > 0.0 && self.surface_margin <= 0.01) {
+                return Err(bad("surface_margin must lie in (0, 0.01]"));
+            }
+            return Ok(());
+        }
         if self.layers == 0 || self.layers > self.patches {
             return Err(bad("layers must be between 1 and the number of patches"));
         }

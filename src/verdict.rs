@@ -94,6 +94,10 @@ pub fn check_value(payload: &[bool], c: usize) -> Vec<bool> {
 /// counting after mild attacks that leave every bit on its side of T), `None` elsewhere.
 /// Cho: the statistic at least α/2 from neutral, on either side.
 pub fn embedded_like(ratio: f64, p: &Params) -> Option<bool> {
+    if p.method == crate::Method::Surface {
+        // Half the margin, on either side (ratio e^±1 at the margin).
+        return (ratio.ln().abs() >= 0.5).then_some(ratio > 1.0);
+    }
     if p.cho().is_some() {
         let clear = ratio.max(1.0 / ratio) >= 1.0 + p.cho_strength / 2.0;
         return clear.then_some(ratio > 1.0);
@@ -279,7 +283,9 @@ pub fn judge(ratios: &[f64], bits: &[bool], p: &Params, p_agree: Option<f64>) ->
     let m = ratios.len();
     let k = score_count(ratios, p);
     let score = k as f64 / m.max(1) as f64;
-    let cho = p.cho().is_some();
+    // Neither Cho's statistics nor the surface method's correlations have the calibrated
+    // score model of the patch spectra: only the check value answers for them.
+    let cho = p.cho().is_some() || p.method == crate::Method::Surface;
     let p_score = if cho {
         1.0
     } else {

@@ -145,6 +145,23 @@ fn check_common(mesh: &Mesh, key: &[u8], params: &Params) -> Result<()> {
     Ok(())
 }
 
+/// `check_common` for the surface method: no patches, at least `min_patch_vertices`
+/// vertices per bit, and the memory of its O(n) analysis.
+fn check_surface(mesh: &Mesh, key: &[u8], params: &Params) -> Result<()> {
+    params.validate()?;
+    if key.is_empty() {
+        return Err(Error::EmptyKey);
+    }
+    let required = (params.bits * params.min_patch_vertices).max(4);
+    if mesh.vertex_count() < required {
+        return Err(Error::TooFewVertices {
+            vertices: mesh.vertex_count(),
+            required,
+        });
+    }
+    params.check_surface_budget(mesh.vertex_count(), mesh.triangle_count())
+}
+
 /// Sections 2-3 on the given positions, and the keyed choice of carrier patches.
 pub fn analyse(
     mesh: &Mesh,
@@ -543,6 +560,11 @@ pub fn embed_with(
     if let Some(cho) = params.cho() {
         return crate::cho::embed(mesh, key, payload, &cho);
     }
+    if let Some(sp) = params.surface() {
+        check_surface(mesh, key, params)?;
+        let ks = KeySchedule::new(key);
+        return crate::surface::embed(mesh, &ks, &carried_bits(&ks, payload), &sp, ctl);
+    }
     check_common(mesh, key, params)?;
     let ks = KeySchedule::new(key);
     let (strength, _, _) = params.bit_rule();
@@ -633,6 +655,13 @@ pub fn detect_with(mesh: &Mesh, key: &[u8], params: &Params, ctl: &Control) -> R
         params.validate()?;
         ctl.check()?;
         return Ok(crate::cho::detect(mesh, key, &cho)?.judge(params, None));
+    }
+    if let Some(sp) = params.surface() {
+        check_surface(mesh, key, params)?;
+        let ks = KeySchedule::new(key);
+        let mut d = crate::surface::detect(mesh, &ks, &sp, ctl)?;
+        d.bits = carried_bits(&ks, &d.bits);
+        return Ok(d.judge(params, None));
     }
     detect_patches(mesh, key, params, ctl).map(|(d, _)| d)
 }
@@ -765,6 +794,10 @@ pub fn detect_auto_with(
     base: &Params,
     ctl: &Control,
 ) -> Result<(Detection, Params)> {
+    if base.method == Method::Surface {
+        // No patches, so no ladder: the surface method reads the same at any vertex count.
+        return detect_with(mesh, key, base, ctl).map(|d| (d, *base));
+    }
     let k = Params::auto_level_for(mesh.vertex_count());
     // Simplification lowers the suspect's level by about one, subdivision (4x the vertices)
     // raises it by two.
@@ -817,8 +850,9 @@ pub fn detect_many(mesh: &Mesh, keys: &[&[u8]], params: &Params) -> Result<Vec<D
     if keys.iter().any(|k| k.is_empty()) {
         return Err(Error::EmptyKey);
     }
-    if params.cho().is_some() {
-        // Cho's histogram is cheap next to a spectral analysis and key-independent anyway.
+    if params.cho().is_some() || params.method == Method::Surface {
+        // Cho's histogram and the surface method's measure do not depend on α: nothing to
+        // share. Cho's histogram is cheap next to a spectral analysis and key-independent anyway.
         return keys.iter().map(|k| detect(mesh, k, params)).collect();
     }
     if keys.is_empty() {

@@ -21,14 +21,16 @@ Payload = Union[bytes, bytearray, memoryview, str, Sequence[int], np.ndarray]
 #: A key: ``bytes``-like, or ``str`` (encoded as UTF-8, as the CLI's ``--key``).
 Key = Union[bytes, bytearray, memoryview, str]
 
-METHODS: Dict[str, int] = {"spectral": 0, "cho-mean": 1, "cho-var": 2, "decoupled": 3}
+METHODS: Dict[str, int] = {"spectral": 0, "cho-mean": 1, "cho-var": 2, "decoupled": 3,
+                           "surface": 4}
 _METHOD_NAMES = {v: k for k, v in METHODS.items()}
 _SIZE_FIELDS = ("patches", "layers", "bits", "max_iterations", "min_patch_vertices",
                 "segment_smoothing", "cho_bins", "memory_budget", "check_bits",
                 "repeats")
 _FLOAT_FIELDS = ("strength", "threshold", "high_band", "alpha", "min_piece_fraction",
                  "cho_strength", "decoupled_strength", "decoupled_threshold",
-                 "decoupled_high_band", "decoupled_gain")
+                 "decoupled_high_band", "decoupled_gain", "surface_wavelength",
+                 "surface_filter", "surface_margin")
 # The progress callback fields are not parameters of the method (left NULL from Python).
 PARAM_NAMES = tuple(name for name, _ in _lib.SmParams._fields_
                     if not name.startswith("progress"))
@@ -303,7 +305,8 @@ def _key_buffer(key: Key):
 def default_params() -> Dict[str, Any]:
     """The paper's preset as a dict of every parameter (the keyword arguments of
     :func:`embed` and :func:`detect`): ``alpha`` is ``None`` (chosen by the key) and
-    ``method`` a name (``"spectral"``, ``"decoupled"``, ``"cho-mean"`` or ``"cho-var"``)."""
+    ``method`` a name (``"spectral"``, ``"decoupled"``, ``"surface"``, ``"cho-mean"`` or
+    ``"cho-var"``)."""
     lib = _lib.load()
     p = _lib.SmParams()
     _check(lib.sm_params_default(C.byref(p)))
@@ -373,9 +376,10 @@ def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
         **params: ``SmParams`` fields (see :func:`default_params`): ``patches``, ``layers``,
             ``bits``, ``strength``, ``threshold``, ``high_band``, ``alpha``,
             ``max_iterations``, ``min_patch_vertices``, ``min_piece_fraction``,
-            ``segment_smoothing``, ``method`` (``"spectral"``, ``"decoupled"``, ``"cho-mean"``,
-            ``"cho-var"``), ``cho_strength``, ``cho_bins``, ``decoupled_strength``,
+            ``segment_smoothing``, ``method`` (``"spectral"``, ``"decoupled"``, ``"surface"``,
+            ``"cho-mean"``, ``"cho-var"``), ``cho_strength``, ``cho_bins``, ``decoupled_strength``,
             ``decoupled_threshold``, ``decoupled_high_band``, ``decoupled_gain``,
+            ``surface_wavelength``, ``surface_filter``, ``surface_margin``,
             ``memory_budget`` (bytes), ``check_bits`` (c check bits after the payload:
             detection then tells this key's mark from any other with false-alarm probability
             2^-c). Detection needs the same values (``memory_budget`` aside).

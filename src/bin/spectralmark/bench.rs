@@ -39,16 +39,18 @@ pub fn method_name(m: BenchMethod) -> &'static str {
         BenchMethod::Paper(Method::ChoMean) => "cho-mean",
         BenchMethod::Paper(Method::ChoVar) => "cho-var",
         BenchMethod::Paper(Method::Decoupled) => "decoupled",
+        BenchMethod::Paper(Method::Surface) => "surface",
         BenchMethod::Auto => "auto",
     }
 }
 
 /// Every bench method, in the tables' order.
-const ALL_METHODS: [BenchMethod; 5] = [
+const ALL_METHODS: [BenchMethod; 6] = [
     BenchMethod::Paper(Method::Spectral),
     BenchMethod::Paper(Method::ChoMean),
     BenchMethod::Paper(Method::ChoVar),
     BenchMethod::Paper(Method::Decoupled),
+    BenchMethod::Paper(Method::Surface),
     BenchMethod::Auto,
 ];
 

@@ -149,11 +149,11 @@ struct MethodArgs {
     /// Layers κ (eq. 7) of the paper preset (default 2).
     #[arg(long)]
     layers: Option<usize>,
-    /// Embedding strength K (eq. 18).
-    /// (default: the method's, 15 for spectral, 10 for decoupled).
+    /// Embedding strength K (eq. 18), or the surface method's margin over √area
+    /// (default: the method's, 15 for spectral, 10 for decoupled, 3.7e-5 for surface).
     #[arg(long)]
     strength: Option<f64>,
-    /// Detection threshold T (eq. 21).
+    /// Detection threshold T (eq. 21); the surface method has none (its threshold is 0).
     /// (default: the method's, 2.25 for spectral and decoupled).
     #[arg(long)]
     threshold: Option<f64>,
@@ -177,6 +177,8 @@ enum MethodName {
     ChoMean,
     ChoVar,
     Decoupled,
+    /// Beyond the paper: the bit in the surface's heights (see the README).
+    Surface,
 }
 
 impl MethodName {
@@ -186,6 +188,7 @@ impl MethodName {
             MethodName::ChoMean => spectralmark::Method::ChoMean,
             MethodName::ChoVar => spectralmark::Method::ChoVar,
             MethodName::Decoupled => spectralmark::Method::Decoupled,
+            MethodName::Surface => spectralmark::Method::Surface,
         }
     }
 }
@@ -197,6 +200,7 @@ enum BenchMethodName {
     ChoMean,
     ChoVar,
     Decoupled,
+    Surface,
     /// The automatic preset (spectral bit rule), detected by trying ladder levels.
     Auto,
 }
@@ -209,6 +213,7 @@ impl BenchMethodName {
             BenchMethodName::ChoMean => Paper(spectralmark::Method::ChoMean),
             BenchMethodName::ChoVar => Paper(spectralmark::Method::ChoVar),
             BenchMethodName::Decoupled => Paper(spectralmark::Method::Decoupled),
+            BenchMethodName::Surface => Paper(spectralmark::Method::Surface),
             BenchMethodName::Auto => Auto,
         }
     }
@@ -220,10 +225,13 @@ impl MethodArgs {
         if self.preset != Preset::Auto {
             return Ok(());
         }
-        if matches!(self.method, MethodName::ChoMean | MethodName::ChoVar) {
+        if matches!(
+            self.method,
+            MethodName::ChoMean | MethodName::ChoVar | MethodName::Surface
+        ) {
             return Err(Fail {
                 code: 2,
-                msg: "--preset auto is for --method spectral or decoupled: the Cho baselines have no patches (use --preset paper)".into(),
+                msg: "--preset auto is for --method spectral or decoupled: the Cho baselines and the surface method have no patches (use --preset paper)".into(),
             });
         }
         if self.patches.is_some() || self.layers.is_some() {
@@ -260,6 +268,8 @@ impl MethodArgs {
             spectralmark::Method::Decoupled => {
                 (&mut p.decoupled_strength, &mut p.decoupled_threshold)
             }
+            // `threshold` lands in the unused spectral field: the sign is the surface's rule.
+            spectralmark::Method::Surface => (&mut p.surface_margin, &mut p.threshold),
             _ => (&mut p.strength, &mut p.threshold),
         };
         *strength = self.strength.unwrap_or(*strength);

@@ -1,0 +1,652 @@
+//! Beyond the paper (issue 6): the bit in the surface instead of in a patch spectrum.
+//!
+//! The spectral methods carry a bit in the high band of a patch's combinatorial Laplacian,
+//! which is a property of the connectivity as much as of the surface: simplification and
+//! remeshing rewrite it, and most of the embedding's displacement is tangential (issue 6's
+//! diagnosis, `examples/tangent_probe.rs`). Here every quantity is a discretisation of
+//! something the continuous surface has, so resampling changes it only to the accuracy of
+//! the discretisation:
+//!
+//! - the object is aligned by its volume moments (section 2, as the paper) and cut into M
+//!   regions of equal area by the direction of each vertex from the centre (`regions`):
+//!   ⌈√M⌉ bands of the first axis' direction cosine, each cut by azimuth about it;
+//! - the heights h = (x - x̄) · n̄ of the surface over its heat-filtered copy
+//!   x̄ = (M + t L)^-1 M x (cotangent Laplacian L, lumped mass M, t fixed in units of the
+//!   surface's size) along the filtered surface's outward normals n̄: the shape above the
+//!   filter's scale is gone, so it neither costs distortion nor drifts under attacks;
+//! - bit j is the sign of C_j = ⟨g_j, h⟩_M / ⟨g_j, g_j⟩_M over region j, the correlation of
+//!   the heights with a smooth key-chosen pattern g_j (a sum of plane waves of one
+//!   wavelength in the aligned frame). White noise, quantisation and the resampling error
+//!   average out over the region's area; umbrella smoothing attenuates a wave many edges
+//!   long only slightly.
+//!
+//! Embedding is informed: it measures C_j and moves region j's vertices along n̄ by
+//! ε g_j only as far as needed to put C_j a margin beyond 0 on the bit's side (the surface's
+//! own correlation, which a blind detector cannot subtract, is cancelled by the embedder
+//! instead of spending distortion on overpowering it). Embedding and detection share
+//! `measure`.
+
+use crate::align::Frame;
+use crate::error::{Error, Result};
+use crate::key::KeySchedule;
+use crate::mesh::Mesh;
+use crate::progress::{Control, Stage};
+use crate::watermark::{Detection, EmbedReport, Embedding};
+use rayon::prelude::*;
+
+/// Parameters of the surface method (see `Params::surface_*`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct SurfaceParams {
+    pub bits: usize,
+    /// Wavelength of the patterns over √(surface area).
+    pub wavelength: f64,
+    /// t ω² of the heat filter at the patterns' frequency ω = 2π / wavelength.
+    pub filter: f64,
+    /// The margin of C beyond 0, over √(surface area).
+    pub margin: f64,
+    pub max_iterations: usize,
+}
+
+/// Plane waves per pattern: enough that a region's pattern has no preferred direction, few
+/// enough to evaluate cheaply.
+const WAVES: usize = 8;
+
+/// Conjugate-gradient iterations of the heat filter at most; it converges in far fewer on
+/// meshes with sane triangles (M + t L is well conditioned at the filter's small t).
+const MAX_CG: usize = 2000;
+
+/// Cotangents are clamped to this magnitude: a needle or degenerate triangle would
+/// otherwise make one weight unbounded.
+const MAX_COT: f64 = 1e3;
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+fn norm(a: [f64; 3]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+/// The cotangent Laplacian (CSR, rows of the welded vertices) and lumped mass.
+struct Geometry {
+    offsets: Vec<usize>,
+    columns: Vec<u32>,
+    values: Vec<f64>,
+    diagonal: Vec<f64>,
+    mass: Vec<f64>,
+    area: f64,
+}
+
+impl Geometry {
+    fn new(mesh: &Mesh, p: &[[f64; 3]]) -> Geometry {
+        let n = p.len();
+        let mut rows: Vec<Vec<(u32, f64)>> = vec![Vec::new(); n];
+        let mut mass = vec![0.0; n];
+        let mut area = 0.0;
+        for t in &mesh.welded {
+            let q = t.map(|i| p[i as usize]);
+            let a2 = norm(cross(sub(q[1], q[0]), sub(q[2], q[0])));
+            area += a2 / 2.0;
+            for k in 0..3 {
+                mass[t[k] as usize] += a2 / 6.0;
+                let (ea, eb) = (sub(q[(k + 1) % 3], q[k]), sub(q[(k + 2) % 3], q[k]));
+                let cot = dot(ea, eb) / norm(cross(ea, eb)).max(f64::MIN_POSITIVE);
+                let w = 0.5 * cot.clamp(-MAX_COT, MAX_COT);
+                let (a, b) = (t[(k + 1) % 3], t[(k + 2) % 3]);
+                rows[a as usize].push((b, w));
+                rows[b as usize].push((a, w));
+            }
+        }
+        let (mut offsets, mut columns, mut values) = (vec![0], Vec::new(), Vec::new());
+        let mut diagonal = vec![0.0; n];
+        for (i, r) in rows.iter_mut().enumerate() {
+            r.sort_by_key(|e| e.0);
+            let mut j = 0;
+            while j < r.len() {
+                let (c, mut w) = r[j];
+                j += 1;
+                while j < r.len() && r[j].0 == c {
+                    w += r[j].1;
+                    j += 1;
+                }
+                // An edge whose two cotangents sum below zero (two obtuse opposite angles)
+                // would make the Laplacian indefinite; dropping it keeps M + t L positive
+                // definite, so that conjugate gradients always converge.
+                let w = w.max(0.0);
+                columns.push(c);
+                values.push(-w);
+                diagonal[i] += w;
+            }
+            offsets.push(columns.len());
+        }
+        Geometry {
+            offsets,
+            columns,
+            values,
+            diagonal,
+            mass,
+            area,
+        }
+    }
+
+    /// (M + t L) v.
+    fn apply(&self, t: f64, v: &[f64], out: &mut [f64]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            let mut s = (self.mass[i] + t * self.diagonal[i]) * v[i];
+            for k in self.offsets[i]..self.offsets[i + 1] {
+                s += t * self.values[k] * v[self.columns[k] as usize];
+            }
+            *o = s;
+        }
+    }
+
+    /// x̄ = (M + t L)^-1 M x, one coordinate, by Jacobi-preconditioned conjugate gradients
+    /// from x (sequential: bit-identical whatever the thread count).
+    fn filter(&self, t: f64, x: &[f64]) -> Vec<f64> {
+        let n = x.len();
+        let diag: Vec<f64> = (0..n)
+            .map(|i| self.mass[i] + t * self.diagonal[i])
+            .collect();
+        let b: Vec<f64> = (0..n).map(|i| self.mass[i] * x[i]).collect();
+        let mut xs = x.to_vec();
+        let mut ax = vec![0.0; n];
+        self.apply(t, &xs, &mut ax);
+        let mut r: Vec<f64> = (0..n).map(|i| b[i] - ax[i]).collect();
+        // Unused vertices have an empty row: they keep their position.
+        let precondition = |r: &[f64]| -> Vec<f64> {
+            (0..n)
+                .map(|i| if diag[i] > 0.0 { r[i] / diag[i] } else { 0.0 })
+                .collect()
+        };
+        let mut z = precondition(&r);
+        let mut p = z.clone();
+        let mut rz: f64 = (0..n).map(|i| r[i] * z[i]).sum();
+        let goal = 1e-12 * b.iter().map(|v| v * v).sum::<f64>();
+        let mut ap = vec![0.0; n];
+        for _ in 0..MAX_CG {
+            if rz <= 0.0 || r.iter().map(|v| v * v).sum::<f64>() <= goal {
+                break;
+            }
+            self.apply(t, &p, &mut ap);
+            let pap: f64 = (0..n).map(|i| p[i] * ap[i]).sum();
+            if pap <= 0.0 {
+                break;
+            }
+            let alpha = rz / pap;
+            for i in 0..n {
+                xs[i] += alpha * p[i];
+                r[i] -= alpha * ap[i];
+            }
+            z = precondition(&r);
+            let rz2: f64 = (0..n).map(|i| r[i] * z[i]).sum();
+            let beta = rz2 / rz;
+            for i in 0..n {
+                p[i] = z[i] + beta * p[i];
+            }
+            rz = rz2;
+        }
+        xs
+    }
+}
+
+/// Region of every vertex (`u32::MAX` for vertices no face uses): M regions of equal area by
+/// the direction u / |u| of the vertex in the aligned frame. ⌈√M⌉ bands of the direction
+/// cosine along the first axis, in order, each holding its share of the area (bands of k
+/// regions hold k / M of it), then each band cut by azimuth about the first axis into its
+/// k regions of equal area. Area quantiles, not fixed angles, so that no region is empty
+/// on any shape, and a uniform change of area (simplification, subdivision) moves no cut.
+fn regions(mesh: &Mesh, frame: &Frame, p: &[[f64; 3]], mass: &[f64], bits: usize) -> Vec<u32> {
+    let n = p.len();
+    let bands = (bits as f64).sqrt().ceil().max(1.0) as usize;
+    let per: Vec<usize> = (0..bands)
+        .map(|b| bits / bands + usize::from(b < bits % bands))
+        .collect();
+    let dir: Vec<(f64, f64)> = p
+        .iter()
+        .map(|&x| {
+            let u = frame.to_local(x);
+            let r = norm(u).max(f64::MIN_POSITIVE);
+            ((u[0] / r).clamp(-1.0, 1.0), u[2].atan2(u[1]))
+        })
+        .collect();
+    let used: Vec<usize> = (0..n).filter(|&v| mesh.in_use[v]).collect();
+    let total: f64 = used.iter().map(|&v| mass[v]).sum();
+    let mut order = used.clone();
+    order.sort_by(|&a, &b| dir[a].0.total_cmp(&dir[b].0).then(a.cmp(&b)));
+    let mut region = vec![u32::MAX; n];
+    let (mut first, mut start, mut cum) = (0usize, 0usize, 0.0);
+    for (b, &k) in per.iter().enumerate() {
+        // The band's vertices: the next ones in cosine order until its share of the area.
+        let end_share = (first + k) as f64 / bits as f64 * total;
+        let mut end = start;
+        while end < order.len() && (b + 1 == bands || cum + 0.5 * mass[order[end]] < end_share) {
+            cum += mass[order[end]];
+            end += 1;
+        }
+        let mut band = order[start..end].to_vec();
+        band.sort_by(|&a, &c| dir[a].1.total_cmp(&dir[c].1).then(a.cmp(&c)));
+        let band_area: f64 = band.iter().map(|&v| mass[v]).sum();
+        let mut acc = 0.0;
+        for &v in &band {
+            let s = ((acc + 0.5 * mass[v]) / band_area.max(f64::MIN_POSITIVE) * k as f64) as usize;
+            region[v] = (first + s.min(k - 1)) as u32;
+            acc += mass[v];
+        }
+        first += k;
+        start = end;
+    }
+    region
+}
+
+/// What embedding and detection both read from the positions.
+pub(crate) struct Measure {
+    /// C_j / (margin √area): the bit's soft value in units of the margin (bit = value > 0).
+    pub value: Vec<f64>,
+    /// Region of each vertex.
+    region: Vec<u32>,
+    /// g_region(x) at each vertex.
+    pattern: Vec<f64>,
+    /// Outward unit normal of the filtered surface at each vertex.
+    normal: Vec<[f64; 3]>,
+    /// Length of the margin: `margin` × √(surface area).
+    unit: f64,
+}
+
+/// Section 2's frame, the heat filter, the regions and the correlations.
+pub(crate) fn measure(
+    mesh: &Mesh,
+    p: &[[f64; 3]],
+    ks: &KeySchedule,
+    sp: &SurfaceParams,
+) -> Result<Measure> {
+    let frame = crate::align::frame_of(mesh, p)?;
+    let geo = Geometry::new(mesh, p);
+    let scale = geo.area.sqrt();
+    if !(scale > 0.0 && scale.is_finite()) {
+        return Err(Error::Degenerate);
+    }
+    let omega = 2.0 * std::f64::consts::PI / (sp.wavelength * scale);
+    let t = sp.filter / (omega * omega);
+    let coords: Vec<Vec<f64>> = (0..3)
+        .into_par_iter()
+        .map(|d| geo.filter(t, &p.iter().map(|x| x[d]).collect::<Vec<_>>()))
+        .collect();
+    let filtered: Vec<[f64; 3]> = (0..p.len())
+        .map(|i| [coords[0][i], coords[1][i], coords[2][i]])
+        .collect();
+    // Outward: the sign of the enclosed volume (about the frame's centre) orients the normals
+    // whatever the winding (horse's faces wind inward).
+    let c = frame.centre;
+    let volume: f64 = mesh
+        .welded
+        .iter()
+        .map(|t| {
+            let q = t.map(|i| sub(p[i as usize], c));
+            dot(q[0], cross(q[1], q[2]))
+        })
+        .sum();
+    let sign = if volume < 0.0 { -1.0 } else { 1.0 };
+    let mut normal = vec![[0.0; 3]; p.len()];
+    for t in &mesh.welded {
+        let q = t.map(|i| filtered[i as usize]);
+        let a = cross(sub(q[1], q[0]), sub(q[2], q[0]));
+        for &v in t {
+            for d in 0..3 {
+                normal[v as usize][d] += sign * a[d];
+            }
+        }
+    }
+    for n in &mut normal {
+        let l = norm(*n);
+        *n = if l > 0.0 { n.map(|x| x / l) } else { [0.0; 3] };
+    }
+    let region = regions(mesh, &frame, p, &geo.mass, sp.bits);
+    let waves: Vec<Vec<([f64; 3], f64)>> =
+        (0..sp.bits).map(|j| ks.surface_waves(j, WAVES)).collect();
+    let amp = (2.0 / WAVES as f64).sqrt();
+    let pattern: Vec<f64> = (0..p.len())
+        .into_par_iter()
+        .map(|v| {
+            let r = region[v];
+            if r == u32::MAX {
+                return 0.0;
+            }
+            let u = frame.to_local(p[v]);
+            amp * waves[r as usize]
+                .iter()
+                .map(|(d, phase)| (omega * dot(*d, u) + phase).cos())
+                .sum::<f64>()
+        })
+        .collect();
+    let mut num = vec![0.0; sp.bits];
+    let mut den = vec![0.0; sp.bits];
+    for v in 0..p.len() {
+        let r = region[v];
+        if r == u32::MAX {
+            continue;
+        }
+        let h = dot(sub(p[v], filtered[v]), normal[v]);
+        let m = geo.mass[v];
+        num[r as usize] += m * pattern[v] * h;
+        den[r as usize] += m * pattern[v] * pattern[v];
+    }
+    // The margin is a distance in units of the surface's size, √area: resampling leaves it
+    // alone. (The aligned bounding box's diagonal, tried as well, gave the horse 20 % more
+    // MRMS per margin than the bunny; √area gives it 20 % less, under half the paper's on
+    // both.)
+    let unit = sp.margin * scale;
+    let value = num
+        .iter()
+        .zip(&den)
+        .map(|(&a, &b)| if b > 0.0 { a / b / unit } else { 0.0 })
+        .collect();
+    Ok(Measure {
+        value,
+        region,
+        pattern,
+        normal,
+        unit,
+    })
+}
+
+/// Soft ratio of a value in margin units: e^value (bit = ratio > 1; 1 ± the margin gives
+/// e^±1), the form the other methods report.
+fn ratio(value: f64) -> f64 {
+    value.clamp(-700.0, 700.0).exp()
+}
+
+/// Embeds the (scrambled) `carried` bits.
+pub(crate) fn embed(
+    mesh: &Mesh,
+    ks: &KeySchedule,
+    carried: &[bool],
+    sp: &SurfaceParams,
+    ctl: &Control,
+) -> Result<Embedding> {
+    let mut current = mesh.positions().to_vec();
+    // The filter keeps t ω² / (1 + t ω²) of a wave at the patterns' frequency: moving by the
+    // inverse reaches the target in one round on a flat surface.
+    // Per bit, the gain is then corrected by what the last step achieved (a secant step): on
+    // creased or thin parts the heights respond less than on a flat surface.
+    let mut gain = vec![1.0 + 1.0 / sp.filter; sp.bits];
+    let mut last: Option<(Vec<f64>, Vec<f64>)> = None; // (values, intended changes)
+    let mut best: Option<(f64, Vec<[f64; 3]>, Vec<f64>, usize, bool)> = None;
+    for round in 0..=sp.max_iterations {
+        ctl.begin(Stage::Patches, round, 1)?;
+        let m = measure(mesh, &current, ks, sp)?;
+        ctl.step()?;
+        // A bit is done at 99 % of its margin (the next round's filter and frame move a
+        // little with the vertices).
+        let signed: Vec<f64> = m
+            .value
+            .iter()
+            .zip(carried)
+            .map(|(&v, &b)| if b { v } else { -v })
+            .collect();
+        let ok: Vec<bool> = signed.iter().map(|&s| s >= 0.99).collect();
+        let all = ok.iter().all(|&x| x);
+        if round > 0 {
+            let least = signed.iter().copied().fold(f64::INFINITY, f64::min);
+            if best.as_ref().is_none_or(|b| (all, least) > (b.4, b.0)) {
+                let ratios = m.value.iter().map(|&v| ratio(v)).collect();
+                best = Some((least, current.clone(), ratios, round, all));
+            }
+            if all || round == sp.max_iterations {
+                let (least, positions, ratios, iterations, converged) = best.expect("set above");
+                if least <= 0.0 {
+                    let wrong = m.value.len().min(
+                        // The kept round's wrong bits (never a silent wrong answer).
+                        ratios
+                            .iter()
+                            .zip(carried)
+                            .filter(|&(&r, &b)| (r > 1.0) != b)
+                            .count()
+                            .max(1),
+                    );
+                    return Err(Error::Unstable {
+                        wrong,
+                        bits: sp.bits,
+                    });
+                }
+                let min_margin = ratios
+                    .iter()
+                    .map(|&r: &f64| r.max(1.0 / r))
+                    .fold(f64::INFINITY, f64::min);
+                return Ok(Embedding {
+                    positions,
+                    report: EmbedReport {
+                        bits: sp.bits,
+                        patches_used: sp.bits,
+                        capacity: sp.bits,
+                        ratios,
+                        min_margin,
+                        iterations,
+                        converged,
+                    },
+                });
+            }
+        }
+        if let Some((values, intended)) = &last {
+            for j in 0..sp.bits {
+                if intended[j] != 0.0 {
+                    let achieved = (m.value[j] - values[j]) / intended[j];
+                    if achieved > 0.1 {
+                        gain[j] = (gain[j] / achieved).clamp(1.0, 10.0);
+                    }
+                }
+            }
+        }
+        // Aim 2 % beyond the margin, so that the next round's drift rarely leaves a bit short.
+        let intended: Vec<f64> = (0..sp.bits)
+            .map(|j| {
+                if ok[j] {
+                    return 0.0;
+                }
+                let target = if carried[j] { 1.02 } else { -1.02 };
+                target - m.value[j]
+            })
+            .collect();
+        let step: Vec<f64> = (0..sp.bits)
+            .map(|j| intended[j] * gain[j] * m.unit)
+            .collect();
+        last = Some((m.value.clone(), intended));
+        for v in 0..current.len() {
+            let r = m.region[v];
+            if r == u32::MAX || step[r as usize] == 0.0 {
+                continue;
+            }
+            let e = step[r as usize] * m.pattern[v];
+            for d in 0..3 {
+                current[v][d] += e * m.normal[v][d];
+            }
+        }
+        mesh.sync_welded(&mut current);
+    }
+    unreachable!("the loop returns at round max_iterations")
+}
+
+/// Blind detection: the raw (scrambled) bits, soft ratios and margin; judged by the caller.
+pub(crate) fn detect(
+    mesh: &Mesh,
+    ks: &KeySchedule,
+    sp: &SurfaceParams,
+    ctl: &Control,
+) -> Result<Detection> {
+    ctl.begin(Stage::Patches, 0, 1)?;
+    let m = measure(mesh, mesh.positions(), ks, sp)?;
+    ctl.step()?;
+    let ratios: Vec<f64> = m.value.iter().map(|&v| ratio(v)).collect();
+    Ok(Detection {
+        bits: m.value.iter().map(|&v| v > 0.0).collect(),
+        min_margin: ratios
+            .iter()
+            .map(|&r| r.max(1.0 / r))
+            .fold(f64::INFINITY, f64::min),
+        ratios,
+        threshold: 1.0,
+        capacity: sp.bits,
+        verdict: crate::Verdict::NotFound,
+        score: 0.0,
+        p_score: 1.0,
+        check: None,
+        p_false: 1.0,
+        payload_bits: sp.bits,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A UV sphere of radius r (closed, outward).
+    fn sphere(r: f64, rings: usize, segs: usize) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+        let mut p = vec![[0.0, 0.0, r]];
+        for i in 1..rings {
+            let th = std::f64::consts::PI * i as f64 / rings as f64;
+            for j in 0..segs {
+                let ph = 2.0 * std::f64::consts::PI * j as f64 / segs as f64;
+                // Squash along y so the volume moments give a unique frame.
+                p.push([
+                    1.3 * r * th.sin() * ph.cos(),
+                    0.8 * r * th.sin() * ph.sin(),
+                    r * th.cos(),
+                ]);
+            }
+        }
+        p.push([0.0, 0.0, -r]);
+        let last = p.len() as u32 - 1;
+        let at = |i: usize, j: usize| (1 + (i - 1) * segs + j % segs) as u32;
+        let mut t = Vec::new();
+        for j in 0..segs {
+            t.push([0, at(1, j), at(1, j + 1)]);
+            t.push([last, at(rings - 1, j + 1), at(rings - 1, j)]);
+        }
+        for i in 1..rings - 1 {
+            for j in 0..segs {
+                t.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+                t.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+            }
+        }
+        (p, t)
+    }
+
+    #[test]
+    fn the_heat_filter_keeps_affine_fields_and_shrinks_a_wave_by_the_predicted_factor() {
+        // On a flat grid, (M + t L) f̄ = M f keeps an affine field inside (the cotangent
+        // Laplacian is exact on it) and multiplies a wave of frequency ω by 1 / (1 + t ω²), up to the
+        // discretisation, away from the free border.
+        let (w, h) = (61usize, 61usize);
+        let p: Vec<[f64; 3]> = (0..w * h)
+            .map(|k| [(k % w) as f64, (k / w) as f64, 0.0])
+            .collect();
+        let mut t = Vec::new();
+        for j in 0..h - 1 {
+            for i in 0..w - 1 {
+                let a = (j * w + i) as u32;
+                t.push([a, a + 1, a + w as u32 + 1]);
+                t.push([a, a + w as u32 + 1, a + w as u32]);
+            }
+        }
+        let mesh = Mesh::new(&p, &t).unwrap();
+        let geo = Geometry::new(&mesh, &p);
+        assert!((geo.area - 3600.0).abs() < 1e-9 * 3600.0);
+        let omega = 2.0 * std::f64::consts::PI / 15.0;
+        let wave: Vec<f64> = p.iter().map(|q| 0.01 * (omega * q[0]).cos()).collect();
+        let plane: Vec<f64> = p.iter().map(|q| 0.3 * q[0] - 0.2 * q[1] + 5.0).collect();
+        let constant = vec![5.0; p.len()];
+        for tw in [0.5, 2.0] {
+            let tt = tw / (omega * omega);
+            let (fw, fp) = (geo.filter(tt, &wave), geo.filter(tt, &plane));
+            // A constant is kept exactly, border included (rows of L sum to zero).
+            let fc = geo.filter(tt, &constant);
+            assert!(
+                fc.iter().all(|&x| (x - 5.0).abs() < 1e-9),
+                "tω² {tw}: constant"
+            );
+            let (mut worst_w, mut worst_p): (f64, f64) = (0.0, 0.0);
+            for j in 20..41 {
+                for i in 20..41 {
+                    let v = j * w + i;
+                    worst_w = worst_w.max((fw[v] - wave[v] / (1.0 + tw)).abs());
+                    worst_p = worst_p.max((fp[v] - plane[v]).abs());
+                }
+            }
+            // 3 % of the wave's amplitude: the discrete Laplacian's eigenvalue for a wave
+            // 15 edges long is within 1.5 % of ω².
+            assert!(worst_w < 3e-4, "tω² {tw}: wave off by {worst_w}");
+            // The free border bends an affine field (its boundary rows see a flux), and the
+            // bend decays over √t = 1.7-3.4 edges: 20 edges in, it is below 2e-4 of the field's range (30).
+            assert!(worst_p < 6e-3, "tω² {tw}: plane off by {worst_p}");
+            // And the filter really filters: without the 1 / (1 + t ω²) it would be far off.
+            let v = 30 * w + 30;
+            assert!((fw[v] - wave[v]).abs() > 0.2 * wave[v].abs());
+        }
+    }
+
+    #[test]
+    fn regions_have_equal_area_and_cover_every_used_vertex() {
+        let (p, t) = sphere(2.0, 60, 120);
+        let mesh = Mesh::new(&p, &t).unwrap();
+        let geo = Geometry::new(&mesh, &p);
+        let frame = crate::align::frame_of(&mesh, &p).unwrap();
+        for bits in [64usize, 10, 7] {
+            let r = regions(&mesh, &frame, &p, &geo.mass, bits);
+            let mut area = vec![0.0; bits];
+            for v in 0..p.len() {
+                assert!((r[v] as usize) < bits);
+                area[r[v] as usize] += geo.mass[v];
+            }
+            let each = geo.area / bits as f64;
+            for (j, a) in area.iter().enumerate() {
+                // To one vertex's area (about 1/3600 of the sphere here).
+                assert!(
+                    (a - each).abs() < 0.05 * each,
+                    "{bits} bits: region {j} {a} vs {each}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn embedding_reads_back_and_moves_along_the_normals() {
+        let (p, t) = sphere(1.0, 90, 180);
+        let mesh = Mesh::new(&p, &t).unwrap();
+        let ks = KeySchedule::new(b"surface unit test");
+        let sp = SurfaceParams {
+            bits: 16,
+            wavelength: 0.05,
+            filter: 2.0,
+            margin: 1e-4,
+            max_iterations: 8,
+        };
+        let carried: Vec<bool> = (0..16).map(|i| i % 3 == 0).collect();
+        let out = embed(&mesh, &ks, &carried, &sp, &Control::default()).unwrap();
+        let marked = Mesh::new(&out.positions, &t).unwrap();
+        let d = detect(&marked, &ks, &sp, &Control::default()).unwrap();
+        assert_eq!(d.bits, carried);
+        assert!(d.min_margin >= (0.98f64).exp(), "margin {}", d.min_margin);
+        // Every move is along the (outward) normal of the ellipsoid, to first order.
+        let mut along = 0.0;
+        let mut total = 0.0;
+        for (a, b) in p.iter().zip(&out.positions) {
+            let n = [a[0] / 1.69, a[1] / 0.64, a[2]];
+            let l = norm(n);
+            let d = sub(*b, *a);
+            along += (dot(d, n) / l).powi(2);
+            total += dot(d, d);
+        }
+        assert!(total > 0.0 && along / total > 0.95, "{}", along / total);
+    }
+}
