@@ -68,6 +68,10 @@ fn main() {
             lambda: SMOOTH_LAMBDA,
             iterations: 10,
         },
+        Attack::Smooth {
+            lambda: SMOOTH_LAMBDA,
+            iterations: 30,
+        },
         Attack::Noise(0.003),
         Attack::Noise(0.005),
         Attack::Quantize(8),

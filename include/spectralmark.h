@@ -292,7 +292,8 @@ typedef struct SmParams {
      */
     double decoupled_gain;
     /**
-     * Wavelength of SM_METHOD_SURFACE's patterns over the square root of the surface area,
+     * Wavelength of SM_METHOD_SURFACE's patterns over the object's size S = 4.74 x its
+     * radius of gyration (S is the square root of the area on the bunny),
      * in [0.001, 1] (default 0.015).
      */
     double surface_wavelength;
@@ -303,8 +304,8 @@ typedef struct SmParams {
     double surface_filter;
     /**
      * SM_METHOD_SURFACE's margin, how far beyond 0 embedding puts each region's correlation,
-     * over the square root of the surface area, in (0, 0.01] (default 3.7e-5). It sets the
-     * distortion: MRMS about 2.5 x the margin on the bunny.
+     * over the size S, in (0, 0.01] (default 3.2e-5). It sets the
+     * distortion: MRMS about 2.7 x the margin on the bunny and horse.
      */
     double surface_margin;
     /**

@@ -324,6 +324,11 @@ pub fn frame(mesh: &Mesh) -> Result<Frame> {
 }
 
 pub(crate) fn frame_of(mesh: &Mesh, p: &[[f64; 3]]) -> Result<Frame> {
+    frame_and_moments(mesh, p).map(|(f, _)| f)
+}
+
+/// [`frame_of`] with the moments it was computed from.
+pub(crate) fn frame_and_moments(mesh: &Mesh, p: &[[f64; 3]]) -> Result<(Frame, VolumeMoments)> {
     let (m, signs) = moments_with_signs(mesh, p)?;
     let psi = Matrix3::from_fn(|i, j| m.second[i][j]);
     let eig = SymmetricEigen::new(psi);
@@ -374,12 +379,15 @@ pub(crate) fn frame_of(mesh: &Mesh, p: &[[f64; 3]]) -> Result<Frame> {
         m030 = -m030;
     }
     let eigenvalues = [0, 1, 2].map(|k| eig.eigenvalues[order[k]]);
-    Ok(Frame {
-        centre: m.centre,
-        axes,
-        eigenvalues,
-        m300,
-        m030,
-        basis: m.basis,
-    })
+    Ok((
+        Frame {
+            centre: m.centre,
+            axes,
+            eigenvalues,
+            m300,
+            m030,
+            basis: m.basis,
+        },
+        m,
+    ))
 }

@@ -150,15 +150,16 @@ pub struct SmParams {
     /// Size of SM_METHOD_DECOUPLED's target clouds relative to the size that moves the
     /// vertices least, in [0.5, 2] (default 1.02).
     pub decoupled_gain: f64,
-    /// Wavelength of SM_METHOD_SURFACE's patterns over the square root of the surface area,
+    /// Wavelength of SM_METHOD_SURFACE's patterns over the object's size S = 4.74 x its
+    /// radius of gyration (S is the square root of the area on the bunny),
     /// in [0.001, 1] (default 0.015).
     pub surface_wavelength: f64,
     /// t ω² of SM_METHOD_SURFACE's heat filter at the patterns' frequency, in [0.01, 100]
     /// (default 1): the heights keep t ω² / (1 + t ω²) of the mark.
     pub surface_filter: f64,
     /// SM_METHOD_SURFACE's margin, how far beyond 0 embedding puts each region's correlation,
-    /// over the square root of the surface area, in (0, 0.01] (default 3.7e-5). It sets the
-    /// distortion: MRMS about 2.5 x the margin on the bunny.
+    /// over the size S, in (0, 0.01] (default 3.2e-5). It sets the
+    /// distortion: MRMS about 2.7 x the margin on the bunny and horse.
     pub surface_margin: f64,
     /// Most bytes of memory a call may need, estimated before allocating as an upper bound
     /// (default 8 GiB): 320 bytes per vertex and 256 per triangle, plus what the carrier

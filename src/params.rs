@@ -77,15 +77,16 @@ pub struct Params {
     /// Size of the decoupled method's target clouds relative to the size that moves the
     /// vertices least (1).
     pub decoupled_gain: f64,
-    /// Wavelength of the surface method's patterns over √(surface area) (0.015: about 8
-    /// wavelengths across a region of 1/64 of the surface).
+    /// Wavelength of the surface method's patterns over the object's size S = 4.74 × its
+    /// radius of gyration (S = √area on the bunny; 0.015: about 8 wavelengths across a region
+    /// of 1/64 of the surface).
     pub surface_wavelength: f64,
     /// t ω² of the surface method's heat filter at the patterns' frequency: it keeps
     /// t ω² / (1 + t ω²) of the mark in the heights and removes the shape above that scale.
     pub surface_filter: f64,
     /// The surface method's margin: how far beyond 0 embedding puts each region's
-    /// correlation, over √(surface area). Sets the distortion (MRMS about 2.5 × the margin
-    /// on the bunny).
+    /// correlation, over the size S (see `surface_wavelength`). Sets the distortion (MRMS
+    /// about 2.7 × the margin on the bunny and horse).
     pub surface_margin: f64,
     /// Most bytes of memory a call may need (default `DEFAULT_MEMORY_BUDGET`, 8 GiB). The need
     /// is estimated before allocating, as an upper bound: the mesh (`linear` bytes per vertex
@@ -115,14 +116,15 @@ pub struct Params {
 const DECOUPLED_DEFAULT: (f64, f64, f64, f64) = (10.0, 2.25, 0.9, 1.02);
 
 /// Defaults of the surface method (wavelength, filter, margin), chosen on the bunny alone
-/// (issue 6; 3 payloads of `examples/decoupled_probe.rs`, each configuration's margin set for
-/// an MRMS near 0.93e-4, under half the paper method's 1.95e-4; BER after smoothing 5/10 it,
-/// noise 0.3/0.5 %, quantisation 8/7 bits, simplification 70/30 %): wavelength 0.02 lost
-/// more to smoothing (10 it: 0.14-0.20 against 0.016) and 0.01 to noise 0.5 % (0.45 against
-/// 0.23); filter t ω² = 2 and 4 let smoothing through (the heights keep more of the shape,
-/// which attacks then change), 0.5 moves more for the same margin (MRMS 1.19e-4 at a margin
-/// of 3e-5). Then confirmed on horse and rocker-arm without retuning (the bench).
-const SURFACE_DEFAULT: (f64, f64, f64) = (0.015, 1.0, 3.4e-5);
+/// (issue 6; 3 payloads of `examples/decoupled_probe.rs`, BER after smoothing 5/10/30 it,
+/// noise 0.3/0.5 %, quantisation 8/7 bits, simplification 70/30 %, each configuration's
+/// margin set for an MRMS near 0.85e-4, under half the paper method's 1.95e-4):
+/// wavelength 0.02-0.03 lost more to smoothing 10 it (0.06-0.12 against 0.02) and moved
+/// more, 0.01-0.0125 about the same; filter t ω² = 2 let smoothing and quantisation through
+/// (the heights keep more of the shape, which the attacks change), 0.5 moves more for the
+/// same margin and loses quantisation 7 bits (0.16-0.22 against 0.12) for smoothing 30 it
+/// (0.27 against 0.30). Then run on horse and rocker-arm unchanged (the bench).
+const SURFACE_DEFAULT: (f64, f64, f64) = (0.015, 1.0, 3.2e-5);
 
 /// Upper bound of what the surface method's analysis keeps per vertex beside the mesh: the
 /// Laplacian's rows while they are formed (about 12 neighbour entries of 16 bytes, plus the

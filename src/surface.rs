@@ -12,11 +12,12 @@
 //!   ⌈√M⌉ bands of the first axis' direction cosine, each cut by azimuth about it;
 //! - the heights h = (x - x̄) · n̄ of the surface over its heat-filtered copy
 //!   x̄ = (M + t L)^-1 M x (cotangent Laplacian L, lumped mass M, t fixed in units of the
-//!   surface's size) along the filtered surface's outward normals n̄: the shape above the
-//!   filter's scale is gone, so it neither costs distortion nor drifts under attacks;
+//!   object's size S, a multiple of the solid's radius of gyration) along the filtered
+//!   surface's outward normals n̄: the shape above the filter's scale is gone, so it neither
+//!   costs distortion nor drifts under attacks;
 //! - bit j is the sign of C_j = ⟨g_j, h⟩_M / ⟨g_j, g_j⟩_M over region j, the correlation of
 //!   the heights with a smooth key-chosen pattern g_j (a sum of plane waves of one
-//!   wavelength in the aligned frame). White noise, quantisation and the resampling error
+//!   wavelength in the aligned frame, evaluated at the filtered positions). White noise, quantisation and the resampling error
 //!   average out over the region's area; umbrella smoothing attenuates a wave many edges
 //!   long only slightly.
 //!
@@ -38,14 +39,19 @@ use rayon::prelude::*;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct SurfaceParams {
     pub bits: usize,
-    /// Wavelength of the patterns over √(surface area).
+    /// Wavelength of the patterns over the size S (`SIZE_OF_GYRATION` × radius of gyration).
     pub wavelength: f64,
     /// t ω² of the heat filter at the patterns' frequency ω = 2π / wavelength.
     pub filter: f64,
-    /// The margin of C beyond 0, over √(surface area).
+    /// The margin of C beyond 0, over the size S.
     pub margin: f64,
     pub max_iterations: usize,
 }
+
+/// The radius of gyration times this is the unit of `wavelength` and `margin`: √area / R_g
+/// is 4.74 on the bunny (3.82 horse, 4.00 rocker-arm), where the defaults were chosen in
+/// units of √area.
+const SIZE_OF_GYRATION: f64 = 4.74;
 
 /// Plane waves per pattern: enough that a region's pattern has no preferred direction, few
 /// enough to evaluate cheaply.
@@ -86,6 +92,8 @@ struct Geometry {
     values: Vec<f64>,
     diagonal: Vec<f64>,
     mass: Vec<f64>,
+    /// Surface area (the unit tests' check of the mass).
+    #[cfg_attr(not(test), allow(dead_code))]
     area: f64,
 }
 
@@ -252,7 +260,7 @@ fn regions(mesh: &Mesh, frame: &Frame, p: &[[f64; 3]], mass: &[f64], bits: usize
 
 /// What embedding and detection both read from the positions.
 pub(crate) struct Measure {
-    /// C_j / (margin √area): the bit's soft value in units of the margin (bit = value > 0).
+    /// C_j / (margin S): the bit's soft value in units of the margin (bit = value > 0).
     pub value: Vec<f64>,
     /// Region of each vertex.
     region: Vec<u32>,
@@ -260,7 +268,7 @@ pub(crate) struct Measure {
     pattern: Vec<f64>,
     /// Outward unit normal of the filtered surface at each vertex.
     normal: Vec<[f64; 3]>,
-    /// Length of the margin: `margin` × √(surface area).
+    /// Length of the margin: `margin` × S.
     unit: f64,
 }
 
@@ -271,21 +279,30 @@ pub(crate) fn measure(
     ks: &KeySchedule,
     sp: &SurfaceParams,
 ) -> Result<Measure> {
-    let frame = crate::align::frame_of(mesh, p)?;
+    let (frame, moments) = crate::align::frame_and_moments(mesh, p)?;
     let geo = Geometry::new(mesh, p);
-    let scale = geo.area.sqrt();
+    // The size that sets the wavelength and the margin: the radius of gyration of the solid,
+    // √(trace of the central second moments / volume) (of the surface, for a sheet). Not
+    // √area: noise and quantisation roughen the surface and add area (enough on horse to
+    // shift the pattern's phase by radians at the far end of the body and erase the
+    // correlation), where the moments of the solid stay put.
+    let trace = moments.second[0][0] + moments.second[1][1] + moments.second[2][2];
+    let scale = SIZE_OF_GYRATION * (trace / moments.volume).sqrt();
     if !(scale > 0.0 && scale.is_finite()) {
         return Err(Error::Degenerate);
     }
     let omega = 2.0 * std::f64::consts::PI / (sp.wavelength * scale);
     let t = sp.filter / (omega * omega);
-    let coords: Vec<Vec<f64>> = (0..3)
-        .into_par_iter()
-        .map(|d| geo.filter(t, &p.iter().map(|x| x[d]).collect::<Vec<_>>()))
-        .collect();
-    let filtered: Vec<[f64; 3]> = (0..p.len())
-        .map(|i| [coords[0][i], coords[1][i], coords[2][i]])
-        .collect();
+    let filter = |geo: &Geometry| -> Vec<[f64; 3]> {
+        let coords: Vec<Vec<f64>> = (0..3)
+            .into_par_iter()
+            .map(|d| geo.filter(t, &p.iter().map(|x| x[d]).collect::<Vec<_>>()))
+            .collect();
+        (0..p.len())
+            .map(|i| [coords[0][i], coords[1][i], coords[2][i]])
+            .collect()
+    };
+    let filtered = filter(&geo);
     // Outward: the sign of the enclosed volume (about the frame's centre) orients the normals
     // whatever the winding (horse's faces wind inward).
     let c = frame.centre;
@@ -312,7 +329,11 @@ pub(crate) fn measure(
         let l = norm(*n);
         *n = if l > 0.0 { n.map(|x| x / l) } else { [0.0; 3] };
     }
-    let region = regions(mesh, &frame, p, &geo.mass, sp.bits);
+    // Regions and patterns are placed by the filtered positions: noise or quantisation of
+    // the order of the pattern's wavelength would otherwise scramble the pattern's value at
+    // each vertex (measured on horse: noise 0.3 % and 8-bit quantisation took 59 % and 96 %
+    // of the correlation with it), and the filtered surface hardly moves under them.
+    let region = regions(mesh, &frame, &filtered, &geo.mass, sp.bits);
     let waves: Vec<Vec<([f64; 3], f64)>> =
         (0..sp.bits).map(|j| ks.surface_waves(j, WAVES)).collect();
     let amp = (2.0 / WAVES as f64).sqrt();
@@ -323,7 +344,7 @@ pub(crate) fn measure(
             if r == u32::MAX {
                 return 0.0;
             }
-            let u = frame.to_local(p[v]);
+            let u = frame.to_local(filtered[v]);
             amp * waves[r as usize]
                 .iter()
                 .map(|(d, phase)| (omega * dot(*d, u) + phase).cos())
@@ -342,10 +363,8 @@ pub(crate) fn measure(
         num[r as usize] += m * pattern[v] * h;
         den[r as usize] += m * pattern[v] * pattern[v];
     }
-    // The margin is a distance in units of the surface's size, √area: resampling leaves it
-    // alone. (The aligned bounding box's diagonal, tried as well, gave the horse 20 % more
-    // MRMS per margin than the bunny; √area gives it 20 % less, under half the paper's on
-    // both.)
+    // The margin is a distance in units of the object's size S, like the MRMS that measures
+    // the distortion.
     let unit = sp.margin * scale;
     let value = num
         .iter()

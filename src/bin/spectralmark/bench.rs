@@ -507,7 +507,9 @@ fn write_markdown(dir: &str, runs: &[Run], methods: &[BenchMethod]) -> Result<()
 }
 
 fn write_plots(dir: &str, runs: &[Run], methods: &[BenchMethod]) -> Result<(), String> {
-    let colours = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e"];
+    let colours = [
+        "#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b",
+    ];
     for mesh in meshes(runs) {
         let first = runs.iter().find(|r| r.mesh == mesh).expect("mesh has runs");
         let mut families: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
