@@ -59,6 +59,9 @@ fn main() {
         params.surface_filter = arg(5, params.surface_filter);
     }
     let seeds = arg(6, 1.0) as u64;
+    if let Some(it) = std::env::var("SM_ITER").ok().and_then(|s| s.parse().ok()) {
+        params.max_iterations = it;
+    }
     let attacks = [
         Attack::Smooth {
             lambda: SMOOTH_LAMBDA,

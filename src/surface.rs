@@ -57,6 +57,12 @@ const SIZE_OF_GYRATION: f64 = 4.74;
 /// enough to evaluate cheaply.
 const WAVES: usize = 8;
 
+/// Shortest wavelength, in mean edge lengths of the mesh, that embedding accepts (the
+/// defaults give 2.4 on the bunny, 3.6 horse, 1.7 rocker-arm, 1.3 homer and 1.1 fandisk,
+/// which embed; 0.85 on spot and 0.83 on cow, where 2-3 bits of 64 never settled).
+/// Detection reads coarser meshes (the bunny simplified to 10 %, about 0.8: BER 0.010).
+const MIN_WAVELENGTH_EDGES: f64 = 1.0;
+
 /// Conjugate-gradient iterations of the heat filter at most; it converges in far fewer on
 /// meshes with sane triangles (M + t L is well conditioned at the filter's small t).
 const MAX_CG: usize = 2000;
@@ -270,6 +276,8 @@ pub(crate) struct Measure {
     normal: Vec<[f64; 3]>,
     /// Length of the margin: `margin` × S.
     unit: f64,
+    /// The patterns' wavelength over the mesh's mean edge length.
+    waves_per_edge: f64,
 }
 
 /// Section 2's frame, the heat filter, the regions and the correlations.
@@ -371,12 +379,21 @@ pub(crate) fn measure(
         .zip(&den)
         .map(|(&a, &b)| if b > 0.0 { a / b / unit } else { 0.0 })
         .collect();
+    let (mut edges, mut count) = (0.0, 0usize);
+    for t in &mesh.welded {
+        for k in 0..3 {
+            edges += norm(sub(p[t[k] as usize], p[t[(k + 1) % 3] as usize]));
+            count += 1;
+        }
+    }
+    let waves_per_edge = sp.wavelength * scale / (edges / count.max(1) as f64);
     Ok(Measure {
         value,
         region,
         pattern,
         normal,
         unit,
+        waves_per_edge,
     })
 }
 
@@ -406,6 +423,14 @@ pub(crate) fn embed(
         ctl.begin(Stage::Patches, round, 1)?;
         let m = measure(mesh, &current, ks, sp)?;
         ctl.step()?;
+        if round == 0 && m.waves_per_edge < MIN_WAVELENGTH_EDGES {
+            // The heat filter passes next to nothing of a wave shorter than the edges, so the
+            // moves that would carry it grow without bound and the loop cannot converge
+            // (spot, cow: 0.85 edges at the default, 2-3 bits of 64 never settle).
+            return Err(Error::InvalidParameter(
+                "the mesh is too coarse for the surface method's wavelength (shorter than its mean edge): raise surface_wavelength or refine the mesh",
+            ));
+        }
         // A bit is done at 99 % of its margin (the next round's filter and frame move a
         // little with the vertices).
         let signed: Vec<f64> = m

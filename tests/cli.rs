@@ -156,6 +156,70 @@ fn the_decoupled_method_round_trips_through_the_cli() {
 }
 
 #[test]
+fn the_surface_method_round_trips_through_the_cli_and_refuses_the_auto_preset() {
+    let dir = std::env::temp_dir().join(format!("sm-cli-surf-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let input = common::shared_mesh_path("rocker-arm.obj");
+    let output = dir.join("out.obj");
+    let run = |args: &[&str]| bin().args(args).output().unwrap();
+    let embed = run(&[
+        "embed",
+        input.to_str().unwrap(),
+        output.to_str().unwrap(),
+        "--key",
+        "cli key",
+        "--payload",
+        "0123456789abcdef",
+        "--method",
+        "surface",
+    ]);
+    assert!(
+        embed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&embed.stderr)
+    );
+    let detect = |method: &str| {
+        run(&[
+            "detect",
+            output.to_str().unwrap(),
+            "--key",
+            "cli key",
+            "--expect",
+            "0123456789abcdef",
+            "--method",
+            method,
+        ])
+    };
+    let same = detect("surface");
+    assert!(
+        same.status.success(),
+        "{}",
+        String::from_utf8_lossy(&same.stderr)
+    );
+    assert!(String::from_utf8_lossy(&same.stdout).contains("bit errors 0 / 64"));
+    assert!(!detect("spectral").status.success());
+    // No patches: the automatic preset does not apply (exit 2, nothing written).
+    let auto_out = dir.join("auto.obj");
+    let auto = run(&[
+        "embed",
+        input.to_str().unwrap(),
+        auto_out.to_str().unwrap(),
+        "--key",
+        "cli key",
+        "--payload",
+        "0123456789abcdef",
+        "--method",
+        "surface",
+        "--preset",
+        "auto",
+    ]);
+    assert_eq!(auto.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&auto.stderr).contains("surface method have no patches"));
+    assert!(!auto_out.exists());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn detect_says_found_with_p_false_or_no_watermark_and_exits_accordingly() {
     let dir = std::env::temp_dir().join(format!("sm-cli-verdict-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

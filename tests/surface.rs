@@ -75,7 +75,7 @@ fn round_trips(name: &str, seed: u64) {
             "{name}: MRMS {mrms} vs paper {paper_mrms}"
         );
         // The mark is a change of the surface, not of the sampling: nearly all of the
-        // displacement is along the normals (the paper method's is 13-23 % on these meshes).
+        // displacement is along the normals (measured 0.999; the paper method's is 13-23 %).
         let (mut along, mut total) = (0.0, 0.0);
         for ((a, b), m) in p.iter().zip(&out.positions).zip(&n) {
             let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
@@ -83,8 +83,9 @@ fn round_trips(name: &str, seed: u64) {
             along += ((d[0] * m[0] + d[1] * m[1] + d[2] * m[2]) / l).powi(2);
             total += d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
         }
+        println!("{name} #{trial}: normal share {:.3}", along / total);
         assert!(
-            along / total > 0.9,
+            along / total > 0.98,
             "{name}: normal share {}",
             along / total
         );
@@ -341,4 +342,25 @@ fn bad_surface_parameters_and_small_meshes_are_refused() {
         embed(&mesh, b"", &payload, &surface()),
         Err(Error::EmptyKey)
     ));
+}
+
+#[test]
+fn a_mesh_too_coarse_for_the_wavelength_is_refused_and_a_longer_one_embeds() {
+    // spot: 2,930 vertices, the default wavelength is 0.85 of its mean edge.
+    let (p, t) = load("spot.obj");
+    let mesh = Mesh::new(&p, &t).unwrap();
+    let payload = Rng(4).bits(64);
+    let before = p.clone();
+    match embed(&mesh, b"coarse", &payload, &surface()) {
+        Err(Error::InvalidParameter(msg)) => assert!(msg.contains("too coarse"), "{msg}"),
+        other => panic!("expected a refusal, got {other:?}"),
+    }
+    assert_eq!(p, before);
+    let longer = Params {
+        surface_wavelength: 0.03,
+        ..surface()
+    };
+    let out = embed(&mesh, b"coarse", &payload, &longer).unwrap();
+    let d = detect(&Mesh::new(&out.positions, &t).unwrap(), b"coarse", &longer).unwrap();
+    assert_eq!(d.bits, payload);
 }
