@@ -374,11 +374,16 @@ pub(crate) fn measure(
     // The margin is a distance in units of the object's size S, like the MRMS that measures
     // the distortion.
     let unit = sp.margin * scale;
-    let value = num
+    let value: Vec<f64> = num
         .iter()
         .zip(&den)
         .map(|(&a, &b)| if b > 0.0 { a / b / unit } else { 0.0 })
         .collect();
+    // Finite coordinates can still overflow in the products above (a mesh spanning 1e300):
+    // no value may reach embedding's moves or a caller as NaN.
+    if !value.iter().all(|v| v.is_finite()) {
+        return Err(Error::Degenerate);
+    }
     let (mut edges, mut count) = (0.0, 0usize);
     for t in &mesh.welded {
         for k in 0..3 {
@@ -449,20 +454,21 @@ pub(crate) fn embed(
             }
             if all || round == sp.max_iterations {
                 let (least, positions, ratios, iterations, converged) = best.expect("set above");
-                if least <= 0.0 {
-                    let wrong = m.value.len().min(
-                        // The kept round's wrong bits (never a silent wrong answer).
-                        ratios
-                            .iter()
-                            .zip(carried)
-                            .filter(|&(&r, &b)| (r > 1.0) != b)
-                            .count()
-                            .max(1),
-                    );
+                if !(least > 0.0) {
+                    // The kept round's wrong bits (never a silent wrong answer).
+                    let wrong = ratios
+                        .iter()
+                        .zip(carried)
+                        .filter(|&(&r, &b)| (r > 1.0) != b)
+                        .count()
+                        .max(1);
                     return Err(Error::Unstable {
                         wrong,
                         bits: sp.bits,
                     });
+                }
+                if !positions.iter().flatten().all(|x| x.is_finite()) {
+                    return Err(Error::Degenerate);
                 }
                 let min_margin = ratios
                     .iter()

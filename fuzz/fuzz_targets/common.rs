@@ -152,7 +152,7 @@ pub fn params(b: &mut Bytes) -> spectralmark::ffi::SmParams {
     p.min_patch_vertices = 8 + (b.u8() % 8) as usize;
     let flags = b.u8();
     if flags & 1 != 0 {
-        p.method = (b.u8() % 4) as i32; // 3 is unknown
+        p.method = (b.u8() % 6) as i32; // 0-4 are the methods, 5 is unknown
     }
     if flags & 2 != 0 {
         p.alpha = b.coord();
@@ -176,6 +176,11 @@ pub fn params(b: &mut Bytes) -> spectralmark::ffi::SmParams {
     if flags & 64 != 0 {
         p.cho_bins = b.u8() as usize;
         p.cho_strength = b.coord();
+    }
+    if flags & 128 != 0 {
+        p.surface_wavelength = b.coord();
+        p.surface_filter = b.coord();
+        p.surface_margin = b.coord();
     }
     p
 }
