@@ -30,7 +30,7 @@
 use crate::align::Frame;
 use crate::error::{Error, Result};
 use crate::key::KeySchedule;
-use crate::mesh::Mesh;
+use crate::mesh::{Mesh, cross, dot, norm, sub};
 use crate::progress::{Control, Stage};
 use crate::watermark::{Detection, EmbedReport, Embedding};
 use rayon::prelude::*;
@@ -70,26 +70,6 @@ const MAX_CG: usize = 2000;
 /// Cotangents are clamped to this magnitude: a needle or degenerate triangle would
 /// otherwise make one weight unbounded.
 const MAX_COT: f64 = 1e3;
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn norm(a: [f64; 3]) -> f64 {
-    dot(a, a).sqrt()
-}
 
 /// The cotangent Laplacian (CSR, rows of the welded vertices) and lumped mass.
 struct Geometry {

@@ -217,8 +217,7 @@ fn the_c_abi_selects_the_method_and_round_trips() {
     sp.method = SmMethod::SM_METHOD_SURFACE as i32;
     assert_eq!(sp.surface_wavelength, Params::default().surface_wavelength);
     let payload: Vec<u8> = Rng(3).bits(64).iter().map(|&b| b as u8).collect();
-    let mut out = vec![0.0; flat.len()];
-    let s = unsafe {
+    let embed_into = |sp: &SmParams, out: &mut [f64]| unsafe {
         sm_embed(
             flat.as_ptr(),
             p.len(),
@@ -229,12 +228,13 @@ fn the_c_abi_selects_the_method_and_round_trips() {
             3,
             payload.as_ptr(),
             64,
-            &sp,
+            sp,
             out.as_mut_ptr(),
             std::ptr::null_mut(),
         )
     };
-    assert_eq!(s, SmStatus::SM_OK);
+    let mut out = vec![0.0; flat.len()];
+    assert_eq!(embed_into(&sp, &mut out), SmStatus::SM_OK);
     let mut bits = vec![0u8; 64];
     let s = unsafe {
         sm_detect(
@@ -267,23 +267,10 @@ fn the_c_abi_selects_the_method_and_round_trips() {
     // A margin out of range is refused and writes nothing.
     sp.surface_margin = 0.0;
     let mut untouched = vec![7.0; flat.len()];
-    let s = unsafe {
-        sm_embed(
-            flat.as_ptr(),
-            p.len(),
-            24,
-            idx.as_ptr(),
-            t.len(),
-            b"abi".as_ptr(),
-            3,
-            payload.as_ptr(),
-            64,
-            &sp,
-            untouched.as_mut_ptr(),
-            std::ptr::null_mut(),
-        )
-    };
-    assert_eq!(s, SmStatus::SM_ERR_INVALID_PARAMETER);
+    assert_eq!(
+        embed_into(&sp, &mut untouched),
+        SmStatus::SM_ERR_INVALID_PARAMETER
+    );
     assert!(untouched.iter().all(|&x| x == 7.0));
 }
 
