@@ -281,19 +281,22 @@ pub(crate) fn measure(
     }
     let omega = 2.0 * std::f64::consts::PI / (sp.wavelength * scale);
     let t = sp.filter / (omega * omega);
-    let filter = |geo: &Geometry| -> Vec<[f64; 3]> {
-        let coords: Vec<Vec<f64>> = (0..3)
-            .into_par_iter()
-            .map(|d| geo.filter(t, &p.iter().map(|x| x[d]).collect::<Vec<_>>()))
-            .collect();
-        (0..p.len())
-            .map(|i| [coords[0][i], coords[1][i], coords[2][i]])
-            .collect()
-    };
-    let filtered = filter(&geo);
+    // Filtered about the frame's centre (the filter keeps constants exactly): the solver's
+    // tolerance is relative to the right-hand side, and a mesh far from the origin would
+    // otherwise get an absolute error of the order of its offset times that tolerance.
+    let c = frame.centre;
+    let coords: Vec<Vec<f64>> = (0..3)
+        .into_par_iter()
+        .map(|d| {
+            let x: Vec<f64> = p.iter().map(|q| q[d] - c[d]).collect();
+            geo.filter(t, &x)
+        })
+        .collect();
+    let filtered: Vec<[f64; 3]> = (0..p.len())
+        .map(|i| [0, 1, 2].map(|d| coords[d][i] + c[d]))
+        .collect();
     // Outward: the sign of the enclosed volume (about the frame's centre) orients the normals
     // whatever the winding (horse's faces wind inward).
-    let c = frame.centre;
     let volume: f64 = mesh
         .welded
         .iter()

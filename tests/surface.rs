@@ -351,3 +351,23 @@ fn a_mesh_too_coarse_for_the_wavelength_is_refused_and_a_longer_one_embeds() {
     let d = detect(&Mesh::new(&out.positions, &t).unwrap(), b"coarse", &longer).unwrap();
     assert_eq!(d.bits, payload);
 }
+
+#[test]
+fn far_from_the_origin_and_at_any_scale_it_embeds_the_same_bits() {
+    // The heat filter's tolerance is relative to its right-hand side: filtered about the
+    // frame's centre, an offset of 1e9 sizes costs no precision (before: SM_ERR_UNSTABLE).
+    let (p, t) = load("rocker-arm.obj");
+    let payload = Rng(8).bits(64);
+    for (scale, offset) in [(1e3, 1e6), (1e-4, -3.0), (1.0, 1e4)] {
+        let q: Vec<[f64; 3]> = p.iter().map(|v| v.map(|x| x * scale + offset)).collect();
+        let mesh = Mesh::new(&q, &t).unwrap();
+        let out = embed(&mesh, b"anywhere", &payload, &surface()).unwrap();
+        let d = detect(
+            &Mesh::new(&out.positions, &t).unwrap(),
+            b"anywhere",
+            &surface(),
+        )
+        .unwrap();
+        assert_eq!(d.bits, payload, "scale {scale}, offset {offset}");
+    }
+}
