@@ -178,7 +178,9 @@ typedef enum SmMethod {
      * region j; embedding moves vertices along the normals only as far as the margin needs.
      * Survives simplification and subdivision best of all methods. Uses the `surface_*`
      * fields, `bits` (1..=4096), `max_iterations` and `check_bits`; ignores patches, layers
-     * and repeats (sm_detect_auto reads it as sm_detect does).
+     * and repeats (sm_detect_auto reads it as sm_detect does). sm_embed refuses with
+     * SM_ERR_INVALID_PARAMETER a mesh whose mean edge is longer than the patterns'
+     * wavelength (about 3,000 vertices or fewer at the default): raise `surface_wavelength`.
      */
     SM_METHOD_SURFACE = 4,
 } SmMethod;
