@@ -60,7 +60,7 @@ const WAVES: usize = 8;
 /// Shortest wavelength, in mean edge lengths of the mesh, that embedding accepts (the
 /// defaults give 2.4 on the bunny, 3.6 horse, 1.7 rocker-arm, 1.3 homer and 1.1 fandisk,
 /// which embed; 0.85 on spot and 0.83 on cow, where 2-3 bits of 64 never settled).
-/// Detection reads coarser meshes (the bunny simplified to 10 %, about 0.8: BER 0.010).
+/// Detection reads coarser meshes (the bunny simplified to 10 %, about 0.8: BER 0.016).
 const MIN_WAVELENGTH_EDGES: f64 = 1.0;
 
 /// Conjugate-gradient iterations of the heat filter at most; it converges in far fewer on
