@@ -17,9 +17,8 @@
 //!   costs distortion nor drifts under attacks;
 //! - bit j is the sign of C_j = ⟨g_j, h⟩_M / ⟨g_j, g_j⟩_M over region j, the correlation of
 //!   the heights with a smooth key-chosen pattern g_j (a sum of plane waves of one
-//!   wavelength in the aligned frame, evaluated at the filtered positions). White noise, quantisation and the resampling error
-//!   average out over the region's area; umbrella smoothing attenuates a wave many edges
-//!   long only slightly.
+//!   wavelength in the aligned frame, evaluated at the filtered positions). White noise,
+//!   quantisation and the resampling error average out over the region's area.
 //!
 //! Embedding is informed: it measures C_j and moves region j's vertices along n̄ by
 //! ε g_j only as far as needed to put C_j a margin beyond 0 on the bit's side (the surface's
@@ -578,8 +577,8 @@ mod tests {
     #[test]
     fn the_heat_filter_keeps_affine_fields_and_shrinks_a_wave_by_the_predicted_factor() {
         // On a flat grid, (M + t L) f̄ = M f keeps an affine field inside (the cotangent
-        // Laplacian is exact on it) and multiplies a wave of frequency ω by 1 / (1 + t ω²), up to the
-        // discretisation, away from the free border.
+        // Laplacian is exact on it) and multiplies a wave of frequency ω by 1 / (1 + t ω²), up
+        // to the discretisation, away from the free border.
         let (w, h) = (61usize, 61usize);
         let p: Vec<[f64; 3]> = (0..w * h)
             .map(|k| [(k % w) as f64, (k / w) as f64, 0.0])
@@ -620,7 +619,8 @@ mod tests {
             // 15 edges long is within 1.5 % of ω².
             assert!(worst_w < 3e-4, "tω² {tw}: wave off by {worst_w}");
             // The free border bends an affine field (its boundary rows see a flux), and the
-            // bend decays over √t = 1.7-3.4 edges: 20 edges in, it is below 2e-4 of the field's range (30).
+            // bend decays over √t = 1.7-3.4 edges: 20 edges in, it is below 2e-4 of the
+            // field's range (30).
             assert!(worst_p < 6e-3, "tω² {tw}: plane off by {worst_p}");
             // And the filter really filters: without the 1 / (1 + t ω²) it would be far off.
             let v = 30 * w + 30;
