@@ -135,7 +135,12 @@ fn check_common(mesh: &Mesh, key: &[u8], params: &Params) -> Result<()> {
     if key.is_empty() {
         return Err(Error::EmptyKey);
     }
-    let required = (params.bits * params.repeats * params.min_patch_vertices).max(4);
+    let per_bit = if params.method == Method::Surface {
+        1
+    } else {
+        params.repeats
+    };
+    let required = (params.bits * per_bit * params.min_patch_vertices).max(4);
     if mesh.vertex_count() < required {
         return Err(Error::TooFewVertices {
             vertices: mesh.vertex_count(),
@@ -145,20 +150,10 @@ fn check_common(mesh: &Mesh, key: &[u8], params: &Params) -> Result<()> {
     Ok(())
 }
 
-/// `check_common` for the surface method: no patches, at least `min_patch_vertices`
-/// vertices per bit, and the memory of its O(n) analysis.
+/// `check_common` for the surface method (no patches: one region per bit whatever
+/// `repeats`) and the memory of its O(n) analysis.
 fn check_surface(mesh: &Mesh, key: &[u8], params: &Params) -> Result<()> {
-    params.validate()?;
-    if key.is_empty() {
-        return Err(Error::EmptyKey);
-    }
-    let required = (params.bits * params.min_patch_vertices).max(4);
-    if mesh.vertex_count() < required {
-        return Err(Error::TooFewVertices {
-            vertices: mesh.vertex_count(),
-            required,
-        });
-    }
+    check_common(mesh, key, params)?;
     params.check_surface_budget(mesh.vertex_count(), mesh.triangle_count())
 }
 
