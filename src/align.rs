@@ -324,11 +324,15 @@ pub fn frame(mesh: &Mesh) -> Result<Frame> {
 }
 
 pub(crate) fn frame_of(mesh: &Mesh, p: &[[f64; 3]]) -> Result<Frame> {
-    frame_and_moments(mesh, p).map(|(f, _)| f)
+    frame_and_moments(mesh, p).map(|(f, _, _)| f)
 }
 
-/// [`frame_of`] with the moments it was computed from.
-pub(crate) fn frame_and_moments(mesh: &Mesh, p: &[[f64; 3]]) -> Result<(Frame, VolumeMoments)> {
+/// [`frame_of`] with the moments it was computed from and each part's orientation sign
+/// (-1 for a part wound inside out, indexed by `Mesh::face_part`).
+pub(crate) fn frame_and_moments(
+    mesh: &Mesh,
+    p: &[[f64; 3]],
+) -> Result<(Frame, VolumeMoments, Vec<f64>)> {
     let (m, signs) = moments_with_signs(mesh, p)?;
     let psi = Matrix3::from_fn(|i, j| m.second[i][j]);
     let eig = SymmetricEigen::new(psi);
@@ -389,5 +393,6 @@ pub(crate) fn frame_and_moments(mesh: &Mesh, p: &[[f64; 3]]) -> Result<(Frame, V
             basis: m.basis,
         },
         m,
+        signs,
     ))
 }

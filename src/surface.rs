@@ -253,10 +253,20 @@ pub(crate) struct Measure {
     pattern: Vec<f64>,
     /// Outward unit normal of the filtered surface at each vertex.
     normal: Vec<[f64; 3]>,
-    /// Length of the margin: `margin` × S.
-    unit: f64,
-    /// The patterns' wavelength over the mesh's mean edge length.
-    waves_per_edge: f64,
+    /// The object's size S (`SIZE_OF_GYRATION` × radius of gyration).
+    size: f64,
+}
+
+/// The mesh's mean edge length (each interior edge counted from both sides).
+fn mean_edge(mesh: &Mesh, p: &[[f64; 3]]) -> f64 {
+    let (mut sum, mut count) = (0.0, 0usize);
+    for t in &mesh.welded {
+        for k in 0..3 {
+            sum += norm(sub(p[t[k] as usize], p[t[(k + 1) % 3] as usize]));
+            count += 1;
+        }
+    }
+    sum / count.max(1) as f64
 }
 
 /// Section 2's frame, the heat filter, the regions and the correlations.
@@ -266,7 +276,7 @@ pub(crate) fn measure(
     ks: &KeySchedule,
     sp: &SurfaceParams,
 ) -> Result<Measure> {
-    let (frame, moments) = crate::align::frame_and_moments(mesh, p)?;
+    let (frame, moments, part_signs) = crate::align::frame_and_moments(mesh, p)?;
     let geo = Geometry::new(mesh, p);
     // The size that sets the wavelength and the margin: the radius of gyration of the solid,
     // √(trace of the central second moments / volume) (of the surface, for a sheet). Not
@@ -294,19 +304,11 @@ pub(crate) fn measure(
     let filtered: Vec<[f64; 3]> = (0..p.len())
         .map(|i| [0, 1, 2].map(|d| coords[d][i] + c[d]))
         .collect();
-    // Outward: the sign of the enclosed volume (about the frame's centre) orients the normals
-    // whatever the winding (horse's faces wind inward).
-    let volume: f64 = mesh
-        .welded
-        .iter()
-        .map(|t| {
-            let q = t.map(|i| sub(p[i as usize], c));
-            dot(q[0], cross(q[1], q[2]))
-        })
-        .sum();
-    let sign = if volume < 0.0 { -1.0 } else { 1.0 };
+    // Outward: each part's orientation sign from the moments (an inside-out part, such as
+    // horse wound inward, reads the same as wound outward).
     let mut normal = vec![[0.0; 3]; p.len()];
-    for t in &mesh.welded {
+    for (t, &part) in mesh.welded.iter().zip(&mesh.face_part) {
+        let sign = part_signs[part as usize];
         let q = t.map(|i| filtered[i as usize]);
         let a = cross(sub(q[1], q[0]), sub(q[2], q[0]));
         for &v in t {
@@ -366,21 +368,12 @@ pub(crate) fn measure(
     if !value.iter().all(|v| v.is_finite()) {
         return Err(Error::Degenerate);
     }
-    let (mut edges, mut count) = (0.0, 0usize);
-    for t in &mesh.welded {
-        for k in 0..3 {
-            edges += norm(sub(p[t[k] as usize], p[t[(k + 1) % 3] as usize]));
-            count += 1;
-        }
-    }
-    let waves_per_edge = sp.wavelength * scale / (edges / count.max(1) as f64);
     Ok(Measure {
         value,
         region,
         pattern,
         normal,
-        unit,
-        waves_per_edge,
+        size: scale,
     })
 }
 
@@ -410,7 +403,7 @@ pub(crate) fn embed(
         ctl.begin(Stage::Patches, round, 1)?;
         let m = measure(mesh, &current, ks, sp)?;
         ctl.step()?;
-        if round == 0 && m.waves_per_edge < MIN_WAVELENGTH_EDGES {
+        if round == 0 && sp.wavelength * m.size < MIN_WAVELENGTH_EDGES * mean_edge(mesh, &current) {
             // The heat filter passes next to nothing of a wave shorter than the edges, so the
             // moves that would carry it grow without bound and the loop cannot converge
             // (spot, cow: 0.85 edges at the default, 2-3 bits of 64 never settle).
@@ -491,7 +484,7 @@ pub(crate) fn embed(
             })
             .collect();
         let step: Vec<f64> = (0..sp.bits)
-            .map(|j| intended[j] * gain[j] * m.unit)
+            .map(|j| intended[j] * gain[j] * sp.margin * m.size)
             .collect();
         last = Some((m.value.clone(), intended));
         for v in 0..current.len() {
