@@ -534,12 +534,18 @@ struct Stl {
     corners: Vec<[u32; 3]>,
 }
 
+/// Whether `bytes` read as binary STL: its facet count (bytes 80-84) gives exactly its size.
+/// A header starting with "solid" does not decide it (binary files from many tools have one).
+fn stl_looks_binary(bytes: &[u8]) -> bool {
+    bytes.len() >= 84 && {
+        let n = u32::from_le_bytes(bytes[80..84].try_into().expect("4 bytes")) as usize;
+        n.checked_mul(50).and_then(|b| b.checked_add(84)) == Some(bytes.len())
+    }
+}
+
 impl Stl {
     fn parse(bytes: &[u8]) -> Result<Stl, String> {
-        let is_binary = bytes.len() >= 84 && {
-            let n = u32::from_le_bytes(bytes[80..84].try_into().expect("4 bytes")) as usize;
-            84 + n * 50 == bytes.len()
-        };
+        let is_binary = stl_looks_binary(bytes);
         let mut raw: Vec<[[f32; 3]; 3]> = Vec::new();
         let mut attributes = Vec::new();
         let header;
@@ -660,7 +666,14 @@ impl Stl {
             }
             let end = name.trim_start().strip_prefix("solid").unwrap_or("").trim();
             let _ = writeln!(s, "endsolid {end}");
-            s.into_bytes()
+            let mut out = s.into_bytes();
+            // A text file whose bytes 80-84 happen to count its own size would read back as
+            // binary (fuzzing found one: a solid name of 72 bytes and no facets); one more
+            // newline changes the size and nothing else.
+            if stl_looks_binary(&out) {
+                out.push(b'\n');
+            }
+            out
         }
     }
 }
