@@ -69,7 +69,7 @@ fn main() {
 /// each mesh's paper-preset segmentation, and on subdivided copies for larger patches.
 fn projector_paths() {
     use spectralmark::internals::{DENSE_MAX, high_band};
-    use spectralmark::{Mesh, Params, analyse};
+    use spectralmark::{Mesh, Params, SpectralParams, analyse};
     println!("\nhigh-band projection per patch (dense EVD vs rational), paper preset:");
     // (mesh, subdivision steps, patch count): small patches near the switch-over, the paper
     // preset's, and the larger patches of subdivided copies.
@@ -82,9 +82,14 @@ fn projector_paths() {
         ("bunny.obj", 2, 70),
     ] {
         let params = Params {
-            patches,
+            method: SpectralParams {
+                patches,
+                ..SpectralParams::default()
+            }
+            .into(),
             ..Params::default()
         };
+        let high = params.as_spectral().unwrap().high_band;
         let (mut p, mut t) = common::load(name);
         for _ in 0..levels {
             (p, t) = spectralmark::eval::attacks::Attack::Subdivide.apply(&p, &t, 0);
@@ -108,7 +113,7 @@ fn projector_paths() {
                 .map(|&i| std::array::from_fn(|k| p[i as usize][k] - mean[k]))
                 .collect();
             let t0 = Instant::now();
-            let (hr, r) = high_band(&mesh, verts, &v, params.high_band, false).unwrap();
+            let (hr, r) = high_band(&mesh, verts, &v, high, false).unwrap();
             tr.push(t0.elapsed().as_secs_f64());
             if n > 4000 {
                 // The dense EVD takes minutes here; time the rational path only.
@@ -117,7 +122,7 @@ fn projector_paths() {
                 continue;
             }
             let t0 = Instant::now();
-            let (hd, _) = high_band(&mesh, verts, &v, params.high_band, true).unwrap();
+            let (hd, _) = high_band(&mesh, verts, &v, high, true).unwrap();
             td.push(t0.elapsed().as_secs_f64());
             let scale = v.iter().flatten().fold(0f64, |a, &x| a.max(x.abs()));
             let dev = hd

@@ -1039,6 +1039,22 @@ void test_bad_inputs() {
               d.high_band == 0.7 && std::isnan(d.alpha) && d.memory_budget == (size_t{8} << 30));
         std::printf("  statuses, messages, version %s, defaults checked\n", sm_version());
     }
+    {
+        // The table of methods: every SM_METHOD_* value is listed, 3 (formerly decoupled) is not.
+        std::map<int, std::string> methods;
+        SmMethodInfo info;
+        for (size_t i = 0; i < sm_method_count(); ++i) {
+            CHECK_STATUS(sm_method_info(i, &info), SM_OK);
+            CHECK(info.name != nullptr && info.description != nullptr && std::strlen(info.description) > 0);
+            CHECK(methods.emplace(info.method, info.name).second);
+        }
+        CHECK(methods.size() == 4 && methods[SM_METHOD_SPECTRAL] == "spectral" &&
+              methods[SM_METHOD_CHO_MEAN] == "cho-mean" && methods[SM_METHOD_CHO_VAR] == "cho-var" &&
+              methods[SM_METHOD_SURFACE] == "surface" && methods.count(3) == 0);
+        CHECK_STATUS(sm_method_info(sm_method_count(), &info), SM_ERR_BAD_COUNT);
+        CHECK_STATUS(sm_method_info(0, nullptr), SM_ERR_NULL_POINTER);
+        std::printf("  %zu methods listed\n", sm_method_count());
+    }
 }
 
 }  // namespace

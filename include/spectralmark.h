@@ -150,7 +150,10 @@ typedef enum SmMomentBasis {
 } SmMomentBasis;
 
 /**
- * Values of `SmParams.method`.
+ * Values of `SmParams.method`: the C values of the library's table of methods (Rust
+ * `METHODS`, also listed by `sm_method_info`). Values never change meaning and are never
+ * reused: 3 is reserved, formerly the boundary-decoupled method (removed: the surface method
+ * dominates it), and is refused with SM_ERR_INVALID_PARAMETER.
  */
 typedef enum SmMethod {
     /**
@@ -166,12 +169,6 @@ typedef enum SmMethod {
      */
     SM_METHOD_CHO_VAR = 2,
     /**
-     * Beyond the paper: the same patches, each interior analysed relative to the harmonic
-     * extension of its boundary ring in the Dirichlet spectrum; only interior vertices move.
-     * A bit is the shape of the cloud (prolate 1, oblate 0). Uses the `decoupled_*` fields.
-     */
-    SM_METHOD_DECOUPLED = 3,
-    /**
      * Beyond the paper: the bit in the surface, not a patch spectrum. M regions of equal
      * area by direction in the aligned frame; bit j is the sign of the correlation of the
      * surface's heights over its heat-filtered copy with a smooth key-chosen pattern over
@@ -184,6 +181,38 @@ typedef enum SmMethod {
      */
     SM_METHOD_SURFACE = 4,
 } SmMethod;
+
+/**
+ * One row of the library's table of methods (`sm_method_info`).
+ */
+typedef struct SmMethodInfo {
+    /**
+     * The method's name on the command line and in the Python package, e.g. "cho-mean": a
+     * static NUL-terminated string, never to be freed.
+     */
+    const char *name;
+    /**
+     * Its `SmParams.method` value (an `SmMethod`).
+     */
+    int32_t method;
+    /**
+     * One line on what the method is and what it is for: static, NUL-terminated.
+     */
+    const char *description;
+    /**
+     * Nonzero when the automatic preset (`sm_params_auto`, `sm_detect_auto`'s ladder)
+     * applies to the method.
+     */
+    uint8_t auto_preset;
+    /**
+     * Nonzero when a bit can be spread over several carriers (`SmParams.repeats`).
+     */
+    uint8_t repeats;
+    /**
+     * Nonzero when check bits (`SmParams.check_bits`) can follow the payload.
+     */
+    uint8_t check_bits;
+} SmMethodInfo;
 
 /**
  * One progress report: `done` of `total` units of `stage`.
@@ -243,7 +272,8 @@ typedef struct SmParams {
      */
     double alpha;
     /**
-     * Most embed-analyse rounds of the closed embedding loop, 1..=100 (default 8).
+     * Most embed-analyse rounds of the closed embedding loop of SM_METHOD_SPECTRAL and
+     * SM_METHOD_SURFACE, 1..=100 (default 8; the Cho methods take at most 12 rounds).
      */
     size_t max_iterations;
     /**
@@ -261,8 +291,10 @@ typedef struct SmParams {
      */
     size_t segment_smoothing;
     /**
-     * The method, an `SmMethod` value (default SM_METHOD_SPECTRAL); any other value gives
-     * SM_ERR_INVALID_PARAMETER.
+     * The method, an `SmMethod` value (default SM_METHOD_SPECTRAL); any other value, 3 (the
+     * removed decoupled method's) among them, gives SM_ERR_INVALID_PARAMETER. The fields up
+     * to here except `bits` and `max_iterations` are SM_METHOD_SPECTRAL's; the others ignore
+     * them.
      */
     int32_t method;
     /**
@@ -273,26 +305,6 @@ typedef struct SmParams {
      * Cho's number of histogram bins, at least `bits` (default 64).
      */
     size_t cho_bins;
-    /**
-     * K of SM_METHOD_DECOUPLED: both bits get λ1/λ3 = K, and the soft value
-     * ρ = (λ1 - λ3)/(λ2 - λ3) is K for a bit of 1 (prolate cloud) and 1 for a bit of 0
-     * (oblate); finite, > 1 (default 10).
-     */
-    double decoupled_strength;
-    /**
-     * T of SM_METHOD_DECOUPLED, the detection threshold on ρ; 1 < T < K (default 2.25).
-     */
-    double decoupled_threshold;
-    /**
-     * Fraction of the Dirichlet spectrum, from the top, that carries the bit in
-     * SM_METHOD_DECOUPLED; strictly between 0 and 1 (default 0.9).
-     */
-    double decoupled_high_band;
-    /**
-     * Size of SM_METHOD_DECOUPLED's target clouds relative to the size that moves the
-     * vertices least, in [0.5, 2] (default 1.02).
-     */
-    double decoupled_gain;
     /**
      * Wavelength of SM_METHOD_SURFACE's patterns over the object's size S = 4.74 x its
      * radius of gyration (S is the square root of the area on the bunny),
@@ -327,10 +339,10 @@ typedef struct SmParams {
      */
     size_t check_bits;
     /**
-     * Patches per payload bit, 1..=4096 (default 1, the paper; `sm_params_auto` sets more
-     * for large meshes): the key spreads each bit over this many patches and detection
-     * combines their soft ratios (geometric mean), read with the mesh's own threshold (see
-     * `sm_detect`). Needs bits * repeats usable patches.
+     * Patches per payload bit of SM_METHOD_SPECTRAL, 1..=4096 (default 1, the paper;
+     * `sm_params_auto` sets more for large meshes): the key spreads each bit over this many
+     * patches and detection combines their soft ratios (geometric mean), read with the mesh's
+     * own threshold (see `sm_detect`). Needs bits * repeats usable patches.
      */
     size_t repeats;
     /**
@@ -460,6 +472,19 @@ typedef struct SmMoments {
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
+
+/**
+ * The number of methods of this library, the rows of `sm_method_info`. Thread safe.
+ */
+size_t sm_method_count(void);
+
+/**
+ * Fills `*out` with method `index` (0 <= index < `sm_method_count()`) of the library's table,
+ * in the order the command line lists them. Returns SM_OK, SM_ERR_NULL_POINTER if `out` is
+ * NULL, or SM_ERR_BAD_COUNT if `index` is out of range (then `*out` is not written). Thread
+ * safe.
+ */
+enum SmStatus sm_method_info(size_t index, struct SmMethodInfo *out);
 
 /**
  * Fills `*out` with the paper's preset (N = 70, κ = 2, M = 64, K = 15, T = 2.25, top 70 %,

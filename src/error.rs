@@ -45,8 +45,8 @@ pub enum Error {
     Unstable { wrong: usize, bits: usize },
     #[error(
         "the mesh is too large ({vertices} vertices, {triangles} triangles); at most {} vertices and {} triangles are accepted",
-        crate::mesh::MAX_VERTICES,
-        crate::mesh::MAX_TRIANGLES
+        crate::limits::MAX_VERTICES,
+        crate::limits::MAX_TRIANGLES
     )]
     MeshTooLarge { vertices: usize, triangles: usize },
     #[error(

@@ -13,7 +13,10 @@
 //! - there is no global mutable state: every function may be called from any number of
 //!   threads at once, provided the output buffers of concurrent calls do not overlap.
 
-use crate::{Control, Error, Mesh, Method, MomentBasis, Params, Progress, Stage, Verdict};
+use crate::{
+    AutoPreset, ChoParams, Control, Error, METHODS, Mesh, Method, MethodParams, MomentBasis,
+    Params, Progress, SpectralParams, Stage, SurfaceParams, Verdict,
+};
 use std::ffi::{c_char, c_int, c_void};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
@@ -121,7 +124,8 @@ pub struct SmParams {
     /// α, the trimming fraction of the alignment in [0, 0.5); NaN or negative lets the key
     /// choose it in [0.05, 0.15) (the default).
     pub alpha: f64,
-    /// Most embed-analyse rounds of the closed embedding loop, 1..=100 (default 8).
+    /// Most embed-analyse rounds of the closed embedding loop of SM_METHOD_SPECTRAL and
+    /// SM_METHOD_SURFACE, 1..=100 (default 8; the Cho methods take at most 12 rounds).
     pub max_iterations: usize,
     /// Patches with fewer vertices are never modified nor read; >= 8 (default 16).
     pub min_patch_vertices: usize,
@@ -131,25 +135,15 @@ pub struct SmParams {
     /// Umbrella smoothing steps on a copy of the mesh before the patch sweep, 0..=1000
     /// (default 10; 0 is the paper's raw areas).
     pub segment_smoothing: usize,
-    /// The method, an `SmMethod` value (default SM_METHOD_SPECTRAL); any other value gives
-    /// SM_ERR_INVALID_PARAMETER.
+    /// The method, an `SmMethod` value (default SM_METHOD_SPECTRAL); any other value, 3 (the
+    /// removed decoupled method's) among them, gives SM_ERR_INVALID_PARAMETER. The fields up
+    /// to here except `bits` and `max_iterations` are SM_METHOD_SPECTRAL's; the others ignore
+    /// them.
     pub method: i32,
     /// Cho's strength α for the SM_METHOD_CHO_* methods (default 0.05).
     pub cho_strength: f64,
     /// Cho's number of histogram bins, at least `bits` (default 64).
     pub cho_bins: usize,
-    /// K of SM_METHOD_DECOUPLED: both bits get λ1/λ3 = K, and the soft value
-    /// ρ = (λ1 - λ3)/(λ2 - λ3) is K for a bit of 1 (prolate cloud) and 1 for a bit of 0
-    /// (oblate); finite, > 1 (default 10).
-    pub decoupled_strength: f64,
-    /// T of SM_METHOD_DECOUPLED, the detection threshold on ρ; 1 < T < K (default 2.25).
-    pub decoupled_threshold: f64,
-    /// Fraction of the Dirichlet spectrum, from the top, that carries the bit in
-    /// SM_METHOD_DECOUPLED; strictly between 0 and 1 (default 0.9).
-    pub decoupled_high_band: f64,
-    /// Size of SM_METHOD_DECOUPLED's target clouds relative to the size that moves the
-    /// vertices least, in [0.5, 2] (default 1.02).
-    pub decoupled_gain: f64,
     /// Wavelength of SM_METHOD_SURFACE's patterns over the object's size S = 4.74 x its
     /// radius of gyration (S is the square root of the area on the bunny),
     /// in [0.001, 1] (default 0.015).
@@ -173,10 +167,10 @@ pub struct SmParams {
     /// `sm_detect_verdict` can tell this key's watermark from anything else with false-alarm
     /// probability 2^-c. The payload given to `sm_embed` then has bits - c bits.
     pub check_bits: usize,
-    /// Patches per payload bit, 1..=4096 (default 1, the paper; `sm_params_auto` sets more
-    /// for large meshes): the key spreads each bit over this many patches and detection
-    /// combines their soft ratios (geometric mean), read with the mesh's own threshold (see
-    /// `sm_detect`). Needs bits * repeats usable patches.
+    /// Patches per payload bit of SM_METHOD_SPECTRAL, 1..=4096 (default 1, the paper;
+    /// `sm_params_auto` sets more for large meshes): the key spreads each bit over this many
+    /// patches and detection combines their soft ratios (geometric mean), read with the mesh's
+    /// own threshold (see `sm_detect`). Needs bits * repeats usable patches.
     pub repeats: usize,
     /// Optional (may be NULL): called with progress reports during long calls. Return
     /// nonzero to continue, 0 to cancel: the call then returns SM_ERR_CANCELLED and writes
@@ -254,7 +248,10 @@ unsafe fn read_progress(params: *const SmParams) -> Option<CProgress> {
     p.progress.map(|f| CProgress(f, p.progress_user_data))
 }
 
-/// Values of `SmParams.method`.
+/// Values of `SmParams.method`: the C values of the library's table of methods (Rust
+/// `METHODS`, also listed by `sm_method_info`). Values never change meaning and are never
+/// reused: 3 is reserved, formerly the boundary-decoupled method (removed: the surface method
+/// dominates it), and is refused with SM_ERR_INVALID_PARAMETER.
 #[allow(non_camel_case_types)]
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -265,10 +262,6 @@ pub enum SmMethod {
     SM_METHOD_CHO_MEAN = 1,
     /// Cho, Prost, Jung 2007, method II (variance of normalised vertex norms per bin).
     SM_METHOD_CHO_VAR = 2,
-    /// Beyond the paper: the same patches, each interior analysed relative to the harmonic
-    /// extension of its boundary ring in the Dirichlet spectrum; only interior vertices move.
-    /// A bit is the shape of the cloud (prolate 1, oblate 0). Uses the `decoupled_*` fields.
-    SM_METHOD_DECOUPLED = 3,
     /// Beyond the paper: the bit in the surface, not a patch spectrum. M regions of equal
     /// area by direction in the aligned frame; bit j is the sign of the correlation of the
     /// surface's heights over its heat-filtered copy with a smooth key-chosen pattern over
@@ -281,96 +274,172 @@ pub enum SmMethod {
     SM_METHOD_SURFACE = 4,
 }
 
+/// The flat `SmParams` and the Rust `Params` (common fields plus the method's own), converted
+/// here and nowhere else: `SmParams::from` writes every method's fields (the other methods'
+/// at their defaults), `write` only the chosen method's, `to_params` reads the chosen
+/// method's.
 impl From<&Params> for SmParams {
     fn from(p: &Params) -> SmParams {
-        SmParams {
-            patches: p.patches,
-            layers: p.layers,
-            bits: p.bits,
-            strength: p.strength,
-            threshold: p.threshold,
-            high_band: p.high_band,
-            alpha: p.alpha.unwrap_or(f64::NAN),
-            max_iterations: p.max_iterations,
-            min_patch_vertices: p.min_patch_vertices,
-            min_piece_fraction: p.min_piece_fraction,
-            segment_smoothing: p.segment_smoothing,
-            method: match p.method {
-                Method::Spectral => SmMethod::SM_METHOD_SPECTRAL,
-                Method::ChoMean => SmMethod::SM_METHOD_CHO_MEAN,
-                Method::ChoVar => SmMethod::SM_METHOD_CHO_VAR,
-                Method::Decoupled => SmMethod::SM_METHOD_DECOUPLED,
-                Method::Surface => SmMethod::SM_METHOD_SURFACE,
-            } as i32,
-            cho_strength: p.cho_strength,
-            cho_bins: p.cho_bins,
-            decoupled_strength: p.decoupled_strength,
-            decoupled_threshold: p.decoupled_threshold,
-            decoupled_high_band: p.decoupled_high_band,
-            decoupled_gain: p.decoupled_gain,
-            surface_wavelength: p.surface_wavelength,
-            surface_filter: p.surface_filter,
-            surface_margin: p.surface_margin,
-            memory_budget: p.memory_budget,
-            check_bits: p.check_bits,
-            repeats: p.repeats,
+        let mut out = SmParams {
+            patches: 0,
+            layers: 0,
+            bits: 0,
+            strength: 0.0,
+            threshold: 0.0,
+            high_band: 0.0,
+            alpha: f64::NAN,
+            max_iterations: 0,
+            min_patch_vertices: 0,
+            min_piece_fraction: 0.0,
+            segment_smoothing: 0,
+            method: 0,
+            cho_strength: 0.0,
+            cho_bins: 0,
+            surface_wavelength: 0.0,
+            surface_filter: 0.0,
+            surface_margin: 0.0,
+            memory_budget: 0,
+            check_bits: 0,
+            repeats: 0,
             progress: None,
             progress_user_data: std::ptr::null_mut(),
+        };
+        // Every method's defaults first, so that a caller who switches `method` finds that
+        // method's defaults in its fields.
+        for m in METHODS {
+            out.write(&Params {
+                method: m.method.default_params(),
+                ..*p
+            });
         }
+        out.write(p);
+        out
     }
 }
 
 impl SmParams {
+    /// Writes the common fields and the fields of `p.method`; the other methods' fields are
+    /// left as they are.
+    fn write(&mut self, p: &Params) {
+        self.bits = p.bits;
+        self.check_bits = p.check_bits;
+        self.memory_budget = p.memory_budget;
+        self.method = p.method.info().c_value;
+        match &p.method {
+            MethodParams::Spectral(s) => {
+                self.patches = s.patches;
+                self.layers = s.layers;
+                self.strength = s.strength;
+                self.threshold = s.threshold;
+                self.high_band = s.high_band;
+                self.alpha = s.alpha.unwrap_or(f64::NAN);
+                self.max_iterations = s.max_iterations;
+                self.min_patch_vertices = s.min_patch_vertices;
+                self.min_piece_fraction = s.min_piece_fraction;
+                self.segment_smoothing = s.segment_smoothing;
+                self.repeats = s.repeats;
+            }
+            MethodParams::Cho(c) => {
+                self.cho_strength = c.strength;
+                self.cho_bins = c.bins;
+            }
+            MethodParams::Surface(s) => {
+                self.surface_wavelength = s.wavelength;
+                self.surface_filter = s.filter;
+                self.surface_margin = s.margin;
+                self.max_iterations = s.max_iterations;
+            }
+        }
+    }
+
     fn to_params(&self) -> Result<Params, SmStatus> {
         // An int, not the enum, crosses the ABI: an out-of-range value must be an error,
         // not undefined behaviour.
-        let method = [
-            Method::Spectral,
-            Method::ChoMean,
-            Method::ChoVar,
-            Method::Decoupled,
-            Method::Surface,
-        ]
-        .into_iter()
-        .find(|&m| {
-            SmParams::from(&Params {
-                method: m,
-                ..Params::default()
-            })
-            .method
-                == self.method
-        })
-        .ok_or(SM_ERR_INVALID_PARAMETER)?;
-        // `..Params::default()` keeps this compiling, with defaults, when Params grows.
-        #[allow(clippy::needless_update)]
+        let method = Method::from_c_value(self.method).ok_or(SM_ERR_INVALID_PARAMETER)?;
+        let method = match method.default_params() {
+            MethodParams::Spectral(_) => MethodParams::Spectral(SpectralParams {
+                patches: self.patches,
+                layers: self.layers,
+                strength: self.strength,
+                threshold: self.threshold,
+                high_band: self.high_band,
+                alpha: (self.alpha >= 0.0).then_some(self.alpha),
+                max_iterations: self.max_iterations,
+                min_patch_vertices: self.min_patch_vertices,
+                min_piece_fraction: self.min_piece_fraction,
+                segment_smoothing: self.segment_smoothing,
+                repeats: self.repeats,
+            }),
+            MethodParams::Cho(c) => MethodParams::Cho(ChoParams {
+                variant: c.variant,
+                strength: self.cho_strength,
+                bins: self.cho_bins,
+            }),
+            MethodParams::Surface(_) => MethodParams::Surface(SurfaceParams {
+                wavelength: self.surface_wavelength,
+                filter: self.surface_filter,
+                margin: self.surface_margin,
+                max_iterations: self.max_iterations,
+            }),
+        };
         Ok(Params {
-            patches: self.patches,
-            layers: self.layers,
             bits: self.bits,
-            strength: self.strength,
-            threshold: self.threshold,
-            high_band: self.high_band,
-            alpha: (self.alpha >= 0.0).then_some(self.alpha),
-            max_iterations: self.max_iterations,
-            min_patch_vertices: self.min_patch_vertices,
-            min_piece_fraction: self.min_piece_fraction,
-            segment_smoothing: self.segment_smoothing,
-            method,
-            cho_strength: self.cho_strength,
-            cho_bins: self.cho_bins,
-            decoupled_strength: self.decoupled_strength,
-            decoupled_threshold: self.decoupled_threshold,
-            decoupled_high_band: self.decoupled_high_band,
-            decoupled_gain: self.decoupled_gain,
-            surface_wavelength: self.surface_wavelength,
-            surface_filter: self.surface_filter,
-            surface_margin: self.surface_margin,
-            memory_budget: self.memory_budget,
             check_bits: self.check_bits,
-            repeats: self.repeats,
-            ..Params::default()
+            memory_budget: self.memory_budget,
+            method,
         })
     }
+}
+
+/// One row of the library's table of methods (`sm_method_info`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct SmMethodInfo {
+    /// The method's name on the command line and in the Python package, e.g. "cho-mean": a
+    /// static NUL-terminated string, never to be freed.
+    pub name: *const c_char,
+    /// Its `SmParams.method` value (an `SmMethod`).
+    pub method: i32,
+    /// One line on what the method is and what it is for: static, NUL-terminated.
+    pub description: *const c_char,
+    /// Nonzero when the automatic preset (`sm_params_auto`, `sm_detect_auto`'s ladder)
+    /// applies to the method.
+    pub auto_preset: u8,
+    /// Nonzero when a bit can be spread over several carriers (`SmParams.repeats`).
+    pub repeats: u8,
+    /// Nonzero when check bits (`SmParams.check_bits`) can follow the payload.
+    pub check_bits: u8,
+}
+
+/// The number of methods of this library, the rows of `sm_method_info`. Thread safe.
+#[unsafe(no_mangle)]
+pub extern "C" fn sm_method_count() -> usize {
+    METHODS.len()
+}
+
+/// Fills `*out` with method `index` (0 <= index < `sm_method_count()`) of the library's table,
+/// in the order the command line lists them. Returns SM_OK, SM_ERR_NULL_POINTER if `out` is
+/// NULL, or SM_ERR_BAD_COUNT if `index` is out of range (then `*out` is not written). Thread
+/// safe.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_method_info(index: usize, out: *mut SmMethodInfo) -> SmStatus {
+    guard(|| {
+        if out.is_null() {
+            return Err(SM_ERR_NULL_POINTER);
+        }
+        let m = METHODS.get(index).ok_or(SM_ERR_BAD_COUNT)?;
+        let info = SmMethodInfo {
+            name: m.c_name.as_ptr(),
+            method: m.c_value,
+            description: m.c_description.as_ptr(),
+            auto_preset: (m.auto_preset == AutoPreset::Ladder) as u8,
+            repeats: m.repeats as u8,
+            check_bits: m.check_bits as u8,
+        };
+        // SAFETY: non-NULL and, per the contract, pointing to a writable SmMethodInfo.
+        unsafe { out.write_unaligned(info) };
+        Ok(())
+    })
 }
 
 /// What `sm_embed` did.
@@ -866,7 +935,7 @@ unsafe fn detect_impl<T: Coord>(
         if bit_count < params.bits {
             return Err(SM_ERR_BUFFER_TOO_SMALL);
         }
-        if auto.is_some() && params.cho().is_some() {
+        if auto.is_some() && params.method.info().auto_preset == AutoPreset::Unsupported {
             return Err(SM_ERR_INVALID_PARAMETER);
         }
         let cb = unsafe { read_progress(params_ptr) };
@@ -911,7 +980,15 @@ unsafe fn detect_impl<T: Coord>(
         }
         if let (Some(out), Some(used)) = (auto, used) {
             if !out.is_null() {
-                let mut u = SmParams::from(&used);
+                // The caller's struct with the level's fields: the other methods' fields
+                // come back as they were given.
+                let mut u = if params_ptr.is_null() {
+                    SmParams::from(&Params::default())
+                } else {
+                    // SAFETY: as in `read_params`.
+                    unsafe { params_ptr.read_unaligned() }
+                };
+                u.write(&used);
                 if let Some(c) = &cb {
                     (u.progress, u.progress_user_data) = (Some(c.0), c.1);
                 }
@@ -1345,52 +1422,111 @@ mod tests {
     fn params_round_trip_and_an_unknown_method_is_refused() {
         let mut p = SmParams::from(&Params::default());
         assert_eq!(p.to_params(), Ok(Params::default()));
-        for m in [Method::ChoMean, Method::ChoVar, Method::Decoupled] {
+        let changed = [
+            MethodParams::Spectral(SpectralParams {
+                strength: 7.5,
+                threshold: 2.5,
+                high_band: 0.8,
+                alpha: Some(0.12),
+                repeats: 3,
+                ..SpectralParams::default()
+            }),
+            MethodParams::Cho(ChoParams {
+                strength: 0.1,
+                bins: 80,
+                ..ChoParams::var()
+            }),
+            MethodParams::Surface(SurfaceParams {
+                wavelength: 0.02,
+                max_iterations: 5,
+                ..SurfaceParams::default()
+            }),
+        ];
+        for method in METHODS
+            .iter()
+            .map(|m| m.method.default_params())
+            .chain(changed)
+        {
             let q = Params {
-                method: m,
-                decoupled_strength: 7.5,
-                decoupled_threshold: 2.5,
-                decoupled_high_band: 0.8,
-                decoupled_gain: 1.1,
-                ..Params::default()
+                bits: 24,
+                check_bits: 8,
+                memory_budget: 1 << 30,
+                method,
             };
-            assert_eq!(SmParams::from(&q).to_params(), Ok(q));
+            let c = SmParams::from(&q);
+            assert_eq!(c.method, q.method.info().c_value);
+            assert_eq!(c.to_params(), Ok(q));
         }
-        assert_eq!(
-            SmParams::from(&Params {
-                method: Method::Decoupled,
-                ..Params::default()
-            })
-            .method,
-            3,
-            "SmMethod values are appended, never renumbered"
-        );
-        // An unknown method: a status, and the outputs untouched.
-        p.method = 7;
+        // The header's names are the table's values, appended and never renumbered.
+        for (name, method) in [
+            (SmMethod::SM_METHOD_SPECTRAL, Method::Spectral),
+            (SmMethod::SM_METHOD_CHO_MEAN, Method::ChoMean),
+            (SmMethod::SM_METHOD_CHO_VAR, Method::ChoVar),
+            (SmMethod::SM_METHOD_SURFACE, Method::Surface),
+        ] {
+            assert_eq!(name as i32, method.info().c_value);
+        }
+        assert_eq!(SmParams::from(&Params::surface()).method, 4);
+        // An unknown method, or 3 (the decoupled method's, removed): a status, and the
+        // outputs untouched.
         let pos = [
             0.0f64, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0,
         ];
         let idx = [0u32, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3];
-        let mut bits = [9u8; 64];
-        let mut ratios = [-1.0f64; 64];
-        let s = unsafe {
-            sm_detect(
-                pos.as_ptr(),
-                4,
-                24,
-                idx.as_ptr(),
-                4,
-                b"k".as_ptr(),
-                1,
-                &p,
-                64,
-                bits.as_mut_ptr(),
-                ratios.as_mut_ptr(),
-                std::ptr::null_mut(),
-            )
+        for method in [7, 3] {
+            p.method = method;
+            let mut bits = [9u8; 64];
+            let mut ratios = [-1.0f64; 64];
+            let s = unsafe {
+                sm_detect(
+                    pos.as_ptr(),
+                    4,
+                    24,
+                    idx.as_ptr(),
+                    4,
+                    b"k".as_ptr(),
+                    1,
+                    &p,
+                    64,
+                    bits.as_mut_ptr(),
+                    ratios.as_mut_ptr(),
+                    std::ptr::null_mut(),
+                )
+            };
+            assert_eq!(s, SM_ERR_INVALID_PARAMETER);
+            assert!(bits.iter().all(|&b| b == 9) && ratios.iter().all(|&r| r == -1.0));
+        }
+    }
+
+    #[test]
+    fn the_table_of_methods_is_listed_in_order() {
+        assert_eq!(sm_method_count(), METHODS.len());
+        for (i, m) in METHODS.iter().enumerate() {
+            let mut out = std::mem::MaybeUninit::<SmMethodInfo>::uninit();
+            assert_eq!(unsafe { sm_method_info(i, out.as_mut_ptr()) }, SM_OK);
+            let out = unsafe { out.assume_init() };
+            let name = unsafe { std::ffi::CStr::from_ptr(out.name) };
+            assert_eq!(name.to_str().unwrap(), m.name());
+            assert_eq!(out.method, m.c_value);
+            assert_eq!(out.auto_preset != 0, m.auto_preset == AutoPreset::Ladder);
+        }
+        let mut untouched = SmMethodInfo {
+            name: std::ptr::null(),
+            method: -5,
+            description: std::ptr::null(),
+            auto_preset: 9,
+            repeats: 9,
+            check_bits: 9,
         };
-        assert_eq!(s, SM_ERR_INVALID_PARAMETER);
-        assert!(bits.iter().all(|&b| b == 9) && ratios.iter().all(|&r| r == -1.0));
+        assert_eq!(
+            unsafe { sm_method_info(METHODS.len(), &mut untouched) },
+            SM_ERR_BAD_COUNT
+        );
+        assert_eq!(untouched.method, -5);
+        assert_eq!(
+            unsafe { sm_method_info(0, std::ptr::null_mut()) },
+            SM_ERR_NULL_POINTER
+        );
     }
 
     #[test]

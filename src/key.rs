@@ -68,6 +68,16 @@ impl KeySchedule {
         out
     }
 
+    /// The carried bits of `bits`: XOR with the keystream of `scramble`. Its own inverse, so
+    /// detection unscrambles what it reads with the same call.
+    pub fn carried_bits(&self, bits: &[bool]) -> Vec<bool> {
+        self.scramble(bits.len())
+            .iter()
+            .zip(bits)
+            .map(|(s, b)| s ^ b)
+            .collect()
+    }
+
     /// The plane waves of bit `bit`'s pattern in the surface method: `count` unit directions,
     /// uniform on the sphere, and phases uniform in [0, 2π).
     pub fn surface_waves(&self, bit: usize, count: usize) -> Vec<([f64; 3], f64)> {

@@ -18,8 +18,6 @@
 //! ```
 
 pub mod align;
-pub mod cho;
-mod decoupled;
 mod error;
 #[cfg(feature = "eval")]
 pub mod eval;
@@ -27,12 +25,14 @@ pub mod ffi;
 #[cfg(feature = "formats")]
 pub mod formats;
 mod key;
+mod limits;
 mod mesh;
+pub mod methods;
 mod params;
 pub mod progress;
+mod report;
 pub mod segment;
 mod spectral;
-mod surface;
 pub mod verdict;
 pub mod watermark;
 mod zolotarev;
@@ -40,13 +40,19 @@ mod zolotarev;
 pub use align::{Frame, MomentBasis, VolumeMoments, frame, volume_moments};
 pub use error::{Error, Result};
 pub use mesh::{MAX_TRIANGLES, MAX_VERTICES, Mesh, Topology};
-pub use params::{DEFAULT_MEMORY_BUDGET, Method, Params};
+pub use methods::cho::{ChoParams, ChoVariant};
+pub use methods::patches::Analysis;
+pub use methods::spectral::SpectralParams;
+pub use methods::surface::SurfaceParams;
+pub use methods::{AutoPreset, METHODS, Method, MethodInfo, MethodParams};
+pub use params::{DEFAULT_MEMORY_BUDGET, Params};
 pub use progress::{Control, Progress, Stage};
+pub use report::{Detection, EmbedReport, Embedding};
 pub use segment::{Patch, Segmentation};
 pub use verdict::Verdict;
 pub use watermark::{
-    Analysis, Detection, EmbedReport, Embedding, SPLIT_MIN_BITS, analyse, bit_threshold, detect,
-    detect_auto, detect_auto_with, detect_many, detect_with, embed, embed_with,
+    SPLIT_MIN_BITS, analyse, bit_threshold, detect, detect_auto, detect_auto_with, detect_many,
+    detect_with, embed, embed_with,
 };
 
 /// Not part of the API: hooks for the benchmarks (benches/eigensolver.rs).

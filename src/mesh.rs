@@ -2,11 +2,7 @@
 
 use crate::error::{Error, Result};
 
-/// Most vertices a mesh may have (2^26 = 67,108,864): larger inputs are refused with
-/// `Error::MeshTooLarge` before anything is allocated for them.
-pub const MAX_VERTICES: usize = 1 << 26;
-/// Most triangles a mesh may have (2^27 = 134,217,728), refused likewise.
-pub const MAX_TRIANGLES: usize = 1 << 27;
+pub use crate::limits::{MAX_TRIANGLES, MAX_VERTICES};
 
 /// Upper bound of the bytes a mesh costs the library per vertex and per triangle, outside the
 /// patch spectra: the copies of the input, the welded adjacency, the hash maps of `Mesh::new`,

@@ -191,36 +191,15 @@ pub(crate) fn dense_eigen(m: &Mat<f64>) -> Result<(faer::diag::Diag<f64>, Mat<f6
 /// Eq. 11 by the dense eigendecomposition.
 pub(crate) fn dense_band(mesh: &Mesh, vertices: &[u32], high_band: f64) -> Result<Band> {
     let n = vertices.len();
-    // The paper's cut, as it is: `gap_cut` would move it off equal eigenvalues, but the paper
-    // preset stays the paper's (on spot's 42-vertex patches it changed which keys embed).
+    // The paper's cut, as it is, even inside a cluster of equal eigenvalues: moving it to the
+    // nearest gap (as the removed decoupled method did, until commit 75ca9d1) changed which
+    // keys embed on spot's 42-vertex patches.
     let (_, u) = dense_eigen(&laplacian(mesh, vertices))?;
     let nl = low_count(n, high_band);
     // Eigenvalues come in ascending order: the first columns are the low frequencies.
     Ok(Band::Dense {
         q: u.subcols(0, nl).to_owned(),
     })
-}
-
-/// The number of low-band modes: the paper's count `nl`, or the nearest count within 1 % of
-/// the spectrum (nl, nl + 1, nl - 1, ...) where the ascending eigenvalues `s` have a gap of at
-/// least 1e-8 of the top one. A cut inside a cluster of equal eigenvalues (symmetric regions
-/// of a mesh have them) splits their eigenspace by the solver's arbitrary choice of basis,
-/// which follows the vertex order: the band, and the bits, would change when the mesh is
-/// re-ordered (measured on rocker-arm with the decoupled method: bit error rate 0.005 after re-ordering;
-/// the paper preset keeps the paper's cut). The gaps are
-/// the connectivity's, so embedding and detection move the cut alike.
-pub(crate) fn gap_cut(s: impl Fn(usize) -> f64, n: usize, nl: usize, top: f64) -> usize {
-    let open = |c: usize| c >= 1 && c + 3 <= n && s(c) - s(c - 1) > 1e-8 * top;
-    let window = (n / 100).max(2);
-    for d in 0..=window {
-        if open(nl + d) {
-            return nl + d;
-        }
-        if d > 0 && d < nl && open(nl - d) {
-            return nl - d;
-        }
-    }
-    nl
 }
 
 /// Sparse symmetric matrix from per-column sorted row lists with values.

@@ -18,8 +18,10 @@
 //!   grouping instead: do each bit's patches agree more than a random grouping makes them
 //!   (one-way analysis of variance of their ln ratios, Fisher's F)? Another key groups the
 //!   same patches at random, so this test does tell keys apart.
-
-use crate::params::Params;
+//!
+//! Nothing here knows the methods: each method gives its `Score` (the count by its own rule of
+//! where a soft value sits, `WatermarkMethod::embedded_like`, and which `Model` judges it), and
+//! `judge` answers from that and the check value.
 
 /// Most check bits: a CRC-32 truncated to c bits.
 pub const MAX_CHECK_BITS: usize = 32;
@@ -89,37 +91,52 @@ pub fn check_value(payload: &[bool], c: usize) -> Vec<bool> {
         .collect()
 }
 
-/// Where a ratio sits: `Some(false)` where embedding puts a 0 (within √T of 1), `Some(true)`
-/// where it puts a 1 (within √(K/T) of K: geometric halves of the gaps to T, so a mark keeps
-/// counting after mild attacks that leave every bit on its side of T), `None` elsewhere.
-/// Cho: the statistic at least α/2 from neutral, on either side.
-pub fn embedded_like(ratio: f64, p: &Params) -> Option<bool> {
-    if p.method == crate::Method::Surface {
-        // Half the margin, on either side (ratio e^±1 at the margin).
-        return (ratio.ln().abs() >= 0.5).then_some(ratio > 1.0);
-    }
-    if p.cho().is_some() {
-        let clear = ratio.max(1.0 / ratio) >= 1.0 + p.cho_strength / 2.0;
-        return clear.then_some(ratio > 1.0);
-    }
-    if ratio < p.threshold.sqrt() {
-        Some(false)
-    } else if (ratio / p.strength).ln().abs() < (p.strength / p.threshold).sqrt().ln() {
-        Some(true)
-    } else {
-        None
+/// A method's answer to the first question: how many of the M carriers have a soft value where
+/// embedding puts a 0 (the method's own rule, `WatermarkMethod::embedded_like`), and which
+/// model says how likely that count is on a mesh without this mark.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Score {
+    /// k0, the carriers whose soft value sits where embedding puts a 0 (`score_count`).
+    pub count: usize,
+    /// M, the carriers read.
+    pub carriers: usize,
+    pub model: Model,
+}
+
+/// How a method's count is judged.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Model {
+    /// No calibrated model of unmarked meshes (Cho's statistics, the surface method's
+    /// correlations): only the check value can answer, and raw mode is never `Found`.
+    None,
+    /// The beta-binomial fit of unmarked meshes (`UNMARKED_RATE`, `UNMARKED_OVERDISPERSION`):
+    /// the paper's patch spectra, one patch per bit.
+    Unmarked,
+    /// The agreement test's probability that another grouping of the patches agrees as much
+    /// (`repeats` > 1: one-way analysis of variance, `f_tail`), in place of the count's tail.
+    Agreement(f64),
+}
+
+impl Score {
+    /// The score of the soft values `ratios` of the M carriers under a method's rule `like`
+    /// (`embedded_like`) and `model`.
+    pub fn of(ratios: &[f64], like: impl Fn(f64) -> Option<bool>, model: Model) -> Score {
+        Score {
+            count: score_count(ratios, like),
+            carriers: ratios.len(),
+            model,
+        }
     }
 }
 
-/// (k0, k1): carriers whose ratio sits where embedding puts a 0, and a 1.
-pub fn counts(ratios: &[f64], p: &Params) -> (usize, usize) {
-    ratios
-        .iter()
-        .fold((0, 0), |(k0, k1), &r| match embedded_like(r, p) {
-            Some(false) => (k0 + 1, k1),
-            Some(true) => (k0, k1 + 1),
-            None => (k0, k1),
-        })
+/// (k0, k1): carriers whose ratio sits where embedding puts a 0, and a 1, by the method's
+/// rule `like` (`Some(false)`: where it puts a 0, `Some(true)`: a 1, `None`: elsewhere).
+pub fn counts(ratios: &[f64], like: impl Fn(f64) -> Option<bool>) -> (usize, usize) {
+    ratios.iter().fold((0, 0), |(k0, k1), &r| match like(r) {
+        Some(false) => (k0 + 1, k1),
+        Some(true) => (k0, k1 + 1),
+        None => (k0, k1),
+    })
 }
 
 /// The count the score model is about: k0, the carriers near 1. A cloud of high-frequency
@@ -127,8 +144,8 @@ pub fn counts(ratios: &[f64], p: &Params) -> (usize, usize) {
 /// of 64 carriers on the shared and generated meshes, where 20 to 56 sit near K by nature:
 /// the high band of a surface is flat, so λ3 is small), while the scrambling makes about half
 /// of a mark's bits zeros whatever the payload (Binomial(M, 1/2)).
-pub fn score_count(ratios: &[f64], p: &Params) -> usize {
-    score_of_counts(counts(ratios, p))
+pub fn score_count(ratios: &[f64], like: impl Fn(f64) -> Option<bool>) -> usize {
+    score_of_counts(counts(ratios, like))
 }
 
 /// `score_count` from (k0, k1).
@@ -262,46 +279,46 @@ pub fn f_tail(f: f64, d1: f64, d2: f64) -> f64 {
     incomplete_beta(d2 / (d2 + d1 * f), d2 / 2.0, d1 / 2.0).clamp(0.0, 1.0)
 }
 
-/// The verdict on one detection: `ratios` of the M carriers and the unscrambled `bits`.
+/// The verdict on one detection: the method's `score` of its M carriers and the unscrambled
+/// `bits`, whose last `check_bits` = c are the check value.
 ///
-/// - Spectral, raw mode (c = 0): `Found` when the score is significant; `p_false` = p_score,
-///   the false-alarm probability against unmarked meshes. A wrong key with the right key's α
-///   reads the same marked patches and is found too: raw mode cannot tell keys apart.
+/// - `Model::Unmarked`, raw mode (c = 0): `Found` when the score is significant; `p_false` =
+///   p_score, the false-alarm probability against unmarked meshes. A wrong key with the right
+///   key's α reads the same marked patches and is found too: raw mode cannot tell keys apart.
 /// - With a check value: `Found` when the check matches and the score is significant;
 ///   `p_false` = 2^-c: a mesh marked with another key passes the score and then the check
 ///   with probability 2^-c (an unmarked mesh with 2^-c · p_score, smaller).
-/// - Cho (bins and therefore the score do not depend on the key, and the score has no
-///   calibrated model): only the check value can answer, `Found` when it matches, p_false =
-///   2^-c; in raw mode a Cho detection is never `Found`.
+/// - `Model::None` (Cho: bins and therefore the score do not depend on the key, and the score
+///   has no calibrated model; the surface method likewise): only the check value can answer,
+///   `Found` when it matches, p_false = 2^-c; in raw mode such a detection is never `Found`.
 ///
-/// `p_agree` (with `repeats` > 1): the probability that a grouping of the patches which is
-/// not this key's makes each bit's patches agree as much (`watermark::agreement`), and
+/// `Model::Agreement` (with `repeats` > 1): the probability that a grouping of the patches
+/// which is not this key's makes each bit's patches agree as much (`patches::agreement`), and
 /// p_score is that instead of the count's tail. It asks for this key's structure, so raw
 /// mode then tells keys apart too, and it survives attacks that move the bits' ratios away
 /// from 1 and K (smoothing: every bit 0 at 3.7-4.3 at 2.2M vertices) and empty the count.
-pub fn judge(ratios: &[f64], bits: &[bool], p: &Params, p_agree: Option<f64>) -> Judgement {
-    let m = ratios.len();
-    let k = score_count(ratios, p);
-    let score = k as f64 / m.max(1) as f64;
-    // Neither Cho's statistics nor the surface method's correlations have the calibrated
-    // score model of the patch spectra: only the check value answers for them.
-    let cho = p.cho().is_some() || p.method == crate::Method::Surface;
-    let p_score = if cho {
-        1.0
-    } else {
-        p_agree.unwrap_or_else(|| beta_binomial_tail(k, m, UNMARKED_RATE, UNMARKED_OVERDISPERSION))
+pub fn judge(score: &Score, bits: &[bool], check_bits: usize) -> Judgement {
+    let (k, m) = (score.count, score.carriers);
+    let fraction = k as f64 / m.max(1) as f64;
+    let (modelled, p_score) = match score.model {
+        Model::None => (false, 1.0),
+        Model::Unmarked => (
+            true,
+            beta_binomial_tail(k, m, UNMARKED_RATE, UNMARKED_OVERDISPERSION),
+        ),
+        Model::Agreement(p) => (true, p),
     };
-    let c = p.check_bits;
+    let c = check_bits;
     let check = (c > 0 && bits.len() > c).then(|| {
         let (payload, carried) = bits.split_at(bits.len() - c);
         check_value(payload, c) == carried
     });
     let p_check = 0.5f64.powi(c as i32);
-    let (found, p_false) = match (cho, check) {
-        (false, None) => (p_score <= SCORE_GATE, p_score),
-        (false, Some(ok)) => (ok && p_score <= SCORE_GATE, p_check),
-        (true, Some(ok)) => (ok, p_check),
-        (true, None) => (false, 1.0),
+    let (found, p_false) = match (modelled, check) {
+        (true, None) => (p_score <= SCORE_GATE, p_score),
+        (true, Some(ok)) => (ok && p_score <= SCORE_GATE, p_check),
+        (false, Some(ok)) => (ok, p_check),
+        (false, None) => (false, 1.0),
     };
     Judgement {
         verdict: if found {
@@ -309,7 +326,7 @@ pub fn judge(ratios: &[f64], bits: &[bool], p: &Params, p_agree: Option<f64>) ->
         } else {
             Verdict::NotFound
         },
-        score,
+        score: fraction,
         p_score,
         check,
         p_false: if found { p_false } else { 1.0 },

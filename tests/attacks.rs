@@ -309,17 +309,23 @@ fn standard_levels() {
 #[test]
 #[ignore]
 fn robustness_on_bunny() {
-    use spectralmark::cho::{self, ChoParams};
     use spectralmark::{Mesh, Params};
     let (p, t) = load("bunny.obj");
     let mesh = Mesh::new(&p, &t).unwrap();
     let payload = common::Rng(2024).bits(64);
     let key = b"robustness key";
     let spectral = spectralmark::embed(&mesh, key, &payload, &Params::default()).unwrap();
-    let chos = [("ChoMean", ChoParams::mean()), ("ChoVar", ChoParams::var())];
+    let chos = [
+        ("ChoMean", Params::cho_mean()),
+        ("ChoVar", Params::cho_var()),
+    ];
     let cho_marked: Vec<Vec<[f64; 3]>> = chos
         .iter()
-        .map(|(_, c)| cho::embed(&mesh, key, &payload, c).unwrap().positions)
+        .map(|(_, c)| {
+            spectralmark::embed(&mesh, key, &payload, c)
+                .unwrap()
+                .positions
+        })
         .collect();
     let errors = |bits: &[bool]| bits.iter().zip(&payload).filter(|(a, b)| a != b).count();
     let mut list = vec![
@@ -364,7 +370,7 @@ fn robustness_on_bunny() {
         for ((_, c), marked) in chos.iter().zip(&cho_marked) {
             let (q, u) = a.apply(marked, &t, seed);
             let e = Mesh::new(&q, &u)
-                .and_then(|m| cho::detect(&m, key, c))
+                .and_then(|m| spectralmark::detect(&m, key, c))
                 .map(|d| errors(&d.bits).to_string())
                 .unwrap_or_else(|e| format!("error: {e}"));
             if matches!(a, Attack::Similarity | Attack::Reorder) {

@@ -15,13 +15,14 @@ fn small_meshes_get_the_paper_preset_and_large_ones_more_patches_per_bit() {
     assert_eq!(Params::auto(34_834, 64), Params::default());
     assert_eq!(Params::auto(48_485, 64), Params::default());
     // 4x and 30x the vertices: N = 280 (κ = 8) and N = 2240 (κ = 64), ~500 vertices a patch.
-    let p = Params::auto(140_000, 64);
+    let p = *Params::auto(140_000, 64).as_spectral().unwrap();
     assert_eq!((p.patches, p.layers, p.repeats), (280, 8, 4));
     assert!((140_000 / p.patches).abs_diff(500) < 100);
-    let p = Params::auto(1_100_000, 64);
+    let auto = Params::auto(1_100_000, 64);
+    let p = auto.as_spectral().unwrap();
     assert_eq!((p.patches, p.layers), (2240, 64));
     assert_eq!(p.repeats, (0.95 * (2240.0 - 64.0)) as usize / 64);
-    assert!(p.bits * p.repeats <= p.patches - p.layers);
+    assert!(auto.bits * p.repeats <= p.patches - p.layers);
 }
 
 #[test]
@@ -30,11 +31,12 @@ fn repeated_bits_round_trip_on_a_subdivided_bunny() {
     let (p, t) = Attack::Subdivide.apply(&p, &t, 0);
     let mesh = Mesh::new(&p, &t).unwrap();
     let params = Params::auto(mesh.vertex_count(), 64);
-    assert!(params.repeats >= 2, "{params:?}");
+    let repeats = params.as_spectral().unwrap().repeats;
+    assert!(repeats >= 2, "{params:?}");
     let mut rng = Rng(7);
     let payload = rng.bits(64);
     let out = embed(&mesh, b"auto preset", &payload, &params).unwrap();
-    assert_eq!(out.report.patches_used, 64 * params.repeats);
+    assert_eq!(out.report.patches_used, 64 * repeats);
     let marked = Mesh::new(&out.positions, &t).unwrap();
     let d = detect(&marked, b"auto preset", &params).unwrap();
     assert_eq!(errors(&d.bits, &payload), 0);
@@ -70,6 +72,7 @@ fn repeated_bits_round_trip_on_a_subdivided_bunny() {
     }
     // Attacks that move a whole cluster of bit ratios past T: the mesh's own threshold
     // (`bit_threshold`) reads what the fixed T misreads.
+    let fixed_t = params.as_spectral().unwrap().threshold;
     let smooth = Attack::Smooth {
         lambda: spectralmark::eval::attacks::SMOOTH_LAMBDA,
         iterations: 10,
@@ -85,7 +88,7 @@ fn repeated_bits_round_trip_on_a_subdivided_bunny() {
             .iter()
             .zip(&d.ratios)
             .zip(&payload)
-            .filter(|&((&b, &r), &p)| (b ^ ((r > params.threshold) != (r > d.threshold))) != p)
+            .filter(|&((&b, &r), &p)| (b ^ ((r > fixed_t) != (r > d.threshold))) != p)
             .count();
         eprintln!(
             "{attack}: split {split} (t {:.3}), T {by_t}, p {:e} score {}",

@@ -27,7 +27,7 @@ fn bench_writes_tables_for_every_method() {
         "spectral",
         "cho-mean",
         "cho-var",
-        "decoupled",
+        "surface",
         "| none | 0.000 (1.00) | 0.000 (1.00) | 0.000 (1.00) | 0.000 (1.00) |",
         "similarity",
     ] {

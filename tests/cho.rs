@@ -1,8 +1,7 @@
 //! The Cho et al. (2007) baselines: blind round trips, invariance, wrong keys, bad input.
 mod common;
 use common::{Rng, load, similarity_and_shuffle};
-use spectralmark::cho::{self, ChoParams, ChoVariant};
-use spectralmark::{Error, Mesh};
+use spectralmark::{ChoParams, ChoVariant, Error, Mesh, Params, detect, embed};
 
 fn errors(a: &[bool], b: &[bool]) -> usize {
     a.iter().zip(b).filter(|(x, y)| x != y).count()
@@ -11,18 +10,22 @@ fn errors(a: &[bool], b: &[bool]) -> usize {
 fn round_trips(name: &str, variant: ChoVariant, seed: u64) {
     let (p, t) = load(name);
     let mesh = Mesh::new(&p, &t).unwrap();
-    let params = ChoParams {
-        variant,
-        ..ChoParams::default()
+    let params = Params {
+        method: ChoParams {
+            variant,
+            ..ChoParams::default()
+        }
+        .into(),
+        ..Params::default()
     };
     let mut rng = Rng(seed);
     for trial in 0..3 {
         let key = format!("{name} cho key {}", rng.next_u64());
         let payload = rng.bits(params.bits);
-        let out = cho::embed(&mesh, key.as_bytes(), &payload, &params).unwrap();
+        let out = embed(&mesh, key.as_bytes(), &payload, &params).unwrap();
         let r = &out.report;
         let marked = Mesh::new(&out.positions, &t).unwrap();
-        let d = cho::detect(&marked, key.as_bytes(), &params).unwrap();
+        let d = detect(&marked, key.as_bytes(), &params).unwrap();
         println!(
             "{name} {variant:?} #{trial}: rounds {} converged {} margin {:.4}; detect margin {:.4}",
             r.iterations, r.converged, r.min_margin, d.min_margin
@@ -31,12 +34,12 @@ fn round_trips(name: &str, variant: ChoVariant, seed: u64) {
         assert!(r.min_margin > 1.0);
         assert!(r.converged);
         assert_eq!(r.ratios, d.ratios);
-        assert_eq!(r.capacity, params.bins);
+        assert_eq!(r.capacity, params.as_cho().unwrap().bins);
         // Vertices move along rays from the centre only: connectivity untouched, same count.
         assert_eq!(out.positions.len(), p.len());
         let (q, u) = similarity_and_shuffle(&mut rng, &out.positions, &t);
         let moved = Mesh::new(&q, &u).unwrap();
-        let d2 = cho::detect(&moved, key.as_bytes(), &params).unwrap();
+        let d2 = detect(&moved, key.as_bytes(), &params).unwrap();
         assert_eq!(
             errors(&d2.bits, &payload),
             0,
@@ -69,18 +72,21 @@ fn cho_var_horse() {
 fn wrong_keys_read_noise() {
     let (p, t) = load("bunny.obj");
     let mesh = Mesh::new(&p, &t).unwrap();
-    for params in [ChoParams::mean(), ChoParams::var()] {
+    for params in [Params::cho_mean(), Params::cho_var()] {
         let mut rng = Rng(77);
         let payload = rng.bits(params.bits);
-        let out = cho::embed(&mesh, b"the right key", &payload, &params).unwrap();
+        let out = embed(&mesh, b"the right key", &payload, &params).unwrap();
         let marked = Mesh::new(&out.positions, &t).unwrap();
         let mut total = 0;
         for k in 0..10 {
-            let d = cho::detect(&marked, format!("wrong key {k}").as_bytes(), &params).unwrap();
+            let d = detect(&marked, format!("wrong key {k}").as_bytes(), &params).unwrap();
             total += errors(&d.bits, &payload);
         }
         let ber = total as f64 / (10 * params.bits) as f64;
-        println!("{:?} wrong-key bit error rate {ber:.3}", params.variant);
+        println!(
+            "{:?} wrong-key bit error rate {ber:.3}",
+            params.as_cho().unwrap().variant
+        );
         assert!((0.3..=0.7).contains(&ber), "wrong-key BER {ber}");
     }
 }
@@ -89,7 +95,7 @@ fn wrong_keys_read_noise() {
 fn unmarked_mesh_reads_near_neutral() {
     let (p, t) = load("bunny.obj");
     let mesh = Mesh::new(&p, &t).unwrap();
-    let d = cho::detect(&mesh, b"k", &ChoParams::mean()).unwrap();
+    let d = detect(&mesh, b"k", &Params::cho_mean()).unwrap();
     let mean = d.ratios.iter().sum::<f64>() / d.ratios.len() as f64;
     assert!((mean - 1.0).abs() < 0.05, "mean soft value {mean}");
 }
@@ -98,28 +104,35 @@ fn unmarked_mesh_reads_near_neutral() {
 fn bad_input() {
     let (p, t) = load("bunny.obj");
     let mesh = Mesh::new(&p, &t).unwrap();
-    let params = ChoParams::default();
+    let params = Params::cho_mean();
     let payload = vec![true; params.bits];
     assert_eq!(
-        cho::embed(&mesh, b"", &payload, &params).unwrap_err(),
+        embed(&mesh, b"", &payload, &params).unwrap_err(),
         Error::EmptyKey
     );
     assert_eq!(
-        cho::embed(&mesh, b"k", &payload[..10], &params).unwrap_err(),
+        embed(&mesh, b"k", &payload[..10], &params).unwrap_err(),
         Error::PayloadLength {
             expected: 64,
             got: 10
         }
     );
-    let too_many = ChoParams { bits: 65, ..params };
+    let too_many = Params { bits: 65, ..params };
     assert!(matches!(
-        cho::embed(&mesh, b"k", &vec![true; 65], &too_many).unwrap_err(),
+        embed(&mesh, b"k", &vec![true; 65], &too_many).unwrap_err(),
         Error::Capacity { .. }
     ));
     for strength in [0.0, -0.1, 0.5, f64::NAN] {
-        let bad = ChoParams { strength, ..params };
+        let bad = Params {
+            method: ChoParams {
+                strength,
+                ..ChoParams::mean()
+            }
+            .into(),
+            ..params
+        };
         assert!(matches!(
-            cho::detect(&mesh, b"k", &bad).unwrap_err(),
+            detect(&mesh, b"k", &bad).unwrap_err(),
             Error::InvalidParameter(_)
         ));
     }
@@ -129,12 +142,12 @@ fn bad_input() {
 fn fewer_bits_than_bins() {
     let (p, t) = load("bunny.obj");
     let mesh = Mesh::new(&p, &t).unwrap();
-    let params = ChoParams {
+    let params = Params {
         bits: 16,
-        ..ChoParams::var()
+        ..Params::cho_var()
     };
     let payload = Rng(5).bits(16);
-    let out = cho::embed(&mesh, b"k16", &payload, &params).unwrap();
-    let d = cho::detect(&Mesh::new(&out.positions, &t).unwrap(), b"k16", &params).unwrap();
+    let out = embed(&mesh, b"k16", &payload, &params).unwrap();
+    let d = detect(&Mesh::new(&out.positions, &t).unwrap(), b"k16", &params).unwrap();
     assert_eq!(d.bits, payload);
 }

@@ -101,61 +101,6 @@ fn embed_then_detect_keeps_the_file_and_reads_the_payload() {
 }
 
 #[test]
-fn the_decoupled_method_round_trips_through_the_cli() {
-    let dir = std::env::temp_dir().join(format!("sm-cli-dec-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let input = common::shared_mesh_path("rocker-arm.obj");
-    let output = dir.join("out.obj");
-    let run = |args: &[&str]| bin().args(args).output().unwrap();
-    let embed = run(&[
-        "embed",
-        input.to_str().unwrap(),
-        output.to_str().unwrap(),
-        "--key",
-        "cli key",
-        "--payload",
-        "0123456789abcdef",
-        "--method",
-        "decoupled",
-    ]);
-    assert!(embed.status.success());
-    let expect = |method: &str| {
-        run(&[
-            "detect",
-            output.to_str().unwrap(),
-            "--key",
-            "cli key",
-            "--expect",
-            "0123456789abcdef",
-            "--method",
-            method,
-        ])
-    };
-    let same = expect("decoupled");
-    assert!(
-        same.status.success(),
-        "{}",
-        String::from_utf8_lossy(&same.stderr)
-    );
-    assert!(String::from_utf8_lossy(&same.stdout).contains("bit errors 0 / 64"));
-    // Read with the paper's rule the same mesh gives other bits (exit 5 or 6).
-    assert!(!expect("spectral").status.success());
-    // --threshold applies to the chosen method's T, checked against its own K.
-    let bad = run(&[
-        "detect",
-        output.to_str().unwrap(),
-        "--key",
-        "cli key",
-        "--method",
-        "decoupled",
-        "--threshold",
-        "12",
-    ]);
-    assert_eq!(bad.status.code(), Some(2));
-    std::fs::remove_dir_all(&dir).ok();
-}
-
-#[test]
 fn the_surface_method_round_trips_through_the_cli_and_refuses_the_auto_preset() {
     let dir = std::env::temp_dir().join(format!("sm-cli-surf-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -376,10 +321,7 @@ fn the_automatic_preset_round_trips_and_reports_its_level() {
         .output()
         .unwrap();
     assert_eq!(r.status.code(), Some(2));
-    assert!(
-        String::from_utf8_lossy(&r.stderr)
-            .contains("--preset auto is for --method spectral or decoupled")
-    );
+    assert!(String::from_utf8_lossy(&r.stderr).contains("--preset auto is for --method spectral"));
     assert!(!cho.exists());
 
     // inspect shows the automatic preset beside the paper preset's capacity.

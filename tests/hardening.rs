@@ -8,7 +8,9 @@ mod common;
 mod harness;
 use common::{ellipsoid, roughen};
 use spectralmark::ffi::{SmParams, SmStatus, sm_detect, sm_embed, sm_params_default};
-use spectralmark::{DEFAULT_MEMORY_BUDGET, Error, MAX_TRIANGLES, MAX_VERTICES, Mesh, Params};
+use spectralmark::{
+    DEFAULT_MEMORY_BUDGET, Error, MAX_TRIANGLES, MAX_VERTICES, Mesh, Params, SpectralParams,
+};
 
 fn default_sm_params() -> SmParams {
     let mut p = std::mem::MaybeUninit::uninit();
@@ -124,10 +126,14 @@ fn one_huge_patch_is_refused_by_the_budget_instead_of_exhausting_memory() {
     let mesh = Mesh::new(&p, &t).unwrap();
     let n = p.len();
     let params = Params {
-        patches: 1,
-        layers: 1,
         bits: 1,
         memory_budget: 1 << 24,
+        method: SpectralParams {
+            patches: 1,
+            layers: 1,
+            ..SpectralParams::default()
+        }
+        .into(),
         ..Params::default()
     };
     let err = spectralmark::detect(&mesh, b"key", &params).unwrap_err();
@@ -330,10 +336,8 @@ fn cho_embedding_never_returns_a_payload_that_does_not_read_back() {
     let (p, t) = harness::solid(10, 13);
     let mesh = Mesh::new(&p, &t).unwrap();
     let params = Params {
-        method: spectralmark::Method::ChoMean,
         bits: 4,
-        max_iterations: 2,
-        ..Params::default()
+        ..Params::cho_mean()
     };
     let payload = [true, true, false, false];
     let (mut ok, mut unstable) = (0, 0);

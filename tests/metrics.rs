@@ -3,7 +3,6 @@
 #![cfg(feature = "eval")]
 mod common;
 use common::{Rng, load};
-use spectralmark::cho::{self, ChoParams};
 use spectralmark::eval::attacks::{self, Attack};
 use spectralmark::eval::metrics::{self, distortion, distortion_with};
 use spectralmark::{Mesh, Params};
@@ -169,8 +168,11 @@ fn watermark_distortion_on_bunny() {
         ds.hausdorff * 1e4
     );
     assert!(ds.mrms > 0.0 && ds.mrms < 1e-3);
-    for (name, params) in [("ChoMean", ChoParams::mean()), ("ChoVar", ChoParams::var())] {
-        let out = cho::embed(&mesh, b"mrms key", &payload, &params).unwrap();
+    for (name, params) in [
+        ("ChoMean", Params::cho_mean()),
+        ("ChoVar", Params::cho_var()),
+    ] {
+        let out = spectralmark::embed(&mesh, b"mrms key", &payload, &params).unwrap();
         let d = distortion(&p, &t, &out.positions, &t);
         line += &format!(", {name} {:.3} / {:.3}", d.mrms * 1e4, d.hausdorff * 1e4);
         assert!(d.mrms > 0.0 && d.mrms < 1e-3);

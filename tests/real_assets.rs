@@ -2,7 +2,9 @@
 //! duplicated vertices, degenerate faces, flat. Each either works or is refused clearly.
 mod common;
 use common::{Rng, apply, ellipsoid, load, merge, roughen, similarity_and_shuffle};
-use spectralmark::{Error, Mesh, MomentBasis, Params, detect, embed, frame, volume_moments};
+use spectralmark::{
+    Error, Mesh, MomentBasis, Params, SpectralParams, detect, embed, frame, volume_moments,
+};
 
 type M = (Vec<[f64; 3]>, Vec<[u32; 3]>);
 
@@ -129,7 +131,11 @@ fn three_disjoint_parts_round_trip_even_with_one_inside_out() {
     }
     let params = Params {
         bits: 32,
-        patches: 40,
+        method: SpectralParams {
+            patches: 40,
+            ..SpectralParams::default()
+        }
+        .into(),
         ..Params::default()
     };
     round_trip("three parts", &a, &params, 1).unwrap();

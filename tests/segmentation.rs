@@ -1,26 +1,24 @@
 //! Section 3, Algorithm 1 on a real mesh.
 mod common;
 use common::load;
-use spectralmark::{Mesh, Params, analyse};
+use spectralmark::{Mesh, Params, SpectralParams, analyse};
 
 #[test]
 fn bunny_gets_n_equal_area_patches_and_the_same_labels_every_run() {
     let (p, t) = load("bunny.obj");
     let mesh = Mesh::new(&p, &t).unwrap();
     let params = Params::default();
+    let sp = params.as_spectral().unwrap();
     let a = analyse(&mesh, &p, b"segmentation", &params).unwrap();
     let seg = &a.segmentation;
     let full = seg.patches.iter().filter(|q| q.usable).count();
     // N full patches of A_p each fill A_t; the last patch of each layer holds the remainder.
     assert!(
-        seg.patches.len() >= params.patches && seg.patches.len() <= params.patches + params.layers,
+        seg.patches.len() >= sp.patches && seg.patches.len() <= sp.patches + sp.layers,
         "{} patches",
         seg.patches.len()
     );
-    assert!(
-        full >= params.patches - params.layers,
-        "{full} usable patches"
-    );
+    assert!(full >= sp.patches - sp.layers, "{full} usable patches");
     let swept: f64 = seg.patches.iter().map(|q| q.swept_area).sum();
     let leak = (swept - seg.trimmed_area).abs() / seg.trimmed_area;
     println!(
@@ -38,7 +36,7 @@ fn bunny_gets_n_equal_area_patches_and_the_same_labels_every_run() {
             seg.target_area,
             dev * 100.0
         );
-        assert!(q.vertices.len() >= params.min_patch_vertices);
+        assert!(q.vertices.len() >= sp.min_patch_vertices);
     }
     let b = analyse(&mesh, &p, b"segmentation", &params).unwrap();
     assert_eq!(a.segmentation.labels, b.segmentation.labels);
@@ -58,7 +56,11 @@ fn the_key_moves_the_trimming_and_the_carriers() {
     );
     // A fixed α: the same patches, but the key still picks and orders the carriers.
     let fixed = Params {
-        alpha: Some(0.1),
+        method: SpectralParams {
+            alpha: Some(0.1),
+            ..SpectralParams::default()
+        }
+        .into(),
         ..params
     };
     let a = analyse(&mesh, &p, b"key one", &fixed).unwrap();

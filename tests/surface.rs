@@ -7,17 +7,21 @@ use common::{Rng, load, similarity_and_shuffle};
 use spectralmark::eval::attacks::{Attack, simplify, subdivide};
 use spectralmark::eval::metrics;
 use spectralmark::ffi::{SmMethod, SmParams, SmStatus, sm_detect, sm_embed, sm_params_default};
-use spectralmark::{Error, Mesh, Method, Params, Verdict, detect, embed};
+use spectralmark::{Error, Mesh, Params, SurfaceParams, Verdict, detect, embed};
 
 fn errors(a: &[bool], b: &[bool]) -> usize {
     a.iter().zip(b).filter(|(x, y)| x != y).count()
 }
 
 fn surface() -> Params {
-    Params {
-        method: Method::Surface,
-        ..Params::default()
-    }
+    Params::surface()
+}
+
+/// The surface method with its own parameters changed by `change`.
+fn surface_with(change: fn(&mut SurfaceParams)) -> Params {
+    let mut p = surface();
+    change(p.as_surface_mut().unwrap());
+    p
 }
 
 /// Area-weighted vertex normals of the original.
@@ -215,7 +219,7 @@ fn the_c_abi_selects_the_method_and_round_trips() {
     );
     let mut sp = unsafe { sp.assume_init() };
     sp.method = SmMethod::SM_METHOD_SURFACE as i32;
-    assert_eq!(sp.surface_wavelength, Params::default().surface_wavelength);
+    assert_eq!(sp.surface_wavelength, SurfaceParams::default().wavelength);
     let payload: Vec<u8> = Rng(3).bits(64).iter().map(|&b| b as u8).collect();
     let embed_into = |sp: &SmParams, out: &mut [f64]| unsafe {
         sm_embed(
@@ -280,30 +284,12 @@ fn bad_surface_parameters_and_small_meshes_are_refused() {
     let mesh = Mesh::new(&p, &t).unwrap();
     let payload = vec![true; 64];
     for bad in [
-        Params {
-            surface_margin: 0.0,
-            ..surface()
-        },
-        Params {
-            surface_margin: f64::NAN,
-            ..surface()
-        },
-        Params {
-            surface_wavelength: 0.0,
-            ..surface()
-        },
-        Params {
-            surface_wavelength: f64::INFINITY,
-            ..surface()
-        },
-        Params {
-            surface_filter: -1.0,
-            ..surface()
-        },
-        Params {
-            max_iterations: 0,
-            ..surface()
-        },
+        surface_with(|s| s.margin = 0.0),
+        surface_with(|s| s.margin = f64::NAN),
+        surface_with(|s| s.wavelength = 0.0),
+        surface_with(|s| s.wavelength = f64::INFINITY),
+        surface_with(|s| s.filter = -1.0),
+        surface_with(|s| s.max_iterations = 0),
     ] {
         assert!(matches!(
             embed(&mesh, b"k", &payload, &bad),
@@ -343,10 +329,7 @@ fn a_mesh_too_coarse_for_the_wavelength_is_refused_and_a_longer_one_embeds() {
         other => panic!("expected a refusal, got {other:?}"),
     }
     assert_eq!(p, before);
-    let longer = Params {
-        surface_wavelength: 0.03,
-        ..surface()
-    };
+    let longer = surface_with(|s| s.wavelength = 0.03);
     let out = embed(&mesh, b"coarse", &payload, &longer).unwrap();
     let d = detect(&Mesh::new(&out.positions, &t).unwrap(), b"coarse", &longer).unwrap();
     assert_eq!(d.bits, payload);

@@ -1,7 +1,7 @@
 //! "Is this my watermark?": the check value, the verdict, `detect_many`, and their errors.
 mod common;
 use common::{Rng, load};
-use spectralmark::{Error, Mesh, Method, Params, Verdict, detect, detect_many, embed};
+use spectralmark::{Error, Mesh, Params, Verdict, detect, detect_many, embed};
 
 fn keys(n: usize, label: &str) -> Vec<Vec<u8>> {
     (0..n)
@@ -117,10 +117,7 @@ fn raw_mode_finds_the_mark_and_not_the_unmarked_mesh() {
 fn cho_needs_the_check_value_for_a_verdict() {
     let (p, t) = load("spot.obj");
     let mesh = Mesh::new(&p, &t).unwrap();
-    let raw = Params {
-        method: Method::ChoMean,
-        ..Params::default()
-    };
+    let raw = Params::cho_mean();
     let checked = Params {
         check_bits: 16,
         ..raw

@@ -1,7 +1,7 @@
 //! Section 5 end to end: blind round trips, invariance, wrong keys, determinism, bad input.
 mod common;
 use common::{Rng, load, similarity_and_shuffle};
-use spectralmark::{Error, Mesh, Params, detect, embed};
+use spectralmark::{Error, Mesh, Params, SpectralParams, detect, embed};
 
 fn errors(a: &[bool], b: &[bool]) -> usize {
     a.iter().zip(b).filter(|(x, y)| x != y).count()
@@ -214,27 +214,17 @@ fn bad_input_gets_its_own_error() {
         detect(&spot, b"k", &greedy),
         Err(Error::Capacity { requested: 69, .. })
     ));
+    let spectral = |change: fn(&mut SpectralParams)| {
+        let mut p = params;
+        change(p.as_spectral_mut().unwrap());
+        p
+    };
     for bad in [
-        Params {
-            strength: 1.0,
-            ..params
-        },
-        Params {
-            threshold: 20.0,
-            ..params
-        },
-        Params {
-            high_band: 1.0,
-            ..params
-        },
-        Params {
-            alpha: Some(0.5),
-            ..params
-        },
-        Params {
-            layers: 0,
-            ..params
-        },
+        spectral(|s| s.strength = 1.0),
+        spectral(|s| s.threshold = 20.0),
+        spectral(|s| s.high_band = 1.0),
+        spectral(|s| s.alpha = Some(0.5)),
+        spectral(|s| s.layers = 0),
         Params { bits: 0, ..params },
     ] {
         assert!(

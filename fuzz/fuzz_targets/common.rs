@@ -152,7 +152,8 @@ pub fn params(b: &mut Bytes) -> spectralmark::ffi::SmParams {
     p.min_patch_vertices = 8 + (b.u8() % 8) as usize;
     let flags = b.u8();
     if flags & 1 != 0 {
-        p.method = (b.u8() % 6) as i32; // 0-4 are the methods, 5 is unknown
+        // 0, 1, 2 and 4 are the methods; 3 (the removed decoupled method's) and 5 are refused.
+        p.method = (b.u8() % 6) as i32;
     }
     if flags & 2 != 0 {
         p.alpha = b.coord();
@@ -639,7 +640,11 @@ fn marked() -> &'static Marked {
         let mesh = spectralmark::Mesh::new(&p, &t).expect("a valid solid");
         let params = spectralmark::Params {
             bits: 4,
-            patches: 8,
+            method: spectralmark::SpectralParams {
+                patches: 8,
+                ..Default::default()
+            }
+            .into(),
             ..Default::default()
         };
         let e = spectralmark::embed(&mesh, PERTURBED_KEY, &PAYLOAD, &params)

@@ -105,6 +105,7 @@ def test_empty_key(spot):
     {"min_piece_fraction": 2.0},
     {"segment_smoothing": 5000},
     {"method": 7},                  # a raw SmMethod value the library does not know
+    {"method": 3},                  # reserved: the removed decoupled method's value
     {"strength": math.nan},
 ])
 def test_bad_params(spot, bad):
@@ -120,6 +121,8 @@ def test_unknown_method(spot):
         sm.embed(v, f, KEY, PAYLOAD, method="wavelet")
     with pytest.raises(ValueError, match="unknown method"):
         sm.detect(v, f, KEY, method="cho")
+    with pytest.raises(ValueError, match="unknown method"):
+        sm.detect(v, f, KEY, method="decoupled")
     with pytest.raises(TypeError):
         sm.detect(v, f, KEY, method=1.5)
 

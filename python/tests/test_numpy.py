@@ -151,17 +151,14 @@ def test_cho_method(spot):
     assert d.bit_errors(PAYLOAD) == 0
 
 
-def test_decoupled_method(rocker):
-    v, f = rocker
-    p = sm.default_params()
-    assert (p["decoupled_strength"], p["decoupled_threshold"], p["decoupled_high_band"],
-            p["decoupled_gain"]) == (10.0, 2.25, 0.9, 1.02)
-    out = sm.embed(v, f, KEY, PAYLOAD, method="decoupled", **FAST)
-    d = sm.detect(out, f, KEY, bits=16, method="decoupled", **FAST)
-    assert d.bit_errors(PAYLOAD) == 0 and d.found
-    # the paper's detector reads other soft values from the same mesh
-    paper = sm.detect(out, f, KEY, bits=16, **FAST)
-    assert not np.array_equal(paper.ratios, d.ratios)
+def test_methods_are_the_librarys_table():
+    """METHODS is read from the library (sm_method_info): its names and SmParams values."""
+    lib = sm._lib.load()
+    assert len(sm.METHODS) == lib.sm_method_count() > 0
+    assert dict(sm.METHODS) == {"spectral": 0, "cho-mean": 1, "cho-var": 2, "surface": 4}
+    assert "decoupled" not in sm.METHODS
+    info = sm._lib.SmMethodInfo()
+    assert lib.sm_method_info(lib.sm_method_count(), ctypes.byref(info)) == 2  # BAD_COUNT
 
 
 def test_gil_released_during_call(rocker):

@@ -6,7 +6,7 @@ import ctypes as C
 import math
 import numbers
 from dataclasses import dataclass
-from typing import Any, Dict, Optional, Sequence, Union
+from typing import Any, Dict, Iterator, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
@@ -21,16 +21,47 @@ Payload = Union[bytes, bytearray, memoryview, str, Sequence[int], np.ndarray]
 #: A key: ``bytes``-like, or ``str`` (encoded as UTF-8, as the CLI's ``--key``).
 Key = Union[bytes, bytearray, memoryview, str]
 
-METHODS: Dict[str, int] = {"spectral": 0, "cho-mean": 1, "cho-var": 2, "decoupled": 3,
-                           "surface": 4}
-_METHOD_NAMES = {v: k for k, v in METHODS.items()}
+
+
+class _Methods(Mapping[str, int]):
+    """The library's table of methods, name -> ``SmParams.method`` value, read from the library
+    (``sm_method_count``, ``sm_method_info``) when first used, so that this package names
+    exactly the methods of the library it loads."""
+
+    def __init__(self) -> None:
+        self._table: Optional[Dict[str, int]] = None
+
+    def _load(self) -> Dict[str, int]:
+        if self._table is None:
+            lib = _lib.load()
+            table = {}
+            for i in range(lib.sm_method_count()):
+                info = _lib.SmMethodInfo()
+                _check(lib.sm_method_info(i, C.byref(info)))
+                table[info.name.decode("ascii")] = int(info.method)
+            self._table = table
+        return self._table
+
+    def __getitem__(self, name: str) -> int:
+        return self._load()[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._load())
+
+    def __len__(self) -> int:
+        return len(self._load())
+
+    def __repr__(self) -> str:
+        return repr(self._load())
+
+
+#: The methods, name -> ``SmParams.method`` value, e.g. ``METHODS["surface"] == 4``.
+METHODS: Mapping[str, int] = _Methods()
 _SIZE_FIELDS = ("patches", "layers", "bits", "max_iterations", "min_patch_vertices",
                 "segment_smoothing", "cho_bins", "memory_budget", "check_bits",
                 "repeats")
 _FLOAT_FIELDS = ("strength", "threshold", "high_band", "alpha", "min_piece_fraction",
-                 "cho_strength", "decoupled_strength", "decoupled_threshold",
-                 "decoupled_high_band", "decoupled_gain", "surface_wavelength",
-                 "surface_filter", "surface_margin")
+                 "cho_strength", "surface_wavelength", "surface_filter", "surface_margin")
 # The progress callback fields are not parameters of the method (left NULL from Python).
 PARAM_NAMES = tuple(name for name, _ in _lib.SmParams._fields_
                     if not name.startswith("progress"))
@@ -305,15 +336,16 @@ def _key_buffer(key: Key):
 def default_params() -> Dict[str, Any]:
     """The paper's preset as a dict of every parameter (the keyword arguments of
     :func:`embed` and :func:`detect`): ``alpha`` is ``None`` (chosen by the key) and
-    ``method`` a name (``"spectral"``, ``"decoupled"``, ``"surface"``, ``"cho-mean"`` or
-    ``"cho-var"``)."""
+    ``method`` a name (one of :data:`METHODS`: ``"spectral"``, ``"cho-mean"``, ``"cho-var"``
+    or ``"surface"``)."""
     lib = _lib.load()
     p = _lib.SmParams()
     _check(lib.sm_params_default(C.byref(p)))
     out: Dict[str, Any] = {name: getattr(p, name) for name in PARAM_NAMES}
     if math.isnan(out["alpha"]) or out["alpha"] < 0:
         out["alpha"] = None
-    out["method"] = _METHOD_NAMES.get(out["method"], out["method"])
+    names = {v: k for k, v in METHODS.items()}
+    out["method"] = names.get(out["method"], out["method"])
     return out
 
 
@@ -376,9 +408,8 @@ def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
         **params: ``SmParams`` fields (see :func:`default_params`): ``patches``, ``layers``,
             ``bits``, ``strength``, ``threshold``, ``high_band``, ``alpha``,
             ``max_iterations``, ``min_patch_vertices``, ``min_piece_fraction``,
-            ``segment_smoothing``, ``method`` (``"spectral"``, ``"decoupled"``, ``"surface"``,
-            ``"cho-mean"``, ``"cho-var"``), ``cho_strength``, ``cho_bins``, ``decoupled_strength``,
-            ``decoupled_threshold``, ``decoupled_high_band``, ``decoupled_gain``,
+            ``segment_smoothing``, ``method`` (a name of :data:`METHODS`: ``"spectral"``,
+            ``"cho-mean"``, ``"cho-var"``, ``"surface"``), ``cho_strength``, ``cho_bins``,
             ``surface_wavelength``, ``surface_filter``, ``surface_margin``,
             ``memory_budget`` (bytes), ``check_bits`` (c check bits after the payload:
             detection then tells this key's mark from any other with false-alarm probability

@@ -41,10 +41,6 @@ class SmParams(C.Structure):
         ("method", C.c_int32),
         ("cho_strength", C.c_double),
         ("cho_bins", C.c_size_t),
-        ("decoupled_strength", C.c_double),
-        ("decoupled_threshold", C.c_double),
-        ("decoupled_high_band", C.c_double),
-        ("decoupled_gain", C.c_double),
         ("surface_wavelength", C.c_double),
         ("surface_filter", C.c_double),
         ("surface_margin", C.c_double),
@@ -53,6 +49,17 @@ class SmParams(C.Structure):
         ("repeats", C.c_size_t),
         ("progress", C.c_void_p),  # SmProgressFn, NULL here
         ("progress_user_data", C.c_void_p),
+    ]
+
+
+class SmMethodInfo(C.Structure):
+    _fields_ = [
+        ("name", C.c_char_p),
+        ("method", C.c_int32),
+        ("description", C.c_char_p),
+        ("auto_preset", C.c_uint8),
+        ("repeats", C.c_uint8),
+        ("check_bits", C.c_uint8),
     ]
 
 
@@ -127,6 +134,10 @@ def _declare(lib: C.CDLL) -> None:
     lib.sm_status_message.argtypes = [C.c_int]
     lib.sm_params_default.restype = C.c_int
     lib.sm_params_default.argtypes = [C.c_void_p]
+    lib.sm_method_count.restype = C.c_size_t
+    lib.sm_method_count.argtypes = []
+    lib.sm_method_info.restype = C.c_int
+    lib.sm_method_info.argtypes = [C.c_size_t, C.POINTER(SmMethodInfo)]
     for name in ("sm_embed", "sm_embed_f32"):
         f = getattr(lib, name)
         f.restype = C.c_int

@@ -6,7 +6,7 @@
 
 use spectralmark::eval::attacks::{Attack, SMOOTH_LAMBDA};
 use spectralmark::eval::metrics;
-use spectralmark::{Mesh, Method, Params};
+use spectralmark::{METHODS, Mesh, Method, Params, SpectralParams};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -32,31 +32,42 @@ pub struct Options {
     pub reuse: Option<String>,
 }
 
-/// The name in results.json, the tables and `--methods`.
+/// The name in results.json, the tables and `--methods`: the library's name of the method
+/// (`spectralmark::METHODS`), or "auto".
 pub fn method_name(m: BenchMethod) -> &'static str {
     match m {
-        BenchMethod::Paper(Method::Spectral) => "spectral",
-        BenchMethod::Paper(Method::ChoMean) => "cho-mean",
-        BenchMethod::Paper(Method::ChoVar) => "cho-var",
-        BenchMethod::Paper(Method::Decoupled) => "decoupled",
-        BenchMethod::Paper(Method::Surface) => "surface",
+        BenchMethod::Paper(m) => m.name(),
         BenchMethod::Auto => "auto",
     }
 }
 
-/// Every bench method, in the tables' order.
-const ALL_METHODS: [BenchMethod; 6] = [
-    BenchMethod::Paper(Method::Spectral),
-    BenchMethod::Paper(Method::ChoMean),
-    BenchMethod::Paper(Method::ChoVar),
-    BenchMethod::Paper(Method::Decoupled),
-    BenchMethod::Paper(Method::Surface),
-    BenchMethod::Auto,
-];
+impl std::fmt::Display for BenchMethod {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(method_name(*self))
+    }
+}
+
+/// Every bench method: the library's methods in the order of its table, then `auto`.
+pub fn all_methods() -> Vec<BenchMethod> {
+    METHODS
+        .iter()
+        .map(|m| BenchMethod::Paper(m.method))
+        .chain([BenchMethod::Auto])
+        .collect()
+}
+
+/// What `--methods` compares by default: every method of the library at its defaults.
+pub fn default_methods() -> Vec<BenchMethod> {
+    METHODS
+        .iter()
+        .map(|m| BenchMethod::Paper(m.method))
+        .collect()
+}
 
 /// Ladder level k of the automatic preset that parameters are at (N = 70 · 2^k).
 fn auto_level(p: &Params) -> u32 {
-    (p.patches / 70).max(1).trailing_zeros()
+    let patches = p.as_spectral().map_or(70, |s: &SpectralParams| s.patches);
+    (patches / 70).max(1).trailing_zeros()
 }
 
 /// A few levels of each family for a fast check (the CI run).
@@ -150,10 +161,7 @@ pub fn run(
                     continue;
                 }
                 let params = match method {
-                    BenchMethod::Paper(method) => Params {
-                        method,
-                        ..Params::default()
-                    },
+                    BenchMethod::Paper(method) => Params::for_method(method),
                     BenchMethod::Auto => Params::auto(mesh.vertex_count(), Params::default().bits),
                 };
                 // Detection: the paper preset reads with the embedding's parameters, the
@@ -314,7 +322,7 @@ fn field<'a>(obj: &'a str, name: &str) -> Option<&'a str> {
 fn read_json(file: &str, attacks: &[Attack]) -> Result<Vec<Run>, String> {
     let text = std::fs::read_to_string(file).map_err(|e| format!("cannot read {file}: {e}"))?;
     let bad = || format!("{file}: not a results.json written by spectralmark bench");
-    let methods = ALL_METHODS;
+    let methods = all_methods();
     let mut runs = Vec::new();
     for line in text.lines().filter(|l| l.trim_start().starts_with('{')) {
         let (head, rows) = line.split_once("\"attacks\":[").ok_or_else(bad)?;

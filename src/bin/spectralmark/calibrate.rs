@@ -150,7 +150,7 @@ fn passes(bits: &[bool], c: usize) -> bool {
 
 fn sample(mesh: &str, state: &str, key: usize, d: &spectralmark::Detection) -> Sample {
     let p = Params::default();
-    let (k0, k1) = verdict::counts(&d.ratios, &p);
+    let (k0, k1) = p.method.counts(&d.ratios);
     let checks = (1..=8)
         .filter(|&c| passes(&d.bits, c))
         .fold(0u32, |a, c| a | 1 << (c - 1));

@@ -10,9 +10,12 @@ mod bench;
 mod calibrate;
 mod render;
 
+use clap::builder::TypedValueParser as _;
 use clap::{Parser, Subcommand};
 use spectralmark::formats;
-use spectralmark::{Error, Mesh, Params};
+use spectralmark::{
+    AutoPreset, Error, METHODS, Mesh, Method, MethodParams, Params, SpectralParams,
+};
 use std::io::IsTerminal;
 use std::process::ExitCode;
 use std::sync::Mutex;
@@ -140,7 +143,7 @@ enum Preset {
 #[derive(clap::Args, Clone)]
 struct MethodArgs {
     /// Parameter preset: the paper's, or the automatic one that follows the mesh size (for
-    /// the spectral and decoupled methods).
+    /// the spectral method).
     #[arg(long, value_enum, default_value_t = Preset::Paper)]
     preset: Preset,
     /// Patches N (eq. 9) of the paper preset (default 70).
@@ -150,20 +153,20 @@ struct MethodArgs {
     #[arg(long)]
     layers: Option<usize>,
     /// Embedding strength K (eq. 18), or the surface method's margin over the object's size
-    /// (default: the method's, 15 for spectral, 10 for decoupled, 3.2e-5 for surface).
+    /// (default: the method's, 15 for spectral, 3.2e-5 for surface).
     #[arg(long)]
     strength: Option<f64>,
     /// Detection threshold T (eq. 21); the surface method has none (its threshold is 0).
-    /// (default: the method's, 2.25 for spectral and decoupled).
+    /// (default: the method's, 2.25 for spectral).
     #[arg(long)]
     threshold: Option<f64>,
     /// Trimming α (eq. 5); by default the key chooses it.
     #[arg(long)]
     alpha: Option<f64>,
-    /// Method: the paper's spectral method, the boundary-decoupled one (beyond the paper), or
-    /// the Cho et al. 2007 baselines.
-    #[arg(long, value_enum, default_value_t = MethodName::Spectral)]
-    method: MethodName,
+    /// Method: the paper's spectral method, the Cho et al. 2007 baselines, or the surface
+    /// method (beyond the paper).
+    #[arg(long, value_parser = method_parser(), default_value_t = Method::Spectral)]
+    method: Method,
     /// Check bits c (0-32) carried after the payload: a CRC-32 of the payload truncated to c
     /// bits, so that detection can tell this key's watermark from anything else with
     /// false-alarm probability 2^-c. They take patches: M = payload bits + c. 0: raw mode.
@@ -171,52 +174,31 @@ struct MethodArgs {
     check: usize,
 }
 
-#[derive(clap::ValueEnum, Clone, Copy, PartialEq, Eq, Debug)]
-enum MethodName {
-    Spectral,
-    ChoMean,
-    ChoVar,
-    Decoupled,
-    /// Beyond the paper: the bit in the surface's heights (see the README).
-    Surface,
+/// The values of `--method`: the library's table of methods.
+fn method_parser() -> impl clap::builder::TypedValueParser<Value = Method> {
+    let names = METHODS
+        .iter()
+        .map(|m| clap::builder::PossibleValue::new(m.name()).help(m.description()));
+    clap::builder::PossibleValuesParser::new(names)
+        .map(|name: String| Method::from_name(&name).expect("clap admits the table's names only"))
 }
 
-impl MethodName {
-    fn method(self) -> spectralmark::Method {
-        match self {
-            MethodName::Spectral => spectralmark::Method::Spectral,
-            MethodName::ChoMean => spectralmark::Method::ChoMean,
-            MethodName::ChoVar => spectralmark::Method::ChoVar,
-            MethodName::Decoupled => spectralmark::Method::Decoupled,
-            MethodName::Surface => spectralmark::Method::Surface,
+/// The values of `bench --methods`: the table's methods at their defaults, and `auto`.
+fn bench_method_parser() -> impl clap::builder::TypedValueParser<Value = bench::BenchMethod> {
+    let names = bench::all_methods().into_iter().map(|m| {
+        let value = clap::builder::PossibleValue::new(bench::method_name(m));
+        match m {
+            bench::BenchMethod::Auto => value
+                .help("The automatic preset (spectral bit rule), detected by trying ladder levels"),
+            bench::BenchMethod::Paper(_) => value,
         }
-    }
-}
-
-/// A method of `bench --methods`: the library's methods at the paper preset, or `auto`.
-#[derive(clap::ValueEnum, Clone, Copy, PartialEq, Eq, Debug)]
-enum BenchMethodName {
-    Spectral,
-    ChoMean,
-    ChoVar,
-    Decoupled,
-    Surface,
-    /// The automatic preset (spectral bit rule), detected by trying ladder levels.
-    Auto,
-}
-
-impl BenchMethodName {
-    fn bench(self) -> bench::BenchMethod {
-        use bench::BenchMethod::{Auto, Paper};
-        match self {
-            BenchMethodName::Spectral => Paper(spectralmark::Method::Spectral),
-            BenchMethodName::ChoMean => Paper(spectralmark::Method::ChoMean),
-            BenchMethodName::ChoVar => Paper(spectralmark::Method::ChoVar),
-            BenchMethodName::Decoupled => Paper(spectralmark::Method::Decoupled),
-            BenchMethodName::Surface => Paper(spectralmark::Method::Surface),
-            BenchMethodName::Auto => Auto,
-        }
-    }
+    });
+    clap::builder::PossibleValuesParser::new(names).map(|name: String| {
+        bench::all_methods()
+            .into_iter()
+            .find(|&m| bench::method_name(m) == name)
+            .expect("clap admits the bench's names only")
+    })
 }
 
 impl MethodArgs {
@@ -225,13 +207,26 @@ impl MethodArgs {
         if self.preset != Preset::Auto {
             return Ok(());
         }
-        if matches!(
-            self.method,
-            MethodName::ChoMean | MethodName::ChoVar | MethodName::Surface
-        ) {
+        if self.method.info().auto_preset != AutoPreset::Ladder {
+            let (ladder, other): (Vec<_>, Vec<_>) = METHODS
+                .iter()
+                .partition(|m| m.auto_preset == AutoPreset::Ladder);
+            let ladder: Vec<&str> = ladder.iter().map(|m| m.name()).collect();
+            let other: Vec<String> = other
+                .iter()
+                .map(|m| format!("the {} method", m.name()))
+                .collect();
+            let (last, rest) = other.split_last().expect("a method without the ladder");
+            let other = match rest {
+                [] => last.clone(),
+                _ => format!("{} and {last}", rest.join(", ")),
+            };
             return Err(Fail {
                 code: 2,
-                msg: "--preset auto is for --method spectral or decoupled: the Cho baselines and the surface method have no patches (use --preset paper)".into(),
+                msg: format!(
+                    "--preset auto is for --method {}: {other} have no patches (use --preset paper)",
+                    ladder.join(" or "),
+                ),
             });
         }
         if self.patches.is_some() || self.layers.is_some() {
@@ -257,24 +252,54 @@ impl MethodArgs {
     fn params(&self, bits: usize) -> Params {
         let mut p = Params {
             check_bits: self.check,
-            patches: self.patches.unwrap_or(Params::default().patches),
-            layers: self.layers.unwrap_or(Params::default().layers),
-            alpha: self.alpha,
-            method: self.method.method(),
             bits: bits + self.check,
-            ..Params::default()
+            ..Params::for_method(self.method)
         };
-        let (strength, threshold) = match p.method {
-            spectralmark::Method::Decoupled => {
-                (&mut p.decoupled_strength, &mut p.decoupled_threshold)
+        match &mut p.method {
+            MethodParams::Spectral(s) => {
+                *s = SpectralParams {
+                    strength: self.strength.unwrap_or(s.strength),
+                    threshold: self.threshold.unwrap_or(s.threshold),
+                    ..self.patch_params()
+                };
             }
-            // `threshold` lands in the unused spectral field: the sign is the surface's rule.
-            spectralmark::Method::Surface => (&mut p.surface_margin, &mut p.threshold),
-            _ => (&mut p.strength, &mut p.threshold),
-        };
-        *strength = self.strength.unwrap_or(*strength);
-        *threshold = self.threshold.unwrap_or(*threshold);
+            // The surface method's sign has no threshold: `--threshold` does not apply.
+            MethodParams::Surface(s) => s.margin = self.strength.unwrap_or(s.margin),
+            // Cho's α stays the paper's comparison preset.
+            _ => {}
+        }
         p
+    }
+
+    /// The patches of the arguments (N, κ, α; the paper preset's otherwise): the spectral
+    /// method's, and for every method the segmentation `--segmentation-out` and `inspect`
+    /// show.
+    fn patch_params(&self) -> SpectralParams {
+        let d = SpectralParams::default();
+        SpectralParams {
+            patches: self.patches.unwrap_or(d.patches),
+            layers: self.layers.unwrap_or(d.layers),
+            alpha: self.alpha,
+            ..d
+        }
+    }
+
+    /// The patches of `params`, or of the arguments for a method without patches: what the
+    /// reports of N, κ and repeats show.
+    fn patch_layout(&self, params: &Params) -> SpectralParams {
+        params
+            .as_spectral()
+            .copied()
+            .unwrap_or_else(|| self.patch_params())
+    }
+
+    /// `params` with `patch_layout`'s patches: what the patch segmentation
+    /// (`spectralmark::analyse`) reads, for any method.
+    fn patch_view(&self, params: &Params) -> Params {
+        Params {
+            method: self.patch_layout(params).into(),
+            ..*params
+        }
     }
 }
 
@@ -335,14 +360,14 @@ enum Command {
     /// attacks; writes results.json, results.md and SVG plots into --out.
     Bench {
         meshes: Vec<String>,
-        /// Methods to compare (comma separated).
+        /// Methods to compare (comma separated; default: every method of the library).
         #[arg(
             long,
-            value_enum,
+            value_parser = bench_method_parser(),
             value_delimiter = ',',
-            default_value = "spectral,decoupled,cho-mean,cho-var"
+            default_values_t = bench::default_methods()
         )]
-        methods: Vec<BenchMethodName>,
+        methods: Vec<bench::BenchMethod>,
         /// Random payloads and keys per mesh and method.
         #[arg(long, default_value_t = 3)]
         seeds: u64,
@@ -612,8 +637,13 @@ fn run(cli: Cli) -> Result<(), Fail> {
             progress.step("writing");
             file.write(&output, &out.positions).map_err(fail(OTHER))?;
             if let Some(path) = segmentation_out {
-                let an = spectralmark::analyse(&mesh, &file.positions, key.as_bytes(), &params)
-                    .map_err(lib(&input))?;
+                let an = spectralmark::analyse(
+                    &mesh,
+                    &file.positions,
+                    key.as_bytes(),
+                    &method.patch_view(&params),
+                )
+                .map_err(lib(&input))?;
                 let seg = &an.segmentation;
                 let usable: Vec<bool> = seg.patches.iter().map(|p| p.usable).collect();
                 let colours = render::patch_colours(&seg.labels, &usable);
@@ -639,12 +669,13 @@ fn run(cli: Cli) -> Result<(), Fail> {
             let r = &out.report;
             if !quiet {
                 if method.preset == Preset::Auto {
+                    let sp = method.patch_layout(&params);
                     eprintln!(
                         "preset auto: level {} (N = {}, κ = {}, repeats = {})",
-                        auto_level(&params),
-                        params.patches,
-                        params.layers,
-                        params.repeats
+                        auto_level(&sp),
+                        sp.patches,
+                        sp.layers,
+                        sp.repeats
                     );
                 }
                 eprintln!(
@@ -695,15 +726,16 @@ fn run(cli: Cli) -> Result<(), Fail> {
             progress.done();
             let (d, params) = res.map_err(lib(&input))?;
             not_interrupted()?;
+            let sp = method.patch_layout(&params);
             let level = match method.preset {
                 Preset::Paper => None,
-                Preset::Auto => Some(auto_level(&params)),
+                Preset::Auto => Some(auto_level(&sp)),
             };
             let payload = d.payload();
             let errors = expect.as_ref().map(|e| bit_errors(e, payload));
             let found = d.verdict == spectralmark::Verdict::Found;
             let hex = bits_to_hex(payload);
-            let (k0, k1) = spectralmark::verdict::counts(&d.ratios, &params);
+            let (k0, k1) = params.method.counts(&d.ratios);
             let check = match d.check {
                 None => "null".to_string(),
                 Some(ok) => ok.to_string(),
@@ -728,9 +760,9 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     ",\"preset\":\"{}\",\"level\":{},\"patches\":{},\"layers\":{},\"repeats\":{}",
                     if level.is_some() { "auto" } else { "paper" },
                     level.map_or("null".to_string(), |k| k.to_string()),
-                    params.patches,
-                    params.layers,
-                    params.repeats
+                    sp.patches,
+                    sp.layers,
+                    sp.repeats
                 );
                 println!("{s}}}");
             } else {
@@ -767,7 +799,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 if let Some(k) = level {
                     println!(
                         "preset auto: read at level {k} (N = {}, κ = {}, repeats = {})",
-                        params.patches, params.layers, params.repeats
+                        sp.patches, sp.layers, sp.repeats
                     );
                 }
             }
@@ -832,7 +864,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             }
             let opts = bench::Options {
                 meshes,
-                methods: methods.iter().map(|m| m.bench()).collect(),
+                methods,
                 seeds,
                 out,
                 quick,
@@ -849,7 +881,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
 }
 
 /// Ladder level k of the automatic preset that parameters are at (N = 70 · 2^k).
-fn auto_level(p: &Params) -> u32 {
+fn auto_level(p: &SpectralParams) -> u32 {
     (p.patches / 70).max(1).trailing_zeros()
 }
 
@@ -980,10 +1012,14 @@ fn inspect(input: &str, key: Option<&str>, method: &MethodArgs) -> Result<(), Fa
         );
     }
     println!("M300, M030  {:.6e}, {:.6e}", f.m300, f.m030);
-    let mut params = method.params_for(1, p.len());
+    let mut params = method.patch_view(&method.params_for(1, p.len()));
+    let sp = params
+        .as_spectral_mut()
+        .expect("a patch view is the spectral method's");
     if key.is_none() {
-        params.alpha = params.alpha.or(Some(0.1));
+        sp.alpha = sp.alpha.or(Some(0.1));
     }
+    let sp = *sp;
     let an = spectralmark::analyse(&mesh, p, key.unwrap_or("inspect").as_bytes(), &params)
         .map_err(lib(input))?;
     let seg = &an.segmentation;
@@ -994,14 +1030,14 @@ fn inspect(input: &str, key: Option<&str>, method: &MethodArgs) -> Result<(), Fa
         .map(|q| q.vertices.len())
         .collect();
     sizes.sort_unstable();
-    let alpha = params
+    let alpha = sp
         .alpha
         .map_or("from the key".to_string(), |a| format!("{a}"));
     println!(
         "patches     {} (N = {}, κ = {}, α = {alpha}), {} usable",
         seg.patches.len(),
-        params.patches,
-        params.layers,
+        sp.patches,
+        sp.layers,
         an.capacity
     );
     if !sizes.is_empty() {
@@ -1019,11 +1055,13 @@ fn inspect(input: &str, key: Option<&str>, method: &MethodArgs) -> Result<(), Fa
     println!("capacity    {} bits (the {preset} preset)", an.capacity);
     let level = Params::auto_level_for(p.len());
     let m = 64 + method.check;
-    let auto = Params {
+    let auto = *Params {
         bits: m,
         ..Params::default()
     }
-    .at_auto_level(level);
+    .at_auto_level(level)
+    .as_spectral()
+    .expect("the automatic preset is the spectral method's");
     println!(
         "auto preset level {level}: N = {}, κ = {}, repeats = {} for M = {m} bits{}",
         auto.patches,

@@ -1,9 +1,10 @@
-//! Beyond the paper (issue 6): the bit in the surface instead of in a patch spectrum.
+//! Beyond the paper (issue 6), the robust method: the bit in the surface instead of in a patch
+//! spectrum; it survives simplification and subdivision best of all methods.
 //!
 //! The spectral methods carry a bit in the high band of a patch's combinatorial Laplacian,
 //! which is a property of the connectivity as much as of the surface: simplification and
 //! remeshing rewrite it, and most of the embedding's displacement is tangential (issue 6's
-//! diagnosis, `examples/tangent_probe.rs`). Here every quantity is a discretisation of
+//! diagnosis, the research probe `tangent_probe.rs`, in examples/ until commit 75ca9d1). Here every quantity is a discretisation of
 //! something the continuous surface has, so resampling changes it only to the accuracy of
 //! the discretisation:
 //!
@@ -26,26 +27,68 @@
 //! instead of spending distortion on overpowering it). Embedding and detection share
 //! `measure`.
 
+use super::interface::{Common, WatermarkMethod};
 use crate::align::Frame;
 use crate::error::{Error, Result};
 use crate::key::KeySchedule;
 use crate::mesh::{Mesh, cross, dot, norm, sub};
 use crate::progress::{Control, Stage};
-use crate::watermark::{Detection, EmbedReport, Embedding};
+use crate::report::{Detection, EmbedReport, Embedding};
+use crate::verdict::{Model, Score};
 use rayon::prelude::*;
 
-/// Parameters of the surface method (see `Params::surface_*`).
+/// The surface method's own parameters; it reads `Params::bits` (one region each, at most
+/// `MAX_SURFACE_BITS`), `check_bits` and `memory_budget`, and has no patches, layers or
+/// repeats.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct SurfaceParams {
-    pub bits: usize,
-    /// Wavelength of the patterns over the size S (`SIZE_OF_GYRATION` × radius of gyration).
+pub struct SurfaceParams {
+    /// Wavelength of the patterns over the object's size S = 4.74 × its radius of gyration
+    /// (`SIZE_OF_GYRATION`; S = √area on the bunny; 0.015: about 8 wavelengths across a
+    /// region of 1/64 of the surface).
     pub wavelength: f64,
-    /// t ω² of the heat filter at the patterns' frequency ω = 2π / wavelength.
+    /// t ω² of the heat filter at the patterns' frequency ω = 2π / wavelength: it keeps
+    /// t ω² / (1 + t ω²) of the mark in the heights and removes the shape above that scale.
     pub filter: f64,
-    /// The margin of C beyond 0, over the size S.
+    /// The margin: how far beyond 0 embedding puts each region's correlation C, over the size
+    /// S. Sets the distortion (MRMS about 2.7 × the margin on the bunny and horse).
     pub margin: f64,
+    /// Most measure-and-move rounds of the embedding loop.
     pub max_iterations: usize,
 }
+
+/// The defaults (wavelength, filter, margin), chosen on the bunny alone (issue 6; 3 payloads
+/// of the research probe `decoupled_probe.rs` (in examples/ until commit 75ca9d1), BER after
+/// smoothing 5/10/30 it, noise 0.3/0.5 %, quantisation 8/7 bits, simplification 70/30 %, each
+/// configuration's margin set for an MRMS near 0.85e-4, under half the paper method's
+/// 1.95e-4): wavelength 0.02-0.03 lost more to smoothing 10 it (0.06-0.12 against 0.02) and
+/// moved more, 0.01-0.0125 about the same; filter t ω² = 2 let smoothing and quantisation
+/// through (the heights keep more of the shape, which the attacks change), 0.5 moves more for
+/// the same margin and loses quantisation 7 bits (0.16-0.22 against 0.12) for smoothing 30 it
+/// (0.27 against 0.30). Then run on horse and rocker-arm unchanged (the bench). At most 8
+/// rounds, as the paper method's loop.
+impl Default for SurfaceParams {
+    fn default() -> Self {
+        SurfaceParams {
+            wavelength: 0.015,
+            filter: 1.0,
+            margin: 3.2e-5,
+            max_iterations: 8,
+        }
+    }
+}
+
+/// Upper bound of what the surface method's analysis keeps per vertex beside the mesh: the
+/// Laplacian's rows while they are formed (about 12 neighbour entries of 16 bytes, plus the
+/// CSR copy), the three filtered coordinates and their conjugate-gradient vectors, normals,
+/// pattern, region and sort keys, and the embedding's copy of the positions.
+pub const SURFACE_BYTES_PER_VERTEX: u64 = 1024;
+
+/// Most bits the surface method carries (regions of 1/4096 of the surface).
+pub const MAX_SURFACE_BITS: usize = 4096;
+
+/// Fewest vertices per region (bit) that embedding and detection accept: the paper preset's
+/// `min_patch_vertices`, which this method read before it had parameters of its own.
+const MIN_REGION_VERTICES: usize = 16;
 
 /// The radius of gyration times this is the unit of `wavelength` and `margin`: √area / R_g
 /// is 4.74 on the bunny (3.82 horse, 4.00 rocker-arm), where the defaults were chosen in
@@ -270,11 +313,12 @@ fn mean_edge(mesh: &Mesh, p: &[[f64; 3]]) -> f64 {
 }
 
 /// Section 2's frame, the heat filter, the regions and the correlations.
-pub(crate) fn measure(
+fn measure(
     mesh: &Mesh,
     p: &[[f64; 3]],
     ks: &KeySchedule,
     sp: &SurfaceParams,
+    bits: usize,
 ) -> Result<Measure> {
     let (frame, moments, part_signs) = crate::align::frame_and_moments(mesh, p)?;
     let geo = Geometry::new(mesh, p);
@@ -325,9 +369,8 @@ pub(crate) fn measure(
     // the order of the pattern's wavelength would otherwise scramble the pattern's value at
     // each vertex (measured on horse: noise 0.3 % and 8-bit quantisation took 59 % and 96 %
     // of the correlation with it), and the filtered surface hardly moves under them.
-    let region = regions(mesh, &frame, &filtered, &geo.mass, sp.bits);
-    let waves: Vec<Vec<([f64; 3], f64)>> =
-        (0..sp.bits).map(|j| ks.surface_waves(j, WAVES)).collect();
+    let region = regions(mesh, &frame, &filtered, &geo.mass, bits);
+    let waves: Vec<Vec<([f64; 3], f64)>> = (0..bits).map(|j| ks.surface_waves(j, WAVES)).collect();
     let amp = (2.0 / WAVES as f64).sqrt();
     let pattern: Vec<f64> = (0..p.len())
         .into_par_iter()
@@ -343,8 +386,8 @@ pub(crate) fn measure(
                 .sum::<f64>()
         })
         .collect();
-    let mut num = vec![0.0; sp.bits];
-    let mut den = vec![0.0; sp.bits];
+    let mut num = vec![0.0; bits];
+    let mut den = vec![0.0; bits];
     for v in 0..p.len() {
         let r = region[v];
         if r == u32::MAX {
@@ -384,24 +427,25 @@ fn ratio(value: f64) -> f64 {
 }
 
 /// Embeds the (scrambled) `carried` bits.
-pub(crate) fn embed(
+fn embed(
     mesh: &Mesh,
     ks: &KeySchedule,
     carried: &[bool],
     sp: &SurfaceParams,
     ctl: &Control,
 ) -> Result<Embedding> {
+    let bits = carried.len();
     let mut current = mesh.positions().to_vec();
     // The filter keeps t ω² / (1 + t ω²) of a wave at the patterns' frequency: moving by the
     // inverse reaches the target in one round on a flat surface.
     // Per bit, the gain is then corrected by what the last step achieved (a secant step): on
     // creased or thin parts the heights respond less than on a flat surface.
-    let mut gain = vec![1.0 + 1.0 / sp.filter; sp.bits];
+    let mut gain = vec![1.0 + 1.0 / sp.filter; bits];
     let mut last: Option<(Vec<f64>, Vec<f64>)> = None; // (values, intended changes)
     let mut best: Option<(f64, Vec<[f64; 3]>, Vec<f64>, usize, bool)> = None;
     for round in 0..=sp.max_iterations {
         ctl.begin(Stage::Patches, round, 1)?;
-        let m = measure(mesh, &current, ks, sp)?;
+        let m = measure(mesh, &current, ks, sp, bits)?;
         ctl.step()?;
         if round == 0 && sp.wavelength * m.size < MIN_WAVELENGTH_EDGES * mean_edge(mesh, &current) {
             // The heat filter passes next to nothing of a wave shorter than the edges, so the
@@ -437,10 +481,7 @@ pub(crate) fn embed(
                         .filter(|&(&r, &b)| (r > 1.0) != b)
                         .count()
                         .max(1);
-                    return Err(Error::Unstable {
-                        wrong,
-                        bits: sp.bits,
-                    });
+                    return Err(Error::Unstable { wrong, bits });
                 }
                 if !positions.iter().flatten().all(|x| x.is_finite()) {
                     return Err(Error::Degenerate);
@@ -452,9 +493,9 @@ pub(crate) fn embed(
                 return Ok(Embedding {
                     positions,
                     report: EmbedReport {
-                        bits: sp.bits,
-                        patches_used: sp.bits,
-                        capacity: sp.bits,
+                        bits,
+                        patches_used: bits,
+                        capacity: bits,
                         ratios,
                         min_margin,
                         iterations,
@@ -464,7 +505,7 @@ pub(crate) fn embed(
             }
         }
         if let Some((values, intended)) = &last {
-            for j in 0..sp.bits {
+            for j in 0..bits {
                 if intended[j] != 0.0 {
                     let achieved = (m.value[j] - values[j]) / intended[j];
                     if achieved > 0.1 {
@@ -474,7 +515,7 @@ pub(crate) fn embed(
             }
         }
         // Aim 2 % beyond the margin, so that the next round's drift rarely leaves a bit short.
-        let intended: Vec<f64> = (0..sp.bits)
+        let intended: Vec<f64> = (0..bits)
             .map(|j| {
                 if ok[j] {
                     return 0.0;
@@ -483,7 +524,7 @@ pub(crate) fn embed(
                 target - m.value[j]
             })
             .collect();
-        let step: Vec<f64> = (0..sp.bits)
+        let step: Vec<f64> = (0..bits)
             .map(|j| intended[j] * gain[j] * sp.margin * m.size)
             .collect();
         last = Some((m.value.clone(), intended));
@@ -503,32 +544,100 @@ pub(crate) fn embed(
 }
 
 /// Blind detection: the raw (scrambled) bits, soft ratios and margin; judged by the caller.
-pub(crate) fn detect(
+fn detect(
     mesh: &Mesh,
     ks: &KeySchedule,
+    bits: usize,
     sp: &SurfaceParams,
     ctl: &Control,
 ) -> Result<Detection> {
     ctl.begin(Stage::Patches, 0, 1)?;
-    let m = measure(mesh, mesh.positions(), ks, sp)?;
+    let m = measure(mesh, mesh.positions(), ks, sp, bits)?;
     ctl.step()?;
     let ratios: Vec<f64> = m.value.iter().map(|&v| ratio(v)).collect();
-    Ok(Detection {
-        bits: m.value.iter().map(|&v| v > 0.0).collect(),
-        min_margin: ratios
-            .iter()
-            .map(|&r| r.max(1.0 / r))
-            .fold(f64::INFINITY, f64::min),
+    let min_margin = ratios
+        .iter()
+        .map(|&r| r.max(1.0 / r))
+        .fold(f64::INFINITY, f64::min);
+    Ok(Detection::read(
+        m.value.iter().map(|&v| v > 0.0).collect(),
         ratios,
-        threshold: 1.0,
-        capacity: sp.bits,
-        verdict: crate::Verdict::NotFound,
-        score: 0.0,
-        p_score: 1.0,
-        check: None,
-        p_false: 1.0,
-        payload_bits: sp.bits,
-    })
+        1.0,
+        min_margin,
+        bits,
+    ))
+}
+
+/// The key, enough vertices for one region per bit, and the memory of the O(n) analysis
+/// (`SURFACE_BYTES_PER_VERTEX`).
+fn check_surface(mesh: &Mesh, key: &[u8], common: &Common) -> Result<()> {
+    if key.is_empty() {
+        return Err(Error::EmptyKey);
+    }
+    let required = (common.bits * MIN_REGION_VERTICES).max(4);
+    if mesh.vertex_count() < required {
+        return Err(Error::TooFewVertices {
+            vertices: mesh.vertex_count(),
+            required,
+        });
+    }
+    let (vertices, triangles) = (mesh.vertex_count(), mesh.triangle_count());
+    common.check_budget(
+        crate::mesh::linear_memory(vertices, triangles)
+            .saturating_add(SURFACE_BYTES_PER_VERTEX.saturating_mul(vertices as u64)),
+    )
+}
+
+impl WatermarkMethod for SurfaceParams {
+    fn validate(&self, common: &Common) -> Result<()> {
+        let bad = Error::InvalidParameter;
+        if common.bits == 0 || common.bits > MAX_SURFACE_BITS {
+            return Err(bad(
+                "bits must be between 1 and 4096 for the surface method",
+            ));
+        }
+        if !(self.max_iterations >= 1 && self.max_iterations <= 100) {
+            return Err(bad("max_iterations must be between 1 and 100"));
+        }
+        if !(self.wavelength >= 1e-3 && self.wavelength <= 1.0) {
+            return Err(bad("surface_wavelength must lie in [0.001, 1]"));
+        }
+        if !(self.filter >= 0.01 && self.filter <= 100.0) {
+            return Err(bad("surface_filter must lie in [0.01, 100]"));
+        }
+        if !(self.margin > 0.0 && self.margin <= 0.01) {
+            return Err(bad("surface_margin must lie in (0, 0.01]"));
+        }
+        Ok(())
+    }
+
+    fn embed(
+        &self,
+        common: &Common,
+        mesh: &Mesh,
+        key: &[u8],
+        bits: &[bool],
+        ctl: &Control,
+    ) -> Result<Embedding> {
+        check_surface(mesh, key, common)?;
+        let ks = KeySchedule::new(key);
+        embed(mesh, &ks, &ks.carried_bits(bits), self, ctl)
+    }
+
+    fn detect(&self, common: &Common, mesh: &Mesh, key: &[u8], ctl: &Control) -> Result<Detection> {
+        check_surface(mesh, key, common)?;
+        let ks = KeySchedule::new(key);
+        let mut d = detect(mesh, &ks, common.bits, self, ctl)?;
+        d.bits = ks.carried_bits(&d.bits);
+        // The correlations have no calibrated score model: only the check value answers.
+        let score = Score::of(&d.ratios, |r| self.embedded_like(r), Model::None);
+        Ok(d.judged(&score, common.check_bits, common.payload_bits()))
+    }
+
+    /// Half the margin, on either side (ratio e^±1 at the margin).
+    fn embedded_like(&self, ratio: f64) -> Option<bool> {
+        (ratio.ln().abs() >= 0.5).then_some(ratio > 1.0)
+    }
 }
 
 #[cfg(test)]
@@ -651,7 +760,6 @@ mod tests {
         let mesh = Mesh::new(&p, &t).unwrap();
         let ks = KeySchedule::new(b"surface unit test");
         let sp = SurfaceParams {
-            bits: 16,
             wavelength: 0.05,
             filter: 2.0,
             margin: 1e-4,
@@ -660,7 +768,7 @@ mod tests {
         let carried: Vec<bool> = (0..16).map(|i| i % 3 == 0).collect();
         let out = embed(&mesh, &ks, &carried, &sp, &Control::default()).unwrap();
         let marked = Mesh::new(&out.positions, &t).unwrap();
-        let d = detect(&marked, &ks, &sp, &Control::default()).unwrap();
+        let d = detect(&marked, &ks, 16, &sp, &Control::default()).unwrap();
         assert_eq!(d.bits, carried);
         assert!(d.min_margin >= (0.98f64).exp(), "margin {}", d.min_margin);
         // Every move is along the (outward) normal of the ellipsoid, to first order.

@@ -20,10 +20,13 @@
 //!   output (re-centre, re-bin, re-map the bins that miss their target) until every carrier
 //!   bin meets its target as `detect` will see it.
 
+use super::interface::{Common, WatermarkMethod};
 use crate::align;
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
-use crate::watermark::{Detection, EmbedReport, Embedding};
+use crate::progress::Control;
+use crate::report::{Detection, EmbedReport, Embedding};
+use crate::verdict::{Model, Score};
 use rand_chacha::ChaCha20Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use sha2::{Digest, Sha256};
@@ -37,17 +40,16 @@ pub enum ChoVariant {
     Var,
 }
 
-/// Parameters shared by embedding and detection.
+/// The baselines' own parameters, shared by embedding and detection; the bits are
+/// `Params::bits`, one bin each. The closed loop takes at most 12 rounds (`MAX_ROUNDS`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ChoParams {
     pub variant: ChoVariant,
     /// α: the shift of the statistic away from its neutral value (0.05 in the paper's
     /// comparison).
     pub strength: f64,
-    /// M: number of bins of the norm histogram (64 in the paper).
+    /// Number of bins of the norm histogram (64 in the paper), at least the bits.
     pub bins: usize,
-    /// Payload bits, at most `bins` (one bin per bit).
-    pub bits: usize,
 }
 
 impl Default for ChoParams {
@@ -56,18 +58,17 @@ impl Default for ChoParams {
             variant: ChoVariant::Mean,
             strength: 0.05,
             bins: 64,
-            bits: 64,
         }
     }
 }
 
 impl ChoParams {
-    /// The paper's ChoMean preset (α = 0.05, 64 bins, 64 bits).
+    /// The paper's ChoMean preset (α = 0.05, 64 bins; with the default 64 bits).
     pub fn mean() -> Self {
         Self::default()
     }
 
-    /// The paper's ChoVar preset (α = 0.05, 64 bins, 64 bits).
+    /// The paper's ChoVar preset (α = 0.05, 64 bins; with the default 64 bits).
     pub fn var() -> Self {
         ChoParams {
             variant: ChoVariant::Var,
@@ -75,12 +76,13 @@ impl ChoParams {
         }
     }
 
-    pub fn validate(&self) -> Result<()> {
+    /// The checks of these parameters for `bits` bits, in the order they are reported.
+    fn check(&self, bits: usize) -> Result<()> {
         let bad = Error::InvalidParameter;
         if self.bins == 0 || self.bins > 1 << 20 {
             return Err(bad("bins must be between 1 and 2^20"));
         }
-        if self.bits == 0 {
+        if bits == 0 {
             return Err(bad("bits must be at least 1"));
         }
         let limit = match self.variant {
@@ -92,9 +94,9 @@ impl ChoParams {
                 "strength alpha must lie in (0, 0.5) for ChoMean and in (0, 1) for ChoVar",
             ));
         }
-        if self.bits > self.bins {
+        if bits > self.bins {
             return Err(Error::Capacity {
-                requested: self.bits,
+                requested: bits,
                 available: self.bins,
             });
         }
@@ -127,7 +129,7 @@ struct ChoKey {
 }
 
 impl ChoKey {
-    fn new(key: &[u8], p: &ChoParams) -> ChoKey {
+    fn new(key: &[u8], p: &ChoParams, bits: usize) -> ChoKey {
         let mut h = Sha256::new();
         h.update(b"spectralmark/v1/cho/key");
         h.update((key.len() as u64).to_le_bytes());
@@ -147,13 +149,13 @@ impl ChoKey {
             let j = (rng.next_u64() % (i as u64 + 1)) as usize;
             perm.swap(i, j);
         }
-        perm.truncate(p.bits);
+        perm.truncate(bits);
         let mut rng = ChaCha20Rng::from_seed(sub_seed(b"scramble"));
-        let mut scramble = Vec::with_capacity(p.bits);
-        while scramble.len() < p.bits {
+        let mut scramble = Vec::with_capacity(bits);
+        while scramble.len() < bits {
             let w = rng.next_u64();
             for b in 0..64 {
-                if scramble.len() < p.bits {
+                if scramble.len() < bits {
                     scramble.push((w >> b) & 1 == 1);
                 }
             }
@@ -303,8 +305,8 @@ fn solve_k(variant: ChoVariant, u: &[f64], bit: bool, aim: f64) -> (f64, usize) 
     (good, steps)
 }
 
-fn check_common(mesh: &Mesh, key: &[u8], p: &ChoParams) -> Result<()> {
-    p.validate()?;
+fn check_common(mesh: &Mesh, key: &[u8], p: &ChoParams, bits: usize) -> Result<()> {
+    p.check(bits)?;
     if key.is_empty() {
         return Err(Error::EmptyKey);
     }
@@ -328,21 +330,16 @@ fn read(hist: &Histogram, ck: &ChoKey, p: &ChoParams) -> Vec<f64> {
 /// Most rounds of the closed loop (re-centre, re-bin, re-map).
 const MAX_ROUNDS: usize = 12;
 
-/// Embeds `payload` (length `p.bits`) with `key`; connectivity is untouched.
+/// Embeds `payload` (one bit per carrier bin) with `key`; connectivity is untouched.
 ///
 /// `report.ratios` are the detector's soft values on the output (statistic / neutral value,
 /// bit = ratio > 1), `min_margin` the smallest max(ratio, 1/ratio) (1 + α for ChoMean bits of
 /// 1 at the target), `iterations` the rounds of the closed loop and `converged` whether every
 /// carrier bin meets its target α on the output.
-pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], p: &ChoParams) -> Result<Embedding> {
-    check_common(mesh, key, p)?;
-    if payload.len() != p.bits {
-        return Err(Error::PayloadLength {
-            expected: p.bits,
-            got: payload.len(),
-        });
-    }
-    let ck = ChoKey::new(key, p);
+fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], p: &ChoParams) -> Result<Embedding> {
+    let bits = payload.len();
+    check_common(mesh, key, p, bits)?;
+    let ck = ChoKey::new(key, p, bits);
     let carried = ck.xor(payload);
     let tris = mesh.triangles();
     let mut current = mesh.positions().to_vec();
@@ -391,14 +388,14 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], p: &ChoParams) -> Result
                         .count();
                     return Err(Error::Unstable {
                         wrong: wrong.max(1),
-                        bits: p.bits,
+                        bits,
                     });
                 }
                 return Ok(Embedding {
                     positions,
                     report: EmbedReport {
-                        bits: p.bits,
-                        patches_used: p.bits,
+                        bits,
+                        patches_used: bits,
                         capacity: p.bins,
                         ratios,
                         min_margin,
@@ -416,7 +413,7 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], p: &ChoParams) -> Result
             let members = &hist.members[n];
             if members.is_empty() {
                 return Err(Error::Capacity {
-                    requested: p.bits,
+                    requested: bits,
                     available: hist.members.iter().filter(|m| !m.is_empty()).count(),
                 });
             }
@@ -445,33 +442,58 @@ pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], p: &ChoParams) -> Result
     unreachable!("the loop returns at round MAX_ROUNDS")
 }
 
-/// Blind detection: reads `p.bits` bits with `key`, without the original.
+/// Blind detection: reads `bits` bits with `key`, without the original; judged by the caller.
 ///
 /// `ratios` are statistic / neutral value per bit (bit = ratio > 1; 0.5 and 1/3 are the
 /// neutral values of ChoMean and ChoVar), `min_margin` the smallest max(ratio, 1/ratio).
 /// An empty bin reads as ratio 1 (bit 0 before unscrambling).
-pub fn detect(mesh: &Mesh, key: &[u8], p: &ChoParams) -> Result<Detection> {
-    check_common(mesh, key, p)?;
-    let ck = ChoKey::new(key, p);
+fn detect(mesh: &Mesh, key: &[u8], bits: usize, p: &ChoParams) -> Result<Detection> {
+    check_common(mesh, key, p, bits)?;
+    let ck = ChoKey::new(key, p, bits);
     let hist = Histogram::new(mesh, p.bins)?;
     let stats = read(&hist, &ck, p);
     let neutral = p.neutral();
     let soft: Vec<(f64, f64)> = stats.iter().map(|&s| soft(s, neutral)).collect();
     let raw: Vec<bool> = soft.iter().map(|&(r, _)| r > 1.0).collect();
-    Ok(Detection {
-        bits: ck.xor(&raw),
-        ratios: soft.iter().map(|s| s.0).collect(),
-        threshold: 1.0,
-        min_margin: soft.iter().map(|s| s.1).fold(f64::INFINITY, f64::min),
-        capacity: p.bins,
-        // Judged by `watermark::detect`, which knows the check bits.
-        verdict: crate::Verdict::NotFound,
-        score: 0.0,
-        p_score: 1.0,
-        check: None,
-        p_false: 1.0,
-        payload_bits: p.bits,
-    })
+    Ok(Detection::read(
+        ck.xor(&raw),
+        soft.iter().map(|s| s.0).collect(),
+        1.0,
+        soft.iter().map(|s| s.1).fold(f64::INFINITY, f64::min),
+        p.bins,
+    ))
+}
+
+impl WatermarkMethod for ChoParams {
+    fn validate(&self, common: &Common) -> Result<()> {
+        self.check(common.bits)
+    }
+
+    fn embed(
+        &self,
+        _common: &Common,
+        mesh: &Mesh,
+        key: &[u8],
+        bits: &[bool],
+        _ctl: &Control,
+    ) -> Result<Embedding> {
+        embed(mesh, key, bits, self)
+    }
+
+    fn detect(&self, common: &Common, mesh: &Mesh, key: &[u8], ctl: &Control) -> Result<Detection> {
+        ctl.check()?;
+        let d = detect(mesh, key, common.bits, self)?;
+        // The bins and so the score do not depend on the key, and the score has no
+        // calibrated model: only the check value answers (`verdict::judge`).
+        let score = Score::of(&d.ratios, |r| self.embedded_like(r), Model::None);
+        Ok(d.judged(&score, common.check_bits, common.payload_bits()))
+    }
+
+    /// The statistic at least α/2 from neutral, on either side.
+    fn embedded_like(&self, ratio: f64) -> Option<bool> {
+        let clear = ratio.max(1.0 / ratio) >= 1.0 + self.strength / 2.0;
+        clear.then_some(ratio > 1.0)
+    }
 }
 
 #[cfg(test)]

@@ -1,0 +1,115 @@
+//! What a method is: the one interface every method's parameters implement, and the
+//! parameters all methods share. Below the methods and the table (`methods`), so that a method
+//! module imports this and nothing that imports it back.
+
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+use crate::progress::Control;
+use crate::report::{Detection, Embedding};
+
+/// The default `Params::memory_budget`: 8 GiB (on 32-bit targets, the address space).
+pub const DEFAULT_MEMORY_BUDGET: usize = if usize::BITS >= 64 {
+    1 << 33
+} else {
+    usize::MAX
+};
+
+/// The parameters every method reads besides its own: `Params` without its `method`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Common {
+    /// M, the carried bits: the payload, then `check_bits` check bits.
+    pub bits: usize,
+    /// c, the check bits among the M (`verdict::check_value`); 0 is raw mode.
+    pub check_bits: usize,
+    /// Most bytes of memory a call may need (`Params::memory_budget`).
+    pub memory_budget: usize,
+}
+
+impl Common {
+    /// Payload bits: M minus the check bits.
+    pub fn payload_bits(&self) -> usize {
+        self.bits.saturating_sub(self.check_bits)
+    }
+
+    /// The checks of the check bits, before any method's own.
+    pub fn validate(&self) -> Result<()> {
+        if self.check_bits > crate::verdict::MAX_CHECK_BITS {
+            return Err(Error::InvalidParameter("check_bits must be at most 32"));
+        }
+        if self.check_bits > 0 && self.check_bits >= self.bits {
+            return Err(Error::InvalidParameter(
+                "check_bits must leave at least one payload bit (check_bits < bits)",
+            ));
+        }
+        Ok(())
+    }
+
+    /// `Error::MemoryBudget` when the mesh alone (its `linear_memory`) exceeds the budget.
+    pub fn check_mesh_budget(&self, vertices: usize, triangles: usize) -> Result<()> {
+        crate::mesh::check_size(vertices, triangles)?;
+        self.check_budget(crate::mesh::linear_memory(vertices, triangles))
+    }
+
+    /// `Error::MemoryBudget` when a call needs more than `memory_budget` bytes.
+    pub fn check_budget(&self, needed: u64) -> Result<()> {
+        let budget = self.memory_budget as u64;
+        if needed > budget {
+            return Err(Error::MemoryBudget { needed, budget });
+        }
+        Ok(())
+    }
+}
+
+/// One watermarking method, implemented by its own parameters (`SpectralParams`,
+/// `ChoParams`, `SurfaceParams`). `MethodParams::imp` is the one place that chooses among
+/// them; the entry points (`crate::embed`, `crate::detect`, ...) validate the common
+/// parameters and the mesh's size first and then call these.
+pub(crate) trait WatermarkMethod {
+    /// The method's checks of its own parameters and of the common ones it reads, in the
+    /// order it reports them (after `Common::validate`).
+    fn validate(&self, common: &Common) -> Result<()>;
+
+    /// Embeds the M = `common.bits` carried bits `bits` (the payload, then its check value)
+    /// with `key`.
+    fn embed(
+        &self,
+        common: &Common,
+        mesh: &Mesh,
+        key: &[u8],
+        bits: &[bool],
+        ctl: &Control,
+    ) -> Result<Embedding>;
+
+    /// Blind detection of M bits with `key`, judged (`Detection::judged`) with the method's
+    /// score.
+    fn detect(&self, common: &Common, mesh: &Mesh, key: &[u8], ctl: &Control) -> Result<Detection>;
+
+    /// The method's side of the verdict: where a soft value (`Detection::ratios`) sits,
+    /// `Some(false)` where embedding puts a 0, `Some(true)` where it puts a 1, `None`
+    /// elsewhere (`verdict::counts`).
+    fn embedded_like(&self, ratio: f64) -> Option<bool>;
+
+    /// `detect` for many keys sharing one analysis of the mesh, for the methods whose table
+    /// row says `shared_detection`; `None` for the others, which `crate::detect_many` then
+    /// reads key by key.
+    fn detect_many(
+        &self,
+        _common: &Common,
+        _mesh: &Mesh,
+        _keys: &[&[u8]],
+    ) -> Option<Result<Vec<Detection>>> {
+        None
+    }
+
+    /// Detection at the automatic preset's ladder level that reads best, and that level,
+    /// for the methods whose table row says `AutoPreset::Ladder`; `None` for the others.
+    fn detect_ladder(
+        &self,
+        _common: &Common,
+        _mesh: &Mesh,
+        _key: &[u8],
+        _ctl: &Control,
+    ) -> Option<Result<(Detection, u32)>> {
+        None
+    }
+}

@@ -1,0 +1,109 @@
+//! What embedding and detection return, whatever the method: below every method, so that
+//! each of them fills the same types and none imports another to do so.
+
+use crate::verdict::{self, Score, Verdict};
+
+/// What embedding did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EmbedReport {
+    pub bits: usize,
+    /// Patches modified (one per bit).
+    pub patches_used: usize,
+    /// Usable patches found: the capacity.
+    pub capacity: usize,
+    /// Blind detection on the output, as `detect` will see it: λ1/λ3 per bit.
+    pub ratios: Vec<f64>,
+    /// Smallest margin left: over bit-1 patches min ratio/T, over bit-0 patches min T/ratio.
+    /// Above 1 every bit reads back correctly.
+    pub min_margin: f64,
+    /// Embed-analyse rounds of the closed loop.
+    pub iterations: usize,
+    /// True when the last round left every carrier patch unchanged (an exact fixed point).
+    pub converged: bool,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Embedding {
+    /// Watermarked positions, same order as the input; connectivity is untouched.
+    pub positions: Vec<[f64; 3]>,
+    pub report: EmbedReport,
+}
+
+/// What blind detection read, and whether it is this key's watermark (`verdict`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detection {
+    /// The M carried bits, unscrambled: the payload, then the check value if any.
+    pub bits: Vec<bool>,
+    /// λ1/λ3 of each bit's patch (eq. 21), or the geometric mean over its patches when
+    /// `repeats` > 1: the soft value; bit = ratio > `threshold`.
+    pub ratios: Vec<f64>,
+    /// The threshold the bits were read with: T (eq. 21), or with `repeats` > 1 and at least
+    /// [`crate::SPLIT_MIN_BITS`] bits the mesh's own split of the two clusters of ratios
+    /// (`bit_threshold`). Cho: 1.
+    pub threshold: f64,
+    /// Smallest distance of a ratio from `threshold`, as max(ratio/t, t/ratio) >= 1.
+    pub min_margin: f64,
+    pub capacity: usize,
+    /// Found only when the score is significant and the check value (if any) matches.
+    pub verdict: Verdict,
+    /// Fraction of the carrier patches whose ratio sits where embedding puts it.
+    pub score: f64,
+    /// Modelled probability that an unmarked mesh scores at least `score`; with `repeats` > 1
+    /// the agreement test's instead (`verdict::judge`).
+    pub p_score: f64,
+    /// Whether the check value matches; `None` in raw mode (`Params::check_bits` = 0).
+    pub check: Option<bool>,
+    /// Probability that a mesh without this key's watermark is reported found (see
+    /// `verdict::judge`); 1 when not found.
+    pub p_false: f64,
+    /// Length of the payload at the front of `bits`.
+    pub payload_bits: usize,
+}
+
+impl Detection {
+    /// A detection of `bits` with their soft values, not judged yet (`judged` fills the rest).
+    pub(crate) fn read(
+        bits: Vec<bool>,
+        ratios: Vec<f64>,
+        threshold: f64,
+        min_margin: f64,
+        capacity: usize,
+    ) -> Detection {
+        Detection {
+            bits,
+            ratios,
+            threshold,
+            min_margin,
+            capacity,
+            verdict: Verdict::NotFound,
+            score: 0.0,
+            p_score: 1.0,
+            check: None,
+            p_false: 1.0,
+            payload_bits: 0,
+        }
+    }
+
+    /// The payload: `bits` without the check value.
+    pub fn payload(&self) -> &[bool] {
+        &self.bits[..self.payload_bits.min(self.bits.len())]
+    }
+
+    /// Fills the verdict fields from the method's `score` and the check value carried in the
+    /// last `check_bits` of `bits`, of which the first `payload_bits` are the payload.
+    pub(crate) fn judged(
+        mut self,
+        score: &Score,
+        check_bits: usize,
+        payload_bits: usize,
+    ) -> Detection {
+        let j = verdict::judge(score, &self.bits, check_bits);
+        self.verdict = j.verdict;
+        self.score = j.score;
+        self.p_score = j.p_score;
+        self.check = j.check;
+        self.p_false = j.p_false;
+        self.payload_bits = payload_bits;
+        self
+    }
+}
