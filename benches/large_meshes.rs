@@ -6,7 +6,7 @@
 //!     cargo bench --bench large_meshes
 //!     SM_LARGE_STEPS=1,3 cargo bench --bench large_meshes
 //!     SM_LARGE_STEPS=3 SM_LARGE_PRESETS=auto cargo bench --bench large_meshes
-//!     SM_LARGE_MESH=horse.obj SM_LARGE_STEPS=2 ...   # another shared mesh
+//!     SM_LARGE_MESH=horse.obj SM_LARGE_STEPS=2 ...   # another bundled mesh (data/meshes)
 //!     SM_LARGE_ATTACKS=1 ...   # then bit errors after noise, smoothing, quantisation and
 //!                              # simplification of the marked mesh (one level each)
 //!     SM_LARGE_ATTACKS=2 ...   # ten levels: milder ones too

@@ -3,10 +3,10 @@
 cmake_minimum_required(VERSION 3.16)
 project(SpectralMarkTests LANGUAGES C CXX)
 
-set(SM_MESH_DIR "" CACHE PATH "directory of the shared test meshes (<repo>/../shared/meshes)")
+set(SM_MESH_DIR "" CACHE PATH "directory of the test meshes (default <repo>/data/meshes)")
 option(SM_SANITIZE "build with -fsanitize=address,undefined and register only the quick tests" OFF)
 if(NOT SM_MESH_DIR)
-  get_filename_component(SM_MESH_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../../shared/meshes" ABSOLUTE)
+  get_filename_component(SM_MESH_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../data/meshes" ABSOLUTE)
 endif()
 
 find_package(SpectralMark 0.1 REQUIRED)

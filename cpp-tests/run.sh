@@ -10,7 +10,7 @@ set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/.." && pwd)"
 build="$here/build"
-mesh_dir="$(cd "$root/../shared/meshes" && pwd)"
+mesh_dir="$root/data/meshes"
 target_dir="${CARGO_TARGET_DIR:-$root/target}"
 jobs="${SM_JOBS:-2}"
 export CARGO_TARGET_DIR="$target_dir"

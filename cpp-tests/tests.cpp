@@ -31,7 +31,7 @@
 #include <vector>
 
 #ifndef SM_MESH_DIR
-#error "SM_MESH_DIR must name the shared mesh directory"
+#error "SM_MESH_DIR must name the test mesh directory (data/meshes)"
 #endif
 
 namespace {

@@ -4,7 +4,7 @@
     pip install ./python pymeshlab          # after `cargo build --release --lib --no-default-features`
     python3 examples/pymeshlab_attacks.py [MESH] [--key KEY] [--payload HEX]
 
-MESH defaults to ../shared/meshes/bunny.obj. The current mesh of the MeshSet is watermarked in
+MESH defaults to data/meshes/bunny.obj (bundled). The current mesh of the MeshSet is watermarked in
 one call (spectralmark.adapters.embed_meshset, as a MeshLab filter would), then each attack runs
 on a fresh copy of the marked mesh: Laplacian smoothing (apply_coord_laplacian_smoothing, 1 and
 3 steps) and quadric edge-collapse decimation (meshing_decimation_quadric_edge_collapse, to 90 %
@@ -44,7 +44,7 @@ def attacks(faces):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("mesh", nargs="?",
-                    default=os.path.join(ROOT, "..", "shared", "meshes", "bunny.obj"))
+                    default=os.path.join(ROOT, "data", "meshes", "bunny.obj"))
     ap.add_argument("--key", default="pymeshlab example key")
     ap.add_argument("--payload", default="5a17c0ffee2009d2", help="hex, 4 bits per digit")
     args = ap.parse_args()

@@ -1,16 +1,17 @@
 #!/usr/bin/env python3
-"""Writes the seed corpora of the parser targets from the shared meshes: a connected piece of
+"""Writes the seed corpora of the parser targets from the bundled meshes (data/meshes): a connected piece of
 each mesh (the faces around its first face, at most MAX_FACES), as OBJ (with the original
 header, and for spot its texture coordinates), OFF, PLY ASCII and binary (float and double,
 little and big endian) and STL ASCII and binary. Small on purpose (the whole corpus < 1 MB).
 
-    python3 fuzz/make_seeds.py ../shared/meshes
+    python3 fuzz/make_seeds.py [data/meshes]
 """
 import os, struct, sys
 
 MAX_FACES = 120
-src = sys.argv[1] if len(sys.argv) > 1 else "../shared/meshes"
-out = os.path.join(os.path.dirname(os.path.abspath(__file__)), "corpus")
+here = os.path.dirname(os.path.abspath(__file__))
+src = sys.argv[1] if len(sys.argv) > 1 else os.path.join(here, "..", "data", "meshes")
+out = os.path.join(here, "corpus")
 
 
 def piece(path):

@@ -5,7 +5,7 @@ use std::process::Command;
 #[test]
 fn bench_writes_tables_for_every_method() {
     let out = std::env::temp_dir().join(format!("sm-bench-{}", std::process::id()));
-    let mesh = common::shared_mesh_path("rocker-arm.obj");
+    let mesh = common::mesh_path("rocker-arm.obj");
     let st = Command::new(env!("CARGO_BIN_EXE_spectralmark"))
         .args([
             "bench",
@@ -80,7 +80,7 @@ fn bench_writes_tables_for_every_method() {
 #[test]
 fn the_auto_method_is_the_paper_method_below_the_ladder_and_reuses() {
     let out = std::env::temp_dir().join(format!("sm-bench-auto-{}", std::process::id()));
-    let mesh = common::shared_mesh_path("rocker-arm.obj");
+    let mesh = common::mesh_path("rocker-arm.obj");
     let bench = |dir: &std::path::Path, reuse: Option<&std::path::Path>| {
         let mut c = Command::new(env!("CARGO_BIN_EXE_spectralmark"));
         c.args([

@@ -11,9 +11,9 @@ fn bin() -> Command {
 fn embed_then_detect_keeps_the_file_and_reads_the_payload() {
     let dir = std::env::temp_dir().join(format!("sm-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    // Decorate a shared mesh with lines a rewrite must keep: comments, a group, a normal,
+    // Decorate a bundled mesh with lines a rewrite must keep: comments, a group, a normal,
     // a vertex colour and a quad-free face list in its original order.
-    let src = std::fs::read_to_string(common::shared_mesh_path("rocker-arm.obj")).unwrap();
+    let src = std::fs::read_to_string(common::mesh_path("rocker-arm.obj")).unwrap();
     let mut text = String::from("# provenance comment\nmtllib none.mtl\ng part\nvn 0 0 1\n");
     let mut first_v = true;
     for line in src.lines() {
@@ -104,7 +104,7 @@ fn embed_then_detect_keeps_the_file_and_reads_the_payload() {
 fn the_decoupled_method_round_trips_through_the_cli() {
     let dir = std::env::temp_dir().join(format!("sm-cli-dec-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let input = common::shared_mesh_path("rocker-arm.obj");
+    let input = common::mesh_path("rocker-arm.obj");
     let output = dir.join("out.obj");
     let run = |args: &[&str]| bin().args(args).output().unwrap();
     let embed = run(&[
@@ -159,7 +159,7 @@ fn the_decoupled_method_round_trips_through_the_cli() {
 fn the_surface_method_round_trips_through_the_cli_and_refuses_the_auto_preset() {
     let dir = std::env::temp_dir().join(format!("sm-cli-surf-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let input = common::shared_mesh_path("rocker-arm.obj");
+    let input = common::mesh_path("rocker-arm.obj");
     let output = dir.join("out.obj");
     let run = |args: &[&str]| bin().args(args).output().unwrap();
     let embed = run(&[
@@ -223,7 +223,7 @@ fn the_surface_method_round_trips_through_the_cli_and_refuses_the_auto_preset() 
 fn detect_says_found_with_p_false_or_no_watermark_and_exits_accordingly() {
     let dir = std::env::temp_dir().join(format!("sm-cli-verdict-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let src = common::shared_mesh_path("spot.obj");
+    let src = common::mesh_path("spot.obj");
     let marked = dir.join("marked.obj");
     let fast = ["--patches", "24", "--check", "8"];
     let st = bin()
@@ -282,7 +282,7 @@ fn detect_says_found_with_p_false_or_no_watermark_and_exits_accordingly() {
 
 /// The bundled bunny (34,834 vertices), where the automatic preset is the paper's.
 fn bunny() -> std::path::PathBuf {
-    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/data/bunny.obj")
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data/meshes/bunny.obj")
 }
 
 #[test]

@@ -167,7 +167,7 @@ fn binary_ply_keeps_its_other_properties_and_elements() {
 
 #[test]
 fn every_format_round_trips() {
-    let src = common::shared_mesh_path("spot.obj");
+    let src = common::mesh_path("spot.obj");
     for ext in ["ply", "off", "stl"] {
         // Convert once (a plain file of that format), then embed and detect within it.
         let plain = tmp(&format!("spot.{ext}"));
@@ -216,7 +216,7 @@ fn every_format_round_trips() {
 
 #[test]
 fn pictures_are_written_and_not_blank() {
-    let src = common::shared_mesh_path("spot.obj");
+    let src = common::mesh_path("spot.obj");
     let (out, seg, dist) = (tmp("pic.obj"), tmp("seg.ply"), tmp("dist.ply"));
     let e = run(&[
         &[
@@ -266,7 +266,7 @@ fn pictures_are_written_and_not_blank() {
 
 #[test]
 fn errors_have_messages_and_exit_codes() {
-    let src = common::shared_mesh_path("spot.obj");
+    let src = common::mesh_path("spot.obj");
     let marked = tmp("codes.obj");
     let cases: Vec<(Vec<String>, i32, &str)> = vec![
         (

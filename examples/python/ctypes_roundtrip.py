@@ -3,7 +3,7 @@
 
     cargo build --release
     python3 examples/python/ctypes_roundtrip.py [--lib target/release/libspectralmark.so]
-                                                [--mesh ../shared/meshes/spot.obj]
+                                                [--mesh data/meshes/spot.obj]
 
 Exits non-zero unless every bit reads back and the moments call agrees with the embedding's
 input. The declarations below mirror include/spectralmark.h.
@@ -140,7 +140,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     target = os.environ.get("CARGO_TARGET_DIR", os.path.join(ROOT, "target"))
     ap.add_argument("--lib", default=os.path.join(target, "release", "libspectralmark.so"))
-    ap.add_argument("--mesh", default=os.path.join(ROOT, "..", "shared", "meshes", "spot.obj"))
+    ap.add_argument("--mesh", default=os.path.join(ROOT, "data", "meshes", "spot.obj"))
     ap.add_argument("--bits", type=int, default=16)
     ap.add_argument("--patches", type=int, default=24)
     args = ap.parse_args()

@@ -1,4 +1,4 @@
-"""Shared fixtures: meshes from ../shared/meshes (next to the repository), read by a tiny OBJ
+"""Shared fixtures: the bundled meshes of data/meshes (inside the repository), read by a tiny OBJ
 parser, and the parameters that keep the suite fast (16 bits over 24 patches)."""
 
 import os
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-MESHES = Path(os.environ.get("SM_MESH_DIR", REPO.parent / "shared" / "meshes"))
+MESHES = Path(os.environ.get("SM_MESH_DIR", REPO / "data" / "meshes"))
 FAST = {"patches": 24}
 BITS = 16
 KEY = b"python tests key"
@@ -36,7 +36,7 @@ def read_obj(path):
 def mesh_path(name):
     p = MESHES / name
     if not p.is_file():
-        pytest.skip(f"shared mesh {p} not found (set SM_MESH_DIR)")
+        pytest.fail(f"test mesh {p} not found (data/meshes, or SM_MESH_DIR)")
     return p
 
 

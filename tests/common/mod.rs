@@ -1,18 +1,19 @@
-//! Helpers shared by the integration tests: the shared meshes and seeded transforms.
+//! Helpers shared by the integration tests: the bundled meshes and seeded transforms.
 #![allow(dead_code)]
 
 use std::path::PathBuf;
 
-pub fn shared_mesh_path(name: &str) -> PathBuf {
+/// Path of a bundled test mesh (`data/meshes/`, inside the repository).
+pub fn mesh_path(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/meshes")
+        .join("data/meshes")
         .join(name)
 }
 
-/// Loads a shared mesh through tobj (positions and triangles).
+/// Loads a bundled mesh through tobj (positions and triangles).
 pub fn load(name: &str) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
     let (models, _) = tobj::load_obj(
-        shared_mesh_path(name),
+        mesh_path(name),
         &tobj::LoadOptions {
             triangulate: true,
             single_index: false,

@@ -284,7 +284,7 @@ enum Command {
     /// what a few attacks leave of it.
     Demo {
         /// Mesh to use instead of the bundled bunny.
-        #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/data/bunny.obj"))]
+        #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/data/meshes/bunny.obj"))]
         mesh: String,
         /// Where to write the watermarked mesh.
         #[arg(long, default_value = "bunny-marked.obj")]
