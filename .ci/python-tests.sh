@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The Python package (python/): builds the C library if missing, installs the package and its
-# test dependencies into a venv inside the repository, runs pytest and the pymeshlab example.
+# test dependencies into a venv inside the repository, runs pytest and the Python examples.
 # Idempotent (the venv is reused, the package reinstalled). Exits non-zero on any failure,
 # including pytest finding no tests. CARGO_TARGET_DIR is honoured (venv: $target/py-venv).
 #
@@ -49,7 +49,10 @@ elif [ "$status" -ne 0 ]; then
   exit "$status"
 fi
 
-step "examples/pymeshlab_attacks.py"
-"$py" "$root/examples/pymeshlab_attacks.py"
+step "examples/python/embed_detect.py (the README's Python example)"
+"$py" "$root/examples/python/embed_detect.py"
+
+step "examples/python/pymeshlab_attacks.py"
+"$py" "$root/examples/python/pymeshlab_attacks.py"
 
 step "python: all passed"

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Builds the release library, checks the generated header, installs the CMake package into
 # build prefixes, then builds and runs the C/C++ tests (plain and under ASan+UBSan), the
-# out-of-tree consumer and the Python ctypes example. Exits non-zero on any failure.
+# out-of-tree consumer, the C and C++ examples (examples/c, examples/cpp) and the Python ctypes
+# example. Exits non-zero on any failure.
 # Idempotent: every build directory under cpp-tests/build/ is recreated.
 #
 #   cpp-tests/run.sh            # from anywhere; CARGO_TARGET_DIR is honoured
@@ -79,6 +80,16 @@ cmake --build "$build/consumer" -j "$jobs"
 # No SONAME in a Rust cdylib: the package links it by name, never by absolute path.
 readelf -d "$build/consumer/consumer" | grep -q 'NEEDED.*\[libspectralmark.so\]'
 echo "consumer links libspectralmark.so by name"
+
+step "examples: C and C++ (OpenMesh) programs against the installed package"
+cmake -S "$root/examples/c" -B "$build/example-c" -DCMAKE_PREFIX_PATH="$build/prefix" \
+  -DCMAKE_C_FLAGS="-Wall -Wextra -Werror -pedantic" >/dev/null
+cmake -S "$root/examples/cpp" -B "$build/example-cpp" -DCMAKE_PREFIX_PATH="$build/prefix" \
+  -DCMAKE_CXX_FLAGS="-Wall -Wextra -Werror" >/dev/null
+for lang in c cpp; do
+  cmake --build "$build/example-$lang" -j "$jobs"
+  "$build/example-$lang/embed_detect_$lang"
+done
 
 step "Python ctypes example"
 python3 "$root/examples/python/ctypes_roundtrip.py" --lib "$lib" --mesh "$mesh_dir/spot.obj"

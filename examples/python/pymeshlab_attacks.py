@@ -2,7 +2,7 @@
 """Watermark a mesh in a pymeshlab MeshSet, attack it with MeshLab's own filters, detect.
 
     pip install ./python pymeshlab          # after `cargo build --release --lib --no-default-features`
-    python3 examples/pymeshlab_attacks.py [MESH] [--key KEY] [--payload HEX]
+    python3 examples/python/pymeshlab_attacks.py [MESH] [--key KEY] [--payload HEX]
 
 MESH defaults to data/meshes/bunny.obj (bundled). The current mesh of the MeshSet is watermarked in
 one call (spectralmark.adapters.embed_meshset, as a MeshLab filter would), then each attack runs
@@ -23,7 +23,7 @@ import pymeshlab
 import spectralmark
 from spectralmark.adapters import detect_meshset, embed_meshset
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def attacks(faces):
