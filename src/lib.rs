@@ -5,6 +5,11 @@
 //! segmentation (section 3, Algorithm 1), per-patch Laplacian spectra (section 4) and one bit
 //! per patch in the shape of the high-frequency coefficient cloud (section 5).
 //!
+//! Beside the paper's method, [`methods`] holds the paper's baselines (Cho et al. 2007) and
+//! the surface method (beyond the paper, the robust one), one module each behind one
+//! interface and listed in one table ([`METHODS`]); [`Params`] is the parameters all methods
+//! share plus the chosen method's own ([`MethodParams`]).
+//!
 //! ```no_run
 //! use spectralmark::{Mesh, Params};
 //! # let (positions, triangles): (Vec<[f64; 3]>, Vec<[u32; 3]>) = (vec![], vec![]);

@@ -127,3 +127,20 @@ fn a_paper_preset_mark_is_found_on_a_subdivided_suspect() {
     assert_eq!(used, Params::default());
     assert_eq!(d, paper);
 }
+
+#[test]
+fn methods_without_the_ladder_read_as_detect_or_are_refused() {
+    // The table says what the automatic preset does with each method: the surface method
+    // reads the same at any vertex count, Cho's baselines have no ladder.
+    let (p, t) = load("rocker-arm.obj");
+    let mesh = Mesh::new(&p, &t).unwrap();
+    let ctl = spectralmark::Control::default();
+    let surface = Params::surface();
+    let (d, used) = spectralmark::detect_auto_with(&mesh, b"k", &surface, &ctl).unwrap();
+    assert_eq!(used, surface);
+    assert_eq!(d, detect(&mesh, b"k", &surface).unwrap());
+    assert!(matches!(
+        spectralmark::detect_auto_with(&mesh, b"k", &Params::cho_mean(), &ctl),
+        Err(spectralmark::Error::InvalidParameter(_))
+    ));
+}
