@@ -56,9 +56,73 @@ pub struct Frame {
     pub m300: f64,
     pub m030: f64,
     pub basis: MomentBasis,
+    /// Standardised third moments along w1 and w2, M300 √V / δ1^1.5 and M030 √V / δ2^1.5 (the
+    /// skewness of the solid along each axis, >= 0): how decisively the sign rule fixes each
+    /// axis. Near 0 (a mirror-symmetric object) a mild edit can flip it (`candidates`).
+    pub skew: [f64; 2],
 }
 
+/// Skewness (`Frame::skew`) below which the sign rule of section 2 is not decisive for an
+/// axis, and detection tries both orientations (issue 27). Measured on the shared meshes
+/// marked by the surface method, then noised 0.5 %, quantised to 8 bits, smoothed 30
+/// iterations or simplified to 10 %: the largest change of an axis' skewness was 0.0084
+/// wherever it was below 0.4 (0.0036 on the bunny's w2 at 0.011, 0.0034 on homer's w2 at
+/// 0.015); a mirror-symmetric object has 0 (1e-15). 0.02 keeps about twice the largest change
+/// between the rule and a flip, so only objects within a few hundredths of symmetric pay for
+/// a second reading.
+pub const DECISIVE_SKEW: f64 = 0.02;
+
+/// Ratio of two successive eigenvalues (δ2/δ1 or δ3/δ2) above which `inspect` warns that the
+/// two axes are ill-defined: a surface of revolution has 1, and then no finite set of
+/// candidate frames fixes the axes within their plane; the shared meshes have at most 0.64.
+pub const NEAR_EQUAL_MOMENTS: f64 = 0.95;
+
 impl Frame {
+    /// This frame turned a half-turn about w2 (`flip_w1`: w1 and w3 negated) and/or about w1
+    /// (`flip_w2`: w2 and w3 negated): the right-handed frames the sign rule chooses between.
+    pub fn flipped(&self, flip_w1: bool, flip_w2: bool) -> Frame {
+        let mut f = *self;
+        if flip_w1 {
+            f.axes[0] = f.axes[0].map(|x| -x);
+            f.axes[2] = f.axes[2].map(|x| -x);
+            f.m300 = -f.m300;
+        }
+        if flip_w2 {
+            f.axes[1] = f.axes[1].map(|x| -x);
+            f.axes[2] = f.axes[2].map(|x| -x);
+            f.m030 = -f.m030;
+        }
+        f
+    }
+
+    /// The frames detection must try: this one first, then the sign flips of the axes whose
+    /// skewness is below `DECISIVE_SKEW` (up to 4 in all). Right-handedness fixes w3.
+    pub fn candidates(&self) -> Vec<Frame> {
+        let t = DECISIVE_SKEW;
+        let (a, b) = (self.skew[0] < t, self.skew[1] < t);
+        let mut out = vec![*self];
+        if a {
+            out.push(self.flipped(true, false));
+        }
+        if b {
+            out.push(self.flipped(false, true));
+        }
+        if a && b {
+            out.push(self.flipped(true, true));
+        }
+        out
+    }
+
+    /// This frame with each of w1 and w2 turned to agree with `reference`'s (a half-turn where
+    /// they point apart): the embedding's rounds keep the orientation of its first round even
+    /// where the mark itself tips a weak third moment's sign.
+    pub fn oriented_like(&self, reference: &Frame) -> Frame {
+        self.flipped(
+            dot(self.axes[0], reference.axes[0]) < 0.0,
+            dot(self.axes[1], reference.axes[1]) < 0.0,
+        )
+    }
+
     /// Coordinates of `p` in the aligned frame.
     #[inline]
     pub fn to_local(&self, p: [f64; 3]) -> [f64; 3] {
@@ -383,6 +447,14 @@ pub(crate) fn frame_and_moments(
         m030 = -m030;
     }
     let eigenvalues = [0, 1, 2].map(|k| eig.eigenvalues[order[k]]);
+    let standard = |m3: f64, d: f64| {
+        let s = m3 * m.volume.sqrt() / d.max(0.0).powf(1.5);
+        if s.is_finite() { s } else { 0.0 }
+    };
+    let skew = [
+        standard(m300, eigenvalues[0]),
+        standard(m030, eigenvalues[1]),
+    ];
     Ok((
         Frame {
             centre: m.centre,
@@ -391,6 +463,7 @@ pub(crate) fn frame_and_moments(
             m300,
             m030,
             basis: m.basis,
+            skew,
         },
         m,
         signs,

@@ -56,6 +56,9 @@ pub struct Detection {
     /// Probability that a mesh without this key's watermark is reported found (see
     /// `verdict::judge`); 1 when not found.
     pub p_false: f64,
+    /// Orientations of the suspect's frame read (issue 27: 1, or up to 4 for a nearly
+    /// mirror-symmetric object when check bits can tell them apart); counted in `p_false`.
+    pub orientations: usize,
     /// Length of the payload at the front of `bits`.
     pub payload_bits: usize,
 }
@@ -81,6 +84,7 @@ impl Detection {
             check: None,
             p_false: 1.0,
             payload_bits: 0,
+            orientations: 1,
         }
     }
 

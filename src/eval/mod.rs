@@ -1,3 +1,4 @@
 //! Evaluation bench.
 pub mod attacks;
 pub mod metrics;
+pub mod symmetric;

@@ -2,6 +2,7 @@
 //! parameters all methods share. Below the methods and the table (`methods`), so that a method
 //! module imports this and nothing that imports it back.
 
+use crate::align::Frame;
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 use crate::progress::Control;
@@ -112,4 +113,38 @@ pub(crate) trait WatermarkMethod {
     ) -> Option<Result<(Detection, u32)>> {
         None
     }
+}
+
+/// Issue 27: reads the suspect under each orientation its frame could have had at embedding
+/// (`Frame::candidates`: the sign flips of the axes a nearly mirror-symmetric object does not
+/// decide), first the one the sign rule gives, and keeps the first reading that is found.
+/// Only a check value can tell the right orientation, so raw mode reads the rule's alone.
+/// Each orientation tried is one more chance for a wrong key to pass the check, so a found
+/// reading's false-alarm probability is multiplied by the number tried.
+pub(crate) fn first_found(
+    own: &Frame,
+    common: &Common,
+    mut read: impl FnMut(&Frame) -> Result<Detection>,
+) -> Result<Detection> {
+    let candidates = if common.check_bits > 0 {
+        own.candidates()
+    } else {
+        vec![*own]
+    };
+    let mut first: Option<Detection> = None;
+    for frame in &candidates {
+        let d = read(frame)?;
+        if d.verdict == crate::Verdict::Found {
+            let mut d = d;
+            d.p_false = (d.p_false * candidates.len() as f64).min(1.0);
+            d.orientations = candidates.len();
+            return Ok(d);
+        }
+        if first.is_none() {
+            first = Some(d);
+        }
+    }
+    let mut d = first.expect("at least the rule's own frame");
+    d.orientations = candidates.len();
+    Ok(d)
 }

@@ -272,9 +272,13 @@ pub(crate) fn analyse(
         common.bits,
         &Control::default(),
         0,
+        None,
     )
 }
 
+/// Sections 2-3 and the carriers; with `orient`, the frame's axes are turned to agree with
+/// that frame's (issue 27: the embedding's first round, or a candidate of detection).
+#[allow(clippy::too_many_arguments)]
 fn analyse_with(
     mesh: &Mesh,
     positions: &[[f64; 3]],
@@ -283,9 +287,11 @@ fn analyse_with(
     bits: usize,
     ctl: &Control,
     round: usize,
+    orient: Option<&Frame>,
 ) -> Result<Analysis> {
     ctl.begin(Stage::Segment, round, 1)?;
-    let (frame, segmentation) = segment_at(mesh, positions, sp.alpha.unwrap_or(ks.alpha), sp)?;
+    let (frame, segmentation) =
+        segment_at(mesh, positions, sp.alpha.unwrap_or(ks.alpha), sp, orient)?;
     ctl.step()?;
     let (carriers, capacity) = carriers_of(&segmentation, ks, sp, bits)?;
     Ok(Analysis {
@@ -302,8 +308,10 @@ fn segment_at(
     positions: &[[f64; 3]],
     alpha: f64,
     sp: &SpectralParams,
+    orient: Option<&Frame>,
 ) -> Result<(Frame, Segmentation)> {
     let frame = align::frame_of(mesh, positions)?;
+    let frame = orient.map_or(frame, |r| frame.oriented_like(r));
     let seg = SegmentParams {
         alpha,
         layers: sp.layers,
@@ -604,8 +612,21 @@ pub(crate) fn embed(
     let mut previous: Option<Vec<Vec<u32>>> = None;
     let mut best: Option<(f64, Vec<[f64; 3]>, Vec<f64>, f64, usize)> = None;
     let mut capacity = 0;
+    // Issue 27: every round keeps the first round's orientation, so that a mark which tips a
+    // nearly symmetric object's weak third moment does not mirror its own frame mid-loop.
+    let mut first: Option<Frame> = None;
     for round in 0..=sp.max_iterations {
-        let an = analyse_with(mesh, &current, &ks, sp, common.bits, ctl, round)?;
+        let an = analyse_with(
+            mesh,
+            &current,
+            &ks,
+            sp,
+            common.bits,
+            ctl,
+            round,
+            first.as_ref(),
+        )?;
+        first.get_or_insert(an.frame);
         capacity = an.capacity;
         let measures = measure(
             mesh,
@@ -688,7 +709,10 @@ pub(crate) fn detect(
     key: &[u8],
     ctl: &Control,
 ) -> Result<Detection> {
-    detect_patches(mesh, key, sp, common, ctl).map(|(d, _)| d)
+    let own = align::frame_of(mesh, mesh.positions())?;
+    crate::methods::interface::first_found(&own, common, |frame| {
+        detect_patches(mesh, key, sp, common, ctl, Some(frame)).map(|(d, _)| d)
+    })
 }
 
 /// [`detect`], with the ratio of every carrier patch.
@@ -698,10 +722,11 @@ fn detect_patches(
     sp: &SpectralParams,
     common: &Common,
     ctl: &Control,
+    orient: Option<&Frame>,
 ) -> Result<(Detection, Vec<f64>)> {
     check_common(mesh, key, sp, common)?;
     let ks = KeySchedule::new(key);
-    let an = analyse_with(mesh, mesh.positions(), &ks, sp, common.bits, ctl, 0)?;
+    let an = analyse_with(mesh, mesh.positions(), &ks, sp, common.bits, ctl, 0, orient)?;
     let measures = measure(
         mesh,
         mesh.positions(),
@@ -828,7 +853,7 @@ pub(crate) fn detect_ladder(
     for level in levels {
         let params = sp.at_auto_level(common.bits, level);
         ctl.set_level(level);
-        let res = detect_patches(mesh, key, &params, common, ctl);
+        let res = detect_patches(mesh, key, &params, common, ctl, None);
         if matches!(res, Err(Error::Cancelled)) {
             return Err(Error::Cancelled);
         }
@@ -882,7 +907,7 @@ pub(crate) fn detect_many(
     // Per α: the segmentation, its capacity and the ratio of every usable patch.
     let mut shared: Vec<(f64, Segmentation, Vec<Option<f64>>)> = Vec::new();
     for &alpha in &alphas {
-        let (frame, segmentation) = segment_at(mesh, mesh.positions(), alpha, sp)?;
+        let (frame, segmentation) = segment_at(mesh, mesh.positions(), alpha, sp, None)?;
         let usable: Vec<usize> = (0..segmentation.patches.len())
             .filter(|&i| segmentation.patches[i].usable)
             .collect();
@@ -1114,7 +1139,7 @@ mod tests {
             memory_budget: DEFAULT_MEMORY_BUDGET,
         };
         let ks = KeySchedule::new(b"identity");
-        let an = analyse_with(&mesh, &p, &ks, &params, 8, &Control::default(), 0).unwrap();
+        let an = analyse_with(&mesh, &p, &ks, &params, 8, &Control::default(), 0, None).unwrap();
         let mut cache = BandCache::default();
         let measures = measure(
             &mesh,

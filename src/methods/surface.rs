@@ -298,6 +298,8 @@ pub(crate) struct Measure {
     normal: Vec<[f64; 3]>,
     /// The object's size S (`SIZE_OF_GYRATION` × radius of gyration).
     size: f64,
+    /// The frame the regions and patterns were placed in.
+    frame: Frame,
 }
 
 /// The mesh's mean edge length (each interior edge counted from both sides).
@@ -319,7 +321,26 @@ fn measure(
     ks: &KeySchedule,
     sp: &SurfaceParams,
     bits: usize,
+    orient: Option<&Frame>,
 ) -> Result<Measure> {
+    let f = filtered(mesh, p, sp)?;
+    let frame = orient.map_or(f.frame, |r| f.frame.oriented_like(r));
+    correlate(mesh, p, &f, &frame, ks, sp, bits)
+}
+
+/// What `measure` computes before the frame's orientation matters: the frame by the sign
+/// rule, the size S, the patterns' frequency, the heat-filtered positions, their outward
+/// normals and the lumped mass. Detection reuses it for every orientation it tries.
+struct Filtered {
+    frame: Frame,
+    size: f64,
+    omega: f64,
+    positions: Vec<[f64; 3]>,
+    normal: Vec<[f64; 3]>,
+    mass: Vec<f64>,
+}
+
+fn filtered(mesh: &Mesh, p: &[[f64; 3]], sp: &SurfaceParams) -> Result<Filtered> {
     let (frame, moments, part_signs) = crate::align::frame_and_moments(mesh, p)?;
     let geo = Geometry::new(mesh, p);
     // The size that sets the wavelength and the margin: the radius of gyration of the solid,
@@ -365,11 +386,32 @@ fn measure(
         let l = norm(*n);
         *n = if l > 0.0 { n.map(|x| x / l) } else { [0.0; 3] };
     }
+    Ok(Filtered {
+        frame,
+        size: scale,
+        omega,
+        positions: filtered,
+        normal,
+        mass: geo.mass,
+    })
+}
+
+/// The regions and the correlations C_j in `frame` (the sign rule's, or an orientation of it).
+fn correlate(
+    mesh: &Mesh,
+    p: &[[f64; 3]],
+    f: &Filtered,
+    frame: &Frame,
+    ks: &KeySchedule,
+    sp: &SurfaceParams,
+    bits: usize,
+) -> Result<Measure> {
+    let (filtered, normal, omega, scale) = (&f.positions, &f.normal, f.omega, f.size);
     // Regions and patterns are placed by the filtered positions: noise or quantisation of
     // the order of the pattern's wavelength would otherwise scramble the pattern's value at
     // each vertex (measured on horse: noise 0.3 % and 8-bit quantisation took 59 % and 96 %
     // of the correlation with it), and the filtered surface hardly moves under them.
-    let region = regions(mesh, &frame, &filtered, &geo.mass, bits);
+    let region = regions(mesh, frame, filtered, &f.mass, bits);
     let waves: Vec<Vec<([f64; 3], f64)>> = (0..bits).map(|j| ks.surface_waves(j, WAVES)).collect();
     let amp = (2.0 / WAVES as f64).sqrt();
     let pattern: Vec<f64> = (0..p.len())
@@ -394,7 +436,7 @@ fn measure(
             continue;
         }
         let h = dot(sub(p[v], filtered[v]), normal[v]);
-        let m = geo.mass[v];
+        let m = f.mass[v];
         num[r as usize] += m * pattern[v] * h;
         den[r as usize] += m * pattern[v] * pattern[v];
     }
@@ -415,8 +457,9 @@ fn measure(
         value,
         region,
         pattern,
-        normal,
+        normal: normal.clone(),
         size: scale,
+        frame: *frame,
     })
 }
 
@@ -443,9 +486,13 @@ fn embed(
     let mut gain = vec![1.0 + 1.0 / sp.filter; bits];
     let mut last: Option<(Vec<f64>, Vec<f64>)> = None; // (values, intended changes)
     let mut best: Option<(f64, Vec<[f64; 3]>, Vec<f64>, usize, bool)> = None;
+    // Issue 27: every round keeps the first round's orientation (a mark that tips a nearly
+    // symmetric object's weak third moment must not mirror its own regions mid-loop).
+    let mut first: Option<Frame> = None;
     for round in 0..=sp.max_iterations {
         ctl.begin(Stage::Patches, round, 1)?;
-        let m = measure(mesh, &current, ks, sp, bits)?;
+        let m = measure(mesh, &current, ks, sp, bits, first.as_ref())?;
+        first.get_or_insert(m.frame);
         ctl.step()?;
         if round == 0 && sp.wavelength * m.size < MIN_WAVELENGTH_EDGES * mean_edge(mesh, &current) {
             // The heat filter passes next to nothing of a wave shorter than the edges, so the
@@ -549,11 +596,10 @@ fn detect(
     ks: &KeySchedule,
     bits: usize,
     sp: &SurfaceParams,
-    ctl: &Control,
+    f: &Filtered,
+    frame: &Frame,
 ) -> Result<Detection> {
-    ctl.begin(Stage::Patches, 0, 1)?;
-    let m = measure(mesh, mesh.positions(), ks, sp, bits)?;
-    ctl.step()?;
+    let m = correlate(mesh, mesh.positions(), f, frame, ks, sp, bits)?;
     let ratios: Vec<f64> = m.value.iter().map(|&v| ratio(v)).collect();
     let min_margin = ratios
         .iter()
@@ -627,11 +673,16 @@ impl WatermarkMethod for SurfaceParams {
     fn detect(&self, common: &Common, mesh: &Mesh, key: &[u8], ctl: &Control) -> Result<Detection> {
         check_surface(mesh, key, common)?;
         let ks = KeySchedule::new(key);
-        let mut d = detect(mesh, &ks, common.bits, self, ctl)?;
-        d.bits = ks.carried_bits(&d.bits);
-        // The correlations have no calibrated score model: only the check value answers.
-        let score = Score::of(&d.ratios, |r| self.embedded_like(r), Model::None);
-        Ok(d.judged(&score, common.check_bits, common.payload_bits()))
+        ctl.begin(Stage::Patches, 0, 1)?;
+        let f = filtered(mesh, mesh.positions(), self)?;
+        ctl.step()?;
+        crate::methods::interface::first_found(&f.frame, common, |frame| {
+            let mut d = detect(mesh, &ks, common.bits, self, &f, frame)?;
+            d.bits = ks.carried_bits(&d.bits);
+            // The correlations have no calibrated score model: only the check value answers.
+            let score = Score::of(&d.ratios, |r| self.embedded_like(r), Model::None);
+            Ok(d.judged(&score, common.check_bits, common.payload_bits()))
+        })
     }
 
     /// Half the margin, on either side (ratio e^±1 at the margin).
@@ -768,7 +819,8 @@ mod tests {
         let carried: Vec<bool> = (0..16).map(|i| i % 3 == 0).collect();
         let out = embed(&mesh, &ks, &carried, &sp, &Control::default()).unwrap();
         let marked = Mesh::new(&out.positions, &t).unwrap();
-        let d = detect(&marked, &ks, 16, &sp, &Control::default()).unwrap();
+        let f = filtered(&marked, marked.positions(), &sp).unwrap();
+        let d = detect(&marked, &ks, 16, &sp, &f, &f.frame).unwrap();
         assert_eq!(d.bits, carried);
         assert!(d.min_margin >= (0.98f64).exp(), "margin {}", d.min_margin);
         // Every move is along the (outward) normal of the ellipsoid, to first order.

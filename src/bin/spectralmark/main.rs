@@ -1012,6 +1012,30 @@ fn inspect(input: &str, key: Option<&str>, method: &MethodArgs) -> Result<(), Fa
         );
     }
     println!("M300, M030  {:.6e}, {:.6e}", f.m300, f.m030);
+    // Issue 27: how decisively the sign rule and the eigenvalues fix the frame, in words.
+    for (i, &s) in f.skew.iter().enumerate() {
+        let words = if s >= spectralmark::align::DECISIVE_SKEW {
+            "decisive".to_string()
+        } else {
+            format!(
+                "not decisive: the object is almost mirror-symmetric across w{}, so a mild edit can flip this axis; detection with check bits tries both orientations",
+                i + 1
+            )
+        };
+        println!("skewness w{} {s:.4}  ({words})", i + 1);
+    }
+    for (i, j) in [(0usize, 1usize), (1, 2)] {
+        let r = f.eigenvalues[j] / f.eigenvalues[i];
+        if r > spectralmark::align::NEAR_EQUAL_MOMENTS {
+            println!(
+                "axes w{} w{}  nearly equal second moments (δ{}/δ{} = {r:.4}): the object is nearly round in that plane, the two axes are ill-defined there, and a mark placed by them may not survive edits",
+                i + 1,
+                j + 1,
+                j + 1,
+                i + 1
+            );
+        }
+    }
     let mut params = method.patch_view(&method.params_for(1, p.len()));
     let sp = params
         .as_spectral_mut()
