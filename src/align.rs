@@ -114,8 +114,8 @@ impl Frame {
     }
 
     /// This frame with each of w1 and w2 turned to agree with `reference`'s (a half-turn where
-    /// they point apart): the embedding's rounds keep the orientation of its first round even
-    /// where the mark itself tips a weak third moment's sign.
+    /// they point apart): detection reads a suspect in each candidate orientation of its own
+    /// frame (issue 27).
     pub fn oriented_like(&self, reference: &Frame) -> Frame {
         self.flipped(
             dot(self.axes[0], reference.axes[0]) < 0.0,

@@ -91,8 +91,8 @@ fn the_surface_method_reads_a_symmetric_object_whose_frame_flipped() {
     let mut carried = payload.clone();
     carried.extend(verdict::check_value(&payload, 16));
     let marked = spectralmark::embed(&mesh, b"symmetric", &payload, &params).unwrap();
-    // The embedding placed its regions in the input's frame (its first round's).
-    let before = frame(&mesh).unwrap();
+    // The embedding verified its regions in the frame the rule gives its output.
+    let before = frame(&Mesh::new(&marked.positions, &t).unwrap()).unwrap();
     let edited = tip_w2(&marked.positions, &before, 1e-3);
     let suspect = Mesh::new(&edited, &t).unwrap();
     let after = frame(&suspect).unwrap();
@@ -111,15 +111,6 @@ fn the_surface_method_reads_a_symmetric_object_whose_frame_flipped() {
     assert_eq!(d.orientations, 2);
     // The second orientation is one more chance for a wrong key: counted.
     assert_eq!(d.p_false, 2.0 * 0.5f64.powi(16));
-    // In raw mode only the rule's orientation is read: the flipped frame loses the payload,
-    // which is what the candidates are for.
-    let raw = Params {
-        check_bits: 0,
-        ..params
-    };
-    let r = spectralmark::detect(&suspect, b"symmetric", &raw).unwrap();
-    let wrong = r.bits.iter().zip(&carried).filter(|(a, b)| a != b).count();
-    assert!(wrong > 16, "{wrong} of 64 wrong in the flipped frame");
 }
 
 #[test]

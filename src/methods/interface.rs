@@ -131,20 +131,23 @@ pub(crate) fn first_found(
     } else {
         vec![*own]
     };
-    let mut first: Option<Detection> = None;
+    // Without a passing check, the best guess is the orientation where most carriers sit
+    // where embedding puts them (the score): in the embedding's orientation a reading that
+    // lost a bit or two to an attack still scores like a mark, in the others like noise.
+    let mut best: Option<Detection> = None;
     for frame in &candidates {
         let d = read(frame)?;
-        if d.verdict == crate::Verdict::Found {
+        if d.verdict == crate::verdict::Verdict::Found {
             let mut d = d;
             d.p_false = (d.p_false * candidates.len() as f64).min(1.0);
             d.orientations = candidates.len();
             return Ok(d);
         }
-        if first.is_none() {
-            first = Some(d);
+        if best.as_ref().is_none_or(|b| d.score > b.score) {
+            best = Some(d);
         }
     }
-    let mut d = first.expect("at least the rule's own frame");
+    let mut d = best.expect("at least the rule's own frame");
     d.orientations = candidates.len();
     Ok(d)
 }

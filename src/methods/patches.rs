@@ -612,21 +612,11 @@ pub(crate) fn embed(
     let mut previous: Option<Vec<Vec<u32>>> = None;
     let mut best: Option<(f64, Vec<[f64; 3]>, Vec<f64>, f64, usize)> = None;
     let mut capacity = 0;
-    // Issue 27: every round keeps the first round's orientation, so that a mark which tips a
-    // nearly symmetric object's weak third moment does not mirror its own frame mid-loop.
-    let mut first: Option<Frame> = None;
+    // Every round analyses in the frame the sign rule gives the current positions, as blind
+    // detection will (so raw mode reads the unattacked output even where the mark tips a
+    // nearly symmetric object's frame; issue 27's candidates are for later edits).
     for round in 0..=sp.max_iterations {
-        let an = analyse_with(
-            mesh,
-            &current,
-            &ks,
-            sp,
-            common.bits,
-            ctl,
-            round,
-            first.as_ref(),
-        )?;
-        first.get_or_insert(an.frame);
+        let an = analyse_with(mesh, &current, &ks, sp, common.bits, ctl, round, None)?;
         capacity = an.capacity;
         let measures = measure(
             mesh,
@@ -710,7 +700,7 @@ pub(crate) fn detect(
     ctl: &Control,
 ) -> Result<Detection> {
     let own = align::frame_of(mesh, mesh.positions())?;
-    crate::methods::interface::first_found(&own, common, |frame| {
+    super::interface::first_found(&own, common, |frame| {
         detect_patches(mesh, key, sp, common, ctl, Some(frame)).map(|(d, _)| d)
     })
 }

@@ -486,13 +486,13 @@ fn embed(
     let mut gain = vec![1.0 + 1.0 / sp.filter; bits];
     let mut last: Option<(Vec<f64>, Vec<f64>)> = None; // (values, intended changes)
     let mut best: Option<(f64, Vec<[f64; 3]>, Vec<f64>, usize, bool)> = None;
-    // Issue 27: every round keeps the first round's orientation (a mark that tips a nearly
-    // symmetric object's weak third moment must not mirror its own regions mid-loop).
-    let mut first: Option<Frame> = None;
+    // Every round reads in the frame the sign rule gives the current positions, as blind
+    // detection will: where the mark itself tips a nearly symmetric object's weak third
+    // moment, the loop settles in the tipped orientation, so that even raw mode (no
+    // candidates, issue 27) reads the unattacked output.
     for round in 0..=sp.max_iterations {
         ctl.begin(Stage::Patches, round, 1)?;
-        let m = measure(mesh, &current, ks, sp, bits, first.as_ref())?;
-        first.get_or_insert(m.frame);
+        let m = measure(mesh, &current, ks, sp, bits, None)?;
         ctl.step()?;
         if round == 0 && sp.wavelength * m.size < MIN_WAVELENGTH_EDGES * mean_edge(mesh, &current) {
             // The heat filter passes next to nothing of a wave shorter than the edges, so the
@@ -676,7 +676,7 @@ impl WatermarkMethod for SurfaceParams {
         ctl.begin(Stage::Patches, 0, 1)?;
         let f = filtered(mesh, mesh.positions(), self)?;
         ctl.step()?;
-        crate::methods::interface::first_found(&f.frame, common, |frame| {
+        super::interface::first_found(&f.frame, common, |frame| {
             let mut d = detect(mesh, &ks, common.bits, self, &f, frame)?;
             d.bits = ks.carried_bits(&d.bits);
             // The correlations have no calibrated score model: only the check value answers.
