@@ -1018,7 +1018,7 @@ fn inspect(input: &str, key: Option<&str>, method: &MethodArgs) -> Result<(), Fa
             "decisive".to_string()
         } else {
             format!(
-                "not decisive: the object is almost mirror-symmetric across w{}, so a mild edit can flip this axis; detection with check bits tries both orientations",
+                "not decisive: the object is almost mirror-symmetric across the plane normal to w{}, so a mild edit can flip this axis; detection with check bits tries both orientations",
                 i + 1
             )
         };
