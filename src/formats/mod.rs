@@ -2,7 +2,13 @@
 //! and binary). Each reader keeps what it read so that a rewrite changes vertex positions and
 //! nothing else; polygons are fan-triangulated for the analysis only.
 
+mod atomic;
 pub mod obj;
+
+pub use atomic::{
+    TEMP_MARKER, atomic_write, atomic_write_bytes, install_signal_cleanup,
+    remove_in_flight_temp_files, writing,
+};
 
 use obj::ObjFile;
 use ply_rs_bw::parser::Parser;
@@ -150,7 +156,8 @@ impl MeshFile {
     }
 
     /// Writes `positions` to `path`: a lossless rewrite when the format is the input's, a
-    /// plain positions-and-triangles file otherwise.
+    /// plain positions-and-triangles file otherwise. Atomic (`atomic_write`): `path` is
+    /// either left as it was or replaced whole, so it may be the file this was read from.
     pub fn write(&self, path: &str, positions: &[[f64; 3]]) -> Result<(), String> {
         let kind = Kind::of(path)?;
         let bytes = if kind == self.kind {
@@ -158,7 +165,7 @@ impl MeshFile {
         } else {
             plain(kind, positions, &self.triangles)
         };
-        std::fs::write(path, bytes).map_err(|e| format!("cannot write {path}: {e}"))
+        atomic_write_bytes(path, &bytes).map_err(|e| format!("cannot write {path}: {e}"))
     }
 }
 

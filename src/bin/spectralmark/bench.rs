@@ -296,7 +296,7 @@ fn write_json(dir: &str, runs: &[Run]) -> Result<(), String> {
         );
     }
     s += "]\n";
-    std::fs::write(format!("{dir}/results.json"), s).map_err(|e| e.to_string())
+    write_file(&format!("{dir}/results.json"), &s)
 }
 
 /// The value text of `"name":` in one JSON object of `write_json` (strings unquoted).
@@ -503,7 +503,7 @@ fn write_markdown(dir: &str, runs: &[Run], methods: &[BenchMethod]) -> Result<()
         }
     }
     s += "\nPlots: `plot-<mesh>-<family>.svg` (correlation against attack strength, one line per method; dashed: the detection score).\n";
-    std::fs::write(format!("{dir}/results.md"), s).map_err(|e| e.to_string())
+    write_file(&format!("{dir}/results.md"), &s)
 }
 
 fn write_plots(dir: &str, runs: &[Run], methods: &[BenchMethod]) -> Result<(), String> {
@@ -612,8 +612,15 @@ fn write_plots(dir: &str, runs: &[Run], methods: &[BenchMethod]) -> Result<(), S
             }
             svg += "</svg>\n";
             let file = format!("{dir}/plot-{mesh}-{}.svg", fam.replace(' ', "-"));
-            std::fs::write(&file, svg).map_err(|e| format!("cannot write {file}: {e}"))?;
+            write_file(&file, &svg)?;
         }
     }
     Ok(())
+}
+
+/// Writes a result file atomically (`formats::atomic_write`): a failed or interrupted run
+/// leaves the previous one whole.
+fn write_file(path: &str, text: &str) -> Result<(), String> {
+    spectralmark::formats::atomic_write_bytes(path, text.as_bytes())
+        .map_err(|e| format!("cannot write {path}: {e}"))
 }

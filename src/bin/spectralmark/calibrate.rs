@@ -320,7 +320,7 @@ fn write_csv(dir: &str, samples: &[Sample]) -> Result<(), String> {
             x.found_check16() as u8
         );
     }
-    std::fs::write(format!("{dir}/samples.csv"), s).map_err(|e| e.to_string())
+    write_file(&format!("{dir}/samples.csv"), &s)
 }
 
 /// Maximum-likelihood beta-binomial fit of counts (k out of n, n may vary) on a grid: q
@@ -496,7 +496,7 @@ fn write_summary(
         let _ = writeln!(s, "\nNote: {note}");
     }
     s += "\nPlots: `plot-false-alarm.svg` (score), `plot-check.svg` (check value).\n";
-    std::fs::write(format!("{dir}/summary.md"), s).map_err(|e| e.to_string())?;
+    write_file(&format!("{dir}/summary.md"), &s)?;
     plot_score(dir, &curve, n)?;
     plot_check(dir, &checks)
 }
@@ -607,7 +607,7 @@ fn plot_score(dir: &str, curve: &[(usize, usize, f64, f64)], n: usize) -> Result
         gate - 4.0
     );
     svg += "</svg>\n";
-    std::fs::write(format!("{dir}/plot-false-alarm.svg"), svg).map_err(|e| e.to_string())
+    write_file(&format!("{dir}/plot-false-alarm.svg"), &svg)
 }
 
 fn plot_check(dir: &str, checks: &[(i32, f64, usize, f64, usize, f64)]) -> Result<(), String> {
@@ -640,5 +640,12 @@ fn plot_check(dir: &str, checks: &[(i32, f64, usize, f64, usize, f64)]) -> Resul
         2,
     );
     svg += "</svg>\n";
-    std::fs::write(format!("{dir}/plot-check.svg"), svg).map_err(|e| e.to_string())
+    write_file(&format!("{dir}/plot-check.svg"), &svg)
+}
+
+/// Writes a result file atomically (`formats::atomic_write`): a failed or interrupted run
+/// leaves the previous one whole.
+fn write_file(path: &str, text: &str) -> Result<(), String> {
+    spectralmark::formats::atomic_write_bytes(path, text.as_bytes())
+        .map_err(|e| format!("cannot write {path}: {e}"))
 }

@@ -37,8 +37,10 @@ static SIGINT_SEEN: AtomicBool = AtomicBool::new(false);
 
 extern "C" fn on_sigint(_: libc::c_int) {
     // A second Ctrl-C stops at once (e.g. while a large file is read, which no callback
-    // watches). Both calls are async-signal-safe.
-    if SIGINT_SEEN.swap(true, Ordering::SeqCst) {
+    // watches), and so does one while an output file is being written: its temporary file
+    // is removed and the target left as it was. Every call here is async-signal-safe.
+    if SIGINT_SEEN.swap(true, Ordering::SeqCst) || formats::writing() {
+        formats::remove_in_flight_temp_files();
         // SAFETY: _exit is async-signal-safe and ends the process without unwinding.
         unsafe { libc::_exit(INTERRUPTED as libc::c_int) };
     }
@@ -889,9 +891,9 @@ fn picture(
     colours: &[[u8; 3]],
     frame: &spectralmark::Frame,
 ) -> Result<(), Fail> {
-    std::fs::write(
+    formats::atomic_write_bytes(
         path,
-        formats::coloured_ply(positions, triangles, Some(colours)),
+        &formats::coloured_ply(positions, triangles, Some(colours)),
     )
     .map_err(|e| Fail {
         code: OTHER,
@@ -1132,6 +1134,9 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    // Output files are written atomically; a signal removes the one being written, and
+    // SIGXFSZ is ignored so that RLIMIT_FSIZE makes the write fail cleanly.
+    formats::install_signal_cleanup();
     let cli = Cli::parse();
     if cli.threads > 0 {
         if let Err(e) = rayon::ThreadPoolBuilder::new()

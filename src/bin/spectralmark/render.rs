@@ -96,15 +96,15 @@ pub fn png(
             }
         }
     }
-    let file = std::fs::File::create(path).map_err(|e| format!("cannot write {path}: {e}"))?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), size as u32, size as u32);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    let mut w = enc
-        .write_header()
-        .map_err(|e| format!("cannot write {path}: {e}"))?;
-    w.write_image_data(&rgb)
-        .map_err(|e| format!("cannot write {path}: {e}"))
+    spectralmark::formats::atomic_write(path, |out| {
+        let mut enc = png::Encoder::new(out, size as u32, size as u32);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut w = enc.write_header().map_err(std::io::Error::other)?;
+        w.write_image_data(&rgb).map_err(std::io::Error::other)?;
+        w.finish().map_err(std::io::Error::other)
+    })
+    .map_err(|e| format!("cannot write {path}: {e}"))
 }
 
 /// A distinct colour per patch (golden-angle hues), grey for trimmed or unused vertices.
