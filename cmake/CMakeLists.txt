@@ -1,8 +1,17 @@
-# Installs the prebuilt Rust library, its header and the CMake package files into a prefix:
+# Installs the prebuilt Rust library, its header, the CMake package files and a pkg-config
+# file into a prefix:
 #
 #   cargo build --release --lib --no-default-features
 #   cmake -S cmake -B build/package -DCMAKE_INSTALL_PREFIX=/usr/local
 #   cmake --install build/package
+#
+# The shared library is installed as the usual versioned file and links:
+#   lib/libspectralmark.so.<version>                        (the file; SONAME libspectralmark.so.<ABI major>)
+#   lib/libspectralmark.so.<ABI major> -> libspectralmark.so.<version>   (what programs load)
+#   lib/libspectralmark.so -> libspectralmark.so.<ABI major>             (what -lspectralmark finds)
+# with <ABI major> from abi/SOVERSION (build.rs puts the same SONAME into the library). The
+# release profile carries no debug info (Cargo.toml); `cargo build --profile release-debug`
+# builds the same library with it.
 #
 # The library is taken from SPECTRALMARK_CARGO_TARGET_DIR/release (default: $CARGO_TARGET_DIR,
 # else <repo>/target), so cargo stays the only build system of the Rust code.
@@ -31,9 +40,27 @@ foreach(_lib libspectralmark.so libspectralmark.a)
   endif()
 endforeach()
 
+file(STRINGS "${SPECTRALMARK_ROOT}/abi/SOVERSION" SPECTRALMARK_SOVERSION LIMIT_COUNT 1)
+set(_real "libspectralmark.so.${SPECTRALMARK_VERSION}")
+set(_soname "libspectralmark.so.${SPECTRALMARK_SOVERSION}")
+# The library must carry the SONAME its links are named after (build.rs sets it).
+execute_process(COMMAND readelf -d "${_libdir}/libspectralmark.so"
+  OUTPUT_VARIABLE _dynamic RESULT_VARIABLE _readelf_status ERROR_QUIET)
+if(_readelf_status EQUAL 0 AND NOT _dynamic MATCHES "Library soname: \\[${_soname}\\]")
+  message(FATAL_ERROR "${_libdir}/libspectralmark.so has no SONAME ${_soname}: rebuild it with cargo")
+endif()
 install(FILES "${_libdir}/libspectralmark.so"
   DESTINATION "${CMAKE_INSTALL_LIBDIR}"
+  RENAME "${_real}"
   PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE WORLD_READ WORLD_EXECUTE)
+# The links, made here and installed as links.
+file(MAKE_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/links")
+file(CREATE_LINK "${_real}" "${CMAKE_CURRENT_BINARY_DIR}/links/${_soname}" SYMBOLIC)
+file(CREATE_LINK "${_soname}" "${CMAKE_CURRENT_BINARY_DIR}/links/libspectralmark.so" SYMBOLIC)
+install(FILES
+  "${CMAKE_CURRENT_BINARY_DIR}/links/${_soname}"
+  "${CMAKE_CURRENT_BINARY_DIR}/links/libspectralmark.so"
+  DESTINATION "${CMAKE_INSTALL_LIBDIR}")
 install(FILES "${_libdir}/libspectralmark.a" DESTINATION "${CMAKE_INSTALL_LIBDIR}")
 install(FILES "${SPECTRALMARK_ROOT}/include/spectralmark.h" DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}")
 
@@ -43,6 +70,13 @@ configure_package_config_file(
   "${CMAKE_CURRENT_BINARY_DIR}/SpectralMarkConfig.cmake"
   INSTALL_DESTINATION "${_config_dir}"
   PATH_VARS CMAKE_INSTALL_INCLUDEDIR CMAKE_INSTALL_LIBDIR)
+# pkg-config: relocatable (paths relative to the .pc file's own directory).
+file(RELATIVE_PATH _pc_to_prefix "/${CMAKE_INSTALL_LIBDIR}/pkgconfig" "/")
+string(REGEX REPLACE "/$" "" _pc_to_prefix "${_pc_to_prefix}")
+configure_file("${CMAKE_CURRENT_SOURCE_DIR}/spectralmark.pc.in"
+  "${CMAKE_CURRENT_BINARY_DIR}/spectralmark.pc" @ONLY)
+install(FILES "${CMAKE_CURRENT_BINARY_DIR}/spectralmark.pc"
+  DESTINATION "${CMAKE_INSTALL_LIBDIR}/pkgconfig")
 # 0.x releases break compatibility between minor versions.
 write_basic_package_version_file(
   "${CMAKE_CURRENT_BINARY_DIR}/SpectralMarkConfigVersion.cmake"

@@ -30,6 +30,19 @@ set_target_properties(header_check_cxx17 PROPERTIES CXX_STANDARD 17 CXX_STANDARD
 target_compile_options(header_check_cxx17 PRIVATE -Wall -Wextra -Werror -pedantic)
 target_link_libraries(header_check_cxx17 PRIVATE SpectralMark::spectralmark)
 
+# A program built against this header, run against this library and (cpp-tests/run.sh)
+# against a build simulating the next release, whose SmParams has grown.
+add_executable(abi_grown abi_grown.c)
+set_target_properties(abi_grown PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+target_compile_options(abi_grown PRIVATE -Wall -Wextra -Werror -pedantic)
+target_link_libraries(abi_grown PRIVATE SpectralMark::spectralmark m)
+
+# Soak: 1,000 embed + detect calls, every method, 4 threads; resident memory bounded.
+add_executable(soak soak.c)
+set_target_properties(soak PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON)
+target_compile_options(soak PRIVATE -Wall -Wextra -Werror)
+target_link_libraries(soak PRIVATE SpectralMark::spectralmark Threads::Threads)
+
 add_executable(sm_tests tests.cpp)
 set_target_properties(sm_tests PROPERTIES CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON)
 # GCC 12 reports a false maybe-uninitialized inside OpenMesh's property containers.
@@ -41,6 +54,7 @@ enable_testing()
 add_test(NAME header_c99 COMMAND header_check_c99)
 add_test(NAME header_cxx17 COMMAND header_check_cxx17)
 add_test(NAME bad_inputs COMMAND sm_tests bad_inputs)
+add_test(NAME abi_grown:current COMMAND abi_grown ${SM_MESH_DIR}/spot.obj current)
 
 if(SM_SANITIZE)
   set(_moment_meshes cow.obj spot.obj horse.obj bunny-open.obj)
@@ -59,6 +73,8 @@ else()
   add_test(NAME verdict COMMAND sm_tests verdict)
   add_test(NAME progress COMMAND sm_tests progress)
   add_test(NAME threads COMMAND sm_tests threads)
+  # Not under the sanitizers: their allocators' resident memory is not the library's.
+  add_test(NAME soak COMMAND soak ${SM_MESH_DIR}/spot.obj 1000 4)
 endif()
 foreach(_m ${_moment_meshes})
   add_test(NAME moments:${_m} COMMAND sm_tests moments:${_m})

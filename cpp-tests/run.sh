@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
-# Builds the release library, checks the generated header, installs the CMake package into
-# build prefixes, then builds and runs the C/C++ tests (plain and under ASan+UBSan), the
-# out-of-tree consumer and the Python ctypes example. Exits non-zero on any failure.
+# Builds the release library, checks the generated header and the ABI (abi/check.sh: abidiff
+# against the committed baseline), installs the CMake package into build prefixes, then
+# builds and runs the C/C++ tests (plain, with the soak, and under ASan+UBSan), the grown-
+# struct test against a build simulating the next release, the out-of-tree consumers (CMake
+# and pkg-config, both linked against the SONAME) and the Python ctypes example. Exits
+# non-zero on any failure.
 # Idempotent: every build directory under cpp-tests/build/ is recreated.
 #
 #   cpp-tests/run.sh            # from anywhere; CARGO_TARGET_DIR is honoured
@@ -19,7 +22,7 @@ step() { printf '\n==> %s\n' "$*"; }
 
 step "tools"
 need_pkgs=()
-for p in cmake libopenmesh-dev libcgal-dev; do
+for p in cmake libopenmesh-dev libcgal-dev abigail-tools pkg-config; do
   dpkg -s "$p" >/dev/null 2>&1 || need_pkgs+=("$p")
 done
 if ((${#need_pkgs[@]})); then
@@ -33,6 +36,8 @@ step "cargo build --release --lib --no-default-features (the C library: core onl
 (cd "$root" && cargo build --release --lib --no-default-features)
 lib="$target_dir/release/libspectralmark.so"
 test -f "$lib"
+soversion="$(cat "$root/abi/SOVERSION")"
+readelf -d "$lib" | grep -q "SONAME.*\[libspectralmark.so.$soversion\]"
 
 step "header: regenerate and compare with include/spectralmark.h"
 rm -rf "$build"
@@ -44,6 +49,9 @@ if ! diff -u "$root/include/spectralmark.h" "$build/spectralmark.h"; then
   exit 1
 fi
 echo "header up to date"
+
+step "ABI: abidiff against the baseline abi/libspectralmark.abi"
+bash "$root/abi/check.sh"
 
 step "install the CMake package into $build/prefix"
 cmake -S "$root/cmake" -B "$build/package" -DCMAKE_INSTALL_PREFIX="$build/prefix" -DSPECTRALMARK_CARGO_TARGET_DIR="$target_dir" >/dev/null
@@ -58,6 +66,16 @@ ctest --test-dir "$build/release" --output-on-failure -j 2
 echo "measured (from the test log):"
 grep -hE '^  (.*bit errors|.*: embed|.*vertices, .*triangles|volume lib|worst relative|CGAL|8 jobs)' "$build/release/Testing/Temporary/LastTest.log" \
   | sed 's/^/  /' || true
+grep -hE '^soak: (VmRSS|[0-9]+ iterations)' "$build/release/Testing/Temporary/LastTest.log" | sed 's/^/  /' || true
+
+step "grown struct: this header's program against a build whose SmParams has one more field"
+# The next release, simulated: the same library with one field appended to its SmParams
+# (Cargo feature abi-grown-test), in its own target directory.
+grown_target="$target_dir/abi-grown"
+(cd "$root" && cargo build --release --lib --no-default-features --features abi-grown-test --target-dir "$grown_target")
+mkdir -p "$build/grown-lib"
+cp "$grown_target/release/libspectralmark.so" "$build/grown-lib/libspectralmark.so.$soversion"
+LD_LIBRARY_PATH="$build/grown-lib" "$build/release/abi_grown" "$mesh_dir/spot.obj" grown
 
 step "C/C++ tests under AddressSanitizer + UndefinedBehaviorSanitizer (quick subset)"
 cmake -S "$here" -B "$build/asan" -DCMAKE_BUILD_TYPE=Debug -DSM_SANITIZE=ON -DCGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE=TRUE \
@@ -76,9 +94,23 @@ cmake -S "$here/consumer" -B "$build/consumer" -DCMAKE_PREFIX_PATH="$tmp/prefix"
 cmake --build "$build/consumer" -j "$jobs"
 "$build/consumer/consumer"
 "$build/consumer/consumer_static"
-# No SONAME in a Rust cdylib: the package links it by name, never by absolute path.
-readelf -d "$build/consumer/consumer" | grep -q 'NEEDED.*\[libspectralmark.so\]'
-echo "consumer links libspectralmark.so by name"
+installed="$tmp/prefix/lib/libspectralmark.so"
+ls -l "$installed"* | sed "s|$tmp/prefix/||"
+readelf -d "$(readlink -f "$installed")" | grep SONAME
+test "$(readlink "$installed")" = "libspectralmark.so.$soversion"
+# The consumer records the SONAME, not the file's name or path.
+readelf -d "$build/consumer/consumer" | grep "NEEDED.*\[libspectralmark.so.$soversion\]"
+echo "CMake consumer links libspectralmark.so.$soversion"
+
+step "pkg-config consumer against the same install"
+export PKG_CONFIG_PATH="$tmp/prefix/lib/pkgconfig"
+pkg-config --cflags --libs spectralmark
+# shellcheck disable=SC2046
+cc -std=c99 -Wall -Wextra -Werror -pedantic "$here/consumer/main.c" -o "$build/consumer/pc_consumer" \
+  $(pkg-config --cflags --libs spectralmark) -lm
+readelf -d "$build/consumer/pc_consumer" | grep "NEEDED.*\[libspectralmark.so.$soversion\]"
+LD_LIBRARY_PATH="$tmp/prefix/lib" "$build/consumer/pc_consumer"
+unset PKG_CONFIG_PATH
 
 step "Python ctypes example"
 python3 "$root/examples/python/ctypes_roundtrip.py" --lib "$lib" --mesh "$mesh_dir/spot.obj"

@@ -758,6 +758,8 @@ void test_progress() {
     std::vector<uint8_t> got(8, 9);
     SmDetection d;
     SmParams used;
+    // An output SmParams is written to its own struct_size: that of this header, here.
+    CHECK_STATUS(sm_params_default(&used), SM_OK);
     CHECK_STATUS(sm_detect_auto(marked.data(), rocker.nv(), 24, rocker.idx.data(), rocker.nt(), key, key_len,
                                 &probe, got.size(), got.data(), nullptr, &d, &used),
                  SM_OK);
@@ -1025,7 +1027,7 @@ void test_bad_inputs() {
     {
         // Every status has its own message; unknown values are safe.
         std::map<std::string, int> seen;
-        for (int s = SM_OK; s <= SM_ERR_MEMORY_BUDGET; ++s) {
+        for (int s = SM_OK; s <= SM_ERR_PARAMS_STRUCT; ++s) {
             const char* msg = sm_status_message(s);
             CHECK(msg != nullptr && std::strlen(msg) > 0);
             CHECK(seen.emplace(msg, s).second);
@@ -1037,7 +1039,46 @@ void test_bad_inputs() {
         CHECK_STATUS(sm_params_default(&d), SM_OK);
         CHECK(d.patches == 70 && d.layers == 2 && d.bits == 64 && d.strength == 15 && d.threshold == 2.25 &&
               d.high_band == 0.7 && std::isnan(d.alpha) && d.memory_budget == (size_t{8} << 30));
-        std::printf("  statuses, messages, version %s, defaults checked\n", sm_version());
+        // The struct's own size: set by sm_params_default, checked by every function.
+        CHECK(d.struct_size == sizeof(SmParams) && d.reserved == 0);
+        const Buffers c = cube();
+        std::vector<uint8_t> bits(64, 9);
+        auto detect_with = [&](const SmParams& q) {
+            return sm_detect(c.pos.data(), c.nv(), 24, c.idx.data(), c.nt(), (const uint8_t*)kKey, kKeyLen, &q,
+                             bits.size(), bits.data(), nullptr, nullptr);
+        };
+        SmParams bad = d;
+        bad.struct_size = 0;  // never filled
+        CHECK_STATUS(detect_with(bad), SM_ERR_PARAMS_STRUCT);
+        bad.struct_size = sizeof(SmParams) + 8;  // a newer header's
+        CHECK_STATUS(detect_with(bad), SM_ERR_PARAMS_STRUCT);
+        bad.struct_size = sizeof(SmParams) - 8;  // no layout ever had this size
+        CHECK_STATUS(detect_with(bad), SM_ERR_PARAMS_STRUCT);
+        bad = d;
+        bad.reserved = 1;
+        CHECK_STATUS(detect_with(bad), SM_ERR_PARAMS_STRUCT);
+        CHECK(bits == std::vector<uint8_t>(64, 9));
+        SmEmbedReport er;
+        std::vector<double> out(c.pos.size(), -7.0);
+        std::vector<uint8_t> pay(64, 1);
+        bad.reserved = 0;
+        bad.struct_size = 3;
+        CHECK_STATUS(sm_embed(c.pos.data(), c.nv(), 24, c.idx.data(), c.nt(), (const uint8_t*)kKey, kKeyLen,
+                              pay.data(), pay.size(), &bad, out.data(), &er),
+                     SM_ERR_PARAMS_STRUCT);
+        CHECK(out == std::vector<double>(c.pos.size(), -7.0));
+        // sm_params_default_sized writes no more than the size it is given, and refuses the
+        // sizes of layouts it does not know.
+        std::vector<unsigned char> raw(sizeof(SmParams) + 64, 0xA5);
+        CHECK_STATUS(sm_params_default_sized((SmParams*)(void*)raw.data(), sizeof(SmParams)), SM_OK);
+        CHECK(std::all_of(raw.begin() + sizeof(SmParams), raw.end(), [](unsigned char b) { return b == 0xA5; }));
+        std::vector<unsigned char> raw2(sizeof(SmParams) + 64, 0xA5);
+        CHECK_STATUS(sm_params_default_sized((SmParams*)(void*)raw2.data(), sizeof(SmParams) + 8),
+                     SM_ERR_PARAMS_STRUCT);
+        CHECK_STATUS(sm_params_auto_sized(1000, 64, (SmParams*)(void*)raw2.data(), 12), SM_ERR_PARAMS_STRUCT);
+        CHECK(std::all_of(raw2.begin(), raw2.end(), [](unsigned char b) { return b == 0xA5; }));
+        std::printf("  statuses, messages, version %s, defaults, struct_size %zu checked\n", sm_version(),
+                    sizeof(SmParams));
     }
 }
 

@@ -102,6 +102,13 @@ typedef enum SmStatus {
      * The progress callback returned 0: the call stopped early and wrote nothing.
      */
     SM_ERR_CANCELLED = 19,
+    /**
+     * `SmParams.struct_size` is not the size of a layout this library knows, or
+     * `SmParams.reserved` is not 0: the struct was not filled by `sm_params_default` (or
+     * `sm_params_auto`), or comes from a newer header than the library. Nothing was read
+     * beyond the first 8 bytes and nothing was written.
+     */
+    SM_ERR_PARAMS_STRUCT = 20,
 } SmStatus;
 
 /**
@@ -210,8 +217,23 @@ typedef int (*SmProgressFn)(void *user_data, const struct SmProgress *progress);
 /**
  * Parameters of the method, shared by embedding and detection: both must use the same
  * values. Obtain the paper's preset from `sm_params_default`, then change fields.
+ *
+ * Safe to grow: new fields are only ever appended, and `struct_size` tells the library
+ * which layout the caller was compiled with. A program built against an older header keeps
+ * working with a newer library: the fields its struct lacks take their defaults. A struct
+ * from a newer header than the library's is refused (SM_ERR_PARAMS_STRUCT).
  */
 typedef struct SmParams {
+    /**
+     * sizeof(SmParams) as the caller's header declares it; set by `sm_params_default` and
+     * `sm_params_auto` (macros passing sizeof(SmParams)), read first by every function given
+     * an SmParams, in or out. Sizes of released layouts only (else SM_ERR_PARAMS_STRUCT).
+     */
+    uint32_t struct_size;
+    /**
+     * Must be 0 (set by `sm_params_default`); reserved for flags of later versions.
+     */
+    uint32_t reserved;
     /**
      * N, number of patches of equal area (paper: 70).
      */
@@ -462,11 +484,16 @@ extern "C" {
 #endif // __cplusplus
 
 /**
- * Fills `*out` with the paper's preset (N = 70, κ = 2, M = 64, K = 15, T = 2.25, top 70 %,
- * α chosen by the key). Returns SM_OK, or SM_ERR_NULL_POINTER if `out` is NULL.
+ * What the header's macro `sm_params_default(out)` calls, with
+ * `struct_size` = sizeof(SmParams) of the caller's header: fills the first `struct_size`
+ * bytes of `*out` with the paper's preset (N = 70, κ = 2, M = 64, K = 15, T = 2.25, top
+ * 70 %, α chosen by the key), `out->struct_size` included; nothing beyond them is written,
+ * so a program compiled against an older header is safe with a newer library.
+ * Returns SM_OK, SM_ERR_NULL_POINTER if `out` is NULL, or SM_ERR_PARAMS_STRUCT if
+ * `struct_size` is not the size of a layout this library knows (a newer header's).
  * Thread safe.
  */
-enum SmStatus sm_params_default(struct SmParams *out);
+enum SmStatus sm_params_default_sized(struct SmParams *out, size_t struct_size);
 
 /**
  * Fills `*out` with the automatic preset for a mesh of `vertex_count` vertices and `bits`
@@ -474,10 +501,16 @@ enum SmStatus sm_params_default(struct SmParams *out);
  * N = 70 * 2^k, κ = 2^(k+1), every bit spread over `repeats` = floor(0.95 (N - κ) / bits)
  * patches; up to about 50,000 vertices this is the paper's preset. Other fields as in
  * `sm_params_default`. Detect with `sm_detect_auto`, which finds the level from the
- * suspect. Returns SM_OK, SM_ERR_NULL_POINTER if `out` is NULL, or SM_ERR_INVALID_PARAMETER
- * if `bits` is 0. Thread safe.
+ * suspect. What the header's macro `sm_params_auto(vertex_count, bits, out)` calls, with
+ * `struct_size` = sizeof(SmParams): writes the first `struct_size` bytes of `*out`, as
+ * `sm_params_default_sized`. Returns SM_OK, SM_ERR_NULL_POINTER if `out` is NULL,
+ * SM_ERR_PARAMS_STRUCT for an unknown `struct_size`, or SM_ERR_INVALID_PARAMETER if `bits`
+ * is 0. Thread safe.
  */
-enum SmStatus sm_params_auto(size_t vertex_count, size_t bits, struct SmParams *out);
+enum SmStatus sm_params_auto_sized(size_t vertex_count,
+                                   size_t bits,
+                                   struct SmParams *out,
+                                   size_t struct_size);
 
 /**
  * Embeds a payload into a triangle mesh with double-precision positions.
@@ -501,7 +534,7 @@ enum SmStatus sm_params_auto(size_t vertex_count, size_t bits, struct SmParams *
  * SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE, SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME,
  * SM_ERR_TOO_FEW_VERTICES, SM_ERR_CAPACITY, SM_ERR_PAYLOAD_LENGTH, SM_ERR_EMPTY_KEY,
  * SM_ERR_INVALID_PARAMETER, SM_ERR_EIGEN_FAILURE, SM_ERR_UNSTABLE, SM_ERR_MESH_TOO_LARGE,
- * SM_ERR_MEMORY_BUDGET, SM_ERR_PANIC; on failure
+ * SM_ERR_MEMORY_BUDGET, SM_ERR_PARAMS_STRUCT, SM_ERR_PANIC; on failure
  * nothing is written. The call takes seconds on meshes of tens of thousands of vertices and uses the
  * library's internal worker threads. Thread safe: concurrent calls share no state (their
  * output buffers must not overlap). No memory is retained after return.
@@ -563,7 +596,7 @@ enum SmStatus sm_embed_f32(const float *vertex_positions,
  * SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE, SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME,
  * SM_ERR_TOO_FEW_VERTICES, SM_ERR_CAPACITY, SM_ERR_EMPTY_KEY, SM_ERR_INVALID_PARAMETER,
  * SM_ERR_EIGEN_FAILURE, SM_ERR_BUFFER_TOO_SMALL, SM_ERR_MESH_TOO_LARGE, SM_ERR_MEMORY_BUDGET,
- * SM_ERR_PANIC; on failure nothing is
+ * SM_ERR_PARAMS_STRUCT, SM_ERR_PANIC; on failure nothing is
  * written. Thread safe; no memory is retained after return.
  */
 enum SmStatus sm_detect(const double *vertex_positions,
@@ -651,7 +684,9 @@ enum SmStatus sm_detect_verdict_f32(const float *vertex_positions,
  * - `params`: NULL for the defaults, or the base whose `bits`, `check_bits`,
  *   `memory_budget`, method and progress callback are used (`patches`, `layers` and
  *   `repeats` come from the ladder);
- * - `out_used`: optional (may be NULL), receives the parameters of the level read.
+ * - `out_used`: optional (may be NULL), receives the parameters of the level read; its
+ *   `struct_size` must be set first (by `sm_params_default`, or to sizeof(SmParams)), and
+ *   that many bytes are written.
  *
  * Returns the statuses of `sm_detect_verdict`, and SM_ERR_INVALID_PARAMETER for a Cho
  * method (no ladder). On failure nothing is written. Thread safe; no memory is retained.
@@ -736,3 +771,15 @@ const char *sm_version(void);
 #endif  // __cplusplus
 
 #endif  /* SPECTRALMARK_H */
+
+/**
+ * Fills `*out` with the paper's preset, `out->struct_size` included
+ * (`sm_params_default_sized` with this header's sizeof(SmParams)).
+ */
+#define sm_params_default(out) sm_params_default_sized((out), sizeof(SmParams))
+/**
+ * Fills `*out` with the automatic preset for `vertex_count` vertices and `bits` bits
+ * (`sm_params_auto_sized` with this header's sizeof(SmParams)).
+ */
+#define sm_params_auto(vertex_count, bits, out) \
+    sm_params_auto_sized((vertex_count), (bits), (out), sizeof(SmParams))

@@ -11,7 +11,10 @@
 //! - every function catches Rust panics and reports them as `SM_ERR_PANIC`, because unwinding
 //!   into C is undefined behaviour;
 //! - there is no global mutable state: every function may be called from any number of
-//!   threads at once, provided the output buffers of concurrent calls do not overlap.
+//!   threads at once, provided the output buffers of concurrent calls do not overlap;
+//! - the ABI is versioned: the library is `libspectralmark.so.<major>` (SONAME, build.rs),
+//!   `SmParams` starts with its own size and only ever grows at the end (see `SmParams`),
+//!   and abi/libspectralmark.abi is the baseline that `abidiff` holds each build to.
 
 use crate::{Control, Error, Mesh, Method, MomentBasis, Params, Progress, Stage, Verdict};
 use std::ffi::{c_char, c_int, c_void};
@@ -67,6 +70,11 @@ pub enum SmStatus {
     SM_ERR_MEMORY_BUDGET = 18,
     /// The progress callback returned 0: the call stopped early and wrote nothing.
     SM_ERR_CANCELLED = 19,
+    /// `SmParams.struct_size` is not the size of a layout this library knows, or
+    /// `SmParams.reserved` is not 0: the struct was not filled by `sm_params_default` (or
+    /// `sm_params_auto`), or comes from a newer header than the library. Nothing was read
+    /// beyond the first 8 bytes and nothing was written.
+    SM_ERR_PARAMS_STRUCT = 20,
 }
 
 /// Most vertices a mesh may have: 2^26 (beyond: SM_ERR_MESH_TOO_LARGE). Rust only: C has the
@@ -102,9 +110,20 @@ impl From<Error> for SmStatus {
 
 /// Parameters of the method, shared by embedding and detection: both must use the same
 /// values. Obtain the paper's preset from `sm_params_default`, then change fields.
+///
+/// Safe to grow: new fields are only ever appended, and `struct_size` tells the library
+/// which layout the caller was compiled with. A program built against an older header keeps
+/// working with a newer library: the fields its struct lacks take their defaults. A struct
+/// from a newer header than the library's is refused (SM_ERR_PARAMS_STRUCT).
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct SmParams {
+    /// sizeof(SmParams) as the caller's header declares it; set by `sm_params_default` and
+    /// `sm_params_auto` (macros passing sizeof(SmParams)), read first by every function given
+    /// an SmParams, in or out. Sizes of released layouts only (else SM_ERR_PARAMS_STRUCT).
+    pub struct_size: u32,
+    /// Must be 0 (set by `sm_params_default`); reserved for flags of later versions.
+    pub reserved: u32,
     /// N, number of patches of equal area (paper: 70).
     pub patches: usize,
     /// κ, layers across the second principal axis (paper: 2); 1 <= layers <= patches.
@@ -187,6 +206,101 @@ pub struct SmParams {
     pub progress: SmProgressFn,
     /// Passed unchanged as the first argument of `progress`.
     pub progress_user_data: *mut c_void,
+    // New fields go here, after every existing one; never reorder, remove or retype one
+    // (abi/README.md); the size of each released layout stays in PARAMS_SIZES.
+}
+
+/// The library's own layout of SmParams: SmParams itself, or, in the test build that
+/// simulates the next release (Cargo feature abi-grown-test, cpp-tests/abi_grown.c),
+/// SmParams with one field appended, default 1 and valid in (0, 2], so that a program
+/// built against today's header meets a library whose struct is larger than its own.
+#[cfg(not(feature = "abi-grown-test"))]
+type LibParams = SmParams;
+
+#[cfg(not(feature = "abi-grown-test"))]
+fn lib_params(p: SmParams) -> LibParams {
+    p
+}
+
+#[cfg(not(feature = "abi-grown-test"))]
+fn check_lib_params(p: LibParams) -> Result<SmParams, SmStatus> {
+    Ok(p)
+}
+
+#[cfg(feature = "abi-grown-test")]
+#[repr(C)]
+#[derive(Clone, Copy)]
+struct LibParams {
+    base: SmParams,
+    grown_test_field: f64,
+}
+
+#[cfg(feature = "abi-grown-test")]
+fn lib_params(p: SmParams) -> LibParams {
+    LibParams {
+        base: p,
+        grown_test_field: 1.0,
+    }
+}
+
+#[cfg(feature = "abi-grown-test")]
+fn check_lib_params(p: LibParams) -> Result<SmParams, SmStatus> {
+    if p.grown_test_field > 0.0 && p.grown_test_field <= 2.0 {
+        Ok(p.base)
+    } else {
+        Err(SM_ERR_INVALID_PARAMETER)
+    }
+}
+
+/// Size of the first versioned layout of `SmParams` (release 0.1): up to and including
+/// `progress_user_data`.
+const PARAMS_SIZE_0_1: usize = (std::mem::offset_of!(SmParams, progress_user_data)
+    + size_of::<*mut c_void>())
+.next_multiple_of(align_of::<SmParams>());
+
+/// Every `struct_size` accepted: the sizes of the released layouts, oldest first, and the
+/// current one. A release that appends fields adds its predecessor's size here.
+const PARAMS_SIZES: [usize; 2] = [PARAMS_SIZE_0_1, size_of::<LibParams>()];
+
+/// The struct size that `sm_params_default_sized` and friends accept, or the status.
+fn params_size(size: usize) -> Result<usize, SmStatus> {
+    if PARAMS_SIZES.contains(&size) {
+        Ok(size)
+    } else {
+        Err(SM_ERR_PARAMS_STRUCT)
+    }
+}
+
+/// Reads a caller's SmParams of any accepted layout: its `struct_size` bytes over the
+/// defaults, so that the fields an older layout lacks keep their default values.
+unsafe fn read_sm_params(params: *const SmParams) -> Result<SmParams, SmStatus> {
+    // SAFETY: a non-NULL params pointer points to at least the first 8 bytes of an
+    // SmParams; read unaligned to demand nothing of the caller's struct placement.
+    let head = unsafe { (params as *const [u32; 2]).read_unaligned() };
+    let size = params_size(head[0] as usize)?;
+    if head[1] != 0 {
+        return Err(SM_ERR_PARAMS_STRUCT);
+    }
+    let mut p = lib_params(SmParams::from(&Params::default()));
+    // SAFETY: the caller's struct has `size` bytes (its header's sizeof), and `size` is
+    // at most ours; every bit pattern of the fields is a valid value (the method is an int,
+    // the callback an Option of a function pointer).
+    unsafe {
+        std::ptr::copy_nonoverlapping(params as *const u8, &mut p as *mut _ as *mut u8, size)
+    };
+    let mut p = check_lib_params(p)?;
+    p.struct_size = size_of::<SmParams>() as u32;
+    Ok(p)
+}
+
+/// Writes `value` into a caller's SmParams of `size` bytes (an accepted layout): the first
+/// `size` bytes, with `struct_size` = `size`.
+unsafe fn write_sm_params(out: *mut SmParams, size: usize, mut value: SmParams) {
+    value.struct_size = size as u32;
+    value.reserved = 0;
+    let value = lib_params(value);
+    // SAFETY: the caller's struct has `size` <= size_of::<LibParams>() writable bytes.
+    unsafe { std::ptr::copy_nonoverlapping(&value as *const _ as *const u8, out as *mut u8, size) };
 }
 
 /// What `SmProgress.stage` names.
@@ -250,7 +364,7 @@ unsafe fn read_progress(params: *const SmParams) -> Option<CProgress> {
         return None;
     }
     // SAFETY: as in `read_params`.
-    let p = unsafe { params.read_unaligned() };
+    let p = unsafe { read_sm_params(params) }.ok()?;
     p.progress.map(|f| CProgress(f, p.progress_user_data))
 }
 
@@ -284,6 +398,8 @@ pub enum SmMethod {
 impl From<&Params> for SmParams {
     fn from(p: &Params) -> SmParams {
         SmParams {
+            struct_size: size_of::<SmParams>() as u32,
+            reserved: 0,
             patches: p.patches,
             layers: p.layers,
             bits: p.bits,
@@ -612,25 +728,42 @@ unsafe fn read_params(params: *const SmParams) -> Result<Params, SmStatus> {
     if params.is_null() {
         Ok(Params::default())
     } else {
-        // SAFETY: a non-NULL params pointer points to an SmParams; read unaligned to demand
-        // nothing of the caller's struct placement.
-        unsafe { params.read_unaligned() }.to_params()
+        // SAFETY: a non-NULL params pointer points to an SmParams of its `struct_size`.
+        unsafe { read_sm_params(params) }?.to_params()
     }
 }
 
-/// Fills `*out` with the paper's preset (N = 70, κ = 2, M = 64, K = 15, T = 2.25, top 70 %,
-/// α chosen by the key). Returns SM_OK, or SM_ERR_NULL_POINTER if `out` is NULL.
+/// What the header's macro `sm_params_default(out)` calls, with
+/// `struct_size` = sizeof(SmParams) of the caller's header: fills the first `struct_size`
+/// bytes of `*out` with the paper's preset (N = 70, κ = 2, M = 64, K = 15, T = 2.25, top
+/// 70 %, α chosen by the key), `out->struct_size` included; nothing beyond them is written,
+/// so a program compiled against an older header is safe with a newer library.
+/// Returns SM_OK, SM_ERR_NULL_POINTER if `out` is NULL, or SM_ERR_PARAMS_STRUCT if
+/// `struct_size` is not the size of a layout this library knows (a newer header's).
 /// Thread safe.
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn sm_params_default(out: *mut SmParams) -> SmStatus {
+pub unsafe extern "C" fn sm_params_default_sized(
+    out: *mut SmParams,
+    struct_size: usize,
+) -> SmStatus {
     guard(|| {
         if out.is_null() {
             return Err(SM_ERR_NULL_POINTER);
         }
-        // SAFETY: non-NULL and, per the contract, pointing to writable SmParams.
-        unsafe { out.write_unaligned(SmParams::from(&Params::default())) };
+        let size = params_size(struct_size)?;
+        // SAFETY: non-NULL and, per the contract, pointing to `size` writable bytes.
+        unsafe { write_sm_params(out, size, SmParams::from(&Params::default())) };
         Ok(())
     })
+}
+
+/// Rust callers' `sm_params_default` (the C header's macro): `sm_params_default_sized` with
+/// this crate's size of SmParams.
+///
+/// # Safety
+/// `out` is NULL or points to writable memory for one `SmParams`.
+pub unsafe fn sm_params_default(out: *mut SmParams) -> SmStatus {
+    unsafe { sm_params_default_sized(out, size_of::<SmParams>()) }
 }
 
 /// Fills `*out` with the automatic preset for a mesh of `vertex_count` vertices and `bits`
@@ -638,25 +771,40 @@ pub unsafe extern "C" fn sm_params_default(out: *mut SmParams) -> SmStatus {
 /// N = 70 * 2^k, κ = 2^(k+1), every bit spread over `repeats` = floor(0.95 (N - κ) / bits)
 /// patches; up to about 50,000 vertices this is the paper's preset. Other fields as in
 /// `sm_params_default`. Detect with `sm_detect_auto`, which finds the level from the
-/// suspect. Returns SM_OK, SM_ERR_NULL_POINTER if `out` is NULL, or SM_ERR_INVALID_PARAMETER
-/// if `bits` is 0. Thread safe.
+/// suspect. What the header's macro `sm_params_auto(vertex_count, bits, out)` calls, with
+/// `struct_size` = sizeof(SmParams): writes the first `struct_size` bytes of `*out`, as
+/// `sm_params_default_sized`. Returns SM_OK, SM_ERR_NULL_POINTER if `out` is NULL,
+/// SM_ERR_PARAMS_STRUCT for an unknown `struct_size`, or SM_ERR_INVALID_PARAMETER if `bits`
+/// is 0. Thread safe.
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn sm_params_auto(
+pub unsafe extern "C" fn sm_params_auto_sized(
     vertex_count: usize,
     bits: usize,
     out: *mut SmParams,
+    struct_size: usize,
 ) -> SmStatus {
     guard(|| {
         if out.is_null() {
             return Err(SM_ERR_NULL_POINTER);
         }
+        let size = params_size(struct_size)?;
         if bits == 0 {
             return Err(SM_ERR_INVALID_PARAMETER);
         }
-        // SAFETY: non-NULL and, per the contract, pointing to writable SmParams.
-        unsafe { out.write_unaligned(SmParams::from(&Params::auto(vertex_count, bits))) };
+        let value = SmParams::from(&Params::auto(vertex_count, bits));
+        // SAFETY: non-NULL and, per the contract, pointing to `size` writable bytes.
+        unsafe { write_sm_params(out, size, value) };
         Ok(())
     })
+}
+
+/// Rust callers' `sm_params_auto` (the C header's macro): `sm_params_auto_sized` with this
+/// crate's size of SmParams.
+///
+/// # Safety
+/// `out` is NULL or points to writable memory for one `SmParams`.
+pub unsafe fn sm_params_auto(vertex_count: usize, bits: usize, out: *mut SmParams) -> SmStatus {
+    unsafe { sm_params_auto_sized(vertex_count, bits, out, size_of::<SmParams>()) }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -749,7 +897,7 @@ unsafe fn embed_impl<T: Coord>(
 /// SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE, SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME,
 /// SM_ERR_TOO_FEW_VERTICES, SM_ERR_CAPACITY, SM_ERR_PAYLOAD_LENGTH, SM_ERR_EMPTY_KEY,
 /// SM_ERR_INVALID_PARAMETER, SM_ERR_EIGEN_FAILURE, SM_ERR_UNSTABLE, SM_ERR_MESH_TOO_LARGE,
-/// SM_ERR_MEMORY_BUDGET, SM_ERR_PANIC; on failure
+/// SM_ERR_MEMORY_BUDGET, SM_ERR_PARAMS_STRUCT, SM_ERR_PANIC; on failure
 /// nothing is written. The call takes seconds on meshes of tens of thousands of vertices and uses the
 /// library's internal worker threads. Thread safe: concurrent calls share no state (their
 /// output buffers must not overlap). No memory is retained after return.
@@ -869,6 +1017,15 @@ unsafe fn detect_impl<T: Coord>(
         if auto.is_some() && params.cho().is_some() {
             return Err(SM_ERR_INVALID_PARAMETER);
         }
+        // The caller's layout of `out_used`, checked before any work.
+        let used_size = match auto {
+            Some(out) if !out.is_null() => {
+                // SAFETY: a non-NULL out_used points to an SmParams whose struct_size is set.
+                let size = unsafe { (out as *const u32).read_unaligned() } as usize;
+                Some(params_size(size)?)
+            }
+            _ => None,
+        };
         let cb = unsafe { read_progress(params_ptr) };
         let report = |p: &Progress| cb.as_ref().is_none_or(|c| c.report(p));
         let ctl = match cb {
@@ -909,14 +1066,12 @@ unsafe fn detect_impl<T: Coord>(
             };
             unsafe { out.write_unaligned(d) };
         }
-        if let (Some(out), Some(used)) = (auto, used) {
-            if !out.is_null() {
-                let mut u = SmParams::from(&used);
-                if let Some(c) = &cb {
-                    (u.progress, u.progress_user_data) = (Some(c.0), c.1);
-                }
-                unsafe { out.write_unaligned(u) };
+        if let (Some(out), Some(used), Some(size)) = (auto, used, used_size) {
+            let mut u = SmParams::from(&used);
+            if let Some(c) = &cb {
+                (u.progress, u.progress_user_data) = (Some(c.0), c.1);
             }
+            unsafe { write_sm_params(out, size, u) };
         }
         Ok(())
     })
@@ -946,7 +1101,7 @@ unsafe fn detect_impl<T: Coord>(
 /// SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE, SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME,
 /// SM_ERR_TOO_FEW_VERTICES, SM_ERR_CAPACITY, SM_ERR_EMPTY_KEY, SM_ERR_INVALID_PARAMETER,
 /// SM_ERR_EIGEN_FAILURE, SM_ERR_BUFFER_TOO_SMALL, SM_ERR_MESH_TOO_LARGE, SM_ERR_MEMORY_BUDGET,
-/// SM_ERR_PANIC; on failure nothing is
+/// SM_ERR_PARAMS_STRUCT, SM_ERR_PANIC; on failure nothing is
 /// written. Thread safe; no memory is retained after return.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn sm_detect(
@@ -1114,7 +1269,9 @@ pub unsafe extern "C" fn sm_detect_verdict_f32(
 /// - `params`: NULL for the defaults, or the base whose `bits`, `check_bits`,
 ///   `memory_budget`, method and progress callback are used (`patches`, `layers` and
 ///   `repeats` come from the ladder);
-/// - `out_used`: optional (may be NULL), receives the parameters of the level read.
+/// - `out_used`: optional (may be NULL), receives the parameters of the level read; its
+///   `struct_size` must be set first (by `sm_params_default`, or to sizeof(SmParams)), and
+///   that many bytes are written.
 ///
 /// Returns the statuses of `sm_detect_verdict`, and SM_ERR_INVALID_PARAMETER for a Cho
 /// method (no ladder). On failure nothing is written. Thread safe; no memory is retained.
@@ -1316,6 +1473,9 @@ pub extern "C" fn sm_status_message(status: c_int) -> *const c_char {
             17 => b"the mesh has more than 2^26 vertices or 2^27 triangles\0",
             18 => b"the call would need more memory than params.memory_budget\0",
             19 => b"cancelled by the progress callback\0",
+            20 => {
+                b"SmParams.struct_size is not a layout this library knows, or reserved is not 0\0"
+            }
             _ => b"unknown status\0",
         }
     })
@@ -1394,8 +1554,57 @@ mod tests {
     }
 
     #[test]
+    fn the_struct_size_is_checked_and_older_layouts_get_defaults() {
+        let d = SmParams::from(&Params::default());
+        assert_eq!(d.struct_size as usize, size_of::<SmParams>());
+        assert_eq!(
+            PARAMS_SIZE_0_1,
+            size_of::<SmParams>(),
+            "0.1 is the current layout"
+        );
+        // Written: exactly the size given, refused for a size no layout has.
+        let mut raw = vec![0xA5u8; size_of::<SmParams>() + 32];
+        let out = raw.as_mut_ptr() as *mut SmParams;
+        let n = size_of::<SmParams>();
+        assert_eq!(unsafe { sm_params_default_sized(out, n) }, SM_OK);
+        assert!(raw[n..].iter().all(|&b| b == 0xA5));
+        assert_eq!(
+            unsafe { read_sm_params(raw.as_ptr() as *const SmParams) }.map(|p| p.bits),
+            Ok(64)
+        );
+        for bad in [0, 8, n - 8, n + 8, 1 << 20] {
+            let mut raw = vec![0xA5u8; n + 32];
+            let out = raw.as_mut_ptr() as *mut SmParams;
+            assert_eq!(
+                unsafe { sm_params_default_sized(out, bad) },
+                SM_ERR_PARAMS_STRUCT
+            );
+            assert_eq!(
+                unsafe { sm_params_auto_sized(5000, 64, out, bad) },
+                SM_ERR_PARAMS_STRUCT
+            );
+            assert!(raw.iter().all(|&b| b == 0xA5));
+            let mut p = d;
+            p.struct_size = bad as u32;
+            assert_eq!(
+                unsafe { read_sm_params(&p) }.err(),
+                Some(SM_ERR_PARAMS_STRUCT)
+            );
+        }
+        let mut p = d;
+        p.reserved = 1;
+        assert_eq!(
+            unsafe { read_sm_params(&p) }.err(),
+            Some(SM_ERR_PARAMS_STRUCT)
+        );
+        // Older layouts than the current one: cpp-tests/abi_grown.c against a build with
+        // the feature abi-grown-test.
+        assert!(PARAMS_SIZES.iter().all(|&s| s >= PARAMS_SIZE_0_1));
+    }
+
+    #[test]
     fn every_status_has_a_message() {
-        for s in 0..=SM_ERR_MEMORY_BUDGET as c_int {
+        for s in 0..=SM_ERR_PARAMS_STRUCT as c_int {
             let m = unsafe { std::ffi::CStr::from_ptr(sm_status_message(s)) };
             assert_ne!(m.to_str().unwrap(), "unknown status");
         }

@@ -21,6 +21,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 class SmParams(C.Structure):
     _fields_ = [
+        ("struct_size", C.c_uint32),  # sizeof(SmParams), set by sm_params_default
+        ("reserved", C.c_uint32),
         ("patches", C.c_size_t),
         ("layers", C.c_size_t),
         ("bits", C.c_size_t),
@@ -95,8 +97,9 @@ def load_library(path):
     lib.sm_version.argtypes = []
     lib.sm_status_message.restype = C.c_char_p
     lib.sm_status_message.argtypes = [C.c_int]
-    lib.sm_params_default.restype = C.c_int
-    lib.sm_params_default.argtypes = [C.POINTER(SmParams)]
+    # sm_params_default(p) is a macro of the header for sm_params_default_sized(p, sizeof *p)
+    lib.sm_params_default_sized.restype = C.c_int
+    lib.sm_params_default_sized.argtypes = [C.POINTER(SmParams), C.c_size_t]
     mesh = [dbl_p, C.c_size_t, C.c_size_t, u32_p, C.c_size_t]
     lib.sm_embed.restype = C.c_int
     lib.sm_embed.argtypes = mesh + [u8_p, C.c_size_t, u8_p, C.c_size_t, C.POINTER(SmParams),
@@ -159,7 +162,7 @@ def main():
     print(f"volume {moments.volume:.6g}, centre {[round(c, 6) for c in moments.centre]}")
 
     params = SmParams()
-    check(lib, lib.sm_params_default(C.byref(params)), "sm_params_default")
+    check(lib, lib.sm_params_default_sized(C.byref(params), C.sizeof(params)), "sm_params_default")
     params.bits, params.patches = args.bits, args.patches
     key = b"python ctypes key"
     key_buf = (C.c_uint8 * len(key)).from_buffer_copy(key)

@@ -116,6 +116,7 @@ pub const EMBED_STATUSES: &[SmStatus] = &[
     SM_ERR_UNSTABLE,
     SM_ERR_MESH_TOO_LARGE,
     SM_ERR_MEMORY_BUDGET,
+    SM_ERR_PARAMS_STRUCT,
 ];
 
 /// Statuses `sm_detect` / `sm_detect_f32` document.
@@ -136,6 +137,7 @@ pub const DETECT_STATUSES: &[SmStatus] = &[
     SM_ERR_BUFFER_TOO_SMALL,
     SM_ERR_MESH_TOO_LARGE,
     SM_ERR_MEMORY_BUDGET,
+    SM_ERR_PARAMS_STRUCT,
 ];
 
 /// Small parameters (a few bits, a few patches) with fuzzed fields, some out of range.
@@ -181,6 +183,15 @@ pub fn params(b: &mut Bytes) -> spectralmark::ffi::SmParams {
         p.surface_wavelength = b.coord();
         p.surface_filter = b.coord();
         p.surface_margin = b.coord();
+    }
+    // Read last, so that older inputs (0 past their end) keep their meaning: a struct not
+    // filled by sm_params_default, or from another header (SM_ERR_PARAMS_STRUCT).
+    let abi = b.u8();
+    if abi & 1 != 0 {
+        p.struct_size = b.u32();
+    }
+    if abi & 2 != 0 {
+        p.reserved = b.u32();
     }
     p
 }

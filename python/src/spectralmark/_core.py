@@ -31,9 +31,10 @@ _FLOAT_FIELDS = ("strength", "threshold", "high_band", "alpha", "min_piece_fract
                  "cho_strength", "decoupled_strength", "decoupled_threshold",
                  "decoupled_high_band", "decoupled_gain", "surface_wavelength",
                  "surface_filter", "surface_margin")
-# The progress callback fields are not parameters of the method (left NULL from Python).
+# The progress callback fields are not parameters of the method (left NULL from Python), nor
+# are the struct's own size and reserved word.
 PARAM_NAMES = tuple(name for name, _ in _lib.SmParams._fields_
-                    if not name.startswith("progress"))
+                    if not name.startswith("progress") and name not in ("struct_size", "reserved"))
 _SIZE_MAX = 2 ** (8 * C.sizeof(C.c_size_t)) - 1
 
 
@@ -266,8 +267,7 @@ def _method(value: Any) -> int:
 
 def _params(params: Dict[str, Any], bits: Optional[int] = None) -> _lib.SmParams:
     lib = _lib.load()
-    p = _lib.SmParams()
-    _check(lib.sm_params_default(C.byref(p)))
+    p = _lib.default_params_struct(lib)
     unknown = sorted(set(params) - set(PARAM_NAMES))
     if unknown:
         raise TypeError(f"unknown parameter(s) {', '.join(unknown)}; "
@@ -308,8 +308,7 @@ def default_params() -> Dict[str, Any]:
     ``method`` a name (``"spectral"``, ``"decoupled"``, ``"surface"``, ``"cho-mean"`` or
     ``"cho-var"``)."""
     lib = _lib.load()
-    p = _lib.SmParams()
-    _check(lib.sm_params_default(C.byref(p)))
+    p = _lib.default_params_struct(lib)
     out: Dict[str, Any] = {name: getattr(p, name) for name in PARAM_NAMES}
     if math.isnan(out["alpha"]) or out["alpha"] < 0:
         out["alpha"] = None

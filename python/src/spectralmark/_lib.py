@@ -26,7 +26,12 @@ LIB_NAME = "libspectralmark.so"
 
 
 class SmParams(C.Structure):
+    # struct_size and reserved first: the library reads struct_size bytes (this declaration's
+    # size), so a newer library accepts this package's struct and gives any field it lacks
+    # its default. Filled by ``default_params_struct``.
     _fields_ = [
+        ("struct_size", C.c_uint32),
+        ("reserved", C.c_uint32),
         ("patches", C.c_size_t),
         ("layers", C.c_size_t),
         ("bits", C.c_size_t),
@@ -125,8 +130,9 @@ def _declare(lib: C.CDLL) -> None:
     lib.sm_version.argtypes = []
     lib.sm_status_message.restype = C.c_char_p
     lib.sm_status_message.argtypes = [C.c_int]
-    lib.sm_params_default.restype = C.c_int
-    lib.sm_params_default.argtypes = [C.c_void_p]
+    # sm_params_default is a macro of the C header: sm_params_default_sized(out, sizeof).
+    lib.sm_params_default_sized.restype = C.c_int
+    lib.sm_params_default_sized.argtypes = [C.c_void_p, C.c_size_t]
     for name in ("sm_embed", "sm_embed_f32"):
         f = getattr(lib, name)
         f.restype = C.c_int
@@ -147,20 +153,33 @@ def _declare(lib: C.CDLL) -> None:
         f.argtypes = _MESH + [C.POINTER(SmMoments)]
 
 
-def _check_params_layout(lib: C.CDLL) -> None:
-    """Refuses a library whose SmParams is larger than the one declared here.
+def default_params_struct(lib: C.CDLL) -> SmParams:
+    """The library's defaults in this package's SmParams (``sm_params_default``)."""
+    p = SmParams()
+    status = lib.sm_params_default_sized(C.byref(p), C.sizeof(SmParams))
+    if status != 0:
+        raise LibraryNotFoundError(
+            f"{_lib_path}: sm_params_default: status {status} "
+            f"({lib.sm_status_message(status).decode('utf-8', 'replace')})")
+    return p
 
-    sm_params_default writes sizeof(SmParams) bytes of the library's version: a guard region
-    after our struct must stay untouched, or the two disagree and every call would be unsafe.
+
+def _check_params_layout(lib: C.CDLL) -> None:
+    """Refuses a library that does not know this package's SmParams layout.
+
+    The library writes exactly the size it is given (this package's) and refuses a size it
+    does not know, i.e. a package newer than the library (SM_ERR_PARAMS_STRUCT); a guard
+    region after the struct must stay untouched.
     """
     size = C.sizeof(SmParams)
     guard = 256
     buf = (C.c_uint8 * (size + guard))(*([0xA5] * (size + guard)))
-    status = lib.sm_params_default(C.addressof(buf))
+    status = lib.sm_params_default_sized(C.addressof(buf), size)
     if status != 0 or any(b != 0xA5 for b in buf[size:]):
         raise LibraryNotFoundError(
             f"{_lib_path}: its SmParams does not match this Python package "
-            f"(status {status}); rebuild the library and reinstall the package together")
+            f"(status {status}); the library is older than the package: rebuild the library "
+            "and reinstall the package together")
 
 
 def load() -> C.CDLL:

@@ -31,6 +31,8 @@ STATUS_NAMES: Dict[int, str] = {
     16: "SM_ERR_UNSTABLE",
     17: "SM_ERR_MESH_TOO_LARGE",
     18: "SM_ERR_MEMORY_BUDGET",
+    19: "SM_ERR_CANCELLED",
+    20: "SM_ERR_PARAMS_STRUCT",
 }
 
 

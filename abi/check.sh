@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Fails if the C library's ABI changed incompatibly since the committed baseline
+# abi/libspectralmark.abi (abidw's description of the exported functions and every type they
+# reach, taken from the debug info of `cargo build --profile release-debug`).
+#
+#   bash abi/check.sh            # from anywhere; CARGO_TARGET_DIR is honoured
+#
+# Allowed: new functions, and fields appended to SmParams (abi/suppressions.abignore).
+# Anything else abidiff reports (a removed or changed function, a field inserted, removed,
+# retyped or reordered, a changed enum or struct of any other kind) fails with abidiff's
+# report. An intended change: bash abi/update-baseline.sh, and if it is incompatible, bump
+# abi/SOVERSION in the same commit (abi/README.md).
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+target_dir="${CARGO_TARGET_DIR:-$root/target}"
+case "$target_dir" in /*) ;; *) target_dir="$root/$target_dir" ;; esac
+command -v abidiff >/dev/null || { echo "abi/check.sh: abidiff missing (Debian abigail-tools)" >&2; exit 1; }
+
+(cd "$root" && CARGO_TARGET_DIR="$target_dir" cargo build --quiet --profile release-debug --lib --no-default-features)
+lib="$target_dir/release-debug/libspectralmark.so"
+baseline="$root/abi/libspectralmark.abi"
+
+# abidiff's exit status is a bit field: 1 error, 2 usage, 4 ABI change, 8 incompatible change.
+status=0
+report="$(abidiff --no-added-syms --suppressions "$root/abi/suppressions.abignore" "$baseline" "$lib")" || status=$?
+if [ "$status" -ne 0 ]; then
+  printf '%s\n' "$report"
+  if (( status & 3 )); then
+    echo "abi/check.sh: abidiff failed to compare (status $status)" >&2
+  else
+    echo "abi/check.sh: the ABI changed incompatibly with abi/libspectralmark.abi (abidiff status $status)" >&2
+    echo "  if intended: bash abi/update-baseline.sh, and bump abi/SOVERSION for an incompatible change" >&2
+  fi
+  exit 1
+fi
+printf '%s\n' "$report" | sed -n '1,3p'
+echo "ABI compatible with abi/libspectralmark.abi ($(grep -c '<elf-symbol ' "$baseline") exported functions)"

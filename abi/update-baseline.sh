@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Regenerates abi/libspectralmark.abi, the ABI baseline abi/check.sh compares builds with,
+# from `cargo build --profile release-debug` (abidw reads its debug info). Run it after an
+# intended ABI change (for instance once SmParams lost or gained fields before a release),
+# review `git diff abi/`, and commit the baseline with the change.
+#
+#   bash abi/update-baseline.sh
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+target_dir="${CARGO_TARGET_DIR:-$root/target}"
+case "$target_dir" in /*) ;; *) target_dir="$root/$target_dir" ;; esac
+(cd "$root" && CARGO_TARGET_DIR="$target_dir" cargo build --quiet --profile release-debug --lib --no-default-features)
+# No paths or line numbers: the baseline changes only when the ABI does.
+abidw --no-corpus-path --no-comp-dir-path --no-show-locs --type-id-style hash \
+  "$target_dir/release-debug/libspectralmark.so" > "$root/abi/libspectralmark.abi"
+echo "abi/libspectralmark.abi: $(grep -c '<elf-symbol ' "$root/abi/libspectralmark.abi") exported functions"
