@@ -10,7 +10,10 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 target_dir="${CARGO_TARGET_DIR:-$root/target}"
 case "$target_dir" in /*) ;; *) target_dir="$root/$target_dir" ;; esac
 (cd "$root" && CARGO_TARGET_DIR="$target_dir" cargo build --quiet --profile release-debug --lib --no-default-features)
-# No paths or line numbers: the baseline changes only when the ABI does.
+# No line numbers, no build directories, and translation units named relative to the cargo
+# registry (abidw needs their names unique, not meaningful): the baseline does not depend on
+# the machine or the user that made it.
 abidw --no-corpus-path --no-comp-dir-path --no-show-locs --type-id-style hash \
-  "$target_dir/release-debug/libspectralmark.so" > "$root/abi/libspectralmark.abi"
+  "$target_dir/release-debug/libspectralmark.so" \
+  | sed -E "s#(<abi-instr [^>]* path=')[^']*/registry/src/[^/']*/#\1#" > "$root/abi/libspectralmark.abi"
 echo "abi/libspectralmark.abi: $(grep -c '<elf-symbol ' "$root/abi/libspectralmark.abi") exported functions"
