@@ -37,7 +37,7 @@ step "cargo build --release --lib --no-default-features (the C library: core onl
 lib="$target_dir/release/libspectralmark.so"
 test -f "$lib"
 soversion="$(cat "$root/abi/SOVERSION")"
-readelf -d "$lib" | grep -q "SONAME.*\[libspectralmark.so.$soversion\]"
+readelf -d "$lib" | grep "SONAME.*\[libspectralmark.so.$soversion\]"
 
 step "header: regenerate and compare with include/spectralmark.h"
 rm -rf "$build"

@@ -3,7 +3,7 @@
  * over THREADS threads (default 4), on a small mesh. Fails if any call fails, if any result
  * (marked positions, bits, ratios: bytewise) differs from the first one of its method, or if
  * the resident memory (VmRSS in /proc/self/status) grows by more than MAX_GROWTH_KIB
- * (default 16384) from the end of the warm-up (the first tenth of the iterations, after which
+ * (default 4096) from the end of the warm-up (the first tenth of the iterations, after which
  * every thread, the library's worker pool and the allocator's arenas exist) to the end.
  *
  *   soak MESH.obj [ITERATIONS [THREADS [MAX_GROWTH_KIB]]]
@@ -115,7 +115,7 @@ int main(int argc, char** argv) {
     }
     const long iterations = argc > 2 ? atol(argv[2]) : 1000;
     const int threads = argc > 3 ? atoi(argv[3]) : 4;
-    const long max_growth = argc > 4 ? atol(argv[4]) : 16384;
+    const long max_growth = argc > 4 ? atol(argv[4]) : 4096;
     if (iterations < METHODS * 10 || threads < 1 || threads > 64) {
         fprintf(stderr, "soak: bad arguments\n");
         return 2;
