@@ -18,6 +18,10 @@
 //! caught: after one the original is still intact, but a `.<name>.sm-tmp-<pid>-<n>` file may
 //! stay beside it, safe to delete.
 //!
+//! A target that is not a regular file (a device such as /dev/null, a FIFO) is written to
+//! directly, since there is nothing to replace; a directory is refused by the rename. A
+//! replaced file gets a new inode: other hard links to it keep the old contents.
+//!
 //! Test hook: when `SPECTRALMARK_TEST_WRITE_DELAY_MS` is set, writes go out in 64 KiB
 //! chunks with that many milliseconds of sleep between them, so that a test can interrupt a
 //! write half-way. Unset, nothing changes.
@@ -55,7 +59,19 @@ pub fn atomic_write<T>(
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    let old = std::fs::metadata(&target).ok().filter(|m| m.is_file());
+    let old = std::fs::metadata(&target).ok();
+    if let Some(m) = &old {
+        if !m.is_file() && !m.is_dir() {
+            // A device, FIFO or socket (/dev/null, a pipe): nothing to replace, and renaming
+            // over it would put a regular file in its place. Written to directly.
+            let file = OpenOptions::new().write(true).open(&target)?;
+            let mut out = BufWriter::with_capacity(CHUNK, Paced::new(&file));
+            let value = write(&mut out)?;
+            out.flush()?;
+            return Ok(value);
+        }
+    }
+    let old = old.filter(|m| m.is_file());
 
     let mut tmp_name = b".".to_vec();
     let name = name.as_bytes();
@@ -330,6 +346,14 @@ mod tests {
             ["fresh.txt", "link.txt", "out.txt", "plain.txt"]
         );
         std::fs::remove_dir_all(&d).ok();
+    }
+
+    #[test]
+    fn a_device_is_written_to_not_replaced() {
+        atomic_write_bytes("/dev/null", b"discarded").unwrap();
+        let m = std::fs::metadata("/dev/null").unwrap();
+        use std::os::unix::fs::FileTypeExt;
+        assert!(m.file_type().is_char_device());
     }
 
     #[test]
