@@ -32,7 +32,7 @@ use std::io::{self, BufWriter, Write};
 use std::os::unix::ffi::OsStrExt;
 use std::os::unix::fs::{MetadataExt, OpenOptionsExt};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicPtr, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicUsize, Ordering};
 use std::time::Duration;
 
 /// The marker in every temporary file name: `.<name>` + `TEMP_MARKER` + `<pid>-<n>`.
@@ -159,12 +159,17 @@ impl Write for Paced<'_> {
     }
 }
 
-/// Temporary files being written, as C strings for `unlink` in a signal handler. A slot holds
-/// a pointer leaked by `CString::into_raw` (never freed: a handler on another thread may be
-/// reading it; a few dozen bytes per file written).
+/// Temporary files being written, as C strings (from `CString::into_raw`) for `unlink` in a
+/// signal handler; at most 32 at once (beyond, a file is still written atomically, but a
+/// signal leaves its temporary file).
 const SLOTS: usize = 32;
 static IN_FLIGHT: [AtomicPtr<c_char>; SLOTS] =
     [const { AtomicPtr::new(std::ptr::null_mut()) }; SLOTS];
+/// Set by the signal cleanup before it reads a slot. A path taken out of its slot is freed
+/// only while this is unset: with sequentially consistent order, a cleanup that starts after
+/// that check sees the slot empty, so no handler ever reads freed memory (once it is set,
+/// the process is about to end and the few bytes are left).
+static CLEANING: AtomicBool = AtomicBool::new(false);
 
 /// Registers a temporary path for signal cleanup; on drop removes the file unless it was
 /// renamed (error or panic paths), and unregisters it.
@@ -211,20 +216,26 @@ impl Drop for TempGuard {
             let _ = std::fs::remove_file(&self.path);
         }
         if let Some(i) = self.slot.take() {
-            IN_FLIGHT[i].store(std::ptr::null_mut(), Ordering::SeqCst);
+            let p = IN_FLIGHT[i].swap(std::ptr::null_mut(), Ordering::SeqCst);
+            if !p.is_null() && !CLEANING.load(Ordering::SeqCst) {
+                // SAFETY: from into_raw in `new`, out of its slot, and no cleanup is reading.
+                drop(unsafe { CString::from_raw(p) });
+            }
         }
     }
 }
 
 /// Removes every temporary file being written by `atomic_write` in this process.
 /// Async-signal-safe (atomic loads and `unlink` only): for a signal handler of the
-/// application's own. Returns how many paths were registered.
+/// application's own that then ends the process (after a call, the library no longer frees
+/// the few bytes of each path it registers). Returns how many paths were registered.
 pub fn remove_in_flight_temp_files() -> usize {
+    CLEANING.store(true, Ordering::SeqCst);
     let mut n = 0;
     for slot in &IN_FLIGHT {
         let p = slot.load(Ordering::SeqCst);
         if !p.is_null() {
-            // SAFETY: a NUL-terminated string leaked by TempGuard::new, never freed.
+            // SAFETY: a NUL-terminated string from TempGuard::new, not freed once CLEANING is set.
             unsafe { libc::unlink(p) };
             n += 1;
         }
