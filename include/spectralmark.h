@@ -12,6 +12,18 @@
 
 #include <stddef.h>
 #include <stdint.h>
+/**
+ * Fills `*out` with the paper's preset, `out->struct_size` included
+ * (`sm_params_default_sized` with this header's sizeof(SmParams)).
+ */
+#define sm_params_default(out) sm_params_default_sized((out), sizeof(SmParams))
+/**
+ * Fills `*out` with the automatic preset for `vertex_count` vertices and `bits` bits
+ * (`sm_params_auto_sized` with this header's sizeof(SmParams)).
+ */
+#define sm_params_auto(vertex_count, bits, out) \
+    sm_params_auto_sized((vertex_count), (bits), (out), sizeof(SmParams))
+
 
 /**
  * Result of every `sm_` call. `SM_OK` is 0; every other value is a failure, after which no
@@ -771,15 +783,3 @@ const char *sm_version(void);
 #endif  // __cplusplus
 
 #endif  /* SPECTRALMARK_H */
-
-/**
- * Fills `*out` with the paper's preset, `out->struct_size` included
- * (`sm_params_default_sized` with this header's sizeof(SmParams)).
- */
-#define sm_params_default(out) sm_params_default_sized((out), sizeof(SmParams))
-/**
- * Fills `*out` with the automatic preset for `vertex_count` vertices and `bits` bits
- * (`sm_params_auto_sized` with this header's sizeof(SmParams)).
- */
-#define sm_params_auto(vertex_count, bits, out) \
-    sm_params_auto_sized((vertex_count), (bits), (out), sizeof(SmParams))
