@@ -282,6 +282,13 @@ mod tests {
     use super::*;
     use std::os::unix::fs::PermissionsExt;
 
+    /// The tests of this module one at a time: `writing()` sees every thread's writes, so a
+    /// test asserting that none is in flight must not overlap another test's write.
+    fn serial() -> std::sync::MutexGuard<'static, ()> {
+        static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
     fn dir(name: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!("sm-atomic-unit-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&d);
@@ -300,6 +307,7 @@ mod tests {
 
     #[test]
     fn a_failed_or_panicking_write_leaves_the_target_and_no_temporary_file() {
+        let _serial = serial();
         let d = dir("fail");
         let target = d.join("out.txt");
         std::fs::write(&target, b"old").unwrap();
@@ -326,6 +334,7 @@ mod tests {
 
     #[test]
     fn a_replaced_file_keeps_its_mode_a_new_one_gets_the_usual_and_links_are_followed() {
+        let _serial = serial();
         let d = dir("mode");
         let target = d.join("out.txt");
         std::fs::write(&target, b"old").unwrap();
@@ -361,6 +370,7 @@ mod tests {
 
     #[test]
     fn a_device_is_written_to_not_replaced() {
+        let _serial = serial();
         atomic_write_bytes("/dev/null", b"discarded").unwrap();
         let m = std::fs::metadata("/dev/null").unwrap();
         use std::os::unix::fs::FileTypeExt;
@@ -369,6 +379,7 @@ mod tests {
 
     #[test]
     fn the_temporary_file_sits_beside_the_target_under_the_documented_name() {
+        let _serial = serial();
         let d = dir("name");
         let target = d.join("mesh.obj");
         let seen = atomic_write(&target, |_| Ok(entries(&d))).unwrap();
