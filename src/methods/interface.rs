@@ -134,7 +134,7 @@ pub(crate) fn first_found(
     let mut first: Option<Detection> = None;
     for frame in &candidates {
         let d = read(frame)?;
-        if d.verdict == crate::Verdict::Found {
+        if d.verdict == crate::verdict::Verdict::Found {
             let mut d = d;
             d.p_false = (d.p_false * candidates.len() as f64).min(1.0);
             d.orientations = candidates.len();

@@ -612,8 +612,12 @@ pub(crate) fn embed(
     let mut previous: Option<Vec<Vec<u32>>> = None;
     let mut best: Option<(f64, Vec<[f64; 3]>, Vec<f64>, f64, usize)> = None;
     let mut capacity = 0;
-    // Issue 27: every round keeps the first round's orientation, so that a mark which tips a
-    // nearly symmetric object's weak third moment does not mirror its own frame mid-loop.
+    // Issue 27: with check bits, every round keeps the first round's orientation, so that a
+    // mark which tips a nearly symmetric object's weak third moment does not mirror its own
+    // frame mid-loop (detection then tries each candidate orientation). Raw mode reads the
+    // sign rule's frame alone, so there each round takes the rule's frame of the mesh as it
+    // is, and the loop converges on a mesh that reads back in its own frame.
+    let keep_orientation = common.check_bits > 0;
     let mut first: Option<Frame> = None;
     for round in 0..=sp.max_iterations {
         let an = analyse_with(
@@ -626,7 +630,9 @@ pub(crate) fn embed(
             round,
             first.as_ref(),
         )?;
-        first.get_or_insert(an.frame);
+        if keep_orientation {
+            first.get_or_insert(an.frame);
+        }
         capacity = an.capacity;
         let measures = measure(
             mesh,

@@ -475,6 +475,7 @@ fn embed(
     ks: &KeySchedule,
     carried: &[bool],
     sp: &SurfaceParams,
+    keep_orientation: bool,
     ctl: &Control,
 ) -> Result<Embedding> {
     let bits = carried.len();
@@ -486,13 +487,17 @@ fn embed(
     let mut gain = vec![1.0 + 1.0 / sp.filter; bits];
     let mut last: Option<(Vec<f64>, Vec<f64>)> = None; // (values, intended changes)
     let mut best: Option<(f64, Vec<[f64; 3]>, Vec<f64>, usize, bool)> = None;
-    // Issue 27: every round keeps the first round's orientation (a mark that tips a nearly
-    // symmetric object's weak third moment must not mirror its own regions mid-loop).
+    // Issue 27: with check bits (`keep_orientation`), every round keeps the first round's
+    // orientation (a mark that tips a nearly symmetric object's weak third moment must not
+    // mirror its own regions mid-loop; detection tries each candidate orientation). Raw mode
+    // reads the sign rule's frame alone: there each round takes the rule's frame as it is.
     let mut first: Option<Frame> = None;
     for round in 0..=sp.max_iterations {
         ctl.begin(Stage::Patches, round, 1)?;
         let m = measure(mesh, &current, ks, sp, bits, first.as_ref())?;
-        first.get_or_insert(m.frame);
+        if keep_orientation {
+            first.get_or_insert(m.frame);
+        }
         ctl.step()?;
         if round == 0 && sp.wavelength * m.size < MIN_WAVELENGTH_EDGES * mean_edge(mesh, &current) {
             // The heat filter passes next to nothing of a wave shorter than the edges, so the
@@ -667,7 +672,8 @@ impl WatermarkMethod for SurfaceParams {
     ) -> Result<Embedding> {
         check_surface(mesh, key, common)?;
         let ks = KeySchedule::new(key);
-        embed(mesh, &ks, &ks.carried_bits(bits), self, ctl)
+        let carried = ks.carried_bits(bits);
+        embed(mesh, &ks, &carried, self, common.check_bits > 0, ctl)
     }
 
     fn detect(&self, common: &Common, mesh: &Mesh, key: &[u8], ctl: &Control) -> Result<Detection> {
@@ -817,7 +823,9 @@ mod tests {
             max_iterations: 8,
         };
         let carried: Vec<bool> = (0..16).map(|i| i % 3 == 0).collect();
-        let out = embed(&mesh, &ks, &carried, &sp, &Control::default()).unwrap();
+        // Raw mode (no orientation kept): the ellipsoid is mirror-symmetric, its third moments
+        // decide no axis's sign, and detection reads the marked mesh's own frame alone.
+        let out = embed(&mesh, &ks, &carried, &sp, false, &Control::default()).unwrap();
         let marked = Mesh::new(&out.positions, &t).unwrap();
         let f = filtered(&marked, marked.positions(), &sp).unwrap();
         let d = detect(&marked, &ks, 16, &sp, &f, &f.frame).unwrap();
