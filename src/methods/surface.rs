@@ -298,8 +298,6 @@ pub(crate) struct Measure {
     normal: Vec<[f64; 3]>,
     /// The object's size S (`SIZE_OF_GYRATION` × radius of gyration).
     size: f64,
-    /// The frame the regions and patterns were placed in.
-    frame: Frame,
 }
 
 /// The mesh's mean edge length (each interior edge counted from both sides).
@@ -459,7 +457,6 @@ fn correlate(
         pattern,
         normal: normal.clone(),
         size: scale,
-        frame: *frame,
     })
 }
 
