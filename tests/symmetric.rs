@@ -78,15 +78,20 @@ fn tip_w2(p: &[[f64; 3]], f: &spectralmark::Frame, amount: f64) -> Vec<[f64; 3]>
         .collect()
 }
 
+/// The surface method, M = 64 of which 16 check bits: detection can tell orientations apart.
+fn surface_with_check() -> Params {
+    Params {
+        bits: 64,
+        check_bits: 16,
+        ..Params::for_method(Method::Surface)
+    }
+}
+
 #[test]
 fn the_surface_method_reads_a_symmetric_object_whose_frame_flipped() {
     let (p, t) = mirrored_bunny();
     let mesh = Mesh::new(&p, &t).unwrap();
-    let params = Params {
-        bits: 64,
-        check_bits: 16,
-        ..Params::for_method(Method::Surface)
-    };
+    let params = surface_with_check();
     let payload: Vec<bool> = (0..48).map(|i| (i * 5 + 1) % 7 < 3).collect();
     let mut carried = payload.clone();
     carried.extend(verdict::check_value(&payload, 16));
@@ -117,11 +122,7 @@ fn the_surface_method_reads_a_symmetric_object_whose_frame_flipped() {
 fn mild_attacks_on_a_symmetric_object_keep_the_payload() {
     let (p, t) = mirrored_bunny();
     let mesh = Mesh::new(&p, &t).unwrap();
-    let params = Params {
-        bits: 64,
-        check_bits: 16,
-        ..Params::for_method(Method::Surface)
-    };
+    let params = surface_with_check();
     for k in 0..3u64 {
         let key = format!("sym-{k}");
         let payload: Vec<bool> = (0..48)
