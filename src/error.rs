@@ -31,7 +31,9 @@ pub enum Error {
         "the mesh can carry {available} bits with these parameters, but {requested} were requested"
     )]
     Capacity { requested: usize, available: usize },
-    #[error("the payload has {got} bits, but the parameters ask for {expected}")]
+    #[error(
+        "the payload has {got} bits, but the parameters carry {expected} payload bits (exactly that many in raw mode, 1 to that many with check bits)"
+    )]
     PayloadLength { expected: usize, got: usize },
     #[error("the key is empty")]
     EmptyKey,

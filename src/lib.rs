@@ -49,15 +49,16 @@ pub use methods::cho::{ChoParams, ChoVariant};
 pub use methods::patches::Analysis;
 pub use methods::spectral::SpectralParams;
 pub use methods::surface::SurfaceParams;
-pub use methods::{AutoPreset, METHODS, Method, MethodInfo, MethodParams};
-pub use params::{DEFAULT_MEMORY_BUDGET, Params};
+pub use methods::{AutoPreset, METHODS, Method, MethodInfo, MethodParams, PREFERENCE};
+pub use params::{CARRIER_COUNTS, DEFAULT_MEMORY_BUDGET, Params, carriers_for};
 pub use progress::{Control, Progress, Stage};
 pub use report::{Detection, EmbedReport, Embedding};
 pub use segment::{Patch, Segmentation};
 pub use verdict::Verdict;
 pub use watermark::{
-    SPLIT_MIN_BITS, analyse, bit_threshold, detect, detect_auto, detect_auto_with, detect_many,
-    detect_with, embed, embed_with,
+    KeyOnly, Recommended, SPLIT_MIN_BITS, analyse, bit_threshold, detect, detect_any,
+    detect_any_many, detect_auto, detect_auto_with, detect_many, detect_plan, detect_with, embed,
+    embed_recommended, embed_with, key_only_plan,
 };
 
 /// Not part of the API: hooks for the benchmarks (benches/eigensolver.rs).

@@ -47,7 +47,50 @@ impl Default for Params {
     }
 }
 
+/// Carrier counts M of the defaults (`carriers_for`): a payload is carried in the smallest
+/// that holds it and its check bits, so that detection with only the key tries these few
+/// (`crate::detect_any`) instead of every M. 64 holds the paper preset's 32-bit payloads with
+/// 32 check bits (its N = 70 patches leave about 68 usable), 80 a 48-bit payload, 96 a 64-bit
+/// one.
+pub const CARRIER_COUNTS: [usize; 3] = [64, 80, 96];
+
+/// M for a payload of `payload_bits` bits and `check_bits` check bits: the smallest of
+/// `CARRIER_COUNTS` that holds both (the rest is zero padding, `verdict::seal`), else exactly
+/// their sum; in raw mode the payload's length.
+pub fn carriers_for(payload_bits: usize, check_bits: usize) -> usize {
+    let need = payload_bits + check_bits;
+    if check_bits == 0 {
+        return payload_bits;
+    }
+    CARRIER_COUNTS
+        .iter()
+        .copied()
+        .find(|&m| m >= need)
+        .unwrap_or(need)
+}
+
 impl Params {
+    /// What embedding uses when the caller names no method (issue 21): `method` (the default,
+    /// `Method::RECOMMENDED`, is the surface method, the most robust on the bench at the
+    /// lowest distortion) with `verdict::DEFAULT_CHECK_BITS` check bits and M =
+    /// `carriers_for(payload_bits, 32)`: 80 for a 48-bit payload, 96 for 64 bits.
+    /// [`crate::embed_recommended`] adapts it to the mesh and falls back to other methods;
+    /// [`crate::detect_any`] reads it with only the key.
+    pub fn recommended(payload_bits: usize) -> Self {
+        Self::for_payload(Method::RECOMMENDED, payload_bits)
+    }
+
+    /// `method` at its defaults with `verdict::DEFAULT_CHECK_BITS` check bits and M =
+    /// `carriers_for(payload_bits, 32)`.
+    pub fn for_payload(method: Method, payload_bits: usize) -> Self {
+        let check_bits = crate::verdict::DEFAULT_CHECK_BITS;
+        Params {
+            bits: carriers_for(payload_bits, check_bits),
+            check_bits,
+            ..Self::for_method(method)
+        }
+    }
+
     /// The paper preset: the spectral method with N = 70, κ = 2, M = 64, K = 15, T = 2.25,
     /// top 70 %.
     pub fn paper() -> Self {

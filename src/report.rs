@@ -59,7 +59,8 @@ pub struct Detection {
     /// Orientations of the suspect's frame read (issue 27: 1, or up to 4 for a nearly
     /// mirror-symmetric object when check bits can tell them apart); counted in `p_false`.
     pub orientations: usize,
-    /// Length of the payload at the front of `bits`.
+    /// L, the length of the payload at the front of `bits`: the one whose check value matched
+    /// (`verdict::unseal`), else M - c.
     pub payload_bits: usize,
 }
 
@@ -93,21 +94,16 @@ impl Detection {
         &self.bits[..self.payload_bits.min(self.bits.len())]
     }
 
-    /// Fills the verdict fields from the method's `score` and the check value carried in the
-    /// last `check_bits` of `bits`, of which the first `payload_bits` are the payload.
-    pub(crate) fn judged(
-        mut self,
-        score: &Score,
-        check_bits: usize,
-        payload_bits: usize,
-    ) -> Detection {
+    /// Fills the verdict fields from the method's `score` and the check value and padding
+    /// carried after the payload (`verdict::seal`), whose length the check decides.
+    pub(crate) fn judged(mut self, score: &Score, check_bits: usize) -> Detection {
         let j = verdict::judge(score, &self.bits, check_bits);
         self.verdict = j.verdict;
         self.score = j.score;
         self.p_score = j.p_score;
         self.check = j.check;
         self.p_false = j.p_false;
-        self.payload_bits = payload_bits;
+        self.payload_bits = j.payload_bits;
         self
     }
 }

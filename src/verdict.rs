@@ -62,6 +62,8 @@ pub struct Judgement {
     /// Probability that a mesh without this key's watermark is reported `Found` (see `judge`);
     /// 1 when the verdict is `NotFound`.
     pub p_false: f64,
+    /// L, the payload's length: the one whose check value matched (`unseal`), else M - c.
+    pub payload_bits: usize,
 }
 
 /// CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320) of the bit count (u32, little
@@ -89,6 +91,53 @@ pub fn check_value(payload: &[bool], c: usize) -> Vec<bool> {
     (0..c.min(MAX_CHECK_BITS))
         .map(|i| (crc >> (31 - i)) & 1 == 1)
         .collect()
+}
+
+/// Check bits of the defaults (issue 21): a wrong key passes one reading's check with
+/// probability 2^-32 (and with the zero padding of a shorter payload, less), so that the
+/// readings key-only detection tries (`crate::detect_any`, a few dozen) still leave a
+/// false-alarm probability near 1e-8. 16 check bits would give about 1e-3 over those
+/// readings: too weak a figure to show in a dispute.
+pub const DEFAULT_CHECK_BITS: usize = 32;
+
+/// The M carried bits of a payload of L <= M - c bits (issue 21): the payload, its c check
+/// bits (`check_value`) and M - L - c zeros. L = M - c is the layout without padding that
+/// explicit parameters have always used, bit for bit; a shorter payload is carried with
+/// zeros so that detection can read it without being told L (`unseal`). Raw mode (c = 0)
+/// carries exactly M payload bits.
+pub fn seal(payload: &[bool], bits: usize, check_bits: usize) -> Vec<bool> {
+    let mut carried = payload.to_vec();
+    carried.extend(check_value(payload, check_bits));
+    carried.resize(bits.max(carried.len()), false);
+    carried
+}
+
+/// The payload length L whose check value and zero padding `bits` carry (`seal`), longest
+/// first; `None` when none does or in raw mode. The check value covers L itself
+/// (`crc32_bits` starts with the bit count), so each L is a hypothesis of its own.
+pub fn unseal(bits: &[bool], check_bits: usize) -> Option<usize> {
+    let (m, c) = (bits.len(), check_bits);
+    if c == 0 || m <= c {
+        return None;
+    }
+    (1..=m - c).rev().find(|&l| {
+        bits[l + c..].iter().all(|&b| !b) && check_value(&bits[..l], c) == bits[l..l + c]
+    })
+}
+
+/// Probability that M uniform bits pass `unseal` (a reading of a mesh without this key's
+/// mark: another key unscrambles other bits, `key::scramble`): length L passes with 2^-(M-L)
+/// (c check bits, each uniform since the truncated CRC is linear and onto, and M - L - c
+/// zeros), so the union over L = 1..=M-c is 2^-c (2 - 2^-(M-c-1)) < 2^-(c-1): trying every
+/// length costs one check bit.
+pub fn p_unseal(bits: usize, check_bits: usize) -> f64 {
+    if check_bits == 0 || bits <= check_bits {
+        return 1.0;
+    }
+    (1..=bits - check_bits)
+        .map(|l| 0.5f64.powi((bits - l) as i32))
+        .sum::<f64>()
+        .min(1.0)
 }
 
 /// A method's answer to the first question: how many of the M carriers have a soft value where
@@ -280,23 +329,28 @@ pub fn f_tail(f: f64, d1: f64, d2: f64) -> f64 {
 }
 
 /// The verdict on one detection: the method's `score` of its M carriers and the unscrambled
-/// `bits`, whose last `check_bits` = c are the check value.
+/// `bits`, which carry a payload of some length L, its `check_bits` = c check bits and zero
+/// padding (`seal`).
 ///
-/// - `Model::Unmarked`, raw mode (c = 0): `Found` when the score is significant; `p_false` =
-///   p_score, the false-alarm probability against unmarked meshes. A wrong key with the right
-///   key's α reads the same marked patches and is found too: raw mode cannot tell keys apart.
-/// - With a check value: `Found` when the check matches and the score is significant;
-///   `p_false` = 2^-c: a mesh marked with another key passes the score and then the check
-///   with probability 2^-c (an unmarked mesh with 2^-c · p_score, smaller).
+/// - With a check value: `Found` when some length L unseals the bits (`unseal`) and, for a
+///   method with a calibrated score (`Model::Unmarked`, `Model::Agreement`), the score is
+///   significant; `p_false` = `p_unseal`(M, c) < 2^-(c-1): a mesh marked with another key
+///   passes the check of some length with that probability (an unmarked mesh's chance is
+///   smaller still).
+/// - Raw mode (c = 0) is never `Found` (issue 21): without a check value nothing tells this
+///   key's bits from another key's, or from bits an attack flipped, so the bits are reported
+///   unverified. `p_score` still answers "is there a mark of this kind at all?" where the
+///   method has a calibrated score (`Model::Unmarked`: a wrong key whose α equals the right
+///   one's reads the same marked patches and scores alike, so it is no statement about the
+///   key).
 /// - `Model::None` (Cho: bins and therefore the score do not depend on the key, and the score
-///   has no calibrated model; the surface method likewise): only the check value can answer,
-///   `Found` when it matches, p_false = 2^-c; in raw mode such a detection is never `Found`.
+///   has no calibrated model): only the check value answers.
 ///
 /// `Model::Agreement` (with `repeats` > 1): the probability that a grouping of the patches
 /// which is not this key's makes each bit's patches agree as much (`patches::agreement`), and
-/// p_score is that instead of the count's tail. It asks for this key's structure, so raw
-/// mode then tells keys apart too, and it survives attacks that move the bits' ratios away
-/// from 1 and K (smoothing: every bit 0 at 3.7-4.3 at 2.2M vertices) and empty the count.
+/// p_score is that instead of the count's tail. It asks for this key's structure and
+/// survives attacks that move the bits' ratios away from 1 and K (smoothing: every bit 0 at
+/// 3.7-4.3 at 2.2M vertices) and empty the count.
 pub fn judge(score: &Score, bits: &[bool], check_bits: usize) -> Judgement {
     let (k, m) = (score.count, score.carriers);
     let fraction = k as f64 / m.max(1) as f64;
@@ -309,16 +363,11 @@ pub fn judge(score: &Score, bits: &[bool], check_bits: usize) -> Judgement {
         Model::Agreement(p) => (true, p),
     };
     let c = check_bits;
-    let check = (c > 0 && bits.len() > c).then(|| {
-        let (payload, carried) = bits.split_at(bits.len() - c);
-        check_value(payload, c) == carried
-    });
-    let p_check = 0.5f64.powi(c as i32);
-    let (found, p_false) = match (modelled, check) {
-        (true, None) => (p_score <= SCORE_GATE, p_score),
-        (true, Some(ok)) => (ok && p_score <= SCORE_GATE, p_check),
-        (false, Some(ok)) => (ok, p_check),
-        (false, None) => (false, 1.0),
+    let unsealed = (c > 0 && bits.len() > c).then(|| unseal(bits, c));
+    let check = unsealed.map(|l| l.is_some());
+    let found = match check {
+        Some(ok) => ok && (!modelled || p_score <= SCORE_GATE),
+        None => false,
     };
     Judgement {
         verdict: if found {
@@ -329,7 +378,14 @@ pub fn judge(score: &Score, bits: &[bool], check_bits: usize) -> Judgement {
         score: fraction,
         p_score,
         check,
-        p_false: if found { p_false } else { 1.0 },
+        p_false: if found {
+            p_unseal(bits.len(), c)
+        } else {
+            1.0
+        },
+        payload_bits: unsealed
+            .flatten()
+            .unwrap_or(bits.len().saturating_sub(c)),
     }
 }
 

@@ -5,7 +5,9 @@
 
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
-use crate::methods::AutoPreset;
+use crate::methods::surface::SurfaceParams;
+use crate::methods::{AutoPreset, Method, MethodParams, PREFERENCE};
+use crate::params::CARRIER_COUNTS;
 use crate::methods::patches::{self, Analysis};
 use crate::methods::spectral::SpectralParams;
 use crate::params::Params;
@@ -30,9 +32,10 @@ pub fn analyse(
     patches::analyse(mesh, positions, key, sp, &params.common())
 }
 
-/// Embeds `payload` (length M - c: `params.bits` minus `params.check_bits`) with `key`, by
-/// `params.method`. With `params.check_bits` = c > 0 the check value of
-/// `verdict::check_value` fills the last c carriers.
+/// Embeds `payload` with `key`, by `params.method`. In raw mode (`params.check_bits` = 0) the
+/// payload has exactly M = `params.bits` bits; with c > 0 check bits it has at most M - c, and
+/// the carriers hold the payload, its check value (`verdict::check_value`) and zeros up to M
+/// (`verdict::seal`; none when the payload has M - c bits).
 pub fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], params: &Params) -> Result<Embedding> {
     embed_with(mesh, key, payload, params, &Control::default())
 }
@@ -47,14 +50,19 @@ pub fn embed_with(
     ctl: &Control,
 ) -> Result<Embedding> {
     params.validate()?;
-    if payload.len() != params.payload_bits() {
+    // With check bits a shorter payload is carried with zero padding (`verdict::seal`), which
+    // detection finds without being told its length; raw mode carries exactly M bits.
+    let fits = match params.check_bits {
+        0 => payload.len() == params.bits,
+        _ => !payload.is_empty() && payload.len() <= params.payload_bits(),
+    };
+    if !fits {
         return Err(Error::PayloadLength {
             expected: params.payload_bits(),
             got: payload.len(),
         });
     }
-    let mut full = payload.to_vec();
-    full.extend(verdict::check_value(payload, params.check_bits));
+    let full = verdict::seal(payload, params.bits, params.check_bits);
     params.check_mesh_budget(mesh.vertex_count(), mesh.triangle_count())?;
     params
         .method
@@ -146,4 +154,256 @@ pub fn detect_many(mesh: &Mesh, keys: &[&[u8]], params: &Params) -> Result<Vec<D
         }
     }
     keys.iter().map(|k| detect(mesh, k, params)).collect()
+}
+
+/// What [`embed_recommended`] did: the embedding, the parameters it used (what detection
+/// needs to read it with a named method; [`detect_any`] finds them itself) and the choices it
+/// passed over, with why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recommended {
+    pub embedding: Embedding,
+    pub params: Params,
+    /// Each method (or level of one) tried before `params` and why it could not carry the
+    /// payload on this mesh, in the order tried.
+    pub passed_over: Vec<(Params, Error)>,
+}
+
+/// Wavelengths of the surface method tried in turn (the first is its default).
+const SURFACE_LADDER: &[f64] = &[0.015];
+
+/// The parameters a method is tried with when none is named, in order: its defaults with the
+/// default check bits and the carriers for the payload (`Params::for_payload`), and for the
+/// surface method the longer wavelengths of its ladder for coarse meshes after them.
+fn variants(method: Method, payload_bits: usize) -> Vec<Params> {
+    let base = Params::for_payload(method, payload_bits);
+    match base.method {
+        MethodParams::Surface(sp) => SURFACE_LADDER
+            .iter()
+            .map(|&wavelength| Params {
+                method: MethodParams::Surface(SurfaceParams { wavelength, ..sp }),
+                ..base
+            })
+            .collect(),
+        _ => vec![base],
+    }
+}
+
+/// Whether an error says that these parameters cannot carry the payload on this mesh (so
+/// another method or level may), rather than that the input or the call is bad.
+fn cannot_carry(e: &Error) -> bool {
+    matches!(
+        e,
+        Error::TooFewVertices { .. }
+            | Error::Capacity { .. }
+            | Error::Unstable { .. }
+            | Error::NoVolume { .. }
+            | Error::InvalidParameter(_)
+            | Error::EigenFailure
+    )
+}
+
+/// Embedding without a named method (issue 21): the methods of `methods::PREFERENCE` in
+/// order, each at `variants` (the surface method: its default wavelength, then the longer ones
+/// of `SurfaceParams::LADDER` for meshes too coarse for it), with
+/// `verdict::DEFAULT_CHECK_BITS` check bits and M = `params::carriers_for`; the first whose
+/// output reads back as this key's mark with exactly this payload (blind detection of the
+/// output with the same parameters: found, no bit wrong) is kept. A payload of up to 64 bits
+/// is then read back by [`detect_any`] with only the key. Errors that say nothing can carry
+/// it (an empty key, a bad mesh, cancellation, the memory budget) return at once; when no
+/// method can carry it, the first method's error.
+pub fn embed_recommended(
+    mesh: &Mesh,
+    key: &[u8],
+    payload: &[bool],
+    ctl: &Control,
+) -> Result<Recommended> {
+    if key.is_empty() {
+        return Err(Error::EmptyKey);
+    }
+    let mut passed_over: Vec<(Params, Error)> = Vec::new();
+    for &method in &PREFERENCE {
+        for params in variants(method, payload.len()) {
+            let tried = embed_with(mesh, key, payload, &params, ctl).and_then(|embedding| {
+                let marked = Mesh::new(&embedding.positions, mesh.triangles())?;
+                let d = detect_with(&marked, key, &params, ctl)?;
+                if d.verdict == verdict::Verdict::Found && d.payload() == payload {
+                    Ok(embedding)
+                } else {
+                    let wrong = d
+                        .payload()
+                        .iter()
+                        .zip(payload)
+                        .filter(|(a, b)| a != b)
+                        .count()
+                        .max(1);
+                    Err(Error::Unstable {
+                        wrong,
+                        bits: payload.len(),
+                    })
+                }
+            });
+            match tried {
+                Ok(embedding) => {
+                    return Ok(Recommended {
+                        embedding,
+                        params,
+                        passed_over,
+                    });
+                }
+                Err(e) if cannot_carry(&e) => passed_over.push((params, e)),
+                Err(e) => return Err(e),
+            }
+        }
+    }
+    Err(passed_over
+        .into_iter()
+        .next()
+        .map(|(_, e)| e)
+        .expect("every method was tried"))
+}
+
+/// What [`detect_any`] found, and how.
+#[derive(Debug, Clone, PartialEq)]
+pub struct KeyOnly {
+    /// The reading: when found, the one whose check value matched, with `p_false` counting
+    /// every reading of the plan (`readings`); else the best guess, the recommended method's
+    /// reading at the carriers of a 48-bit payload.
+    pub detection: Detection,
+    /// The method and parameters of that reading.
+    pub params: Params,
+    /// Readings in the plan (methods, levels and carrier counts); each one is a chance for a
+    /// wrong key to pass a check, all counted in `detection.p_false`.
+    pub readings: usize,
+}
+
+/// The readings key-only detection tries, in order: every method of `methods::PREFERENCE`
+/// at each of its `variants` and each carrier count of `params::CARRIER_COUNTS`, with
+/// `verdict::DEFAULT_CHECK_BITS` check bits: everything [`embed_recommended`] and a named
+/// method at its defaults (`Params::for_payload`) produce for payloads of up to 64 bits.
+pub fn key_only_plan() -> Vec<Params> {
+    let mut plan = Vec::new();
+    for &method in &PREFERENCE {
+        for m in CARRIER_COUNTS {
+            for p in variants(method, m - verdict::DEFAULT_CHECK_BITS) {
+                plan.push(Params { bits: m, ..p });
+            }
+        }
+    }
+    plan
+}
+
+/// The false-alarm probability of key-only detection on `mesh`: the union over the readings
+/// of `plan` of each one's chance that a wrong key passes its check of some payload length
+/// (`verdict::p_unseal`) in some orientation the suspect's frame allows (`Frame::candidates`;
+/// the methods that read in the frame try them all, issue 27).
+fn plan_p_false(mesh: &Mesh, plan: &[Params]) -> f64 {
+    let orientations = crate::align::frame(mesh).map_or(1, |f| f.candidates().len());
+    plan.iter()
+        .map(|p| {
+            let o = match p.method {
+                MethodParams::Cho(_) => 1,
+                _ => orientations,
+            };
+            o as f64 * verdict::p_unseal(p.bits, p.check_bits)
+        })
+        .sum::<f64>()
+        .min(1.0)
+}
+
+/// Blind detection with only the key (issue 21): reads `key_only_plan` in order and keeps the
+/// first reading that is this key's mark (check value matched, `verdict::unseal`), whose
+/// method, parameters and payload length it reports. Several readings are several chances for
+/// a wrong key, so `p_false` of a found mark is the union over the whole plan (`plan_p_false`,
+/// about 1e-8 on most meshes), not the one reading's. Readings that cannot apply to the mesh
+/// (too few vertices for the carriers, a capacity below them) are skipped; other errors
+/// return.
+pub fn detect_any(mesh: &Mesh, key: &[u8], ctl: &Control) -> Result<KeyOnly> {
+    let plan = key_only_plan();
+    detect_any_plan(mesh, &[key], &plan, ctl).map(|mut v| v.remove(0))
+}
+
+/// [`detect_any`] for many keys against one mesh (fingerprinting: which buyer's key marked
+/// this copy): result i is exactly `detect_any(mesh, keys[i])`, with the analysis each reading
+/// shares between keys done once (`detect_many`).
+pub fn detect_any_many(mesh: &Mesh, keys: &[&[u8]]) -> Result<Vec<KeyOnly>> {
+    let plan = key_only_plan();
+    detect_any_plan(mesh, keys, &plan, &Control::default())
+}
+
+/// [`detect_any`] over the caller's `plan` of readings (e.g. one named method at each carrier
+/// count of `params::CARRIER_COUNTS`): the first that is this key's mark, with `p_false`
+/// counting the whole plan; else the best guess, the reading at the carriers of a 48-bit
+/// payload, or the first that applied.
+pub fn detect_plan(mesh: &Mesh, key: &[u8], plan: &[Params], ctl: &Control) -> Result<KeyOnly> {
+    if plan.is_empty() {
+        return Err(Error::InvalidParameter("the plan of readings is empty"));
+    }
+    for p in plan {
+        p.validate()?;
+    }
+    detect_any_plan(mesh, &[key], plan, ctl).map(|mut v| v.remove(0))
+}
+
+fn detect_any_plan(
+    mesh: &Mesh,
+    keys: &[&[u8]],
+    plan: &[Params],
+    ctl: &Control,
+) -> Result<Vec<KeyOnly>> {
+    if keys.iter().any(|k| k.is_empty()) {
+        return Err(Error::EmptyKey);
+    }
+    plan[0].check_mesh_budget(mesh.vertex_count(), mesh.triangle_count())?;
+    let p_false = plan_p_false(mesh, plan);
+    let mut out: Vec<Option<KeyOnly>> = vec![None; keys.len()];
+    let mut guess: Vec<Option<KeyOnly>> = vec![None; keys.len()];
+    for params in plan {
+        let open: Vec<usize> = (0..keys.len()).filter(|&i| out[i].is_none()).collect();
+        if open.is_empty() {
+            break;
+        }
+        let these: Vec<&[u8]> = open.iter().map(|&i| keys[i]).collect();
+        let read = if these.len() == 1 {
+            detect_with(mesh, these[0], params, ctl).map(|d| vec![d])
+        } else {
+            detect_many(mesh, &these, params)
+        };
+        let read = match read {
+            Ok(r) => r,
+            Err(e) if cannot_carry(&e) => continue,
+            Err(e) => return Err(e),
+        };
+        for (&i, mut d) in open.iter().zip(read) {
+            let found = d.verdict == verdict::Verdict::Found;
+            if found {
+                d.p_false = p_false;
+            }
+            let k = KeyOnly {
+                detection: d,
+                params: *params,
+                readings: plan.len(),
+            };
+            if found {
+                out[i] = Some(k);
+            } else if guess[i].as_ref().is_none_or(|g| {
+                let m48 = crate::params::carriers_for(48, params.check_bits);
+                g.params.bits != m48 && params.bits == m48
+            }) {
+                guess[i] = Some(k);
+            }
+        }
+    }
+    out.into_iter()
+        .zip(guess)
+        .map(|(o, g)| {
+            o.or(g).ok_or(Error::TooFewVertices {
+                vertices: mesh.vertex_count(),
+                required: plan
+                    .iter()
+                    .map(|p| p.bits)
+                    .min()
+                    .unwrap_or(0),
+            })
+        })
+        .collect()
 }

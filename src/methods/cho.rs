@@ -486,7 +486,7 @@ impl WatermarkMethod for ChoParams {
         // The bins and so the score do not depend on the key, and the score has no
         // calibrated model: only the check value answers (`verdict::judge`).
         let score = Score::of(&d.ratios, |r| self.embedded_like(r), Model::None);
-        Ok(d.judged(&score, common.check_bits, common.payload_bits()))
+        Ok(d.judged(&score, common.check_bits))
     }
 
     /// The statistic at least α/2 from neutral, on either side.

@@ -151,6 +151,24 @@ pub const METHODS: &[MethodInfo] = &[
     },
 ];
 
+/// The order in which embedding without a named method tries the methods
+/// (`crate::embed_recommended`), and key-only detection reads them (`crate::detect_any`):
+/// most robust at the lowest distortion first, by bench/results.md (bunny, horse, rocker-arm,
+/// 3 seeds, 64 bits). `surface` has the lowest BER on every attack family but cropping at
+/// MRMS 0.85e-4 (bunny: 0.010 after noise 0.5 %, 0.036 after smoothing 10 it, 0.016 at 10 %
+/// of the faces); `cho-mean` is next (0.099, 0.167, 0.411; MRMS 2.5e-4), then the paper's
+/// `spectral` (0.188, 0.349, 0.453; 1.95e-4), then `cho-var` (0.250, 0.396, 0.464). The first
+/// is `Method::RECOMMENDED`.
+pub const PREFERENCE: [Method; 4] = [
+    Method::Surface,
+    Method::ChoMean,
+    Method::Spectral,
+    Method::ChoVar,
+];
+
+// Every method of the table has its place in the preference.
+const _: () = assert!(PREFERENCE.len() == METHODS.len());
+
 // Row i is the method of discriminant i, so `Method::info` indexes the table.
 const _: () = {
     let mut i = 0;
@@ -161,6 +179,9 @@ const _: () = {
 };
 
 impl Method {
+    /// The method used when none is named (`PREFERENCE`'s first): the surface method.
+    pub const RECOMMENDED: Method = PREFERENCE[0];
+
     /// The method's row of `METHODS`.
     pub fn info(self) -> &'static MethodInfo {
         &METHODS[self as usize]

@@ -755,11 +755,7 @@ fn read(
     // makes each bit's patches agree.
     let model = agreement(patch_ratios, sp).map_or(Model::Unmarked, Model::Agreement);
     let score = Score::of(&ratios, |r| embedded_like(sp, r), model);
-    Detection::read(bits, ratios, threshold, min_margin, capacity).judged(
-        &score,
-        common.check_bits,
-        common.payload_bits(),
-    )
+    Detection::read(bits, ratios, threshold, min_margin, capacity).judged(&score, common.check_bits)
 }
 
 /// How many standard deviations above its null mean the F statistic of a ladder level must

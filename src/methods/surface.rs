@@ -678,7 +678,7 @@ impl WatermarkMethod for SurfaceParams {
             d.bits = ks.carried_bits(&d.bits);
             // The correlations have no calibrated score model: only the check value answers.
             let score = Score::of(&d.ratios, |r| self.embedded_like(r), Model::None);
-            Ok(d.judged(&score, common.check_bits, common.payload_bits()))
+            Ok(d.judged(&score, common.check_bits))
         })
     }
 

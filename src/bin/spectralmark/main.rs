@@ -165,15 +165,20 @@ struct MethodArgs {
     /// Trimming α (eq. 5); by default the key chooses it.
     #[arg(long)]
     alpha: Option<f64>,
-    /// Method: the paper's spectral method, the Cho et al. 2007 baselines, or the surface
-    /// method (beyond the paper).
-    #[arg(long, value_parser = method_parser(), default_value_t = Method::Spectral)]
-    method: Method,
-    /// Check bits c (0-32) carried after the payload: a CRC-32 of the payload truncated to c
-    /// bits, so that detection can tell this key's watermark from anything else with
-    /// false-alarm probability 2^-c. They take patches: M = payload bits + c. 0: raw mode.
-    #[arg(long, default_value_t = 0)]
-    check: usize,
+    /// Method. Default for embed: the library chooses (surface, the most robust; on a mesh it
+    /// cannot carry the payload on, the next that can, and it says which). Default for
+    /// detect: every method is tried, and the one that found the mark is reported. Naming a
+    /// method embeds or reads that one only (the paper's reproduction: --method spectral
+    /// --check 0).
+    #[arg(long, value_parser = method_parser())]
+    method: Option<Method>,
+    /// Check bits c (0-32, default 32) carried after the payload: a CRC-32 of the payload
+    /// truncated to c bits, so that detection tells this key's watermark from anything else
+    /// (false-alarm probability about 2^-(c-1) per reading). The payload, its check value and
+    /// zero padding fill M = 64, 80 or 96 carriers (48-bit payload: 80). 0: raw mode, M =
+    /// payload bits, and detection reports the bits unverified, never "found".
+    #[arg(long)]
+    check: Option<usize>,
 }
 
 /// The values of `--method`: the library's table of methods.
@@ -204,12 +209,50 @@ fn bench_method_parser() -> impl clap::builder::TypedValueParser<Value = bench::
 }
 
 impl MethodArgs {
+    /// The named method, or the recommended one (surface) where one method is needed.
+    fn method(&self) -> Method {
+        self.method.unwrap_or(Method::RECOMMENDED)
+    }
+
+    /// Check bits: `--check`, else `verdict::DEFAULT_CHECK_BITS`.
+    fn check(&self) -> usize {
+        self.check.unwrap_or(spectralmark::verdict::DEFAULT_CHECK_BITS)
+    }
+
+    /// True when nothing names a method or sets one's parameters: the library then chooses
+    /// (embed) or tries every method (detect).
+    fn library_chooses(&self) -> bool {
+        self.method.is_none()
+            && self.check.is_none()
+            && self.preset == Preset::Paper
+            && self.patches.is_none()
+            && self.layers.is_none()
+            && self.strength.is_none()
+            && self.threshold.is_none()
+            && self.alpha.is_none()
+    }
+
     /// Refuses combinations the automatic preset has no meaning for.
     fn check_preset(&self) -> Result<(), Fail> {
+        if self.check() > spectralmark::verdict::MAX_CHECK_BITS {
+            return Err(Fail {
+                code: 2,
+                msg: format!(
+                    "--check must be at most {}",
+                    spectralmark::verdict::MAX_CHECK_BITS
+                ),
+            });
+        }
         if self.preset != Preset::Auto {
             return Ok(());
         }
-        if self.method.info().auto_preset != AutoPreset::Ladder {
+        if self.method.is_none() {
+            return Err(Fail {
+                code: 2,
+                msg: "--preset auto is the spectral method's: add --method spectral".into(),
+            });
+        }
+        if self.method().info().auto_preset != AutoPreset::Ladder {
             let (ladder, other): (Vec<_>, Vec<_>) = METHODS
                 .iter()
                 .partition(|m| m.auto_preset == AutoPreset::Ladder);
@@ -250,12 +293,14 @@ impl MethodArgs {
         }
     }
 
-    /// The paper-preset parameters for a payload of `bits` bits (M = bits + check bits).
+    /// The paper-preset parameters for a payload of `bits` bits: M =
+    /// `carriers_for(bits, check bits)` (64, 80 or 96 with check bits; the payload's length in
+    /// raw mode).
     fn params(&self, bits: usize) -> Params {
         let mut p = Params {
-            check_bits: self.check,
-            bits: bits + self.check,
-            ..Params::for_method(self.method)
+            check_bits: self.check(),
+            bits: spectralmark::carriers_for(bits, self.check()),
+            ..Params::for_method(self.method())
         };
         match &mut p.method {
             MethodParams::Spectral(s) => {
@@ -344,8 +389,11 @@ enum Command {
         input: String,
         #[arg(long)]
         key: String,
-        #[arg(long, default_value_t = 64)]
-        bits: usize,
+        /// Payload bits, when known (with check bits: only the carriers holding that many are
+        /// read; in raw mode, default 64, exactly that many). Without it every payload length
+        /// of up to 64 bits is tried.
+        #[arg(long)]
+        bits: Option<usize>,
         /// Expected payload (hex): report bit errors against it.
         #[arg(long)]
         expect: Option<String>,
@@ -621,19 +669,21 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     eprintln!("note: {input}: {note}");
                 }
             }
-            let params = method.params_for(bits.len(), mesh.vertex_count());
             progress.step("embedding");
             let cb = |p: &spectralmark::Progress| progress.report("embed", p);
-            let out = spectralmark::embed_with(
-                &mesh,
-                key.as_bytes(),
-                &bits,
-                &params,
-                &spectralmark::Control::new(&cb),
-            )
-            .map_err(lib(&input));
+            let ctl = spectralmark::Control::new(&cb);
+            // Without a named method the library chooses, verifies the output reads back, and
+            // says what it passed over; a named method is used as asked.
+            let chosen = if method.library_chooses() {
+                spectralmark::embed_recommended(&mesh, key.as_bytes(), &bits, &ctl)
+                    .map(|r| (r.embedding, r.params, r.passed_over))
+            } else {
+                let params = method.params_for(bits.len(), mesh.vertex_count());
+                spectralmark::embed_with(&mesh, key.as_bytes(), &bits, &params, &ctl)
+                    .map(|e| (e, params, Vec::new()))
+            };
             progress.done();
-            let out = out?;
+            let (out, params, passed_over) = chosen.map_err(lib(&input))?;
             // Written only after a successful embedding, and not once Ctrl-C was pressed.
             not_interrupted()?;
             progress.step("writing");
@@ -670,6 +720,25 @@ fn run(cli: Cli) -> Result<(), Fail> {
             progress.done();
             let r = &out.report;
             if !quiet {
+                for (p, why) in &passed_over {
+                    eprintln!("note: {} {}cannot carry the payload on this mesh: {why}", p.method.method(), describe_variant(p));
+                }
+                eprintln!(
+                    "method {}{}: {} payload bits{}",
+                    params.method.method(),
+                    if method.library_chooses() { " (chosen by the library)" } else { "" },
+                    bits.len(),
+                    if params.check_bits > 0 {
+                        format!(
+                            ", {} check bits and {} zero bits of padding in {} carriers; read it back with `spectralmark detect FILE --key KEY`",
+                            params.check_bits,
+                            params.bits - params.check_bits - bits.len(),
+                            params.bits
+                        )
+                    } else {
+                        " in raw mode (no check value: detection can only report the bits, unverified)".to_string()
+                    }
+                );
                 if method.preset == Preset::Auto {
                     let sp = method.patch_layout(&params);
                     eprintln!(
@@ -681,7 +750,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     );
                 }
                 eprintln!(
-                    "embedded {} bits into {} of {} usable patches; smallest margin {:.3} after {} round(s){}",
+                    "embedded {} carriers into {} of {} usable carriers; smallest margin {:.3} after {} round(s){}",
                     r.bits,
                     r.patches_used,
                     r.capacity,
@@ -709,7 +778,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 .map(|h| hex_to_bits(&h))
                 .transpose()
                 .map_err(fail(2))?;
-            let bits = expect.as_ref().map_or(bits, Vec::len);
+            let bits = expect.as_ref().map(Vec::len).or(bits);
             method.check_preset()?;
             catch_sigint();
             progress.step("reading");
@@ -718,16 +787,45 @@ fn run(cli: Cli) -> Result<(), Fail> {
             progress.step("detecting");
             let cb = |p: &spectralmark::Progress| progress.report("detect", p);
             let ctl = spectralmark::Control::new(&cb);
-            let base = method.params(bits);
-            let res = match method.preset {
-                Preset::Paper => {
-                    spectralmark::detect_with(&mesh, key.as_bytes(), &base, &ctl).map(|d| (d, base))
-                }
-                Preset::Auto => spectralmark::detect_auto_with(&mesh, key.as_bytes(), &base, &ctl),
+            let c = method.check();
+            // The readings: with only the key, every method at every carrier count; a named
+            // method at each carrier count, or at the one a known payload length takes; raw
+            // mode and the automatic preset one reading of M bits.
+            let res = if method.library_chooses() && bits.is_none() {
+                spectralmark::detect_any(&mesh, key.as_bytes(), &ctl)
+            } else if method.preset == Preset::Auto {
+                let base = method.params(bits.unwrap_or(64));
+                spectralmark::detect_auto_with(&mesh, key.as_bytes(), &base, &ctl).map(
+                    |(detection, params)| spectralmark::KeyOnly {
+                        detection,
+                        params,
+                        readings: 1,
+                    },
+                )
+            } else {
+                let plan: Vec<Params> = match bits {
+                    Some(b) => vec![method.params(b)],
+                    None if c == 0 => vec![method.params(64)],
+                    None => spectralmark::CARRIER_COUNTS
+                        .iter()
+                        .map(|&m| method.params(m - c))
+                        .collect(),
+                };
+                let plan: Vec<Params> = if method.library_chooses() {
+                    // Only --bits given: every method, at the carriers of that length.
+                    spectralmark::key_only_plan()
+                        .into_iter()
+                        .filter(|p| Some(p.bits) == bits.map(|b| spectralmark::carriers_for(b, p.check_bits)))
+                        .collect()
+                } else {
+                    plan
+                };
+                spectralmark::detect_plan(&mesh, key.as_bytes(), &plan, &ctl)
             };
             progress.done();
-            let (d, params) = res.map_err(lib(&input))?;
+            let ko = res.map_err(lib(&input))?;
             not_interrupted()?;
+            let (d, params) = (&ko.detection, ko.params);
             let sp = method.patch_layout(&params);
             let level = match method.preset {
                 Preset::Paper => None,
@@ -736,8 +834,10 @@ fn run(cli: Cli) -> Result<(), Fail> {
             let payload = d.payload();
             let errors = expect.as_ref().map(|e| bit_errors(e, payload));
             let found = d.verdict == spectralmark::Verdict::Found;
+            let raw = params.check_bits == 0;
             let hex = bits_to_hex(payload);
             let (k0, k1) = params.method.counts(&d.ratios);
+            let name = params.method.method();
             let check = match d.check {
                 None => "null".to_string(),
                 Some(ok) => ok.to_string(),
@@ -745,12 +845,14 @@ fn run(cli: Cli) -> Result<(), Fail> {
             if json {
                 let ratios: Vec<String> = d.ratios.iter().map(|r| format!("{r:?}")).collect();
                 let mut s = format!(
-                    "{{\"verdict\":\"{}\",\"found\":{found},\"p_false\":{:?},\"score\":{:?},\"p_score\":{:?},\"check\":{check},\"check_bits\":{},\"payload\":\"{hex}\",\"bits\":{},\"carriers_near_1\":{k0},\"carriers_near_k\":{k1},\"ratios\":[{}],\"min_margin\":{:?}",
-                    if found { "found" } else { "not found" },
+                    "{{\"verdict\":\"{}\",\"found\":{found},\"method\":\"{name}\",\"readings\":{},\"p_false\":{:?},\"score\":{:?},\"p_score\":{:?},\"check\":{check},\"check_bits\":{},\"carriers\":{},\"payload\":\"{hex}\",\"bits\":{},\"carriers_near_0\":{k0},\"carriers_near_1\":{k1},\"ratios\":[{}],\"min_margin\":{:?}",
+                    if found { "found" } else if raw { "unverified" } else { "not found" },
+                    ko.readings,
                     d.p_false,
                     d.score,
                     d.p_score,
                     params.check_bits,
+                    params.bits,
                     payload.len(),
                     ratios.join(","),
                     d.min_margin
@@ -768,18 +870,30 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 );
                 println!("{s}}}");
             } else {
-                let n = d.bits.len();
-                let why = match d.check {
-                    Some(true) => format!("check value matches ({} bits)", params.check_bits),
-                    Some(false) => format!("check value does not match ({} bits)", params.check_bits),
-                    None => "raw mode: no check value, so another key's mark with the same segmentation would score alike".to_string(),
-                };
                 if found {
-                    println!("watermark found (p_false = {:.3e})", d.p_false);
+                    println!("watermark found: this key's mark, method {name}, {} payload bits", payload.len());
                     println!("payload {hex}");
+                    println!(
+                        "p_false {:.1e}: the chance that a mesh without this key's mark is reported found ({} reading{} tried, each verified by a {}-bit check value)",
+                        d.p_false,
+                        ko.readings,
+                        if ko.readings == 1 { "" } else { "s" },
+                        params.check_bits
+                    );
+                } else if raw {
+                    println!("raw mode (--check 0): {} bits read, unverified", payload.len());
+                    println!("bits {hex}");
+                    println!("without a check value nothing tells this key's bits from another key's or from bits an attack flipped; embed with check bits (the default) to get a verdict");
                 } else {
-                    println!("no watermark found");
-                    println!("best guess (unreliable) {hex}");
+                    println!("no watermark of this key found");
+                    println!(
+                        "tried {} reading{} ({}), none passed its {}-bit check value",
+                        ko.readings,
+                        if ko.readings == 1 { "" } else { "s" },
+                        if method.library_chooses() { "every method at 64, 80 and 96 carriers".to_string() } else { format!("method {name}") },
+                        params.check_bits
+                    );
+                    println!("best guess (unreliable, {name}, {} carriers) {hex}", params.bits);
                 }
                 if message {
                     println!(
@@ -788,15 +902,11 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         if found {
                             ""
                         } else {
-                            " (best guess, unreliable)"
+                            " (unverified)"
                         }
                     );
                 }
-                println!(
-                    "score {:.3}: {k0} of {n} carriers near ratio 1 where embedding puts a 0, {k1} near K (an unmarked mesh scores this high with p = {:.3e})",
-                    d.score, d.p_score
-                );
-                println!("{why}");
+                println!("{}", explain(&params, d, k0, k1));
                 println!("smallest margin {:.3} (1 = on the threshold)", d.min_margin);
                 if let Some(k) = level {
                     println!(
@@ -821,7 +931,11 @@ fn run(cli: Cli) -> Result<(), Fail> {
             if !found && expect.is_none() {
                 return Err(Fail {
                     code: NOT_FOUND,
-                    msg: "no watermark found".into(),
+                    msg: if raw {
+                        "raw mode: bits read, unverified (not a verdict)".into()
+                    } else {
+                        "no watermark of this key found".into()
+                    },
                 });
             }
             Ok(())
@@ -879,6 +993,34 @@ fn run(cli: Cli) -> Result<(), Fail> {
             })
             .map_err(fail(INPUT))
         }
+    }
+}
+
+/// The level of a method's parameters that embedding without a named method passed over, in
+/// words ("at wavelength 0.03 ").
+fn describe_variant(p: &Params) -> String {
+    match p.as_surface() {
+        Some(sp) => format!("at wavelength {} ", sp.wavelength),
+        None => String::new(),
+    }
+}
+
+/// What a reading's soft values say, in the method's own terms.
+fn explain(params: &Params, d: &spectralmark::Detection, k0: usize, k1: usize) -> String {
+    let n = d.ratios.len();
+    match params.method.method() {
+        Method::Spectral => format!(
+            "score {:.3}: {k0} of {n} carrier patches with λ1/λ3 near 1 where embedding puts a 0, {k1} near K (an unmarked mesh scores this high with p = {:.1e}; this says a patch-spectrum mark is present, not whose)",
+            d.score, d.p_score
+        ),
+        Method::Surface => format!(
+            "{n} regions: {k1} correlate with this key's pattern beyond half the margin positively (bit 1), {k0} negatively (bit 0), {} nearer 0",
+            n - k0 - k1
+        ),
+        _ => format!(
+            "{n} histogram bins: {k1} with the statistic clearly above its reference (bit 1), {k0} clearly below (bit 0), {} near it",
+            n - k0 - k1
+        ),
     }
 }
 
@@ -1080,7 +1222,7 @@ fn inspect(input: &str, key: Option<&str>, method: &MethodArgs) -> Result<(), Fa
     };
     println!("capacity    {} bits (the {preset} preset)", an.capacity);
     let level = Params::auto_level_for(p.len());
-    let m = 64 + method.check;
+    let m = 64 + method.check();
     let auto = *Params {
         bits: m,
         ..Params::default()
