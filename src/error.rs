@@ -28,7 +28,7 @@ pub enum Error {
     )]
     TooFewVertices { vertices: usize, required: usize },
     #[error(
-        "the mesh can carry {available} bits with these parameters, but {requested} were requested"
+        "the mesh can carry {available} bits with these parameters, but {requested} are needed (the payload, then its check bits and padding)"
     )]
     Capacity { requested: usize, available: usize },
     #[error(

@@ -89,6 +89,17 @@ impl Params {
             check_bits,
             ..Self::for_method(method)
         }
+        .with_room()
+    }
+
+    /// These parameters with room for their M carriers where a method's layout is fixed
+    /// apart from M: Cho's histogram gets at least M bins (one per bit; the comparison
+    /// preset's 64 otherwise). Others are returned as they are.
+    pub fn with_room(mut self) -> Self {
+        if let MethodParams::Cho(cp) = &mut self.method {
+            cp.bins = cp.bins.max(self.bits);
+        }
+        self
     }
 
     /// The paper preset: the spectral method with N = 70, κ = 2, M = 64, K = 15, T = 2.25,

@@ -255,10 +255,23 @@ pub fn embed_recommended(
             }
         }
     }
-    Err(passed_over
-        .into_iter()
-        .next()
-        .map(|(_, e)| e)
+    // The error that says most about what the mesh can do: the largest capacity a method
+    // offered, else too few vertices, else the first method's.
+    let capacity = passed_over
+        .iter()
+        .filter_map(|(_, e)| match e {
+            Error::Capacity { available, .. } => Some((*available, e)),
+            _ => None,
+        })
+        .max_by_key(|(a, _)| *a)
+        .map(|(_, e)| e.clone());
+    let few = passed_over
+        .iter()
+        .find(|(_, e)| matches!(e, Error::TooFewVertices { .. }))
+        .map(|(_, e)| e.clone());
+    Err(capacity
+        .or(few)
+        .or_else(|| passed_over.first().map(|(_, e)| e.clone()))
         .expect("every method was tried"))
 }
 
@@ -338,8 +351,13 @@ pub fn detect_plan(mesh: &Mesh, key: &[u8], plan: &[Params], ctl: &Control) -> R
     if plan.is_empty() {
         return Err(Error::InvalidParameter("the plan of readings is empty"));
     }
+    // The caller's parameters must be valid; a carrier count above what they hold (Cho's
+    // bins) is a reading that does not apply, skipped as on a mesh too small for it.
     for p in plan {
-        p.validate()?;
+        match p.validate() {
+            Ok(()) | Err(Error::Capacity { .. }) => {}
+            Err(e) => return Err(e),
+        }
     }
     detect_any_plan(mesh, &[key], plan, ctl).map(|mut v| v.remove(0))
 }

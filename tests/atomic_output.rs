@@ -46,7 +46,7 @@ fn strays(dir: &Path, keep: &Path) -> Vec<String> {
 fn embed_in_place(file: &Path) -> Command {
     let mut c = bin();
     c.args(["embed", file.to_str().unwrap(), file.to_str().unwrap()])
-        .args(["--key", "k", "--payload", "c0de", "--patches", "24"]);
+        .args(["--key", "k", "--payload", "c0de", "--patches", "24", "--check", "0"]);
     c
 }
 
@@ -77,6 +77,8 @@ fn in_place_embedding_replaces_the_file_whole_and_keeps_its_permissions() {
             "k",
             "--patches",
             "24",
+            "--check",
+            "0",
         ])
         .args(["--expect", "c0de"])
         .output()

@@ -3,7 +3,8 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-const FAST: [&str; 2] = ["--patches", "24"];
+// The paper method in raw mode on 24 patches: fast, and the layout these file tests were written for.
+const FAST: [&str; 4] = ["--patches", "24", "--check", "0"];
 
 fn run(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_spectralmark"))
@@ -310,6 +311,8 @@ fn errors_have_messages_and_exit_codes() {
                 "k".into(),
                 "--payload".into(),
                 "0123456789abcdef0123".into(),
+                "--method".into(),
+                "spectral".into(),
             ],
             4,
             "can carry",
@@ -364,7 +367,8 @@ fn errors_have_messages_and_exit_codes() {
         "{}",
         String::from_utf8_lossy(&wrong.stdout)
     );
-    assert!(String::from_utf8_lossy(&wrong.stdout).contains("no watermark found"));
+    // Raw mode: the bits are reported unverified, never "found".
+    assert!(String::from_utf8_lossy(&wrong.stdout).contains("unverified"));
     let mismatch = run(&[
         &["detect", s(&marked), "--key", "right", "--expect", "a5a4"][..],
         &FAST,

@@ -175,8 +175,10 @@ struct MethodArgs {
     /// Check bits c (0-32, default 32) carried after the payload: a CRC-32 of the payload
     /// truncated to c bits, so that detection tells this key's watermark from anything else
     /// (false-alarm probability about 2^-(c-1) per reading). The payload, its check value and
-    /// zero padding fill M = 64, 80 or 96 carriers (48-bit payload: 80). 0: raw mode, M =
-    /// payload bits, and detection reports the bits unverified, never "found".
+    /// zero padding fill M = 64, 80 or 96 carriers (48-bit payload: 80); with an explicit
+    /// --check, M = payload bits + c (detection then needs --bits for payloads other than 64
+    /// bits). 0: raw mode, M = payload bits, and detection reports the bits unverified, never
+    /// "found".
     #[arg(long)]
     check: Option<usize>,
 }
@@ -209,9 +211,20 @@ fn bench_method_parser() -> impl clap::builder::TypedValueParser<Value = bench::
 }
 
 impl MethodArgs {
-    /// The named method, or the recommended one (surface) where one method is needed.
+    /// The named method; else the spectral method when only its own options are given
+    /// (`--patches`, `--layers`, `--threshold`, `--alpha`, `--preset auto`), else the
+    /// recommended one (surface) where one method is needed.
     fn method(&self) -> Method {
-        self.method.unwrap_or(Method::RECOMMENDED)
+        let spectral_only = self.patches.is_some()
+            || self.layers.is_some()
+            || self.threshold.is_some()
+            || self.alpha.is_some()
+            || self.preset == Preset::Auto;
+        self.method.unwrap_or(if spectral_only {
+            Method::Spectral
+        } else {
+            Method::RECOMMENDED
+        })
     }
 
     /// Check bits: `--check`, else `verdict::DEFAULT_CHECK_BITS`.
@@ -245,12 +258,6 @@ impl MethodArgs {
         }
         if self.preset != Preset::Auto {
             return Ok(());
-        }
-        if self.method.is_none() {
-            return Err(Fail {
-                code: 2,
-                msg: "--preset auto is the spectral method's: add --method spectral".into(),
-            });
         }
         if self.method().info().auto_preset != AutoPreset::Ladder {
             let (ladder, other): (Vec<_>, Vec<_>) = METHODS
@@ -294,12 +301,18 @@ impl MethodArgs {
     }
 
     /// The paper-preset parameters for a payload of `bits` bits: M =
-    /// `carriers_for(bits, check bits)` (64, 80 or 96 with check bits; the payload's length in
-    /// raw mode).
+    /// `carriers_for(bits, 32)` (64, 80 or 96) with the default check bits, M = bits + c with
+    /// `--check c`.
     fn params(&self, bits: usize) -> Params {
+        let c = self.check();
         let mut p = Params {
-            check_bits: self.check(),
-            bits: spectralmark::carriers_for(bits, self.check()),
+            check_bits: c,
+            // Explicit check bits keep the layout without padding (M = payload + c), as before
+            // issue 21; the default's carriers are the few key-only detection tries.
+            bits: match self.check {
+                Some(_) => bits + c,
+                None => spectralmark::carriers_for(bits, c),
+            },
             ..Params::for_method(self.method())
         };
         match &mut p.method {
@@ -315,7 +328,7 @@ impl MethodArgs {
             // Cho's α stays the paper's comparison preset.
             _ => {}
         }
-        p
+        p.with_room()
     }
 
     /// The patches of the arguments (N, κ, α; the paper preset's otherwise): the spectral
@@ -806,10 +819,18 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 let plan: Vec<Params> = match bits {
                     Some(b) => vec![method.params(b)],
                     None if c == 0 => vec![method.params(64)],
-                    None => spectralmark::CARRIER_COUNTS
-                        .iter()
-                        .map(|&m| method.params(m - c))
-                        .collect(),
+                    None => {
+                        // The default's carrier counts, and with explicit check bits also the
+                        // 64-bit payload's M = 64 + c.
+                        let mut plan: Vec<Params> = spectralmark::CARRIER_COUNTS
+                            .iter()
+                            .map(|&m| Params { bits: m, ..method.params(m - c) })
+                            .collect();
+                        if method.check.is_some() && !spectralmark::CARRIER_COUNTS.contains(&(64 + c)) {
+                            plan.push(method.params(64));
+                        }
+                        plan
+                    }
                 };
                 let plan: Vec<Params> = if method.library_chooses() {
                     // Only --bits given: every method, at the carriers of that length.
