@@ -1,4 +1,5 @@
 //! Evaluation bench.
 pub mod attacks;
+pub mod lowpoly;
 pub mod metrics;
 pub mod symmetric;

@@ -327,6 +327,20 @@ fn read(hist: &Histogram, ck: &ChoKey, p: &ChoParams) -> Vec<f64> {
         .collect()
 }
 
+/// Most bits `key` can carry on `hist`: the key orders the bins (`ChoKey::carrier`, the same
+/// order for any number of bits) and bit i goes to the i-th, so b bits need the first b bins of
+/// that order to hold a vertex. Not the count of non-empty bins: with 48 bits on a mesh with 2
+/// empty bins of 64, a key that puts one of them among its first 48 carries fewer than the 62
+/// non-empty bins, and the refusal used to say "can carry 62 bits, but 48 were requested"
+/// (issue 21). This count is what embedding accepts: exactly it embeds, one more is refused.
+fn capacity(hist: &Histogram, key: &[u8], p: &ChoParams) -> usize {
+    ChoKey::new(key, p, p.bins)
+        .carrier
+        .iter()
+        .take_while(|&&n| !hist.members[n].is_empty())
+        .count()
+}
+
 /// Most rounds of the closed loop (re-centre, re-bin, re-map).
 const MAX_ROUNDS: usize = 12;
 
@@ -350,6 +364,13 @@ fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], p: &ChoParams) -> Result<Emb
     let mut best: Option<(f64, Vec<[f64; 3]>, Vec<f64>, usize, bool)> = None;
     for round in 0..=MAX_ROUNDS {
         let hist = Histogram::new(&Mesh::new(&current, tris)?, p.bins)?;
+        // A carrier bin without a vertex cannot carry its bit: refused before anything moves.
+        if round == 0 && ck.carrier.iter().any(|&n| hist.members[n].is_empty()) {
+            return Err(Error::Capacity {
+                requested: bits,
+                available: capacity(&hist, key, p),
+            });
+        }
         let stats = read(&hist, &ck, p);
         let ok: Vec<bool> = stats
             .iter()
@@ -412,9 +433,10 @@ fn embed(mesh: &Mesh, key: &[u8], payload: &[bool], p: &ChoParams) -> Result<Emb
             }
             let members = &hist.members[n];
             if members.is_empty() {
+                // Emptied by the loop's own moves (the centre drifts): counted as above.
                 return Err(Error::Capacity {
                     requested: bits,
-                    available: hist.members.iter().filter(|m| !m.is_empty()).count(),
+                    available: capacity(&hist, key, p),
                 });
             }
             let u = hist.u(n);

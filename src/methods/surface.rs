@@ -77,6 +77,85 @@ impl Default for SurfaceParams {
     }
 }
 
+/// The wavelength ladder for coarse meshes (issue 21): level 0 is the defaults' wavelength,
+/// each further level doubles it, for meshes whose mean edge the shorter wavelengths do not
+/// clear (`MIN_WAVELENGTH_EDGES`; spot and cow, 2.9k vertices, give 0.85 and 0.83 edges at
+/// level 0). [`SurfaceParams::at_level`] gives the parameters of a level and
+/// [`coarse_level_for`] the first level a mesh allows; detection of a mark whose level is
+/// not known tries each level.
+///
+/// Measured with M = 80 (48 payload, 32 check bits), 4 keys each, the margin unchanged
+/// (3.2e-5; scaling it does not help: on a coarse mesh most of the distortion is the
+/// cancelled correlation of the facets with the pattern, not the margin), BER of the 80 bits
+/// after noise 0.1 % / quantisation 9 bits / smoothing 5 it (λ 0.1), 0 errors unattacked:
+/// - level 1 (0.03): spot MRMS 3.7-5.5e-4, BER 0-0.06 / 0.03-0.13 / 0.18-0.29; cow 6.2-9.0e-4,
+///   0.05-0.09 / 0.03-0.14 / 0.28-0.30; low-poly asset 5.0-6.7e-4, 0.45-0.54 / 0.04-0.15 /
+///   0.43-0.60 (noise and smoothing move an exporter's duplicate vertices apart, tearing the
+///   seams the analysis welds); fandisk (which level 0 takes) 1.8-2.1e-4 against level 0's
+///   2.0-2.4e-4, but smoothing 0.23-0.25 against 0.01-0.09;
+/// - level 2 (0.06): twice level 1's MRMS (spot 0.8-1.3e-3, cow 1.1-1.5e-3, low-poly
+///   2.0-3.9e-3) for no better BER (spot 0.03-0.09 / 0.06-0.24 / 0.25-0.35): the filter keeps
+///   more of the shape at the longer scale, and the embedding cancels more of it. A last
+///   resort for meshes twice as coarse as spot.
+///
+/// So each mesh should take the first level it allows, never a later one.
+pub const WAVELENGTH_LADDER: [f64; 3] = [0.015, 0.03, 0.06];
+
+/// Rounds of the embedding loop at levels above 0: coarse meshes settle more slowly (cow at
+/// level 1: 1 key of 2 left a bit short in 8 rounds, 4 other keys settle in 8-13 of 16). Not
+/// enough for every key: "cow.obj coarse key 0" of tests/lowpoly.rs leaves 1 bit of 80 short
+/// in 16 rounds and in 32 alike (cow at level 1 is marginal; level 2 settled 4 keys of 4).
+const COARSE_ITERATIONS: usize = 16;
+
+impl SurfaceParams {
+    /// The defaults at level `k` of [`WAVELENGTH_LADDER`] (level 0: exactly
+    /// `SurfaceParams::default()`), or `None` beyond the ladder.
+    pub fn at_level(k: usize) -> Option<SurfaceParams> {
+        let wavelength = *WAVELENGTH_LADDER.get(k)?;
+        let defaults = SurfaceParams::default();
+        Some(SurfaceParams {
+            wavelength,
+            max_iterations: if k == 0 {
+                defaults.max_iterations
+            } else {
+                COARSE_ITERATIONS
+            },
+            ..defaults
+        })
+    }
+}
+
+/// The first level of [`WAVELENGTH_LADDER`] at which the surface method embeds `bits` bits
+/// into `mesh`: the level's wavelength at least `MIN_WAVELENGTH_EDGES` mean edges (the test
+/// embedding refuses a mesh by), and the mesh has the vertices `bits` regions need
+/// (`MIN_REGION_VERTICES` each). `None` when no level fits, `bits` is out of range or the
+/// mesh has no size (degenerate).
+pub fn coarse_level_for(mesh: &Mesh, bits: usize) -> Option<usize> {
+    if bits == 0 || bits > MAX_SURFACE_BITS || mesh.vertex_count() < required_vertices(bits) {
+        return None;
+    }
+    let (_, moments, _) = crate::align::frame_and_moments(mesh, mesh.positions()).ok()?;
+    let size = size_of(&moments).ok()?;
+    let edge = mean_edge(mesh, mesh.positions());
+    (0..WAVELENGTH_LADDER.len()).find(|&k| !too_coarse(WAVELENGTH_LADDER[k], size, edge))
+}
+
+/// Whether a wavelength (in units of the size S) is too short for a mesh of mean edge `edge`:
+/// embedding's refusal and `coarse_level_for`'s test.
+fn too_coarse(wavelength: f64, size: f64, edge: f64) -> bool {
+    wavelength * size < MIN_WAVELENGTH_EDGES * edge
+}
+
+/// The object's size S from its volume moments (`SIZE_OF_GYRATION` × the radius of gyration).
+fn size_of(moments: &crate::align::VolumeMoments) -> Result<f64> {
+    let trace = moments.second[0][0] + moments.second[1][1] + moments.second[2][2];
+    let scale = SIZE_OF_GYRATION * (trace / moments.volume).sqrt();
+    if !(scale > 0.0 && scale.is_finite()) {
+        return Err(Error::Degenerate);
+    }
+    Ok(scale)
+}
+
 /// Upper bound of what the surface method's analysis keeps per vertex beside the mesh: the
 /// Laplacian's rows while they are formed (about 12 neighbour entries of 16 bytes, plus the
 /// CSR copy), the three filtered coordinates and their conjugate-gradient vectors, normals,
@@ -100,10 +179,13 @@ const SIZE_OF_GYRATION: f64 = 4.74;
 const WAVES: usize = 8;
 
 /// Shortest wavelength, in mean edge lengths of the mesh, that embedding accepts (the
-/// defaults give 2.4 on the bunny, 3.6 horse, 1.7 rocker-arm, 1.3 homer and 1.1 fandisk,
-/// which embed; 0.85 on spot and 0.83 on cow, where 2-3 bits of 64 never settled).
-/// Detection reads coarser meshes (the bunny simplified to 10 %, about 0.8: BER 0.016).
-const MIN_WAVELENGTH_EDGES: f64 = 1.0;
+/// defaults give 2.4 on the bunny, 3.6 horse, 1.7 rocker-arm, 1.3 homer and 1.09 fandisk,
+/// which embed (fandisk 4 keys of 4 with M = 80, 32 check bits); 0.85 on spot and 0.83 on
+/// cow, where 2-3 bits of 64 never settled, and 1.03 on the low-poly asset
+/// (`eval::lowpoly`), where 1 bit of 80 did not settle for 2 keys of 4 even in 16 rounds:
+/// 1.05 sends it to the ladder's next level). Detection reads coarser meshes (the bunny
+/// simplified to 10 %, about 0.8: BER 0.016).
+const MIN_WAVELENGTH_EDGES: f64 = 1.05;
 
 /// Conjugate-gradient iterations of the heat filter at most; it converges in far fewer on
 /// meshes with sane triangles (M + t L is well conditioned at the filter's small t).
@@ -346,11 +428,7 @@ fn filtered(mesh: &Mesh, p: &[[f64; 3]], sp: &SurfaceParams) -> Result<Filtered>
     // √area: noise and quantisation roughen the surface and add area (enough on horse to
     // shift the pattern's phase by radians at the far end of the body and erase the
     // correlation), where the moments of the solid stay put.
-    let trace = moments.second[0][0] + moments.second[1][1] + moments.second[2][2];
-    let scale = SIZE_OF_GYRATION * (trace / moments.volume).sqrt();
-    if !(scale > 0.0 && scale.is_finite()) {
-        return Err(Error::Degenerate);
-    }
+    let scale = size_of(&moments)?;
     let omega = 2.0 * std::f64::consts::PI / (sp.wavelength * scale);
     let t = sp.filter / (omega * omega);
     // Filtered about the frame's centre (the filter keeps constants exactly): the solver's
@@ -491,7 +569,7 @@ fn embed(
         ctl.begin(Stage::Patches, round, 1)?;
         let m = measure(mesh, &current, ks, sp, bits, None)?;
         ctl.step()?;
-        if round == 0 && sp.wavelength * m.size < MIN_WAVELENGTH_EDGES * mean_edge(mesh, &current) {
+        if round == 0 && too_coarse(sp.wavelength, m.size, mean_edge(mesh, &current)) {
             // The heat filter passes next to nothing of a wave shorter than the edges, so the
             // moves that would carry it grow without bound and the loop cannot converge
             // (spot, cow: 0.85 edges at the default, 2-3 bits of 64 never settle).
@@ -611,13 +689,18 @@ fn detect(
     ))
 }
 
+/// Vertices `bits` regions need (`MIN_REGION_VERTICES` each).
+fn required_vertices(bits: usize) -> usize {
+    (bits * MIN_REGION_VERTICES).max(4)
+}
+
 /// The key, enough vertices for one region per bit, and the memory of the O(n) analysis
 /// (`SURFACE_BYTES_PER_VERTEX`).
 fn check_surface(mesh: &Mesh, key: &[u8], common: &Common) -> Result<()> {
     if key.is_empty() {
         return Err(Error::EmptyKey);
     }
-    let required = (common.bits * MIN_REGION_VERTICES).max(4);
+    let required = required_vertices(common.bits);
     if mesh.vertex_count() < required {
         return Err(Error::TooFewVertices {
             vertices: mesh.vertex_count(),
