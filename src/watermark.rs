@@ -5,7 +5,7 @@
 
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
-use crate::methods::surface::SurfaceParams;
+use crate::methods::surface::{SurfaceParams, WAVELENGTH_LADDER};
 use crate::methods::{AutoPreset, Method, MethodParams, PREFERENCE};
 use crate::params::CARRIER_COUNTS;
 use crate::methods::patches::{self, Analysis};
@@ -168,19 +168,16 @@ pub struct Recommended {
     pub passed_over: Vec<(Params, Error)>,
 }
 
-/// Wavelengths of the surface method tried in turn (the first is its default).
-const SURFACE_LADDER: &[f64] = &[0.015];
-
 /// The parameters a method is tried with when none is named, in order: its defaults with the
 /// default check bits and the carriers for the payload (`Params::for_payload`), and for the
 /// surface method the longer wavelengths of its ladder for coarse meshes after them.
 fn variants(method: Method, payload_bits: usize) -> Vec<Params> {
     let base = Params::for_payload(method, payload_bits);
     match base.method {
-        MethodParams::Surface(sp) => SURFACE_LADDER
-            .iter()
-            .map(|&wavelength| Params {
-                method: MethodParams::Surface(SurfaceParams { wavelength, ..sp }),
+        MethodParams::Surface(_) => (0..WAVELENGTH_LADDER.len())
+            .filter_map(SurfaceParams::at_level)
+            .map(|sp| Params {
+                method: MethodParams::Surface(sp),
                 ..base
             })
             .collect(),
@@ -204,7 +201,8 @@ fn cannot_carry(e: &Error) -> bool {
 
 /// Embedding without a named method (issue 21): the methods of `methods::PREFERENCE` in
 /// order, each at `variants` (the surface method: its default wavelength, then the longer ones
-/// of `SurfaceParams::LADDER` for meshes too coarse for it), with
+/// of `surface::WAVELENGTH_LADDER` for meshes too coarse for it or on which it does not
+/// settle, `SurfaceParams::at_level`), with
 /// `verdict::DEFAULT_CHECK_BITS` check bits and M = `params::carriers_for`; the first whose
 /// output reads back as this key's mark with exactly this payload (blind detection of the
 /// output with the same parameters: found, no bit wrong) is kept. A payload of up to 64 bits

@@ -95,7 +95,12 @@ fn repeated_bits_round_trip_on_a_subdivided_bunny() {
             d.threshold, d.p_score, d.score
         );
         // The bits' patches still agree (the F test), though few ratios are left near 1.
-        assert_eq!(d.verdict, Verdict::Found, "{attack}: p_score {}", d.p_score);
+        // (Raw mode: significant, though never `Found`, issue 21.)
+        assert!(
+            d.p_score <= spectralmark::verdict::SCORE_GATE,
+            "{attack}: p_score {}",
+            d.p_score
+        );
         assert!(split <= most, "{attack}: {split} errors");
         assert!(
             by_t >= 5 && by_t >= 4 * split.max(1),

@@ -194,20 +194,22 @@ fn detect_says_found_with_p_false_or_no_watermark_and_exits_accordingly() {
         }
         c.output().unwrap()
     };
-    // 8 payload bits + 8 check bits: found with p_false = 2^-8, the payload read back.
+    // 8 payload bits + 8 check bits: found with p_false = the union over the payload lengths
+    // 1..=8 (2^-8 + ... + 2^-15), the payload read back.
     let own = detect(&marked, "right", false);
     let text = String::from_utf8_lossy(&own.stdout);
     assert_eq!(own.status.code(), Some(0), "{text}");
     assert!(
-        text.starts_with("watermark found (p_false = 3.906e-3)"),
+        text.starts_with("watermark found: this key's mark, method spectral, 8 payload bits"),
         "{text}"
     );
-    assert!(text.contains("payload a5") && text.contains("check value matches (8 bits)"));
+    assert!(text.contains("p_false 7.8e-3"), "{text}");
+    assert!(text.contains("payload a5") && text.contains("8-bit check value"));
     let json = String::from_utf8_lossy(&detect(&marked, "right", true).stdout).into_owned();
     for field in [
         "\"verdict\":\"found\"",
         "\"found\":true",
-        "\"p_false\":0.00390625",
+        "\"p_false\":0.007781982421875",
         "\"check\":true",
         "\"check_bits\":8",
         "\"payload\":\"a5\"",
@@ -219,7 +221,7 @@ fn detect_says_found_with_p_false_or_no_watermark_and_exits_accordingly() {
         let o = detect(path, key, false);
         let text = String::from_utf8_lossy(&o.stdout);
         assert_eq!(o.status.code(), Some(5), "{text}");
-        assert!(text.starts_with("no watermark found"), "{text}");
+        assert!(text.starts_with("no watermark of this key found"), "{text}");
         let json = String::from_utf8_lossy(&detect(path, key, true).stdout).into_owned();
         assert!(json.contains("\"verdict\":\"not found\"") && json.contains("\"p_false\":1.0"));
     }
@@ -239,7 +241,7 @@ fn the_automatic_preset_round_trips_and_reports_its_level() {
         bin()
             .args(["embed", bunny().to_str().unwrap(), out.to_str().unwrap()])
             .args(["--key", "auto key", "--payload", "0123456789abcdef"])
-            .args(["--preset", preset, "--progress"])
+            .args(["--preset", preset, "--progress", "--check", "0"])
             .output()
             .unwrap()
     };
@@ -272,6 +274,7 @@ fn the_automatic_preset_round_trips_and_reports_its_level() {
         bin()
             .args(["detect", auto.to_str().unwrap(), "--key", "auto key"])
             .args(["--expect", "0123456789abcdef", "--json", "--preset", preset])
+            .args(["--check", "0"])
             .output()
             .unwrap()
     };
@@ -302,11 +305,13 @@ fn the_automatic_preset_round_trips_and_reports_its_level() {
     assert_eq!(d.status.code(), Some(2), "the two flags conflict");
     let d = bin()
         .args(["detect", auto.to_str().unwrap(), "--key", "auto key"])
-        .args(["--preset", "auto", "--no-progress"])
+        .args(["--preset", "auto", "--no-progress", "--check", "0"])
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&d.stdout);
-    assert!(d.status.success(), "{text}");
+    // Raw mode: the bits unverified, exit 5, never "found" (issue 21).
+    assert_eq!(d.status.code(), Some(5), "{text}");
+    assert!(text.starts_with("raw mode (--check 0): 64 bits read, unverified"), "{text}");
     assert!(
         text.contains("preset auto: read at level 0 (N = 70, κ = 2, repeats = 1)"),
         "{text}"

@@ -129,7 +129,9 @@ fn automatic_detection_takes_the_callers_check_bits_and_budget() {
     assert_eq!(d.payload(), &payload[..]);
     assert_eq!(d.check, Some(true));
     assert_eq!(d.verdict, Verdict::Found);
-    assert!((d.p_false - 2f64.powi(-16)).abs() < 1e-12);
+    // Every payload length is a hypothesis: the union over them (`p_unseal`).
+    assert_eq!(d.p_false, spectralmark::verdict::p_unseal(params.bits, 16));
+    assert!(d.p_false > 2f64.powi(-16) && d.p_false < 2f64.powi(-15));
     // Bunny is at level 0; level 1 is read too (no early stop: with one patch per bit the
     // level test has nothing to group), and each report names its level.
     let levels = levels.into_inner().unwrap();

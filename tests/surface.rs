@@ -195,7 +195,9 @@ fn check_bits_tell_the_key() {
     let d = detect(&marked, b"owner", &params).unwrap();
     assert_eq!(d.verdict, Verdict::Found);
     assert_eq!(&d.bits[..params.payload_bits()], &payload[..]);
-    assert!((d.p_false - 0.5f64.powi(16)).abs() < 1e-18);
+    // Any payload length up to M - c is tried: p_false is the union, just under 2^-15.
+    assert_eq!(d.p_false, spectralmark::verdict::p_unseal(params.bits, 16));
+    assert!(d.p_false > 0.5f64.powi(16) && d.p_false < 0.5f64.powi(15));
     assert_ne!(
         detect(&marked, b"not the owner", &params).unwrap().verdict,
         Verdict::Found

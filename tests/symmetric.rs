@@ -115,7 +115,10 @@ fn the_surface_method_reads_a_symmetric_object_whose_frame_flipped() {
     assert_eq!(d.bits, carried);
     assert_eq!(d.orientations, 2);
     // The second orientation is one more chance for a wrong key: counted.
-    assert_eq!(d.p_false, 2.0 * 0.5f64.powi(16));
+    assert_eq!(
+        d.p_false,
+        2.0 * spectralmark::verdict::p_unseal(params.bits, params.check_bits)
+    );
 }
 
 #[test]

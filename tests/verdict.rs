@@ -58,7 +58,7 @@ fn check_bits_tell_the_owner_from_every_other_key() {
     assert_eq!(own.check, Some(true));
     assert_eq!(own.payload(), &payload[..]);
     assert_eq!(own.bits.len(), 40);
-    assert_eq!(own.p_false, 0.5f64.powi(16));
+    assert_eq!(own.p_false, spectralmark::verdict::p_unseal(40, 16));
     assert!(own.p_score <= spectralmark::verdict::SCORE_GATE);
     // Other keys: none found, whether their α matches the owner's (the same marked patches)
     // or not. 200 keys cover all 8 α levels; a false alarm has chance 200 / 2^16.
@@ -86,7 +86,7 @@ fn check_bits_tell_the_owner_from_every_other_key() {
 }
 
 #[test]
-fn raw_mode_finds_the_mark_and_not_the_unmarked_mesh() {
+fn raw_mode_sees_the_mark_by_its_score_but_never_says_found() {
     let (p, t) = load("cow.obj");
     let mesh = Mesh::new(&p, &t).unwrap();
     // Cow carries 24 bits at every α level (bench/calibration).
@@ -99,18 +99,22 @@ fn raw_mode_finds_the_mark_and_not_the_unmarked_mesh() {
     let out = embed(&mesh, b"raw owner", &payload, &params).unwrap();
     let marked = Mesh::new(&out.positions, &t).unwrap();
     let own = detect(&marked, b"raw owner", &params).unwrap();
-    assert_eq!(own.verdict, Verdict::Found);
+    // Issue 21: raw mode reports the bits unverified; the score still says a mark is there.
+    assert_eq!(own.verdict, Verdict::NotFound);
     assert_eq!(own.check, None);
     assert_eq!(own.payload(), &payload[..]);
-    assert_eq!(own.p_false, own.p_score);
+    assert_eq!(own.p_false, 1.0);
+    assert!(own.p_score <= spectralmark::verdict::SCORE_GATE, "{}", own.p_score);
     let ks = keys(100, "raw");
     let refs: Vec<&[u8]> = ks.iter().map(Vec::as_slice).collect();
     let unmarked = detect_many(&mesh, &refs, &params).unwrap();
-    let found = unmarked
+    // The unmarked mesh: no key's score claims a mark.
+    let claims = unmarked
         .iter()
-        .filter(|d| d.verdict == Verdict::Found)
+        .filter(|d| d.p_score <= spectralmark::verdict::SCORE_GATE)
         .count();
-    assert_eq!(found, 0);
+    assert_eq!(claims, 0);
+    assert!(unmarked.iter().all(|d| d.verdict == Verdict::NotFound));
 }
 
 #[test]

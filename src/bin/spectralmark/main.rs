@@ -146,8 +146,9 @@ enum Preset {
 struct MethodArgs {
     /// Parameter preset: the paper's, or the automatic one that follows the mesh size (for
     /// the spectral method).
-    #[arg(long, value_enum, default_value_t = Preset::Paper)]
-    preset: Preset,
+    /// (naming either implies --method spectral; default paper.)
+    #[arg(long = "preset", value_enum)]
+    preset_arg: Option<Preset>,
     /// Patches N (eq. 9) of the paper preset (default 70).
     #[arg(long)]
     patches: Option<usize>,
@@ -211,6 +212,11 @@ fn bench_method_parser() -> impl clap::builder::TypedValueParser<Value = bench::
 }
 
 impl MethodArgs {
+    /// `--preset`, or the paper's.
+    fn preset(&self) -> Preset {
+        self.preset_arg.unwrap_or(Preset::Paper)
+    }
+
     /// The named method; else the spectral method when only its own options are given
     /// (`--patches`, `--layers`, `--threshold`, `--alpha`, `--preset auto`), else the
     /// recommended one (surface) where one method is needed.
@@ -219,7 +225,7 @@ impl MethodArgs {
             || self.layers.is_some()
             || self.threshold.is_some()
             || self.alpha.is_some()
-            || self.preset == Preset::Auto;
+            || self.preset_arg.is_some();
         self.method.unwrap_or(if spectral_only {
             Method::Spectral
         } else {
@@ -237,7 +243,7 @@ impl MethodArgs {
     fn library_chooses(&self) -> bool {
         self.method.is_none()
             && self.check.is_none()
-            && self.preset == Preset::Paper
+            && self.preset_arg.is_none()
             && self.patches.is_none()
             && self.layers.is_none()
             && self.strength.is_none()
@@ -256,7 +262,7 @@ impl MethodArgs {
                 ),
             });
         }
-        if self.preset != Preset::Auto {
+        if self.preset() != Preset::Auto {
             return Ok(());
         }
         if self.method().info().auto_preset != AutoPreset::Ladder {
@@ -294,7 +300,7 @@ impl MethodArgs {
     /// `vertices` vertices: the paper preset, or the automatic one at the mesh's level.
     fn params_for(&self, bits: usize, vertices: usize) -> Params {
         let p = self.params(bits);
-        match self.preset {
+        match self.preset() {
             Preset::Paper => p,
             Preset::Auto => p.at_auto_level(Params::auto_level_for(vertices)),
         }
@@ -752,7 +758,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         " in raw mode (no check value: detection can only report the bits, unverified)".to_string()
                     }
                 );
-                if method.preset == Preset::Auto {
+                if method.preset() == Preset::Auto {
                     let sp = method.patch_layout(&params);
                     eprintln!(
                         "preset auto: level {} (N = {}, κ = {}, repeats = {})",
@@ -806,7 +812,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             // mode and the automatic preset one reading of M bits.
             let res = if method.library_chooses() && bits.is_none() {
                 spectralmark::detect_any(&mesh, key.as_bytes(), &ctl)
-            } else if method.preset == Preset::Auto {
+            } else if method.preset() == Preset::Auto {
                 let base = method.params(bits.unwrap_or(64));
                 spectralmark::detect_auto_with(&mesh, key.as_bytes(), &base, &ctl).map(
                     |(detection, params)| spectralmark::KeyOnly {
@@ -848,7 +854,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             not_interrupted()?;
             let (d, params) = (&ko.detection, ko.params);
             let sp = method.patch_layout(&params);
-            let level = match method.preset {
+            let level = match method.preset() {
                 Preset::Paper => None,
                 Preset::Auto => Some(auto_level(&sp)),
             };
@@ -1201,7 +1207,24 @@ fn inspect(input: &str, key: Option<&str>, method: &MethodArgs) -> Result<(), Fa
             );
         }
     }
-    let mut params = method.patch_view(&method.params_for(1, p.len()));
+    // What embedding with the defaults would start from (issue 21).
+    let m48 = spectralmark::carriers_for(48, spectralmark::verdict::DEFAULT_CHECK_BITS);
+    match spectralmark::methods::surface::coarse_level_for(&mesh, m48) {
+        Some(k) => println!(
+            "default     the surface method at wavelength {} (ladder level {k}) for a 48-bit payload in {m48} carriers{}",
+            spectralmark::methods::surface::WAVELENGTH_LADDER[k],
+            if k > 0 { ": the mesh is too coarse for the default wavelength" } else { "" }
+        ),
+        None => println!(
+            "default     the surface method cannot take {m48} carriers here (too few vertices or too coarse): embedding falls back to the next method that can"
+        ),
+    }
+    // The segmentation alone: one carrier, no check bits, so that any capacity shows.
+    let mut params = method.patch_view(&Params {
+        bits: 1,
+        check_bits: 0,
+        ..method.params_for(1, p.len())
+    });
     let sp = params
         .as_spectral_mut()
         .expect("a patch view is the spectral method's");
@@ -1237,13 +1260,13 @@ fn inspect(input: &str, key: Option<&str>, method: &MethodArgs) -> Result<(), Fa
             sizes[sizes.len() - 1]
         );
     }
-    let preset = match method.preset {
+    let preset = match method.preset() {
         Preset::Paper => "paper",
         Preset::Auto => "auto",
     };
     println!("capacity    {} bits (the {preset} preset)", an.capacity);
     let level = Params::auto_level_for(p.len());
-    let m = 64 + method.check();
+    let m = 64 + method.check.unwrap_or(0);
     let auto = *Params {
         bits: m,
         ..Params::default()
