@@ -56,6 +56,10 @@ pub struct Detection {
     /// Probability that a mesh without this key's watermark is reported found (see
     /// `verdict::judge`); 1 when not found.
     pub p_false: f64,
+    /// Weak bits that soft-decision decoding flipped before the check passed
+    /// (`verdict::unseal_soft`; 0 when the reading passed as read, or was not found); `bits`
+    /// holds the corrected values, `ratios` the soft values as read.
+    pub corrected: usize,
     /// Orientations of the suspect's frame read (issue 27: 1, or up to 4 for a nearly
     /// mirror-symmetric object when check bits can tell them apart); counted in `p_false`.
     pub orientations: usize,
@@ -85,6 +89,7 @@ impl Detection {
             check: None,
             p_false: 1.0,
             payload_bits: 0,
+            corrected: 0,
             orientations: 1,
         }
     }
@@ -97,7 +102,21 @@ impl Detection {
     /// Fills the verdict fields from the method's `score` and the check value and padding
     /// carried after the payload (`verdict::seal`), whose length the check decides.
     pub(crate) fn judged(mut self, score: &Score, check_bits: usize) -> Detection {
-        let j = verdict::judge(score, &self.bits, check_bits);
+        // Reliability of each bit: how far its soft value sits from the threshold.
+        let reliability: Vec<f64> = self
+            .ratios
+            .iter()
+            .map(|&r| (r / self.threshold).ln().abs())
+            .map(|x| if x.is_nan() { 0.0 } else { x })
+            .collect();
+        let j = verdict::judge_soft(score, &self.bits, &reliability, check_bits);
+        self.corrected = self
+            .bits
+            .iter()
+            .zip(&j.bits)
+            .filter(|(a, b)| a != b)
+            .count();
+        self.bits = j.bits;
         self.verdict = j.verdict;
         self.score = j.score;
         self.p_score = j.p_score;

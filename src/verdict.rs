@@ -48,7 +48,7 @@ pub enum Verdict {
 }
 
 /// The verdict with the numbers behind it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Judgement {
     pub verdict: Verdict,
     /// Fraction of the M carrier patches whose ratio sits where embedding puts a 0, near 1
@@ -64,6 +64,9 @@ pub struct Judgement {
     pub p_false: f64,
     /// L, the payload's length: the one whose check value matched (`unseal`), else M - c.
     pub payload_bits: usize,
+    /// The M bits: as read, or when found after soft-decision decoding (`unseal_soft`) with
+    /// the weak bits it flipped corrected.
+    pub bits: Vec<bool>,
 }
 
 /// CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320) of the bit count (u32, little
@@ -138,6 +141,52 @@ pub fn p_unseal(bits: usize, check_bits: usize) -> f64 {
         .map(|l| 0.5f64.powi((bits - l) as i32))
         .sum::<f64>()
         .min(1.0)
+}
+
+/// Soft-decision decoding (Chase): with c check bits, reading also tries flipping every subset
+/// of the `chase_bits(c)` least reliable of the M bits (smallest |ln(ratio / threshold)|),
+/// fewest flips first. An attack that leaves a bit or two wrong leaves them where the soft
+/// values are weakest, so the check then still finds the payload (demo on the bunny, 96
+/// carriers: quantisation 8 bits and smoothing 5 it left 1-3 weak bits wrong and the mark
+/// unverified without it). Each pattern is one more hypothesis: p_false is multiplied by
+/// 2^t, so t grows only with check bits beyond 28: 4 at the default 32 (16 patterns,
+/// 2^-27 per reading), 0 for c <= 28, where a check keeps its exact 2^-c meaning.
+pub fn chase_bits(check_bits: usize) -> usize {
+    check_bits.saturating_sub(28).min(4)
+}
+
+/// `unseal` with soft-decision decoding: the first flip pattern of the `chase_bits(c)` least
+/// reliable bits (by `reliability`, one per bit; fewest flips first, then by the order of
+/// reliability) whose bits unseal, with the payload length and the corrected bits.
+pub fn unseal_soft(
+    bits: &[bool],
+    reliability: &[f64],
+    check_bits: usize,
+) -> Option<(usize, Vec<bool>)> {
+    let t = chase_bits(check_bits).min(bits.len());
+    let mut weakest: Vec<usize> = (0..bits.len()).collect();
+    weakest.sort_by(|&a, &b| {
+        let (ra, rb) = (
+            reliability.get(a).copied().unwrap_or(f64::INFINITY),
+            reliability.get(b).copied().unwrap_or(f64::INFINITY),
+        );
+        ra.total_cmp(&rb).then(a.cmp(&b))
+    });
+    weakest.truncate(t);
+    let mut patterns: Vec<u32> = (0..1u32 << t).collect();
+    patterns.sort_by_key(|p| (p.count_ones(), *p));
+    for pattern in patterns {
+        let mut b = bits.to_vec();
+        for (k, &i) in weakest.iter().enumerate() {
+            if pattern >> k & 1 == 1 {
+                b[i] = !b[i];
+            }
+        }
+        if let Some(l) = unseal(&b, check_bits) {
+            return Some((l, b));
+        }
+    }
+    None
 }
 
 /// A method's answer to the first question: how many of the M carriers have a soft value where
@@ -352,6 +401,18 @@ pub fn f_tail(f: f64, d1: f64, d2: f64) -> f64 {
 /// survives attacks that move the bits' ratios away from 1 and K (smoothing: every bit 0 at
 /// 3.7-4.3 at 2.2M vertices) and empty the count.
 pub fn judge(score: &Score, bits: &[bool], check_bits: usize) -> Judgement {
+    judge_soft(score, bits, &[], check_bits)
+}
+
+/// `judge` with the bits' reliabilities for soft-decision decoding (`unseal_soft`): a reading
+/// whose check passes after flipping some of its weakest bits is found with the corrected bits
+/// (`Judgement::bits`), and p_false counts every pattern tried.
+pub fn judge_soft(
+    score: &Score,
+    bits: &[bool],
+    reliability: &[f64],
+    check_bits: usize,
+) -> Judgement {
     let (k, m) = (score.count, score.carriers);
     let fraction = k as f64 / m.max(1) as f64;
     let (modelled, p_score) = match score.model {
@@ -363,8 +424,18 @@ pub fn judge(score: &Score, bits: &[bool], check_bits: usize) -> Judgement {
         Model::Agreement(p) => (true, p),
     };
     let c = check_bits;
-    let unsealed = (c > 0 && bits.len() > c).then(|| unseal(bits, c));
-    let check = unsealed.map(|l| l.is_some());
+    let soft = if reliability.len() == bits.len() {
+        reliability.to_vec()
+    } else {
+        vec![f64::INFINITY; bits.len()]
+    };
+    let decoded = (c > 0 && bits.len() > c).then(|| unseal_soft(bits, &soft, c));
+    let check = decoded.as_ref().map(|l| l.is_some());
+    let patterns = if reliability.len() == bits.len() {
+        (1u64 << chase_bits(c).min(bits.len())) as f64
+    } else {
+        1.0
+    };
     let found = match check {
         Some(ok) => ok && (!modelled || p_score <= SCORE_GATE),
         None => false,
@@ -379,13 +450,18 @@ pub fn judge(score: &Score, bits: &[bool], check_bits: usize) -> Judgement {
         p_score,
         check,
         p_false: if found {
-            p_unseal(bits.len(), c)
+            (patterns * p_unseal(bits.len(), c)).min(1.0)
         } else {
             1.0
         },
-        payload_bits: unsealed
-            .flatten()
+        payload_bits: decoded
+            .as_ref()
+            .and_then(|d| d.as_ref().map(|(l, _)| *l))
             .unwrap_or(bits.len().saturating_sub(c)),
+        bits: match decoded {
+            Some(Some((_, b))) if found => b,
+            _ => bits.to_vec(),
+        },
     }
 }
 

@@ -305,7 +305,8 @@ pub fn key_only_plan() -> Vec<Params> {
 
 /// The false-alarm probability of key-only detection on `mesh`: the union over the readings
 /// of `plan` of each one's chance that a wrong key passes its check of some payload length
-/// (`verdict::p_unseal`) in some orientation the suspect's frame allows (`Frame::candidates`;
+/// (`verdict::p_unseal`) after some flip pattern of its weakest bits (`verdict::chase_bits`)
+/// in some orientation the suspect's frame allows (`Frame::candidates`;
 /// the methods that read in the frame try them all, issue 27).
 fn plan_p_false(mesh: &Mesh, plan: &[Params]) -> f64 {
     let orientations = crate::align::frame(mesh).map_or(1, |f| f.candidates().len());
@@ -315,7 +316,9 @@ fn plan_p_false(mesh: &Mesh, plan: &[Params]) -> f64 {
                 MethodParams::Cho(_) => 1,
                 _ => orientations,
             };
-            o as f64 * verdict::p_unseal(p.bits, p.check_bits)
+            // Every flip pattern of soft-decision decoding is a hypothesis too.
+            let patterns = (1u64 << verdict::chase_bits(p.check_bits).min(p.bits)) as f64;
+            o as f64 * patterns * verdict::p_unseal(p.bits, p.check_bits)
         })
         .sum::<f64>()
         .min(1.0)

@@ -109,7 +109,7 @@ fn lib(path: &str) -> impl Fn(Error) -> Fail + '_ {
 #[command(
     name = "spectralmark",
     version,
-    about = "Blind spectral watermarking of triangle meshes (Luo et al. 2009)",
+    about = "Invisible, robust, blind watermarking of triangle meshes. Defaults: the library chooses the method (surface, the most robust) and carries 32 check bits, so that `detect FILE --key KEY` alone says whether the file carries this key's mark. The paper's method (Luo et al. 2009): --method spectral --check 0",
     after_help = "Exit codes: 0 success (detect: watermark found, or no bit errors against --expect); 1 other failure (e.g. a file cannot be written); 2 usage; 3 input (unreadable file, unsupported format, invalid mesh); 4 capacity (mesh too small for the payload); 5 no watermark found (detect without --expect); 6 bit errors against --expect; 130 interrupted by Ctrl-C (embed, detect: no output file is written)."
 )]
 struct Cli {
@@ -371,8 +371,9 @@ impl MethodArgs {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Embed a 64-bit payload into the bundled Stanford bunny, read it back blindly, and show
-    /// what a few attacks leave of it.
+    /// Embed a 64-bit payload into the bundled Stanford bunny with the defaults, read it back
+    /// blindly with only the key, and show what a few attacks leave of it, beside the paper's
+    /// method.
     Demo {
         /// Mesh to use instead of the bundled bunny.
         #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/data/meshes/bunny.obj"))]
@@ -1298,41 +1299,60 @@ fn demo(path: &str, output: &str, progress: &Progress) -> Result<(), Fail> {
         m.vertex_count(),
         m.triangle_count()
     );
-    let params = Params::default();
+    // The defaults: the library chooses the method, and detection needs only the key.
     progress.step("embedding");
     let t0 = std::time::Instant::now();
-    let out = spectralmark::embed(&m, key.as_bytes(), &bits, &params).map_err(lib(path))?;
-    let r = &out.report;
+    let ctl = spectralmark::Control::default();
+    let chosen =
+        spectralmark::embed_recommended(&m, key.as_bytes(), &bits, &ctl).map_err(lib(path))?;
+    let (out, params) = (&chosen.embedding, chosen.params);
     progress.done();
     println!(
-        "embed     {payload} into {} of {} usable patches in {:.2} s ({} round(s), smallest margin {:.3})",
-        r.patches_used,
-        r.capacity,
+        "embed     {payload} with the defaults in {:.2} s: method {}, {} payload + {} check bits in {} carriers",
         t0.elapsed().as_secs_f64(),
-        r.iterations,
-        r.min_margin
+        params.method.method(),
+        bits.len(),
+        params.check_bits,
+        params.bits
     );
     file.write(output, &out.positions).map_err(fail(OTHER))?;
     let back = load(output)?;
     let m2 = Mesh::new(&back.positions, &back.triangles).map_err(lib(output))?;
     progress.step("detecting");
     let t1 = std::time::Instant::now();
-    let d = spectralmark::detect(&m2, key.as_bytes(), &params).map_err(lib(output))?;
+    let ko = spectralmark::detect_any(&m2, key.as_bytes(), &ctl).map_err(lib(output))?;
     progress.done();
-    let errors = bit_errors(&bits, &d.bits);
+    let d = &ko.detection;
+    let found = d.verdict == spectralmark::Verdict::Found;
     println!(
-        "detect    {} from {output} (blind) in {:.2} s: {errors} bit errors of {}, smallest margin {:.3}",
-        bits_to_hex(&d.bits),
+        "detect    {output} with only the key in {:.2} s: {}, payload {}, method {} (p_false {:.1e} over {} readings)",
         t1.elapsed().as_secs_f64(),
-        bits.len(),
-        d.min_margin
+        if found { "watermark found" } else { "NOT FOUND" },
+        bits_to_hex(d.payload()),
+        ko.params.method.method(),
+        d.p_false,
+        ko.readings
     );
-    if errors > 0 {
+    if !found || d.payload() != &bits[..] {
         return Err(Fail {
             code: BIT_ERRORS,
-            msg: format!("{errors} bit errors without any attack"),
+            msg: "the defaults' mark did not read back without any attack".into(),
         });
     }
+    // Beside it, the paper's method as reproduced (raw mode: bits only, no verdict).
+    let paper = Params::paper();
+    progress.step("embedding (paper method)");
+    let out_paper = spectralmark::embed(&m, key.as_bytes(), &bits, &paper).map_err(lib(path))?;
+    progress.done();
+    let wrong = spectralmark::detect_any(&m2, b"somebody else's key", &ctl).map_err(lib(output))?;
+    println!(
+        "wrong key {}",
+        if wrong.detection.verdict == spectralmark::Verdict::Found {
+            "FOUND (a false alarm)"
+        } else {
+            "no watermark of this key found"
+        }
+    );
     use spectralmark::eval::attacks::{Attack, SMOOTH_LAMBDA};
     let attacks = [
         Attack::Similarity,
@@ -1349,28 +1369,43 @@ fn demo(path: &str, output: &str, progress: &Progress) -> Result<(), Fail> {
     ];
     println!();
     println!(
-        "{:<34} {:>10} {:>8}",
-        "attack (then blind detection)", "bit errors", "BER"
+        "{:<32} {:>26} {:>16}",
+        "attack (then blind detection)",
+        format!("defaults ({})", params.method.method()),
+        "paper (spectral)"
     );
     for (i, attack) in attacks.iter().enumerate() {
         progress.step(&format!("attack: {attack}"));
-        let (q, u) = attack.apply(&out.positions, &file.triangles, 1000 + i as u64);
-        let row = Mesh::new(&q, &u).map_err(|e| e.to_string()).and_then(|am| {
-            spectralmark::detect(&am, key.as_bytes(), &params).map_err(|e| e.to_string())
-        });
+        let seed = 1000 + i as u64;
+        let (q, u) = attack.apply(&out.positions, &file.triangles, seed);
+        let ours = Mesh::new(&q, &u)
+            .map_err(|e| e.to_string())
+            .and_then(|am| {
+                spectralmark::detect_any(&am, key.as_bytes(), &ctl).map_err(|e| e.to_string())
+            })
+            .map(|ko| {
+                let d = ko.detection;
+                if d.verdict == spectralmark::Verdict::Found {
+                    format!("found, {} / {} wrong", bit_errors(&bits, d.payload()), bits.len())
+                } else {
+                    format!("not found ({} / {})", bit_errors(&bits, d.payload()), bits.len())
+                }
+            });
+        let (q, u) = attack.apply(&out_paper.positions, &file.triangles, seed);
+        let theirs = Mesh::new(&q, &u)
+            .map_err(|e| e.to_string())
+            .and_then(|am| {
+                spectralmark::detect(&am, key.as_bytes(), &paper).map_err(|e| e.to_string())
+            })
+            .map(|d| format!("{} / {} wrong", bit_errors(&bits, &d.bits), bits.len()));
         progress.done();
-        match row {
-            Ok(d) => {
-                let e = bit_errors(&bits, &d.bits);
-                let count = format!("{e} / {}", bits.len());
-                println!(
-                    "{:<34} {count:>10} {:>8.3}",
-                    attack.to_string(),
-                    e as f64 / bits.len() as f64
-                );
-            }
-            Err(e) => println!("{:<34} {:>10} ({e})", attack.to_string(), "-"),
-        }
+        let cell = |r: Result<String, String>| r.unwrap_or_else(|e| format!("({e})"));
+        println!(
+            "{:<32} {:>26} {:>16}",
+            attack.to_string(),
+            cell(ours),
+            cell(theirs)
+        );
     }
     Ok(())
 }
