@@ -115,6 +115,13 @@ pub enum Model {
     /// The agreement test's probability that another grouping of the patches agrees as much
     /// (`repeats` > 1: one-way analysis of variance, `f_tail`), in place of the count's tail.
     Agreement(f64),
+    /// A statistic the method normalises by decoys and models itself (the surface method:
+    /// S = Σ z_j², its correlation with the key's pattern over those with public decoy
+    /// patterns, `decoy_tail`): `score` is reported in place of the count's fraction (S / M)
+    /// and `p` is P(S ≥ s) on a mesh without this key's mark. Like `None`, only the check value
+    /// answers: the score is not required (attacks lower it while the bits still read), and raw
+    /// mode is never `Found` (it carries p for the caller to read).
+    Tail { score: f64, p: f64 },
 }
 
 impl Score {
@@ -279,6 +286,165 @@ pub fn f_tail(f: f64, d1: f64, d2: f64) -> f64 {
     incomplete_beta(d2 / (d2 + d1 * f), d2 / 2.0, d1 / 2.0).clamp(0.0, 1.0)
 }
 
+/// P(S ≥ s) for S the sum of `terms` independent F(1, `decoys`) variables: the surface
+/// method's decoy-normalised score on a mesh without this key's mark (each region's
+/// z² = C² / mean of the `decoys` decoy correlations' C², with the key's and the decoys'
+/// correlations independent and of one variance: Student's t² with `decoys` degrees of
+/// freedom). Computed, not approximated by moments: F(1, 16) has a polynomial tail
+/// (P(F ≥ x) ~ x^-8), so a normal or gamma fitted to the sum's mean and variance is too light
+/// where one region's z² alone makes the score (P(S ≥ s) ≥ M P(F ≥ s - (M - 1) μ), which a
+/// gamma's exponential tail falls below far out). The one term's law is put on a grid (each bin's mass split between its
+/// two ends so as to keep its mean: `f_tail` of F(3, d - 2) gives E[F; bin]) and convolved
+/// `terms` times by squaring; the grid reaches Mμ + 40σ + 300 (953 at M = 64) and beyond it
+/// the answer is P(S ≥ end of grid), an upper bound. The grid's step, a quarter of one term's
+/// standard deviation, widens each term's variance by at most 1.6 % (up to ~4000 terms, then
+/// more: conservative). The unit tests check it against a Monte Carlo of the sum. Cached per
+/// (terms, decoys): 10-20 ms the first time.
+pub fn decoy_tail(s: f64, terms: usize, decoys: usize) -> f64 {
+    if terms == 0 || s.is_nan() {
+        return if s > 0.0 { 0.0 } else { 1.0 };
+    }
+    if !(s > 0.0) {
+        return 1.0;
+    }
+    let law = sum_of_f_law(terms, decoys);
+    // A lattice point's mass stands for the half steps either side of it (the split is a
+    // linear interpolation of the density), so the continuous law's P(S ≥ k step) is halfway
+    // between the lattice's P(S ≥ k step) and P(S ≥ (k + 1) step).
+    let x = s / law.step + 0.5;
+    if x >= (law.tail.len() - 1) as f64 {
+        return *law.tail.last().expect("a grid");
+    }
+    // Log-linear between the lattice points: the tail of a continuous law between them.
+    let k = x.floor() as usize;
+    let (a, b) = (law.tail[k], law.tail[k + 1]);
+    let w = x - k as f64;
+    if a > 0.0 && b > 0.0 {
+        (a.ln() * (1.0 - w) + b.ln() * w).exp().min(1.0)
+    } else {
+        a * (1.0 - w) + b * w
+    }
+}
+
+/// The sum's tail on the lattice: `tail[k]` = P(S ≥ k · step); the last entry is the mass
+/// beyond the grid.
+struct SumLaw {
+    step: f64,
+    tail: Vec<f64>,
+}
+
+fn sum_of_f_law(terms: usize, decoys: usize) -> std::sync::Arc<SumLaw> {
+    use std::sync::{Arc, Mutex};
+    static CACHE: Mutex<Vec<(usize, usize, Arc<SumLaw>)>> = Mutex::new(Vec::new());
+    if let Some(hit) = CACHE
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .iter()
+        .find(|c| c.0 == terms && c.1 == decoys)
+    {
+        return hit.2.clone();
+    }
+    let law = Arc::new(compute_sum_of_f(terms, decoys.max(5)));
+    let mut cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
+    if cache.len() > 16 {
+        cache.remove(0);
+    }
+    cache.push((terms, decoys, law.clone()));
+    law
+}
+
+/// A lattice law: mass at k · step for k < len, and `over`, the mass at or beyond the end.
+struct Lattice {
+    mass: Vec<f64>,
+    over: f64,
+}
+
+/// The law of the sum of two independent lattice variables, cut at the same end.
+fn convolve(a: &Lattice, b: &Lattice) -> Lattice {
+    let n = a.mass.len();
+    let mut mass = vec![0.0; n];
+    for (i, &ai) in a.mass.iter().enumerate() {
+        if ai == 0.0 {
+            continue;
+        }
+        for (c, &bj) in mass[i..].iter_mut().zip(&b.mass) {
+            *c += ai * bj;
+        }
+    }
+    // What leaves the grid, summed from positive terms (no cancellation, so the far tail
+    // keeps its relative accuracy): a beyond it, or b beyond it, or both inside with the
+    // sum beyond.
+    let mut suffix = vec![0.0; n + 1];
+    for j in (0..n).rev() {
+        suffix[j] = suffix[j + 1] + b.mass[j];
+    }
+    let (sum_a, sum_b) = (a.mass.iter().sum::<f64>(), suffix[0]);
+    let inside_over: f64 = (1..n).map(|i| a.mass[i] * suffix[n - i]).sum();
+    Lattice {
+        mass,
+        over: a.over * (sum_b + b.over) + b.over * sum_a + inside_over,
+    }
+}
+
+fn compute_sum_of_f(terms: usize, d: usize) -> SumLaw {
+    let df = d as f64;
+    let mean = df / (df - 2.0);
+    let var = 2.0 * df * df * (df - 1.0) / ((df - 2.0).powi(2) * (df - 4.0));
+    let m = terms as f64;
+    let end = m * mean + 40.0 * (m * var).sqrt() + 300.0;
+    let step = (0.25 * var.sqrt()).max(end / 4096.0);
+    let n = (end / step).ceil() as usize + 1;
+    // One term: bin [k h, (k+1) h) has mass w and first moment e = E[F; bin], which
+    // x f(x) of F(1, d) being μ times the density of F(3, d - 2) at x (d - 2) / (3 d) gives;
+    // split between k and k + 1 so that the mean is kept.
+    let y = (df - 2.0) / (3.0 * df);
+    let upper = |x: f64| f_tail(x, 1.0, df);
+    let moment = |x: f64| mean * f_tail(x * y, 3.0, df - 2.0);
+    let mut one = Lattice {
+        mass: vec![0.0; n],
+        over: 0.0,
+    };
+    for k in 0..n {
+        let (lo, hi) = (k as f64 * step, (k + 1) as f64 * step);
+        let w = (if k == 0 { 1.0 } else { upper(lo) }) - upper(hi);
+        let e = (if k == 0 { mean } else { moment(lo) }) - moment(hi);
+        let up = ((e - lo * w) / step).clamp(0.0, w.max(0.0));
+        one.mass[k] += w.max(0.0) - up;
+        if k + 1 < n {
+            one.mass[k + 1] += up;
+        } else {
+            one.over += up;
+        }
+    }
+    one.over += upper(n as f64 * step);
+    // Squaring: the sum of `terms` copies.
+    let mut result: Option<Lattice> = None;
+    let mut power = one;
+    let mut left = terms;
+    while left > 0 {
+        if left & 1 == 1 {
+            result = Some(match result {
+                None => Lattice {
+                    mass: power.mass.clone(),
+                    over: power.over,
+                },
+                Some(r) => convolve(&r, &power),
+            });
+        }
+        left >>= 1;
+        if left > 0 {
+            power = convolve(&power, &power);
+        }
+    }
+    let law = result.expect("terms > 0");
+    let mut tail = vec![0.0; n + 1];
+    tail[n] = law.over.clamp(0.0, 1.0);
+    for k in (0..n).rev() {
+        tail[k] = (tail[k + 1] + law.mass[k]).min(1.0);
+    }
+    SumLaw { step, tail }
+}
+
 /// The verdict on one detection: the method's `score` of its M carriers and the unscrambled
 /// `bits`, whose last `check_bits` = c are the check value.
 ///
@@ -292,6 +458,10 @@ pub fn f_tail(f: f64, d1: f64, d2: f64) -> f64 {
 ///   has no calibrated model; the surface method likewise): only the check value can answer,
 ///   `Found` when it matches, p_false = 2^-c; in raw mode such a detection is never `Found`.
 ///
+/// - `Model::Tail` (the surface method's decoy-normalised score): as `Model::None`, with
+///   p_score the modelled tail of the score (`decoy_tail`) and the score itself (S / M) in
+///   place of the count's fraction.
+///
 /// `Model::Agreement` (with `repeats` > 1): the probability that a grouping of the patches
 /// which is not this key's makes each bit's patches agree as much (`patches::agreement`), and
 /// p_score is that instead of the count's tail. It asks for this key's structure, so raw
@@ -299,7 +469,7 @@ pub fn f_tail(f: f64, d1: f64, d2: f64) -> f64 {
 /// from 1 and K (smoothing: every bit 0 at 3.7-4.3 at 2.2M vertices) and empty the count.
 pub fn judge(score: &Score, bits: &[bool], check_bits: usize) -> Judgement {
     let (k, m) = (score.count, score.carriers);
-    let fraction = k as f64 / m.max(1) as f64;
+    let mut fraction = k as f64 / m.max(1) as f64;
     let (modelled, p_score) = match score.model {
         Model::None => (false, 1.0),
         Model::Unmarked => (
@@ -307,6 +477,10 @@ pub fn judge(score: &Score, bits: &[bool], check_bits: usize) -> Judgement {
             beta_binomial_tail(k, m, UNMARKED_RATE, UNMARKED_OVERDISPERSION),
         ),
         Model::Agreement(p) => (true, p),
+        Model::Tail { score, p } => {
+            fraction = score;
+            (false, p)
+        }
     };
     let c = check_bits;
     let check = (c > 0 && bits.len() > c).then(|| {
@@ -318,6 +492,7 @@ pub fn judge(score: &Score, bits: &[bool], check_bits: usize) -> Judgement {
         (true, None) => (p_score <= SCORE_GATE, p_score),
         (true, Some(ok)) => (ok && p_score <= SCORE_GATE, p_check),
         (false, Some(ok)) => (ok, p_check),
+        // `Model::None` and `Model::Tail` in raw mode: never found.
         (false, None) => (false, 1.0),
     };
     Judgement {
@@ -368,6 +543,63 @@ mod tests {
         // Far tail: no underflow to a wrong 1, monotone.
         let (a, b) = (f_tail(5.0, 63.0, 4032.0), f_tail(50.0, 63.0, 4032.0));
         assert!(a > 0.0 && a < 1e-30 && b < a, "{a} {b}");
+    }
+
+    #[test]
+    fn decoy_tail_matches_a_monte_carlo_of_sums_of_f() {
+        // 100,000 sums of 64 independent F(1, 16) = Z² / (χ²₁₆ / 16), normals by Box-Muller
+        // from a SplitMix64 stream.
+        let mut z = 21u64;
+        let mut uniform = || {
+            z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut x = z;
+            x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((x ^ (x >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut normal = || {
+            let (u, v) = (uniform(), uniform());
+            (-2.0 * (1.0 - u).ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
+        };
+        let (trials, terms, d) = (100_000usize, 64usize, 16usize);
+        let mut sums: Vec<f64> = (0..trials)
+            .map(|_| {
+                (0..terms)
+                    .map(|_| {
+                        let num = normal().powi(2);
+                        let den = (0..d).map(|_| normal().powi(2)).sum::<f64>() / d as f64;
+                        num / den
+                    })
+                    .sum()
+            })
+            .collect();
+        sums.sort_by(f64::total_cmp);
+        let mean = sums.iter().sum::<f64>() / trials as f64;
+        assert!((mean - 64.0 * 16.0 / 14.0).abs() < 0.3, "mean {mean}");
+        // From the median to the 1e-3 tail (100 events): within 15 % where 1,000 or more
+        // events were seen, 35 % where 100 (their binomial error is 3 % and 10 %).
+        for q in [0.5, 0.2, 0.1, 0.03, 0.01, 0.003, 0.001] {
+            let events = (q * trials as f64) as usize;
+            let s = sums[trials - events];
+            let model = decoy_tail(s, terms, d);
+            let tolerance = if events >= 1000 { 0.15 } else { 0.35 };
+            assert!(
+                (model / q - 1.0).abs() < tolerance,
+                "P(S ≥ {s:.1}): model {model:.3e}, Monte Carlo {q:.0e}"
+            );
+        }
+        // The far tail: at least one term alone (64 P(F ≥ s) is the first-order tail of a
+        // sum of subexponential terms), and falling.
+        let (a, b) = (decoy_tail(300.0, 64, 16), decoy_tail(600.0, 64, 16));
+        assert!(a >= 64.0 * f_tail(300.0 - 63.0 * 16.0 / 14.0, 1.0, 16.0), "{a:e}");
+        assert!(b < a && a < 1e-6, "{a:e} {b:e}");
+        assert_eq!(decoy_tail(0.0, 64, 16), 1.0);
+        assert_eq!(decoy_tail(-3.0, 64, 16), 1.0);
+        // One term is F(1, 16) itself, up to the grid (0.45 wide).
+        for x in [2.0, 8.0, 30.0] {
+            let (got, want) = (decoy_tail(x, 1, 16), f_tail(x, 1.0, 16.0));
+            assert!((got / want - 1.0).abs() < 0.05, "{x}: {got:e} vs {want:e}");
+        }
     }
 
     #[test]
