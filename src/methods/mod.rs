@@ -146,7 +146,7 @@ pub const METHODS: &[MethodInfo] = &[
         auto_preset: AutoPreset::Unneeded,
         repeats: false,
         check_bits: true,
-        shared_detection: false,
+        shared_detection: true,
         default_params: || MethodParams::Surface(SurfaceParams::default()),
     },
 ];

@@ -394,6 +394,70 @@ fn filtered(mesh: &Mesh, p: &[[f64; 3]], sp: &SurfaceParams) -> Result<Filtered>
     })
 }
 
+/// What a reading in one frame has before any pattern, and so before any key: the region,
+/// the filtered position in the frame and the height of every vertex.
+struct Setting {
+    region: Vec<u32>,
+    local: Vec<[f64; 3]>,
+    height: Vec<f64>,
+}
+
+fn setting(mesh: &Mesh, p: &[[f64; 3]], f: &Filtered, frame: &Frame, bits: usize) -> Setting {
+    let (filtered, normal) = (&f.positions, &f.normal);
+    // Regions and patterns are placed by the filtered positions: noise or quantisation of
+    // the order of the pattern's wavelength would otherwise scramble the pattern's value at
+    // each vertex (measured on horse: noise 0.3 % and 8-bit quantisation took 59 % and 96 %
+    // of the correlation with it), and the filtered surface hardly moves under them.
+    let region = regions(mesh, frame, filtered, &f.mass, bits);
+    let local = filtered.iter().map(|&x| frame.to_local(x)).collect();
+    let height = (0..p.len())
+        .map(|v| dot(sub(p[v], filtered[v]), normal[v]))
+        .collect();
+    Setting {
+        region,
+        local,
+        height,
+    }
+}
+
+/// g_region(x) at each vertex for one set of waves per region (0 off the regions).
+fn pattern(s: &Setting, waves: &[Vec<([f64; 3], f64)>], omega: f64) -> Vec<f64> {
+    let amp = (2.0 / WAVES as f64).sqrt();
+    (0..s.region.len())
+        .into_par_iter()
+        .map(|v| {
+            let r = s.region[v];
+            if r == u32::MAX {
+                return 0.0;
+            }
+            let u = s.local[v];
+            amp * waves[r as usize]
+                .iter()
+                .map(|(d, phase)| (omega * dot(*d, u) + phase).cos())
+                .sum::<f64>()
+        })
+        .collect()
+}
+
+/// C_j = ⟨g_j, h⟩_M / ⟨g_j, g_j⟩_M per region (0 for a region without pattern).
+fn correlations(s: &Setting, pattern: &[f64], mass: &[f64], bits: usize) -> Vec<f64> {
+    let mut num = vec![0.0; bits];
+    let mut den = vec![0.0; bits];
+    for v in 0..s.region.len() {
+        let r = s.region[v];
+        if r == u32::MAX {
+            continue;
+        }
+        let m = mass[v];
+        num[r as usize] += m * pattern[v] * s.height[v];
+        den[r as usize] += m * pattern[v] * pattern[v];
+    }
+    num.iter()
+        .zip(&den)
+        .map(|(&a, &b)| if b > 0.0 { a / b } else { 0.0 })
+        .collect()
+}
+
 /// The regions and the correlations C_j in `frame` (the sign rule's, or an orientation of it).
 fn correlate(
     mesh: &Mesh,
@@ -404,47 +468,15 @@ fn correlate(
     sp: &SurfaceParams,
     bits: usize,
 ) -> Result<Measure> {
-    let (filtered, normal, omega, scale) = (&f.positions, &f.normal, f.omega, f.size);
-    // Regions and patterns are placed by the filtered positions: noise or quantisation of
-    // the order of the pattern's wavelength would otherwise scramble the pattern's value at
-    // each vertex (measured on horse: noise 0.3 % and 8-bit quantisation took 59 % and 96 %
-    // of the correlation with it), and the filtered surface hardly moves under them.
-    let region = regions(mesh, frame, filtered, &f.mass, bits);
+    let s = setting(mesh, p, f, frame, bits);
     let waves: Vec<Vec<([f64; 3], f64)>> = (0..bits).map(|j| ks.surface_waves(j, WAVES)).collect();
-    let amp = (2.0 / WAVES as f64).sqrt();
-    let pattern: Vec<f64> = (0..p.len())
-        .into_par_iter()
-        .map(|v| {
-            let r = region[v];
-            if r == u32::MAX {
-                return 0.0;
-            }
-            let u = frame.to_local(filtered[v]);
-            amp * waves[r as usize]
-                .iter()
-                .map(|(d, phase)| (omega * dot(*d, u) + phase).cos())
-                .sum::<f64>()
-        })
-        .collect();
-    let mut num = vec![0.0; bits];
-    let mut den = vec![0.0; bits];
-    for v in 0..p.len() {
-        let r = region[v];
-        if r == u32::MAX {
-            continue;
-        }
-        let h = dot(sub(p[v], filtered[v]), normal[v]);
-        let m = f.mass[v];
-        num[r as usize] += m * pattern[v] * h;
-        den[r as usize] += m * pattern[v] * pattern[v];
-    }
+    let pattern = pattern(&s, &waves, f.omega);
     // The margin is a distance in units of the object's size S, like the MRMS that measures
     // the distortion.
-    let unit = sp.margin * scale;
-    let value: Vec<f64> = num
+    let unit = sp.margin * f.size;
+    let value: Vec<f64> = correlations(&s, &pattern, &f.mass, bits)
         .iter()
-        .zip(&den)
-        .map(|(&a, &b)| if b > 0.0 { a / b / unit } else { 0.0 })
+        .map(|&c| c / unit)
         .collect();
     // Finite coordinates can still overflow in the products above (a mesh spanning 1e300):
     // no value may reach embedding's moves or a caller as NaN.
@@ -453,11 +485,65 @@ fn correlate(
     }
     Ok(Measure {
         value,
-        region,
+        region: s.region,
         pattern,
-        normal: normal.clone(),
-        size: scale,
+        normal: f.normal.clone(),
+        size: f.size,
     })
+}
+
+/// Decoy patterns per region, for the detection score: D = 16 puts each region's z² under
+/// F(1, 16) on a mesh without this key's mark, whose tail (P(F ≥ 10) = 0.006) is close enough
+/// to χ²₁'s (0.0016) for the score to separate, at 17 pattern evaluations per reading
+/// instead of 1 (the decoys do not depend on the key: `detect_many` evaluates them once).
+pub const DECOYS: usize = 16;
+
+/// The waves of decoy `d`: one public pattern per region, from a fixed seed instead of the
+/// key, of the same law (wavelength, amplitude, random directions and phases) as a key's.
+fn decoy_waves(d: usize, bits: usize) -> Vec<Vec<([f64; 3], f64)>> {
+    let mut seed = b"spectralmark surface decoy ".to_vec();
+    seed.extend((d as u64).to_le_bytes());
+    let ks = KeySchedule::new(&seed);
+    (0..bits).map(|j| ks.surface_waves(j, WAVES)).collect()
+}
+
+/// The key-independent part of a detection in one frame: the setting and each region's mean
+/// square correlation with the decoys, mean_d C_{j,d}², the null variance of C_j.
+struct Reading {
+    setting: Setting,
+    decoy_power: Vec<f64>,
+}
+
+fn reading(mesh: &Mesh, f: &Filtered, frame: &Frame, bits: usize) -> Reading {
+    let setting = setting(mesh, mesh.positions(), f, frame, bits);
+    // Decoys in parallel (each pattern is itself parallel over the vertices); summed in decoy
+    // order, so the score does not depend on the thread count.
+    let decoys: Vec<Vec<f64>> = (0..DECOYS)
+        .into_par_iter()
+        .map(|d| {
+            let g = pattern(&setting, &decoy_waves(d, bits), f.omega);
+            correlations(&setting, &g, &f.mass, bits)
+        })
+        .collect();
+    let decoy_power = (0..bits)
+        .map(|j| decoys.iter().map(|c| c[j] * c[j]).sum::<f64>() / DECOYS as f64)
+        .collect();
+    Reading {
+        setting,
+        decoy_power,
+    }
+}
+
+/// S = Σ_j z_j², z_j = C_j / √(mean_d C_{j,d}²): each region's correlation with the key's
+/// pattern in units of its correlation with patterns that are not the key's. The unit is the
+/// region's own: how strongly the surface's heights correlate with any pattern of the
+/// wavelength varies from region to region and mesh to mesh, and the decoys measure it where
+/// the key's C_j is read. Without this key's mark, z_j² is F(1, D) (`verdict::decoy_tail`).
+fn decoy_score(c: &[f64], decoy_power: &[f64]) -> f64 {
+    c.iter()
+        .zip(decoy_power)
+        .map(|(&c, &q)| if q > 0.0 { c * c / q } else { 0.0 })
+        .sum()
 }
 
 /// Soft ratio of a value in margin units: e^value (bit = ratio > 1; 1 ± the margin gives
@@ -588,6 +674,7 @@ fn embed(
 }
 
 /// Blind detection: the raw (scrambled) bits, soft ratios and margin; judged by the caller.
+#[cfg(test)]
 fn detect(
     mesh: &Mesh,
     ks: &KeySchedule,
@@ -596,19 +683,68 @@ fn detect(
     f: &Filtered,
     frame: &Frame,
 ) -> Result<Detection> {
-    let m = correlate(mesh, mesh.positions(), f, frame, ks, sp, bits)?;
-    let ratios: Vec<f64> = m.value.iter().map(|&v| ratio(v)).collect();
+    read(ks, bits, sp, f, &reading(mesh, f, frame, bits)).map(|r| r.0)
+}
+
+/// Blind detection in a reading's frame: the raw (scrambled) bits, soft ratios and margin,
+/// and the decoy score S; judged by the caller.
+fn read(
+    ks: &KeySchedule,
+    bits: usize,
+    sp: &SurfaceParams,
+    f: &Filtered,
+    r: &Reading,
+) -> Result<(Detection, f64)> {
+    let waves: Vec<Vec<([f64; 3], f64)>> = (0..bits).map(|j| ks.surface_waves(j, WAVES)).collect();
+    let g = pattern(&r.setting, &waves, f.omega);
+    let c = correlations(&r.setting, &g, &f.mass, bits);
+    // As `correlate`: C_j in units of the margin.
+    let unit = sp.margin * f.size;
+    let value: Vec<f64> = c.iter().map(|&c| c / unit).collect();
+    let score = decoy_score(&c, &r.decoy_power);
+    if !(value.iter().all(|v| v.is_finite()) && score.is_finite()) {
+        return Err(Error::Degenerate);
+    }
+    let ratios: Vec<f64> = value.iter().map(|&v| ratio(v)).collect();
     let min_margin = ratios
         .iter()
         .map(|&r| r.max(1.0 / r))
         .fold(f64::INFINITY, f64::min);
-    Ok(Detection::read(
-        m.value.iter().map(|&v| v > 0.0).collect(),
+    let d = Detection::read(
+        value.iter().map(|&v| v > 0.0).collect(),
         ratios,
         1.0,
         min_margin,
         bits,
-    ))
+    );
+    Ok((d, score))
+}
+
+impl SurfaceParams {
+    /// One key's detection, judged, over the orientations `first_found` tries; `reading`
+    /// gives the key-independent part in a frame (computed or shared).
+    fn detect_key(
+        &self,
+        common: &Common,
+        ks: &KeySchedule,
+        f: &Filtered,
+        mut reading: impl FnMut(&Frame) -> Result<std::rc::Rc<Reading>>,
+    ) -> Result<Detection> {
+        let bits = common.bits;
+        super::interface::first_found(&f.frame, common, |frame| {
+            let (mut d, s) = read(ks, bits, self, f, &*reading(frame)?)?;
+            d.bits = ks.carried_bits(&d.bits);
+            // The decoy score, S / M in the report (about 16/14 without the mark, 5 to 14
+            // with it: bench/calibration/surface), judged by its modelled tail; only the
+            // check value decides (`Model::Tail`).
+            let model = Model::Tail {
+                score: s / bits as f64,
+                p: crate::verdict::decoy_tail(s, bits, DECOYS),
+            };
+            let score = Score::of(&d.ratios, |r| self.embedded_like(r), model);
+            Ok(d.judged(&score, common.check_bits, common.payload_bits()))
+        })
+    }
 }
 
 /// The key, enough vertices for one region per bit, and the memory of the O(n) analysis
@@ -673,13 +809,44 @@ impl WatermarkMethod for SurfaceParams {
         ctl.begin(Stage::Patches, 0, 1)?;
         let f = filtered(mesh, mesh.positions(), self)?;
         ctl.step()?;
-        super::interface::first_found(&f.frame, common, |frame| {
-            let mut d = detect(mesh, &ks, common.bits, self, &f, frame)?;
-            d.bits = ks.carried_bits(&d.bits);
-            // The correlations have no calibrated score model: only the check value answers.
-            let score = Score::of(&d.ratios, |r| self.embedded_like(r), Model::None);
-            Ok(d.judged(&score, common.check_bits, common.payload_bits()))
+        self.detect_key(common, &ks, &f, |frame| {
+            Ok(std::rc::Rc::new(reading(mesh, &f, frame, common.bits)))
         })
+    }
+
+    /// The heat filter, the regions, the heights and the decoys' correlations do not depend
+    /// on the key: computed once (per orientation tried), then each key evaluates its own
+    /// patterns only. Result i is `detect(mesh, keys[i])`: the same functions on the same
+    /// inputs.
+    fn detect_many(
+        &self,
+        common: &Common,
+        mesh: &Mesh,
+        keys: &[&[u8]],
+    ) -> Option<Result<Vec<Detection>>> {
+        Some((|| {
+            for key in keys {
+                check_surface(mesh, key, common)?;
+            }
+            if keys.is_empty() {
+                return Ok(Vec::new());
+            }
+            let f = filtered(mesh, mesh.positions(), self)?;
+            let mut shared: Vec<(Frame, std::rc::Rc<Reading>)> = Vec::new();
+            keys.iter()
+                .map(|key| {
+                    let ks = KeySchedule::new(key);
+                    self.detect_key(common, &ks, &f, |frame| {
+                        if let Some((_, r)) = shared.iter().find(|(fr, _)| fr == frame) {
+                            return Ok(r.clone());
+                        }
+                        let r = std::rc::Rc::new(reading(mesh, &f, frame, common.bits));
+                        shared.push((*frame, r.clone()));
+                        Ok(r)
+                    })
+                })
+                .collect()
+        })())
     }
 
     /// Half the margin, on either side (ratio e^±1 at the margin).
