@@ -422,6 +422,16 @@ fn setting(mesh: &Mesh, p: &[[f64; 3]], f: &Filtered, frame: &Frame, bits: usize
 
 /// g_region(x) at each vertex for one set of waves per region (0 off the regions).
 fn pattern(s: &Setting, waves: &[Vec<([f64; 3], f64)>], omega: f64) -> Vec<f64> {
+    pattern_with(s, waves, omega, f64::cos)
+}
+
+/// `pattern` with the cosine `cos`.
+fn pattern_with(
+    s: &Setting,
+    waves: &[Vec<([f64; 3], f64)>],
+    omega: f64,
+    cos: impl Fn(f64) -> f64 + Sync,
+) -> Vec<f64> {
     let amp = (2.0 / WAVES as f64).sqrt();
     (0..s.region.len())
         .into_par_iter()
@@ -433,10 +443,42 @@ fn pattern(s: &Setting, waves: &[Vec<([f64; 3], f64)>], omega: f64) -> Vec<f64> 
             let u = s.local[v];
             amp * waves[r as usize]
                 .iter()
-                .map(|(d, phase)| (omega * dot(*d, u) + phase).cos())
+                .map(|(d, phase)| cos(omega * dot(*d, u) + phase))
                 .sum::<f64>()
         })
         .collect()
+}
+
+/// The Taylor coefficients (-1)^n / (2n)! of cos, n = 0..=12.
+const COS_TAYLOR: [f64; 13] = {
+    let mut c = [0.0f64; 13];
+    let mut f = 1.0;
+    let mut n = 0;
+    while n < 13 {
+        if n > 0 {
+            f *= -(((2 * n - 1) * (2 * n)) as f64);
+        }
+        c[n] = 1.0 / f;
+        n += 1;
+    }
+    c
+};
+
+/// cos x to 2e-13 for |x| up to 1000 (the patterns' phases reach a few hundred radians),
+/// branch- and call-free so that it vectorises: the decoys' 16 patterns per reading with the
+/// library's cosine more than doubled the CPU time of a detection (bunny, 35k vertices, 16
+/// check bits: 0.13 s to 0.33 s). Only the decoys use it: they need the law of the key's
+/// patterns, not their values, and the key's own pattern stays the one embedding moves along.
+fn fast_cos(x: f64) -> f64 {
+    use std::f64::consts::TAU;
+    // x - 2π k to [-π, π] (k rounded by the 1.5 · 2^52 trick: `round` is a library call on
+    // the baseline x86-64 target); then the Taylor series to r^24 / 24!, which errs by at
+    // most π^26 / 26! = 2e-14 there.
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    let k = (x * (1.0 / TAU) + SHIFT) - SHIFT;
+    let r = x - TAU * k;
+    let z = r * r;
+    COS_TAYLOR.iter().rev().fold(0.0, |acc, &c| acc * z + c)
 }
 
 /// C_j = ⟨g_j, h⟩_M / ⟨g_j, g_j⟩_M per region (0 for a region without pattern).
@@ -521,7 +563,7 @@ fn reading(mesh: &Mesh, f: &Filtered, frame: &Frame, bits: usize) -> Reading {
     let decoys: Vec<Vec<f64>> = (0..DECOYS)
         .into_par_iter()
         .map(|d| {
-            let g = pattern(&setting, &decoy_waves(d, bits), f.omega);
+            let g = pattern_with(&setting, &decoy_waves(d, bits), f.omega, fast_cos);
             correlations(&setting, &g, &f.mass, bits)
         })
         .collect();
@@ -943,6 +985,18 @@ mod tests {
             let v = 30 * w + 30;
             assert!((fw[v] - wave[v]).abs() > 0.2 * wave[v].abs());
         }
+    }
+
+    #[test]
+    fn the_decoys_cosine_is_the_librarys_to_2e_13() {
+        let mut worst: f64 = 0.0;
+        for i in -200_000..=200_000 {
+            // Irrational steps, so that the points fall anywhere in the period.
+            let x = i as f64 * 0.005_123_456_789;
+            worst = worst.max((fast_cos(x) - x.cos()).abs());
+        }
+        // Measured 1.04e-13 (the reduction's 2π k carries k ulps of 2π).
+        assert!(worst < 2e-13, "{worst:e}");
     }
 
     #[test]
