@@ -591,7 +591,10 @@ mod tests {
         // The far tail: at least one term alone (64 P(F ≥ s) is the first-order tail of a
         // sum of subexponential terms), and falling.
         let (a, b) = (decoy_tail(300.0, 64, 16), decoy_tail(600.0, 64, 16));
-        assert!(a >= 64.0 * f_tail(300.0 - 63.0 * 16.0 / 14.0, 1.0, 16.0), "{a:e}");
+        assert!(
+            a >= 64.0 * f_tail(300.0 - 63.0 * 16.0 / 14.0, 1.0, 16.0),
+            "{a:e}"
+        );
         assert!(b < a && a < 1e-6, "{a:e} {b:e}");
         assert_eq!(decoy_tail(0.0, 64, 16), 1.0);
         assert_eq!(decoy_tail(-3.0, 64, 16), 1.0);

@@ -59,7 +59,12 @@ fn the_decoy_score_tells_the_owners_key_from_others_and_only_the_check_decides()
     for m in [&marked, &mesh] {
         for d in detect_many(m, &refs, &surface(0)).unwrap() {
             assert_eq!(d.verdict, Verdict::NotFound);
-            assert!(d.p_score > 1e-4, "wrong key: S/M {} p {:e}", d.score, d.p_score);
+            assert!(
+                d.p_score > 1e-4,
+                "wrong key: S/M {} p {:e}",
+                d.score,
+                d.p_score
+            );
             assert!(d.score < 2.5, "wrong key: S/M {}", d.score);
             worst = worst.max(d.score);
         }
@@ -68,7 +73,11 @@ fn the_decoy_score_tells_the_owners_key_from_others_and_only_the_check_decides()
         "own key S/M {:.2} (p {:.1e}), other keys' highest {worst:.2}",
         own.score, own.p_score
     );
-    assert!(own.score > 3.0 * worst, "own {} vs others' best {worst}", own.score);
+    assert!(
+        own.score > 3.0 * worst,
+        "own {} vs others' best {worst}",
+        own.score
+    );
     // A wrong key with check bits: not found, whatever its score.
     let wrong = detect(&marked, b"other 0", &checked).unwrap();
     assert_eq!(wrong.verdict, Verdict::NotFound);
