@@ -631,7 +631,9 @@ void test_verdict() {
                                    key_len, &p, bits.size(), bits.data(), nullptr, &d),
                  SM_OK);
     CHECK(d.verdict == SM_VERDICT_FOUND && d.check == 1 && d.payload_bits == 8);
-    CHECK(d.p_false == std::ldexp(1.0, -8) && d.p_score <= 1e-4 && d.min_margin > 1.0);
+    // Every payload length is a hypothesis: 2^-8 + 2^-9 + ... + 2^-15 < 2^-7.
+    CHECK(d.p_false > std::ldexp(1.0, -8) && d.p_false < std::ldexp(1.0, -7));
+    CHECK(d.p_score <= 1e-4 && d.min_margin > 1.0);
     CHECK(std::equal(payload.begin(), payload.end(), bits.begin()));
     std::printf("  own key: found, score %.3f, p_score %.3g, p_false %.3g\n", d.score, d.p_score, d.p_false);
     const char other[] = "another key";
@@ -1098,6 +1100,142 @@ void test_bad_inputs() {
     }
 }
 
+// The library's defaults: sm_embed_recommended chooses the method (surface on rocker-arm)
+// and 80 carriers for a 48-bit payload; sm_detect_any reads it back with only the key.
+void test_defaults() {
+    const Buffers m = buffers_of(load("rocker-arm.obj"));
+    const char k[] = "defaults";
+    const uint8_t* key = (const uint8_t*)k;
+    const size_t key_len = sizeof k - 1;
+    const std::vector<uint8_t> payload = random_bits(48, 21);
+    std::vector<double> out(m.pos.size());
+    SmEmbedReport rep;
+    int32_t method = -1;
+    size_t carriers = 0;
+    SmParams used;
+    CHECK_STATUS(sm_params_default(&used), SM_OK);
+    auto t0 = std::chrono::steady_clock::now();
+    CHECK_STATUS(sm_embed_recommended(m.pos.data(), m.nv(), 24, m.idx.data(), m.nt(), key, key_len,
+                                      payload.data(), payload.size(), out.data(), &rep, &method, &carriers,
+                                      &used),
+                 SM_OK);
+    std::printf("  sm_embed_recommended: method %d, %zu carriers, %.2f s\n", (int)method, carriers,
+                seconds_since(t0));
+    CHECK(method == SM_METHOD_SURFACE && carriers == 80 && rep.bits == 80);
+    CHECK(used.method == SM_METHOD_SURFACE && used.bits == 80 && used.check_bits == SM_DEFAULT_CHECK_BITS);
+    CHECK(out != m.pos);
+
+    std::vector<uint8_t> found(SM_DETECT_ANY_MAX_PAYLOAD_BITS, 0xEE);
+    SmDetection d;
+    int32_t read_method = -1;
+    size_t readings = 0;
+    t0 = std::chrono::steady_clock::now();
+    CHECK_STATUS(sm_detect_any(out.data(), m.nv(), 24, m.idx.data(), m.nt(), key, key_len, found.size(),
+                               found.data(), &d, &read_method, &readings),
+                 SM_OK);
+    std::printf("  sm_detect_any, right key: %s, method %d, %zu payload bits, p_false %.2g over %zu readings, %.2f s\n",
+                d.verdict == SM_VERDICT_FOUND ? "found" : "not found", (int)read_method, d.payload_bits,
+                d.p_false, readings, seconds_since(t0));
+    CHECK(d.verdict == SM_VERDICT_FOUND && d.check == 1 && d.payload_bits == 48);
+    CHECK(read_method == SM_METHOD_SURFACE && readings >= 12);
+    CHECK(d.p_false > 0 && d.p_false < 1e-6);
+    CHECK(std::equal(payload.begin(), payload.end(), found.begin()));
+    CHECK(std::all_of(found.begin() + 48, found.end(), [](uint8_t b) { return b == 0xEE; }));
+
+    // The same mark read as a named method with the parameters used.
+    std::vector<uint8_t> carried(80, 9);
+    SmDetection named;
+    CHECK_STATUS(sm_detect_verdict(out.data(), m.nv(), 24, m.idx.data(), m.nt(), key, key_len, &used,
+                                   carried.size(), carried.data(), nullptr, &named),
+                 SM_OK);
+    CHECK(named.verdict == SM_VERDICT_FOUND && named.payload_bits == 48);
+    CHECK(std::equal(payload.begin(), payload.end(), carried.begin()));
+    // sm_embed takes a payload shorter than bits - check_bits (zero padding): with the
+    // parameters used it gives exactly the recommended embedding.
+    std::vector<double> again(m.pos.size());
+    CHECK_STATUS(sm_embed(m.pos.data(), m.nv(), 24, m.idx.data(), m.nt(), key, key_len, payload.data(),
+                          payload.size(), &used, again.data(), nullptr),
+                 SM_OK);
+    CHECK(again == out);
+
+    // Single precision.
+    std::vector<float> out32(out.begin(), out.end());
+    std::vector<uint8_t> found32(SM_DETECT_ANY_MAX_PAYLOAD_BITS, 0xEE);
+    SmDetection d32;
+    CHECK_STATUS(sm_detect_any_f32(out32.data(), m.nv(), 12, m.idx.data(), m.nt(), key, key_len,
+                                   found32.size(), found32.data(), &d32, nullptr, nullptr),
+                 SM_OK);
+    CHECK(d32.verdict == SM_VERDICT_FOUND && d32.payload_bits == 48);
+    CHECK(std::equal(payload.begin(), payload.end(), found32.begin()));
+
+    // Another key: not found, p_false 1; the best guess is written.
+    const char other[] = "another key";
+    SmDetection w;
+    int32_t w_method = -1;
+    CHECK_STATUS(sm_detect_any(out.data(), m.nv(), 24, m.idx.data(), m.nt(), (const uint8_t*)other,
+                               sizeof other - 1, found.size(), found.data(), &w, &w_method, &readings),
+                 SM_OK);
+    std::printf("  sm_detect_any, another key: %s, best guess method %d, %zu bits\n",
+                w.verdict == SM_VERDICT_FOUND ? "found" : "not found", (int)w_method, w.payload_bits);
+    CHECK(w.verdict == SM_VERDICT_NOT_FOUND && w.check == 0 && w.p_false == 1.0);
+
+    // Bad calls: the documented status, nothing written.
+    {
+        Guarded<uint8_t> g(SM_DETECT_ANY_MAX_PAYLOAD_BITS);
+        Guarded<SmDetection> gd(1);
+        Guarded<int32_t> gm(1);
+        Guarded<size_t> gr(1);
+        auto any = [&](size_t cap, uint8_t* b, SmDetection* det, const uint8_t* kk, size_t kl) {
+            return sm_detect_any(out.data(), m.nv(), 24, m.idx.data(), m.nt(), kk, kl, cap, b, det, gm.data(),
+                                 gr.data());
+        };
+        CHECK_STATUS(any(SM_DETECT_ANY_MAX_PAYLOAD_BITS - 1, g.data(), gd.data(), key, key_len),
+                     SM_ERR_BUFFER_TOO_SMALL);
+        CHECK_STATUS(any(0, g.data(), gd.data(), key, key_len), SM_ERR_BUFFER_TOO_SMALL);
+        CHECK_STATUS(any(0, nullptr, gd.data(), key, key_len), SM_ERR_BUFFER_TOO_SMALL);
+        CHECK_STATUS(any(SM_DETECT_ANY_MAX_PAYLOAD_BITS, nullptr, gd.data(), key, key_len), SM_ERR_NULL_POINTER);
+        CHECK_STATUS(any(SM_DETECT_ANY_MAX_PAYLOAD_BITS, g.data(), nullptr, key, key_len), SM_ERR_NULL_POINTER);
+        CHECK_STATUS(any(SM_DETECT_ANY_MAX_PAYLOAD_BITS, g.data(), gd.data(), nullptr, key_len),
+                     SM_ERR_NULL_POINTER);
+        CHECK_STATUS(any(SM_DETECT_ANY_MAX_PAYLOAD_BITS, g.data(), gd.data(), key, 0), SM_ERR_EMPTY_KEY);
+        CHECK_STATUS(sm_detect_any(nullptr, m.nv(), 24, m.idx.data(), m.nt(), key, key_len,
+                                   SM_DETECT_ANY_MAX_PAYLOAD_BITS, g.data(), gd.data(), gm.data(), gr.data()),
+                     SM_ERR_NULL_POINTER);
+        CHECK(g.untouched() && gd.untouched() && gm.untouched() && gr.untouched());
+
+        Guarded<double> go(m.pos.size());
+        Guarded<SmEmbedReport> grep(1);
+        Guarded<size_t> gc(1);
+        auto emb = [&](const uint8_t* pay, size_t n, double* o, SmParams* u) {
+            return sm_embed_recommended(m.pos.data(), m.nv(), 24, m.idx.data(), m.nt(), key, key_len, pay, n, o,
+                                        grep.data(), gm.data(), gc.data(), u);
+        };
+        CHECK_STATUS(emb(payload.data(), payload.size(), nullptr, nullptr), SM_ERR_NULL_POINTER);
+        CHECK_STATUS(emb(nullptr, payload.size(), go.data(), nullptr), SM_ERR_NULL_POINTER);
+        CHECK_STATUS(emb(payload.data(), 0, go.data(), nullptr), SM_ERR_PAYLOAD_LENGTH);
+        CHECK_STATUS(emb(nullptr, 0, go.data(), nullptr), SM_ERR_PAYLOAD_LENGTH);
+        std::vector<uint8_t> two(payload);
+        two[5] = 2;
+        CHECK_STATUS(emb(two.data(), two.size(), go.data(), nullptr), SM_ERR_INVALID_PARAMETER);
+        SmParams junk;
+        std::memset(&junk, 0, sizeof junk);  // struct_size 0: never filled
+        CHECK_STATUS(emb(payload.data(), payload.size(), go.data(), &junk), SM_ERR_PARAMS_STRUCT);
+        CHECK_STATUS(sm_embed_recommended(m.pos.data(), m.nv(), 24, m.idx.data(), m.nt(), key, 0, payload.data(),
+                                          payload.size(), go.data(), grep.data(), gm.data(), gc.data(), nullptr),
+                     SM_ERR_EMPTY_KEY);
+        const Buffers c = cube();
+        Guarded<double> gcube(c.pos.size());
+        // A cube carries nothing: some status (every method passed over), never SM_OK.
+        const SmStatus sc = sm_embed_recommended(c.pos.data(), c.nv(), 24, c.idx.data(), c.nt(), key, key_len,
+                                                 payload.data(), payload.size(), gcube.data(), grep.data(),
+                                                 gm.data(), gc.data(), nullptr);
+        std::printf("  cube: %d (%s)\n", (int)sc, sm_status_message(sc));
+        CHECK(sc != SM_OK);
+        CHECK(go.untouched() && grep.untouched() && gm.untouched() && gc.untouched() && gcube.untouched());
+        std::printf("  defaults: 8 bad detections and 8 bad embeddings checked, nothing written\n");
+    }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -1112,6 +1250,7 @@ int main(int argc, char** argv) {
     else if (t == "threads") test_threads();
     else if (t == "inplace") test_inplace();
     else if (t == "verdict") test_verdict();
+    else if (t == "defaults") test_defaults();
     else if (t == "progress") test_progress();
     else if (t.rfind("moments:", 0) == 0) test_moments(t.substr(8));
     else if (t.rfind("roundtrip_attacks:", 0) == 0) test_roundtrip(t.substr(18), true);

@@ -23,6 +23,17 @@
  */
 #define sm_params_auto(vertex_count, bits, out) \
     sm_params_auto_sized((vertex_count), (bits), (out), sizeof(SmParams))
+/**
+ * Check bits of the library's defaults (`sm_embed_recommended`, `sm_detect_any`): a CRC-32
+ * check value after the payload, so that detection tells this key's mark from anything else.
+ * Set `SmParams.check_bits` to it to get a verdict from a named method.
+ */
+#define SM_DEFAULT_CHECK_BITS 32
+/**
+ * Most payload bits `sm_detect_any` reads (96 carriers minus 32 check bits): the capacity
+ * its payload buffer needs, and the longest payload of `sm_embed_recommended` it reads back.
+ */
+#define SM_DETECT_ANY_MAX_PAYLOAD_BITS 64
 
 
 /**
@@ -68,7 +79,9 @@ typedef enum SmStatus {
      */
     SM_ERR_CAPACITY = 8,
     /**
-     * The payload length differs from `SmParams.bits` - `SmParams.check_bits`.
+     * The payload does not fit the carriers: with check bits it must have 1 to
+     * `SmParams.bits` - `SmParams.check_bits` bits, in raw mode exactly `SmParams.bits`; for
+     * `sm_embed_recommended`, it is empty.
      */
     SM_ERR_PAYLOAD_LENGTH = 9,
     /**
@@ -147,8 +160,9 @@ typedef enum SmVerdict {
      */
     SM_VERDICT_NOT_FOUND = 0,
     /**
-     * This key's watermark: the score is significant (`p_score` <= 1e-4) and, with check
-     * bits, the check value matches. Cho methods need check bits to be found.
+     * This key's watermark: the check value matches (for some payload length) and, for a
+     * method with a calibrated score, the score is significant (`p_score` <= 1e-4). Needs
+     * check bits: raw mode (`check_bits` = 0) is never found, its bits are unverified.
      */
     SM_VERDICT_FOUND = 1,
 } SmVerdict;
@@ -200,6 +214,11 @@ typedef enum SmMethod {
      */
     SM_METHOD_SURFACE = 4,
 } SmMethod;
+
+/**
+ * The watermarking method.
+ */
+typedef struct Method Method;
 
 /**
  * One row of the library's table of methods (`sm_method_info`).
@@ -366,10 +385,14 @@ typedef struct SmParams {
      */
     size_t memory_budget;
     /**
-     * c, check bits among the `bits` (0..=32, < bits; default 0, raw mode): the last c
-     * carried bits are the top c bits of a CRC-32 of the first bits - c, the payload, so that
-     * `sm_detect_verdict` can tell this key's watermark from anything else with false-alarm
-     * probability 2^-c. The payload given to `sm_embed` then has bits - c bits.
+     * c, check bits among the `bits` (0..=32, < bits; default 0, raw mode, the paper's; the
+     * library's defaults, `sm_embed_recommended`, use `SM_DEFAULT_CHECK_BITS` = 32). With
+     * c > 0 the payload given to `sm_embed` has L bits, 1 <= L <= bits - c, and the carriers
+     * hold the payload, the top c bits of a CRC-32 of it (and of L), then bits - L - c zeros;
+     * L = bits - c is the layout without padding. `sm_detect_verdict` finds L itself and
+     * tells this key's watermark from anything else with false-alarm probability below
+     * 2^-(c-1) (2^-c at L = bits - c). In raw mode (c = 0) the payload has exactly `bits`
+     * bits, and detection reports them unverified: never SM_VERDICT_FOUND.
      */
     size_t check_bits;
     /**
@@ -448,10 +471,10 @@ typedef struct SmDetection {
      */
     double p_score;
     /**
-     * Probability that a mesh without this key's watermark is reported found: 2^-check_bits
-     * with check bits (the chance another key's mark passes the check), `p_score` in raw mode
-     * (with one patch per bit against unmarked meshes only: raw mode then cannot tell keys
-     * apart); 1 when not found.
+     * Probability that a mesh without this key's watermark is reported found: below
+     * 2^-(check_bits-1) for one reading (the chance another key's mark passes the check of
+     * some payload length; `sm_detect_any`: summed over its readings); 1 when not found,
+     * hence always in raw mode.
      */
     double p_false;
     /**
@@ -460,7 +483,8 @@ typedef struct SmDetection {
      */
     double min_margin;
     /**
-     * Payload bits at the front of `out_bits` (bits - check_bits); the check value follows.
+     * L, the payload bits at the front of `out_bits`: the length whose check value matched,
+     * else bits - check_bits; the check value follows, then zero padding up to `bits`.
      */
     size_t payload_bits;
 } SmDetection;
@@ -558,9 +582,13 @@ enum SmStatus sm_params_auto_sized(size_t vertex_count,
  *   The mesh should be a solid; open meshes are closed virtually for the alignment, and a
  *   sheet falls back to surface moments (see `SmMoments.basis`).
  * - `key`: `key_length` (> 0) arbitrary secret bytes; detection needs the same key.
- * - `payload`: `payload_bits` bytes, each 0 or 1; `payload_bits` must equal `params->bits`
- *   minus `params->check_bits` (the check value fills the other carriers).
- * - `params`: NULL for `sm_params_default`; detection needs the same parameters.
+ * - `payload`: `payload_bits` bytes, each 0 or 1. With `params->check_bits` = c > 0,
+ *   1 <= `payload_bits` <= `params->bits` - c: the check value follows the payload and
+ *   zeros pad the carriers up to `params->bits` (`sm_detect_verdict` finds the payload's
+ *   length itself); in raw mode (c = 0) exactly `params->bits`. Else SM_ERR_PAYLOAD_LENGTH.
+ * - `params`: NULL for `sm_params_default` (the paper's preset, raw mode, 64 bits);
+ *   detection needs the same parameters. Without a reason to name a method, prefer
+ *   `sm_embed_recommended` (the library's defaults, read back by `sm_detect_any`).
  * - `out_positions`: receives the watermarked positions in the input's layout (same count
  *   and stride); only the 3 coordinates of each record are written, other bytes of the
  *   record are left alone. It may be `vertex_positions` itself (in-place embedding):
@@ -668,11 +696,13 @@ enum SmStatus sm_detect_f32(const float *vertex_positions,
 
 /**
  * Blind detection with a verdict: "is this my watermark?". Reads `params->bits` bits like
- * `sm_detect` and judges them (`SmDetection`): found when the score is significant and,
- * with `params->check_bits` > 0, the check value matches.
+ * `sm_detect` and judges them (`SmDetection`): found when, with `params->check_bits` > 0,
+ * the check value of some payload length matches (and a calibrated score is significant);
+ * raw mode is never found. For marks of `sm_embed_recommended`, `sm_detect_any` needs only
+ * the key.
  *
  * - mesh arguments, `key`, `params`, `bit_count`, `out_bits` and `out_ratios` as in
- *   `sm_detect` (`out_bits` receives the payload followed by the check bits);
+ *   `sm_detect` (`out_bits` receives the payload, its check bits, then the zero padding);
  * - `out_detection`: receives the verdict, the check result, the score and the
  *   probabilities; required.
  *
@@ -759,6 +789,135 @@ enum SmStatus sm_detect_auto_f32(const float *vertex_positions,
                                  double *out_ratios,
                                  struct SmDetection *out_detection,
                                  struct SmParams *out_used);
+
+/**
+ * Embeds a payload with the library's defaults (no `SmParams`: the library chooses), the
+ * way to embed unless a method must be reproduced. Tries the methods in the library's order
+ * of preference (SM_METHOD_SURFACE, the most robust at the lowest distortion, then
+ * SM_METHOD_CHO_MEAN, SM_METHOD_SPECTRAL, SM_METHOD_CHO_VAR), each at its defaults with
+ * `SM_DEFAULT_CHECK_BITS` (32) check bits, and keeps the first whose output reads back as
+ * this key's mark with exactly this payload; a method that cannot carry the payload on this
+ * mesh (too few vertices, capacity, unstable read-back, a mesh too coarse for the surface
+ * method) is passed over. The carriers hold the payload, its 32-bit check value and zeros
+ * up to M, the smallest of 64, 80 and 96 that holds them (a 48-bit payload: M = 80).
+ * `sm_detect_any` reads the mark back with only the key.
+ *
+ * - mesh arguments, `key`, `out_positions` and `out_report` as in `sm_embed`;
+ * - `payload`: `payload_bits` bytes, each 0 or 1, 1 <= `payload_bits`; up to
+ *   `SM_DETECT_ANY_MAX_PAYLOAD_BITS` (64) bits `sm_detect_any` reads back. A longer payload
+ *   is carried in M = `payload_bits` + 32 carriers, which only `sm_detect_verdict` with
+ *   `out_used` reads;
+ * - `out_method`: optional (may be NULL), receives the method chosen, an `SmMethod` value;
+ * - `out_carriers`: optional (may be NULL), receives M, the carriers used (payload, check
+ *   value and padding; `SmParams.bits` of `out_used`);
+ * - `out_used`: optional (may be NULL), receives the parameters used, which
+ *   `sm_detect_verdict` needs to read this mark as a named method; its `struct_size` must be
+ *   set first (by `sm_params_default`, or to sizeof(SmParams)), and that many bytes are
+ *   written.
+ *
+ * The default memory budget (8 GiB) applies; there is no progress callback. Returns SM_OK,
+ * or the statuses of `sm_embed` (SM_ERR_PAYLOAD_LENGTH for an empty payload; the first
+ * method's status when no method can carry the payload); on failure nothing is written.
+ * Takes as long as one `sm_embed` plus one detection when the first method carries the
+ * payload, longer when it falls back. Thread safe; no memory is retained after return.
+ */
+enum SmStatus sm_embed_recommended(const double *vertex_positions,
+                                   size_t vertex_count,
+                                   size_t vertex_positions_stride,
+                                   const uint32_t *indices,
+                                   size_t triangle_count,
+                                   const uint8_t *key,
+                                   size_t key_length,
+                                   const uint8_t *payload,
+                                   size_t payload_bits,
+                                   double *out_positions,
+                                   struct SmEmbedReport *out_report,
+                                   int32_t *out_method,
+                                   size_t *out_carriers,
+                                   struct SmParams *out_used);
+
+/**
+ * `sm_embed_recommended` for single-precision positions (x, y, z as `float`, stride >= 12
+ * bytes); computation in double precision, the output rounded to `float` (the read-back
+ * check reads the double-precision result). Same arguments, statuses and guarantees.
+ */
+enum SmStatus sm_embed_recommended_f32(const float *vertex_positions,
+                                       size_t vertex_count,
+                                       size_t vertex_positions_stride,
+                                       const uint32_t *indices,
+                                       size_t triangle_count,
+                                       const uint8_t *key,
+                                       size_t key_length,
+                                       const uint8_t *payload,
+                                       size_t payload_bits,
+                                       float *out_positions,
+                                       struct SmEmbedReport *out_report,
+                                       int32_t *out_method,
+                                       size_t *out_carriers,
+                                       struct SmParams *out_used);
+
+/**
+ * Blind detection with only the key, the way to read a mark of `sm_embed_recommended` (and
+ * of `sm_embed` with a method at its defaults, `SM_DEFAULT_CHECK_BITS` check bits and 64, 80
+ * or 96 carriers): every method at each of those carrier counts is read, and the first
+ * reading whose 32-bit check value matches some payload length is this key's mark.
+ * Several readings are several chances for a wrong key, so `p_false` counts them all
+ * (about 1e-8; `out_readings`).
+ *
+ * - mesh arguments and `key` as in `sm_embed`;
+ * - `payload_capacity`: the length of `out_payload` in bytes, at least
+ *   `SM_DETECT_ANY_MAX_PAYLOAD_BITS` (64), else SM_ERR_BUFFER_TOO_SMALL before any work;
+ * - `out_payload`: receives the payload found, one byte per bit (0 or 1), its length
+ *   `out_detection->payload_bits`; the other bytes are left alone. When not found: the best
+ *   guess (unreliable), the recommended method's reading at the carriers of a 48-bit
+ *   payload;
+ * - `out_detection`: required, receives the verdict (SM_VERDICT_FOUND: this key's mark),
+ *   `check` (1 or 0), the reading's `score` and `p_score`, `p_false` (over every reading;
+ *   1 when not found), `min_margin` and `payload_bits` (L, the length whose check value
+ *   matched; else the guess's);
+ * - `out_method`: optional (may be NULL), receives the method of that reading, an
+ *   `SmMethod` value;
+ * - `out_readings`: optional (may be NULL), receives the number of readings the search
+ *   counts in `p_false` (methods x carrier counts).
+ *
+ * The default memory budget (8 GiB) applies; there is no progress callback. Returns SM_OK
+ * ("not found" is not an error: SM_OK with SM_VERDICT_NOT_FOUND), or SM_ERR_NULL_POINTER,
+ * SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH, SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE,
+ * SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME, SM_ERR_TOO_FEW_VERTICES (no reading applies),
+ * SM_ERR_EMPTY_KEY, SM_ERR_EIGEN_FAILURE, SM_ERR_BUFFER_TOO_SMALL, SM_ERR_MESH_TOO_LARGE,
+ * SM_ERR_MEMORY_BUDGET, SM_ERR_PANIC; on failure nothing is written. Takes a dozen
+ * detections' time at most (it stops at the first match). Thread safe; no memory is
+ * retained after return.
+ */
+enum SmStatus sm_detect_any(const double *vertex_positions,
+                            size_t vertex_count,
+                            size_t vertex_positions_stride,
+                            const uint32_t *indices,
+                            size_t triangle_count,
+                            const uint8_t *key,
+                            size_t key_length,
+                            size_t payload_capacity,
+                            uint8_t *out_payload,
+                            struct SmDetection *out_detection,
+                            int32_t *out_method,
+                            size_t *out_readings);
+
+/**
+ * `sm_detect_any` for single-precision positions (x, y, z as `float`, stride >= 12
+ * bytes). Same arguments, statuses and guarantees.
+ */
+enum SmStatus sm_detect_any_f32(const float *vertex_positions,
+                                size_t vertex_count,
+                                size_t vertex_positions_stride,
+                                const uint32_t *indices,
+                                size_t triangle_count,
+                                const uint8_t *key,
+                                size_t key_length,
+                                size_t payload_capacity,
+                                uint8_t *out_payload,
+                                struct SmDetection *out_detection,
+                                int32_t *out_method,
+                                size_t *out_readings);
 
 /**
  * Volume moments and aligned frame of a triangle mesh with double-precision positions (mesh

@@ -48,7 +48,9 @@ pub enum SmStatus {
     SM_ERR_TOO_FEW_VERTICES = 7,
     /// The mesh has fewer usable patches than the requested number of bits.
     SM_ERR_CAPACITY = 8,
-    /// The payload length differs from `SmParams.bits` - `SmParams.check_bits`.
+    /// The payload does not fit the carriers: with check bits it must have 1 to
+    /// `SmParams.bits` - `SmParams.check_bits` bits, in raw mode exactly `SmParams.bits`; for
+    /// `sm_embed_recommended`, it is empty.
     SM_ERR_PAYLOAD_LENGTH = 9,
     /// The key is empty.
     SM_ERR_EMPTY_KEY = 10,
@@ -181,10 +183,14 @@ pub struct SmParams {
     /// forming one (32 n^2 dense, 128 n log2 n + 4 KiB n above 300 vertices). Beyond it the
     /// call returns SM_ERR_MEMORY_BUDGET instead of exhausting memory.
     pub memory_budget: usize,
-    /// c, check bits among the `bits` (0..=32, < bits; default 0, raw mode): the last c
-    /// carried bits are the top c bits of a CRC-32 of the first bits - c, the payload, so that
-    /// `sm_detect_verdict` can tell this key's watermark from anything else with false-alarm
-    /// probability 2^-c. The payload given to `sm_embed` then has bits - c bits.
+    /// c, check bits among the `bits` (0..=32, < bits; default 0, raw mode, the paper's; the
+    /// library's defaults, `sm_embed_recommended`, use `SM_DEFAULT_CHECK_BITS` = 32). With
+    /// c > 0 the payload given to `sm_embed` has L bits, 1 <= L <= bits - c, and the carriers
+    /// hold the payload, the top c bits of a CRC-32 of it (and of L), then bits - L - c zeros;
+    /// L = bits - c is the layout without padding. `sm_detect_verdict` finds L itself and
+    /// tells this key's watermark from anything else with false-alarm probability below
+    /// 2^-(c-1) (2^-c at L = bits - c). In raw mode (c = 0) the payload has exactly `bits`
+    /// bits, and detection reports them unverified: never SM_VERDICT_FOUND.
     pub check_bits: usize,
     /// Patches per payload bit of SM_METHOD_SPECTRAL, 1..=4096 (default 1, the paper;
     /// `sm_params_auto` sets more for large meshes): the key spreads each bit over this many
@@ -587,8 +593,9 @@ pub enum SmVerdict {
     /// No watermark of this key: an unmarked mesh, another key's mark, or one erased by an
     /// attack. The bits are an unreliable best guess.
     SM_VERDICT_NOT_FOUND = 0,
-    /// This key's watermark: the score is significant (`p_score` <= 1e-4) and, with check
-    /// bits, the check value matches. Cho methods need check bits to be found.
+    /// This key's watermark: the check value matches (for some payload length) and, for a
+    /// method with a calibrated score, the score is significant (`p_score` <= 1e-4). Needs
+    /// check bits: raw mode (`check_bits` = 0) is never found, its bits are unverified.
     SM_VERDICT_FOUND = 1,
 }
 
@@ -607,15 +614,16 @@ pub struct SmDetection {
     /// this key's makes each bit's patches agree as much (an F test, exact under the key's
     /// random grouping), which another key's mark does not pass either.
     pub p_score: f64,
-    /// Probability that a mesh without this key's watermark is reported found: 2^-check_bits
-    /// with check bits (the chance another key's mark passes the check), `p_score` in raw mode
-    /// (with one patch per bit against unmarked meshes only: raw mode then cannot tell keys
-    /// apart); 1 when not found.
+    /// Probability that a mesh without this key's watermark is reported found: below
+    /// 2^-(check_bits-1) for one reading (the chance another key's mark passes the check of
+    /// some payload length; `sm_detect_any`: summed over its readings); 1 when not found,
+    /// hence always in raw mode.
     pub p_false: f64,
     /// Smallest max(ratio/t, t/ratio) over the bits (t the threshold the bits were read with),
     /// as `sm_detect`'s `out_min_margin`.
     pub min_margin: f64,
-    /// Payload bits at the front of `out_bits` (bits - check_bits); the check value follows.
+    /// L, the payload bits at the front of `out_bits`: the length whose check value matched,
+    /// else bits - check_bits; the check value follows, then zero padding up to `bits`.
     pub payload_bits: usize,
 }
 
@@ -954,9 +962,13 @@ unsafe fn embed_impl<T: Coord>(
 ///   The mesh should be a solid; open meshes are closed virtually for the alignment, and a
 ///   sheet falls back to surface moments (see `SmMoments.basis`).
 /// - `key`: `key_length` (> 0) arbitrary secret bytes; detection needs the same key.
-/// - `payload`: `payload_bits` bytes, each 0 or 1; `payload_bits` must equal `params->bits`
-///   minus `params->check_bits` (the check value fills the other carriers).
-/// - `params`: NULL for `sm_params_default`; detection needs the same parameters.
+/// - `payload`: `payload_bits` bytes, each 0 or 1. With `params->check_bits` = c > 0,
+///   1 <= `payload_bits` <= `params->bits` - c: the check value follows the payload and
+///   zeros pad the carriers up to `params->bits` (`sm_detect_verdict` finds the payload's
+///   length itself); in raw mode (c = 0) exactly `params->bits`. Else SM_ERR_PAYLOAD_LENGTH.
+/// - `params`: NULL for `sm_params_default` (the paper's preset, raw mode, 64 bits);
+///   detection needs the same parameters. Without a reason to name a method, prefer
+///   `sm_embed_recommended` (the library's defaults, read back by `sm_detect_any`).
 /// - `out_positions`: receives the watermarked positions in the input's layout (same count
 ///   and stride); only the 3 coordinates of each record are written, other bytes of the
 ///   record are left alone. It may be `vertex_positions` itself (in-place embedding):
@@ -1255,11 +1267,13 @@ pub unsafe extern "C" fn sm_detect_f32(
 }
 
 /// Blind detection with a verdict: "is this my watermark?". Reads `params->bits` bits like
-/// `sm_detect` and judges them (`SmDetection`): found when the score is significant and,
-/// with `params->check_bits` > 0, the check value matches.
+/// `sm_detect` and judges them (`SmDetection`): found when, with `params->check_bits` > 0,
+/// the check value of some payload length matches (and a calibrated score is significant);
+/// raw mode is never found. For marks of `sm_embed_recommended`, `sm_detect_any` needs only
+/// the key.
 ///
 /// - mesh arguments, `key`, `params`, `bit_count`, `out_bits` and `out_ratios` as in
-///   `sm_detect` (`out_bits` receives the payload followed by the check bits);
+///   `sm_detect` (`out_bits` receives the payload, its check bits, then the zero padding);
 /// - `out_detection`: receives the verdict, the check result, the score and the
 ///   probabilities; required.
 ///
@@ -1428,6 +1442,391 @@ pub unsafe extern "C" fn sm_detect_auto_f32(
     }
 }
 
+/// Check bits of the library's defaults (`verdict::DEFAULT_CHECK_BITS`): the C header's
+/// `SM_DEFAULT_CHECK_BITS` (written into cbindgen.toml; a test holds the two equal).
+pub const SM_DEFAULT_CHECK_BITS: usize = crate::verdict::DEFAULT_CHECK_BITS;
+
+/// Most payload bits a reading of key-only detection carries: the largest carrier count of
+/// the defaults (`CARRIER_COUNTS`, 96) minus the default check bits, 64. The capacity of
+/// `sm_detect_any`'s payload buffer, and the longest payload `sm_embed_recommended` embeds
+/// so that `sm_detect_any` reads it back. The C header's `SM_DETECT_ANY_MAX_PAYLOAD_BITS`.
+pub const SM_DETECT_ANY_MAX_PAYLOAD_BITS: usize = {
+    let mut most = 0;
+    let mut i = 0;
+    while i < crate::CARRIER_COUNTS.len() {
+        if crate::CARRIER_COUNTS[i] > most {
+            most = crate::CARRIER_COUNTS[i];
+        }
+        i += 1;
+    }
+    most - SM_DEFAULT_CHECK_BITS
+};
+
+/// Reads a payload of `payload_bits` bytes, each 0 or 1.
+unsafe fn read_payload(payload: *const u8, payload_bits: usize) -> Result<Vec<bool>, SmStatus> {
+    check_extent(payload.is_null(), payload_bits, 1, 1)?;
+    (0..payload_bits)
+        // SAFETY: the caller guarantees `payload_bits` readable bytes (checked non-NULL).
+        .map(|i| match unsafe { payload.add(i).read() } {
+            0 => Ok(false),
+            1 => Ok(true),
+            _ => Err(SM_ERR_INVALID_PARAMETER),
+        })
+        .collect()
+}
+
+/// The caller's layout of an optional SmParams output, read from its `struct_size` before
+/// any work: `None` for NULL.
+unsafe fn out_params_size(out: *mut SmParams) -> Result<Option<usize>, SmStatus> {
+    if out.is_null() {
+        return Ok(None);
+    }
+    // SAFETY: a non-NULL out pointer points to an SmParams whose struct_size is set.
+    let size = unsafe { (out as *const u32).read_unaligned() } as usize;
+    params_size(size).map(Some)
+}
+
+#[allow(clippy::too_many_arguments)]
+unsafe fn embed_recommended_impl<T: Coord>(
+    vertex_positions: *const T,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    key: *const u8,
+    key_length: usize,
+    payload: *const u8,
+    payload_bits: usize,
+    out_positions: *mut T,
+    out_report: *mut SmEmbedReport,
+    out_method: *mut i32,
+    out_carriers: *mut usize,
+    out_used: *mut SmParams,
+) -> SmStatus {
+    guard(|| {
+        let input = unsafe {
+            mesh_input(
+                vertex_positions,
+                vertex_count,
+                vertex_positions_stride,
+                indices,
+                triangle_count,
+                &Params::recommended(payload_bits.min(SM_DETECT_ANY_MAX_PAYLOAD_BITS)),
+            )?
+        };
+        if out_positions.is_null() && vertex_count > 0 {
+            return Err(SM_ERR_NULL_POINTER);
+        }
+        let key = unsafe { read_key(key, key_length)? };
+        let payload = unsafe { read_payload(payload, payload_bits)? };
+        if payload.is_empty() {
+            return Err(SM_ERR_PAYLOAD_LENGTH);
+        }
+        let used_size = unsafe { out_params_size(out_used)? };
+        let mesh = Mesh::new(&input.positions, &input.triangles)?;
+        let r = crate::embed_recommended(&mesh, &key, &payload, &Control::default())?;
+        // Everything is computed and owned by now, so the output may alias the input.
+        unsafe { write_positions(out_positions, vertex_positions_stride, &r.embedding.positions) };
+        if !out_report.is_null() {
+            let e = &r.embedding.report;
+            let report = SmEmbedReport {
+                bits: e.bits,
+                patches_used: e.patches_used,
+                capacity: e.capacity,
+                iterations: e.iterations,
+                min_margin: e.min_margin,
+                converged: e.converged as u8,
+            };
+            unsafe { out_report.write_unaligned(report) };
+        }
+        if !out_method.is_null() {
+            unsafe { out_method.write_unaligned(r.params.method.info().c_value) };
+        }
+        if !out_carriers.is_null() {
+            unsafe { out_carriers.write_unaligned(r.params.bits) };
+        }
+        if let Some(size) = used_size {
+            // SAFETY: non-NULL, with `size` writable bytes (its struct_size, checked above).
+            unsafe { write_sm_params(out_used, size, SmParams::from(&r.params)) };
+        }
+        Ok(())
+    })
+}
+
+/// Embeds a payload with the library's defaults (no `SmParams`: the library chooses), the
+/// way to embed unless a method must be reproduced. Tries the methods in the library's order
+/// of preference (SM_METHOD_SURFACE, the most robust at the lowest distortion, then
+/// SM_METHOD_CHO_MEAN, SM_METHOD_SPECTRAL, SM_METHOD_CHO_VAR), each at its defaults with
+/// `SM_DEFAULT_CHECK_BITS` (32) check bits, and keeps the first whose output reads back as
+/// this key's mark with exactly this payload; a method that cannot carry the payload on this
+/// mesh (too few vertices, capacity, unstable read-back, a mesh too coarse for the surface
+/// method) is passed over. The carriers hold the payload, its 32-bit check value and zeros
+/// up to M, the smallest of 64, 80 and 96 that holds them (a 48-bit payload: M = 80).
+/// `sm_detect_any` reads the mark back with only the key.
+///
+/// - mesh arguments, `key`, `out_positions` and `out_report` as in `sm_embed`;
+/// - `payload`: `payload_bits` bytes, each 0 or 1, 1 <= `payload_bits`; up to
+///   `SM_DETECT_ANY_MAX_PAYLOAD_BITS` (64) bits `sm_detect_any` reads back. A longer payload
+///   is carried in M = `payload_bits` + 32 carriers, which only `sm_detect_verdict` with
+///   `out_used` reads;
+/// - `out_method`: optional (may be NULL), receives the method chosen, an `SmMethod` value;
+/// - `out_carriers`: optional (may be NULL), receives M, the carriers used (payload, check
+///   value and padding; `SmParams.bits` of `out_used`);
+/// - `out_used`: optional (may be NULL), receives the parameters used, which
+///   `sm_detect_verdict` needs to read this mark as a named method; its `struct_size` must be
+///   set first (by `sm_params_default`, or to sizeof(SmParams)), and that many bytes are
+///   written.
+///
+/// The default memory budget (8 GiB) applies; there is no progress callback. Returns SM_OK,
+/// or the statuses of `sm_embed` (SM_ERR_PAYLOAD_LENGTH for an empty payload; the first
+/// method's status when no method can carry the payload); on failure nothing is written.
+/// Takes as long as one `sm_embed` plus one detection when the first method carries the
+/// payload, longer when it falls back. Thread safe; no memory is retained after return.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_embed_recommended(
+    vertex_positions: *const f64,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    key: *const u8,
+    key_length: usize,
+    payload: *const u8,
+    payload_bits: usize,
+    out_positions: *mut f64,
+    out_report: *mut SmEmbedReport,
+    out_method: *mut i32,
+    out_carriers: *mut usize,
+    out_used: *mut SmParams,
+) -> SmStatus {
+    unsafe {
+        embed_recommended_impl(
+            vertex_positions,
+            vertex_count,
+            vertex_positions_stride,
+            indices,
+            triangle_count,
+            key,
+            key_length,
+            payload,
+            payload_bits,
+            out_positions,
+            out_report,
+            out_method,
+            out_carriers,
+            out_used,
+        )
+    }
+}
+
+/// `sm_embed_recommended` for single-precision positions (x, y, z as `float`, stride >= 12
+/// bytes); computation in double precision, the output rounded to `float` (the read-back
+/// check reads the double-precision result). Same arguments, statuses and guarantees.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_embed_recommended_f32(
+    vertex_positions: *const f32,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    key: *const u8,
+    key_length: usize,
+    payload: *const u8,
+    payload_bits: usize,
+    out_positions: *mut f32,
+    out_report: *mut SmEmbedReport,
+    out_method: *mut i32,
+    out_carriers: *mut usize,
+    out_used: *mut SmParams,
+) -> SmStatus {
+    unsafe {
+        embed_recommended_impl(
+            vertex_positions,
+            vertex_count,
+            vertex_positions_stride,
+            indices,
+            triangle_count,
+            key,
+            key_length,
+            payload,
+            payload_bits,
+            out_positions,
+            out_report,
+            out_method,
+            out_carriers,
+            out_used,
+        )
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+unsafe fn detect_any_impl<T: Coord>(
+    vertex_positions: *const T,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    key: *const u8,
+    key_length: usize,
+    payload_capacity: usize,
+    out_payload: *mut u8,
+    out_detection: *mut SmDetection,
+    out_method: *mut i32,
+    out_readings: *mut usize,
+) -> SmStatus {
+    guard(|| {
+        let input = unsafe {
+            mesh_input(
+                vertex_positions,
+                vertex_count,
+                vertex_positions_stride,
+                indices,
+                triangle_count,
+                &Params::recommended(SM_DETECT_ANY_MAX_PAYLOAD_BITS),
+            )?
+        };
+        let key = unsafe { read_key(key, key_length)? };
+        check_extent(out_payload.is_null(), payload_capacity, 1, 1)?;
+        if out_detection.is_null() {
+            return Err(SM_ERR_NULL_POINTER);
+        }
+        if payload_capacity < SM_DETECT_ANY_MAX_PAYLOAD_BITS {
+            return Err(SM_ERR_BUFFER_TOO_SMALL);
+        }
+        let mesh = Mesh::new(&input.positions, &input.triangles)?;
+        let k = crate::detect_any(&mesh, &key, &Control::default())?;
+        let found = &k.detection;
+        let payload = found.payload();
+        // Every reading of the plan carries at most SM_DETECT_ANY_MAX_PAYLOAD_BITS; checked
+        // all the same, before the first write.
+        if payload.len() > payload_capacity {
+            return Err(SM_ERR_BUFFER_TOO_SMALL);
+        }
+        for (i, &b) in payload.iter().enumerate() {
+            unsafe { out_payload.add(i).write(b as u8) };
+        }
+        let d = SmDetection {
+            verdict: match found.verdict {
+                Verdict::Found => SmVerdict::SM_VERDICT_FOUND,
+                Verdict::NotFound => SmVerdict::SM_VERDICT_NOT_FOUND,
+            },
+            check: found.check.map_or(-1, |ok| ok as i32),
+            score: found.score,
+            p_score: found.p_score,
+            p_false: found.p_false,
+            min_margin: found.min_margin,
+            payload_bits: payload.len(),
+        };
+        unsafe { out_detection.write_unaligned(d) };
+        if !out_method.is_null() {
+            unsafe { out_method.write_unaligned(k.params.method.info().c_value) };
+        }
+        if !out_readings.is_null() {
+            unsafe { out_readings.write_unaligned(k.readings) };
+        }
+        Ok(())
+    })
+}
+
+/// Blind detection with only the key, the way to read a mark of `sm_embed_recommended` (and
+/// of `sm_embed` with a method at its defaults, `SM_DEFAULT_CHECK_BITS` check bits and 64, 80
+/// or 96 carriers): every method at each of those carrier counts is read, and the first
+/// reading whose 32-bit check value matches some payload length is this key's mark.
+/// Several readings are several chances for a wrong key, so `p_false` counts them all
+/// (about 1e-8; `out_readings`).
+///
+/// - mesh arguments and `key` as in `sm_embed`;
+/// - `payload_capacity`: the length of `out_payload` in bytes, at least
+///   `SM_DETECT_ANY_MAX_PAYLOAD_BITS` (64), else SM_ERR_BUFFER_TOO_SMALL before any work;
+/// - `out_payload`: receives the payload found, one byte per bit (0 or 1), its length
+///   `out_detection->payload_bits`; the other bytes are left alone. When not found: the best
+///   guess (unreliable), the recommended method's reading at the carriers of a 48-bit
+///   payload;
+/// - `out_detection`: required, receives the verdict (SM_VERDICT_FOUND: this key's mark),
+///   `check` (1 or 0), the reading's `score` and `p_score`, `p_false` (over every reading;
+///   1 when not found), `min_margin` and `payload_bits` (L, the length whose check value
+///   matched; else the guess's);
+/// - `out_method`: optional (may be NULL), receives the method of that reading, an
+///   `SmMethod` value;
+/// - `out_readings`: optional (may be NULL), receives the number of readings the search
+///   counts in `p_false` (methods x carrier counts).
+///
+/// The default memory budget (8 GiB) applies; there is no progress callback. Returns SM_OK
+/// ("not found" is not an error: SM_OK with SM_VERDICT_NOT_FOUND), or SM_ERR_NULL_POINTER,
+/// SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH, SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE,
+/// SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME, SM_ERR_TOO_FEW_VERTICES (no reading applies),
+/// SM_ERR_EMPTY_KEY, SM_ERR_EIGEN_FAILURE, SM_ERR_BUFFER_TOO_SMALL, SM_ERR_MESH_TOO_LARGE,
+/// SM_ERR_MEMORY_BUDGET, SM_ERR_PANIC; on failure nothing is written. Takes a dozen
+/// detections' time at most (it stops at the first match). Thread safe; no memory is
+/// retained after return.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_detect_any(
+    vertex_positions: *const f64,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    key: *const u8,
+    key_length: usize,
+    payload_capacity: usize,
+    out_payload: *mut u8,
+    out_detection: *mut SmDetection,
+    out_method: *mut i32,
+    out_readings: *mut usize,
+) -> SmStatus {
+    unsafe {
+        detect_any_impl(
+            vertex_positions,
+            vertex_count,
+            vertex_positions_stride,
+            indices,
+            triangle_count,
+            key,
+            key_length,
+            payload_capacity,
+            out_payload,
+            out_detection,
+            out_method,
+            out_readings,
+        )
+    }
+}
+
+/// `sm_detect_any` for single-precision positions (x, y, z as `float`, stride >= 12
+/// bytes). Same arguments, statuses and guarantees.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_detect_any_f32(
+    vertex_positions: *const f32,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    key: *const u8,
+    key_length: usize,
+    payload_capacity: usize,
+    out_payload: *mut u8,
+    out_detection: *mut SmDetection,
+    out_method: *mut i32,
+    out_readings: *mut usize,
+) -> SmStatus {
+    unsafe {
+        detect_any_impl(
+            vertex_positions,
+            vertex_count,
+            vertex_positions_stride,
+            indices,
+            triangle_count,
+            key,
+            key_length,
+            payload_capacity,
+            out_payload,
+            out_detection,
+            out_method,
+            out_readings,
+        )
+    }
+}
+
 unsafe fn moments_impl<T: Coord>(
     vertex_positions: *const T,
     vertex_count: usize,
@@ -1541,7 +1940,7 @@ pub extern "C" fn sm_status_message(status: c_int) -> *const c_char {
             6 => b"the mesh encloses no volume; a closed solid is needed\0",
             7 => b"the mesh has too few vertices for the requested bits\0",
             8 => b"the mesh has fewer usable patches than requested bits\0",
-            9 => b"the payload length differs from params.bits - params.check_bits\0",
+            9 => b"the payload length does not fit params.bits and params.check_bits\0",
             10 => b"the key is empty\0",
             11 => b"invalid parameter or payload value\0",
             12 => b"the spectral decomposition of a patch did not converge\0",
@@ -1738,6 +2137,103 @@ mod tests {
         // Older layouts than the current one: cpp-tests/abi_grown.c against a build with
         // the feature abi-grown-test.
         assert!(PARAMS_SIZES.iter().all(|&s| s >= PARAMS_SIZE_0_1));
+    }
+
+    #[test]
+    fn the_header_constants_are_the_library_values() {
+        let header = include_str!("../include/spectralmark.h");
+        for (name, value) in [
+            ("SM_DEFAULT_CHECK_BITS", SM_DEFAULT_CHECK_BITS),
+            ("SM_DETECT_ANY_MAX_PAYLOAD_BITS", SM_DETECT_ANY_MAX_PAYLOAD_BITS),
+        ] {
+            assert!(
+                header.contains(&format!("#define {name} {value}\n")),
+                "include/spectralmark.h (cbindgen.toml) must define {name} as {value}"
+            );
+        }
+        assert_eq!(SM_DEFAULT_CHECK_BITS, crate::verdict::DEFAULT_CHECK_BITS);
+        // Every reading of key-only detection fits the payload buffer it demands.
+        let most = crate::key_only_plan()
+            .iter()
+            .map(|p| p.bits - p.check_bits)
+            .max();
+        assert_eq!(most, Some(SM_DETECT_ANY_MAX_PAYLOAD_BITS));
+    }
+
+    #[test]
+    fn the_defaults_refuse_bad_outputs_and_write_nothing() {
+        let pos = [
+            0.0f64, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0,
+        ];
+        let idx = [0u32, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3];
+        let key = b"k";
+        let mut out = [-7.0f64; 12];
+        let (mut method, mut carriers) = (-5i32, 9usize);
+        let payload = [1u8; 48];
+        let embed = |payload: *const u8, bits: usize, out: *mut f64, m: *mut i32, c: *mut usize| unsafe {
+            sm_embed_recommended(
+                pos.as_ptr(),
+                4,
+                24,
+                idx.as_ptr(),
+                4,
+                key.as_ptr(),
+                1,
+                payload,
+                bits,
+                out,
+                std::ptr::null_mut(),
+                m,
+                c,
+                std::ptr::null_mut(),
+            )
+        };
+        let (o, m, c) = (out.as_mut_ptr(), &mut method as *mut i32, &mut carriers as *mut usize);
+        assert_eq!(embed(payload.as_ptr(), 48, std::ptr::null_mut(), m, c), SM_ERR_NULL_POINTER);
+        assert_eq!(embed(std::ptr::null(), 48, o, m, c), SM_ERR_NULL_POINTER);
+        assert_eq!(embed(payload.as_ptr(), 0, o, m, c), SM_ERR_PAYLOAD_LENGTH);
+        let two = [2u8; 4];
+        assert_eq!(embed(two.as_ptr(), 4, o, m, c), SM_ERR_INVALID_PARAMETER);
+        // A tetrahedron carries nothing: every method is passed over, the first's status.
+        assert_eq!(embed(payload.as_ptr(), 48, o, m, c), SM_ERR_INVALID_PARAMETER);
+        assert!(out.iter().all(|&x| x == -7.0) && method == -5 && carriers == 9);
+
+        let mut bits = [9u8; 64];
+        let mut readings = 7usize;
+        let mut det = SmDetection {
+            verdict: SmVerdict::SM_VERDICT_FOUND,
+            check: 5,
+            score: -1.0,
+            p_score: -1.0,
+            p_false: -1.0,
+            min_margin: -1.0,
+            payload_bits: 999,
+        };
+        let before = det;
+        let detect = |cap: usize, b: *mut u8, d: *mut SmDetection| unsafe {
+            sm_detect_any(
+                pos.as_ptr(),
+                4,
+                24,
+                idx.as_ptr(),
+                4,
+                key.as_ptr(),
+                1,
+                cap,
+                b,
+                d,
+                &mut method,
+                &mut readings,
+            )
+        };
+        let (b, d) = (bits.as_mut_ptr(), &mut det as *mut SmDetection);
+        assert_eq!(detect(64, std::ptr::null_mut(), d), SM_ERR_NULL_POINTER);
+        assert_eq!(detect(64, b, std::ptr::null_mut()), SM_ERR_NULL_POINTER);
+        assert_eq!(detect(0, b, d), SM_ERR_BUFFER_TOO_SMALL);
+        assert_eq!(detect(0, std::ptr::null_mut(), d), SM_ERR_BUFFER_TOO_SMALL);
+        assert_eq!(detect(63, b, d), SM_ERR_BUFFER_TOO_SMALL);
+        assert_eq!(detect(64, b, d), SM_ERR_TOO_FEW_VERTICES);
+        assert!(bits.iter().all(|&x| x == 9) && det == before && readings == 7);
     }
 
     #[test]
