@@ -1526,7 +1526,13 @@ unsafe fn embed_recommended_impl<T: Coord>(
         let mesh = Mesh::new(&input.positions, &input.triangles)?;
         let r = crate::embed_recommended(&mesh, &key, &payload, &Control::default())?;
         // Everything is computed and owned by now, so the output may alias the input.
-        unsafe { write_positions(out_positions, vertex_positions_stride, &r.embedding.positions) };
+        unsafe {
+            write_positions(
+                out_positions,
+                vertex_positions_stride,
+                &r.embedding.positions,
+            )
+        };
         if !out_report.is_null() {
             let e = &r.embedding.report;
             let report = SmEmbedReport {
@@ -2144,7 +2150,10 @@ mod tests {
         let header = include_str!("../include/spectralmark.h");
         for (name, value) in [
             ("SM_DEFAULT_CHECK_BITS", SM_DEFAULT_CHECK_BITS),
-            ("SM_DETECT_ANY_MAX_PAYLOAD_BITS", SM_DETECT_ANY_MAX_PAYLOAD_BITS),
+            (
+                "SM_DETECT_ANY_MAX_PAYLOAD_BITS",
+                SM_DETECT_ANY_MAX_PAYLOAD_BITS,
+            ),
         ] {
             assert!(
                 header.contains(&format!("#define {name} {value}\n")),
@@ -2188,14 +2197,24 @@ mod tests {
                 std::ptr::null_mut(),
             )
         };
-        let (o, m, c) = (out.as_mut_ptr(), &mut method as *mut i32, &mut carriers as *mut usize);
-        assert_eq!(embed(payload.as_ptr(), 48, std::ptr::null_mut(), m, c), SM_ERR_NULL_POINTER);
+        let (o, m, c) = (
+            out.as_mut_ptr(),
+            &mut method as *mut i32,
+            &mut carriers as *mut usize,
+        );
+        assert_eq!(
+            embed(payload.as_ptr(), 48, std::ptr::null_mut(), m, c),
+            SM_ERR_NULL_POINTER
+        );
         assert_eq!(embed(std::ptr::null(), 48, o, m, c), SM_ERR_NULL_POINTER);
         assert_eq!(embed(payload.as_ptr(), 0, o, m, c), SM_ERR_PAYLOAD_LENGTH);
         let two = [2u8; 4];
         assert_eq!(embed(two.as_ptr(), 4, o, m, c), SM_ERR_INVALID_PARAMETER);
         // A tetrahedron carries nothing: every method is passed over, the first's status.
-        assert_eq!(embed(payload.as_ptr(), 48, o, m, c), SM_ERR_INVALID_PARAMETER);
+        assert_eq!(
+            embed(payload.as_ptr(), 48, o, m, c),
+            SM_ERR_TOO_FEW_VERTICES
+        );
         assert!(out.iter().all(|&x| x == -7.0) && method == -5 && carriers == 9);
 
         let mut bits = [9u8; 64];
@@ -2210,6 +2229,7 @@ mod tests {
             payload_bits: 999,
         };
         let before = det;
+        let r = &mut readings as *mut usize;
         let detect = |cap: usize, b: *mut u8, d: *mut SmDetection| unsafe {
             sm_detect_any(
                 pos.as_ptr(),
@@ -2222,8 +2242,8 @@ mod tests {
                 cap,
                 b,
                 d,
-                &mut method,
-                &mut readings,
+                m,
+                r,
             )
         };
         let (b, d) = (bits.as_mut_ptr(), &mut det as *mut SmDetection);
