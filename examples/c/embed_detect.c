@@ -1,6 +1,13 @@
-/* Embed a 64-bit payload into a mesh with the default parameters (the paper's preset), read it
- * back blindly with the key through the C ABI, and print what was read. Exits 1 if the payload
- * does not read back.
+/* The C ABI in two steps, the library's defaults first:
+ *
+ * 1. defaults: embed a 48-bit payload with sm_embed_recommended (the library chooses the
+ *    method and adds a 32-bit check value), then read it back with only the key
+ *    (sm_detect_any), which reports the verdict, the method and the payload's length;
+ * 2. the paper's reproduction: the spectral method at the paper's preset (sm_params_default:
+ *    64 bits in raw mode) with sm_embed, read back blindly with sm_detect and the same
+ *    parameters (raw mode: bits, no verdict).
+ *
+ * Exits 1 if a payload does not read back.
  *
  *     embed_detect_c [MESH.obj]      (default: the bundled bunny, data/meshes/bunny.obj) */
 #include <spectralmark.h>
@@ -52,6 +59,15 @@ static void print_hex(const uint8_t *b, size_t n) {
     }
 }
 
+/* The name of an SmMethod value, from the library's table of methods. */
+static const char *method_name(int32_t method) {
+    SmMethodInfo info;
+    for (size_t i = 0; i < sm_method_count(); ++i) {
+        if (sm_method_info(i, &info) == SM_OK && info.method == method) return info.name;
+    }
+    return "?";
+}
+
 int main(int argc, char **argv) {
     const char *path = argc > 1 ? argv[1] : SM_DEFAULT_MESH;
     double *pos;
@@ -62,23 +78,57 @@ int main(int argc, char **argv) {
         return 2;
     }
 
-    SmParams params;
-    sm_params_default(&params); /* the paper's preset: 64 bits */
     const char key[] = "example key";
+    printf("spectralmark %s, %s: %zu vertices\n", sm_version(), path, nv);
+
+    /* 1. The defaults. Positions are x, y, z doubles, 3 * sizeof(double) bytes apart. */
+    const unsigned long long hex48 = 0x5a17c0ffee20ull;
+    uint8_t payload48[48], found[SM_DETECT_ANY_MAX_PAYLOAD_BITS];
+    for (size_t i = 0; i < 48; ++i) payload48[i] = (uint8_t)(hex48 >> (47 - i) & 1);
+    double *marked = malloc(nv * 3 * sizeof *marked);
+    int32_t method = -1;
+    size_t carriers = 0;
+    SmStatus s = sm_embed_recommended(pos, nv, 3 * sizeof(double), idx, nt, (const uint8_t *)key,
+                                      strlen(key), payload48, 48, marked, NULL, &method, &carriers,
+                                      NULL);
+    if (s != SM_OK) {
+        fprintf(stderr, "sm_embed_recommended: %s\n", sm_status_message(s));
+        return 1;
+    }
+    printf("defaults: embedded ");
+    print_hex(payload48, 48);
+    printf(" with method %s (chosen by the library) in %zu carriers (%d check bits)\n",
+           method_name(method), carriers, SM_DEFAULT_CHECK_BITS);
+    /* Blind, with only the key: no parameters, no payload length. */
+    SmDetection d;
+    size_t readings = 0;
+    s = sm_detect_any(marked, nv, 3 * sizeof(double), idx, nt, (const uint8_t *)key, strlen(key),
+                      sizeof found, found, &d, &method, &readings);
+    if (s != SM_OK) {
+        fprintf(stderr, "sm_detect_any: %s\n", sm_status_message(s));
+        return 1;
+    }
+    int ok = d.verdict == SM_VERDICT_FOUND && d.payload_bits == 48 &&
+             memcmp(found, payload48, 48) == 0;
+    printf("defaults: %s, method %s, %zu payload bits ", d.verdict == SM_VERDICT_FOUND ? "found" : "not found",
+           method_name(method), d.payload_bits);
+    print_hex(found, d.payload_bits);
+    printf(", p_false %.1e over %zu readings\n", d.p_false, readings);
+
+    /* 2. The paper's reproduction: a named method and its parameters, given to both sides. */
+    SmParams params;
+    sm_params_default(&params); /* the paper's preset: spectral, 64 bits, raw mode */
     const unsigned long long hex = 0x5a17c0ffee2009d2ull;
     uint8_t payload[64], bits[64];
     if (params.bits != 64) return 2;
     for (size_t i = 0; i < 64; ++i) payload[i] = (uint8_t)(hex >> (63 - i) & 1);
-
-    /* Positions are x, y, z doubles, 3 * sizeof(double) bytes apart; embed in place. */
     SmEmbedReport report;
-    SmStatus s = sm_embed(pos, nv, 3 * sizeof(double), idx, nt, (const uint8_t *)key, strlen(key),
-                          payload, params.bits, &params, pos, &report);
+    s = sm_embed(pos, nv, 3 * sizeof(double), idx, nt, (const uint8_t *)key, strlen(key), payload,
+                 params.bits, &params, pos, &report); /* in place */
     if (s != SM_OK) {
         fprintf(stderr, "sm_embed: %s\n", sm_status_message(s));
         return 1;
     }
-    /* Blind: detection sees only the marked positions and the triangles. */
     s = sm_detect(pos, nv, 3 * sizeof(double), idx, nt, (const uint8_t *)key, strlen(key), &params,
                   params.bits, bits, NULL, NULL);
     if (s != SM_OK) {
@@ -87,12 +137,13 @@ int main(int argc, char **argv) {
     }
     size_t errors = 0;
     for (size_t i = 0; i < params.bits; ++i) errors += bits[i] != payload[i];
-    printf("spectralmark %s, %s: %zu vertices; embedded ", sm_version(), path, nv);
+    printf("paper (spectral, sm_params_default): embedded ");
     print_hex(payload, params.bits);
     printf(", read ");
     print_hex(bits, params.bits);
-    printf(" (%zu bit errors)\n", errors);
+    printf(" (%zu bit errors; raw mode: bits, no verdict)\n", errors);
+    free(marked);
     free(pos);
     free(idx);
-    return errors == 0 ? 0 : 1;
+    return ok && errors == 0 ? 0 : 1;
 }

@@ -40,7 +40,10 @@ def test_roundtrip_float64(rocker, marked_rocker):
     moved = np.abs(out - v).max()
     assert 0 < moved < 0.05 * np.ptp(v, axis=0).max()
     d = sm.detect(out, f, KEY, bits=BITS, **FAST)
-    assert d.bit_errors(PAYLOAD) == 0 and d.payload == PAYLOAD and d.found
+    # raw mode (the paper's, no check value): the bits, never a verdict
+    assert d.bit_errors(PAYLOAD) == 0 and d.payload == PAYLOAD
+    assert not d.found and d.verdict == "unverified" and d.check is None
+    assert d.method == "spectral" and d.readings == 1
     assert d.bits.dtype == np.uint8 and d.ratios.dtype == np.float64 and d.ratios.shape == (BITS,)
     assert d.min_margin > 1
     # the input was not touched
@@ -189,12 +192,28 @@ def test_gil_released_during_call(rocker):
     assert ticks > 50 and worst < done["seconds"] / 2, (ticks, worst, done["seconds"])
 
 
-def test_bunny_roundtrip_default_params():
+def test_bunny_roundtrip_defaults():
+    # the library's defaults: surface, 64 payload bits + 32 check bits in 96 carriers, read
+    # back with only the key
     v, f = read_obj(mesh_path("bunny.obj"))
-    payload = "0123456789abcdef"  # the paper's 64 bits
-    out = sm.embed(v, f, KEY, payload)
-    d = sm.detect(out, f, KEY)
-    assert d.bit_errors(payload) == 0 and d.payload == payload and d.found
+    payload = "0123456789abcdef"
+    res = sm.embed_with_report(v, f, KEY, payload)
+    assert res.method == "surface" and res.params["bits"] == 96
+    assert res.params["check_bits"] == sm.DEFAULT_CHECK_BITS
+    d = sm.detect(res.vertices, f, KEY)
+    assert d.found and d.payload == payload and d.bit_errors(payload) == 0
+    assert d.method == "surface" and d.readings >= 12 and d.p_false < 1e-6
+
+
+def test_bunny_roundtrip_paper_preset():
+    # the paper's reproduction: the spectral method at its preset, 64 bits in raw mode
+    v, f = read_obj(mesh_path("bunny.obj"))
+    payload = "0123456789abcdef"
+    res = sm.embed_with_report(v, f, KEY, payload, method="spectral")
+    assert res.method == "spectral" and res.params == dict(sm.default_params(), bits=64)
+    d = sm.detect(res.vertices, f, KEY, bits=64, method="spectral")
+    assert d.bit_errors(payload) == 0 and d.payload == payload
+    assert d.verdict == "unverified" and d.method == "spectral"
 
 
 def test_library_lookup():
@@ -215,10 +234,48 @@ def test_check_bits_verdict(spot):
     d = sm.detect(out, f, b"right", bits=16, check_bits=8, **FAST)
     assert d.found and d.verdict == "found" and d.check is True
     assert d.payload == "a5" and d.bits.shape == (8,) and d.check_bits.shape == (8,)
-    assert d.p_false == 2.0 ** -8 and d.p_score <= 1e-4 and d.ratios.shape == (16,)
+    # every payload length 1..8 is a hypothesis: 2^-8 + ... + 2^-15 < 2^-7
+    assert 2.0 ** -8 < d.p_false < 2.0 ** -7 and d.p_score <= 1e-4 and d.ratios.shape == (16,)
     w = sm.detect(out, f, b"wrong", bits=16, check_bits=8, **FAST)
     assert not w.found and w.check is False and w.p_false == 1.0
     u = sm.detect(v, f, b"right", bits=16, check_bits=8, **FAST)
     assert u.verdict == "not found"
     with pytest.raises(sm.InvalidParameterError):
         sm.detect(out, f, b"right", bits=16, check_bits=16, **FAST)
+
+
+def test_defaults_key_only(rocker):
+    # 48 bits with the defaults: surface in 80 carriers; key-only detection finds method and
+    # length; the parameters used read it as a named method; another key finds nothing
+    v, f = rocker
+    payload = "5a17c0ffee20"  # 48 bits
+    res = sm.embed_with_report(v, f, KEY, payload)
+    assert res.method == "surface" and res.report.bits == 80 and res.params["bits"] == 80
+    assert np.array_equal(sm.embed(v, f, KEY, payload), res.vertices)
+    d = sm.detect(res.vertices, f, KEY)
+    assert d.found and d.verdict == "found" and d.check is True
+    assert d.payload == payload and d.bits.shape == (48,) and d.method == "surface"
+    assert 0 < d.p_false < 1e-6 and d.readings >= 12
+    named = sm.detect(res.vertices, f, KEY, **res.params)
+    assert named.found and named.payload == payload and named.readings == 1
+    assert named.check_bits.shape == (32,)  # the check value; no padding at 48 + 32 = 80
+    d32 = sm.detect(res.vertices.astype(np.float32), f, KEY)
+    assert d32.found and d32.payload == payload
+    w = sm.detect(res.vertices, f, b"another key")
+    assert not w.found and w.verdict == "not found" and w.p_false == 1.0
+    # a named method keeps its keywords and the paper preset's defaults
+    e = sm.embed_with_report(v, f, KEY, payload, method="surface", check_bits=32, bits=80)
+    assert e.method == "surface" and np.array_equal(e.vertices, res.vertices)
+
+
+def test_defaults_bad_calls(rocker):
+    v, f = rocker
+    with pytest.raises(sm.PayloadLengthError):
+        sm.embed(v, f, KEY, [])
+    with pytest.raises(sm.EmptyKeyError):
+        sm.embed(v, f, b"", "a5")
+    with pytest.raises(sm.EmptyKeyError):
+        sm.detect(v, f, b"")
+    with pytest.raises(sm.TooFewVerticesError):
+        sm.detect(np.eye(3, 3).tolist() + [[0, 0, 0]], [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+                  KEY)
