@@ -1,6 +1,13 @@
 #!/usr/bin/env python3
-"""Embed a 64-bit payload into a mesh with the default parameters (the paper's preset), read it
-back blindly with the key, and print what was read. Exits 1 if the payload does not read back.
+"""Watermark a mesh with the library's defaults, then with the paper's preset.
+
+1. Defaults: embed a 48-bit payload without naming a method (the library chooses, and adds a
+   32-bit check value), then read it back with only the key: the verdict, the method, the
+   payload with its length, and p_false.
+2. The paper's reproduction: the spectral method at the paper's preset (64 bits, raw mode),
+   named on both sides; raw mode gives the bits, unverified.
+
+Exits 1 if a payload does not read back.
 
     pip install ./python            # after `cargo build --release --lib --no-default-features`
     python3 examples/python/embed_detect.py [MESH.obj]     # default: the bundled bunny
@@ -34,14 +41,27 @@ def read_obj(path):
 def main():
     path = sys.argv[1] if len(sys.argv) > 1 else os.path.join(ROOT, "data", "meshes", "bunny.obj")
     vertices, faces = read_obj(path)
-    key, payload = b"example key", "5a17c0ffee2009d2"  # 64 bits as hex
-    marked = sm.embed(vertices, faces, key, payload)
-    found = sm.detect(marked, faces, key, bits=64)  # blind: the marked positions only
-    errors = found.bit_errors(payload)
-    print(f"spectralmark {sm.version()}, {path}: {len(vertices)} vertices; embedded {payload}, "
-          f"read {found.payload} ({errors} bit errors), verdict {found.verdict}")
-    return 0 if errors == 0 and found.payload == payload else 1
+    key = b"example key"
+    print(f"spectralmark {sm.version()}, {path}: {len(vertices)} vertices")
 
+    # 1. The defaults.
+    payload = "5a17c0ffee20"  # 48 bits as hex
+    res = sm.embed_with_report(vertices, faces, key, payload)  # sm.embed(...) for the array only
+    print(f"defaults: embedded {payload} with method {res.method} (chosen by the library) in "
+          f"{res.report.bits} carriers")
+    found = sm.detect(res.vertices, faces, key)  # blind, with only the key
+    print(f"defaults: {found.verdict}, method {found.method}, {found.bits.size} payload bits "
+          f"{found.payload}, p_false {found.p_false:.1e} over {found.readings} readings")
+    ok = found.found and found.payload == payload
+
+    # 2. The paper's reproduction: name the method, and the same parameters on both sides.
+    paper_payload = "5a17c0ffee2009d2"  # 64 bits
+    marked = sm.embed(vertices, faces, key, paper_payload, method="spectral")
+    read = sm.detect(marked, faces, key, bits=64, method="spectral")
+    errors = read.bit_errors(paper_payload)
+    print(f"paper (spectral preset): embedded {paper_payload}, read {read.payload} "
+          f"({errors} bit errors; verdict {read.verdict}: raw mode has no check value)")
+    return 0 if ok and errors == 0 else 1
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -74,9 +74,9 @@ def main():
         m = ms.current_mesh()
         t0 = time.perf_counter()
         try:
-            d = detect_meshset(ms, args.key, bits=bits)
-            result = (str(d.bit_errors(args.payload)), f"{d.min_margin:.3f}",
-                      "yes" if d.found else "no")
+            d = detect_meshset(ms, args.key)  # the defaults: only the key
+            errors = (str(d.bit_errors(args.payload)) if d.bits.size == bits else "-")
+            result = (errors, f"{d.min_margin:.3f}", "yes" if d.found else "no")
         except spectralmark.SpectralmarkError as e:
             result = ("-", "-", e.name)
         rows.append((name, str(m.face_number()), *result, f"{time.perf_counter() - t0:.1f}"))

@@ -271,7 +271,7 @@ def test_defaults_key_only(rocker):
 def test_defaults_bad_calls(rocker):
     v, f = rocker
     with pytest.raises(sm.PayloadLengthError):
-        sm.embed(v, f, KEY, [])
+        sm.embed(v, f, KEY, np.zeros(0, dtype=np.uint8))
     with pytest.raises(sm.EmptyKeyError):
         sm.embed(v, f, b"", "a5")
     with pytest.raises(sm.EmptyKeyError):

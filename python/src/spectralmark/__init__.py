@@ -1,9 +1,17 @@
 """spectralmark: blind, robust watermarking of triangle meshes, over the C library's ABI.
 
+The library's defaults first: it chooses the method and adds a 32-bit check value, and
+detection needs only the key::
+
     import numpy as np, spectralmark as sm
-    marked = sm.embed(vertices, faces, b"secret", "c0ffee0123456789")   # 64 bits as hex
-    found = sm.detect(marked, faces, b"secret", bits=64)
-    found.payload, found.bits, found.ratios, found.min_margin
+    marked = sm.embed(vertices, faces, b"secret", "5a17c0ffee20")    # 48 bits as hex
+    found = sm.detect(marked, faces, b"secret")
+    found.found, found.payload, found.method, found.p_false, found.readings
+
+The paper's reproduction names the method (its preset: 64 bits, raw mode, no verdict)::
+
+    marked = sm.embed(vertices, faces, b"secret", "c0ffee0123456789", method="spectral")
+    read = sm.detect(marked, faces, b"secret", bits=64, method="spectral")
 
 numpy in and out (float32 or float64, strided rows without a copy), one exception class per
 library status (:mod:`spectralmark.errors`), the GIL released during every library call.
@@ -11,6 +19,8 @@ Adapters for trimesh and pymeshlab are in :mod:`spectralmark.adapters`.
 """
 
 from ._core import (
+    DEFAULT_CHECK_BITS,
+    MAX_DEFAULT_PAYLOAD_BITS,
     METHODS,
     PARAM_NAMES,
     Detection,
@@ -53,7 +63,7 @@ from .errors import (
 __version__ = "0.1.0"
 
 __all__ = [
-    "METHODS", "PARAM_NAMES", "Detection", "EmbedReport", "EmbedResult", "Moments",
+    "DEFAULT_CHECK_BITS", "MAX_DEFAULT_PAYLOAD_BITS", "METHODS", "PARAM_NAMES", "Detection", "EmbedReport", "EmbedResult", "Moments",
     "bits_to_hex", "default_params", "detect", "embed", "embed_with_report", "payload_bits",
     "version", "volume_moments", "LibraryNotFoundError", "library_path", "ERRORS_BY_STATUS",
     "SpectralmarkError", "BadCountError", "BufferTooSmallError", "CapacityError",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import ctypes as C
 import math
 import numbers
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Dict, Iterator, Mapping, Optional, Sequence, Union
 
 import numpy as np
@@ -67,6 +67,12 @@ _FLOAT_FIELDS = ("strength", "threshold", "high_band", "alpha", "min_piece_fract
 PARAM_NAMES = tuple(name for name, _ in _lib.SmParams._fields_
                     if not name.startswith("progress") and name not in ("struct_size", "reserved"))
 _SIZE_MAX = 2 ** (8 * C.sizeof(C.c_size_t)) - 1
+#: Check bits of the library's defaults (``SM_DEFAULT_CHECK_BITS``): a 32-bit check value
+#: follows the payload, so that detection tells this key's mark from anything else.
+DEFAULT_CHECK_BITS = 32
+#: Most payload bits key-only detection reads (``SM_DETECT_ANY_MAX_PAYLOAD_BITS``: 96
+#: carriers minus 32 check bits); :func:`embed` without a method takes up to this many.
+MAX_DEFAULT_PAYLOAD_BITS = 64
 
 
 # ---------------------------------------------------------------------------------------------
@@ -97,28 +103,42 @@ class EmbedResult:
 
     vertices: np.ndarray
     report: EmbedReport
+    method: str = "spectral"
+    """The method that embedded: the library's choice without ``method=`` (``"surface"``
+    unless the mesh cannot carry it), else the named one."""
+    params: Dict[str, Any] = field(default_factory=dict)
+    """Every parameter used, as :func:`default_params` lists them: ``detect(..., **params)``
+    reads the mark as a named method (:func:`detect` without them needs only the key)."""
 
 
 @dataclass(frozen=True, eq=False)
 class Detection:
-    """Result of blind detection, with the verdict of ``sm_detect_verdict``.
+    """Result of blind detection, with the library's verdict.
 
     Attributes:
-        bits: the payload read, one ``np.uint8`` (0 or 1) per bit (without the check bits).
+        bits: the payload read, one ``np.uint8`` (0 or 1) per bit (without the check bits and
+            padding): its length is the payload's, found by the check value (key-only
+            detection needs no length).
         payload: the bits as hex (4 per digit, most significant first; the last digit padded
             with zeros), as printed by ``spectralmark detect``.
-        ratios: per carried bit (payload, then check bits) the patch's λ1/λ3 (the soft value),
-            ``float64``.
+        ratios: per carried bit (payload, check bits, padding) the soft value (the patch's
+            λ1/λ3 for the spectral method), ``float64``; empty for key-only detection.
         min_margin: the smallest max(ratio/T, T/ratio): how close the weakest bit is to
             flipping (>= 1).
-        verdict: ``"found"`` (this key's watermark) or ``"not found"``.
-        score: fraction of the carriers whose ratio sits near 1, where embedding puts a 0
-            (about 0.5 for a watermark, near 0 for most unmarked meshes).
+        verdict: ``"found"`` (this key's watermark), ``"not found"``, or ``"unverified"`` in
+            raw mode (``check_bits=0``, the paper's: bits without a check value are never a
+            verdict).
+        score: fraction of the carriers whose soft value sits where embedding puts a 0 or 1.
         p_score: modelled probability that an unmarked mesh scores at least ``score``.
         p_false: probability that a mesh without this key's watermark is reported found
-            (2^-check_bits with check bits, ``p_score`` in raw mode); 1 when not found.
+            (below 2^-(check_bits-1) per reading; key-only detection sums it over every
+            reading, about 1e-8); 1 when not found.
         check: whether the check value matches, ``None`` in raw mode (``check_bits=0``).
-        check_bits: the check bits read after the payload, ``np.uint8``.
+        check_bits: the bits read after the payload (check value, then padding), ``np.uint8``;
+            empty for key-only detection.
+        method: the method whose reading this is (key-only detection: the one that found the
+            mark, else the best guess's).
+        readings: readings tried, all counted in ``p_false`` (1 with a named method).
     """
 
     bits: np.ndarray
@@ -131,6 +151,8 @@ class Detection:
     p_false: float
     check: Optional[bool]
     check_bits: np.ndarray
+    method: str = "spectral"
+    readings: int = 1
 
     @property
     def found(self) -> bool:
@@ -338,14 +360,34 @@ def default_params() -> Dict[str, Any]:
     :func:`embed` and :func:`detect`): ``alpha`` is ``None`` (chosen by the key) and
     ``method`` a name (one of :data:`METHODS`: ``"spectral"``, ``"cho-mean"``, ``"cho-var"``
     or ``"surface"``)."""
-    lib = _lib.load()
-    p = _lib.default_params_struct(lib)
+    return _params_dict(_lib.default_params_struct(_lib.load()))
+
+
+def _method_name(value: int) -> Any:
+    names = {v: k for k, v in METHODS.items()}
+    return names.get(value, value)
+
+
+def _params_dict(p: _lib.SmParams) -> Dict[str, Any]:
     out: Dict[str, Any] = {name: getattr(p, name) for name in PARAM_NAMES}
     if math.isnan(out["alpha"]) or out["alpha"] < 0:
         out["alpha"] = None
-    names = {v: k for k, v in METHODS.items()}
-    out["method"] = names.get(out["method"], out["method"])
+    out["method"] = _method_name(out["method"])
     return out
+
+
+def _verdict(d: _lib.SmDetection) -> str:
+    if d.verdict == 1:
+        return "found"
+    return "unverified" if d.check < 0 else "not found"
+
+
+def _need(lib: C.CDLL, name: str):
+    if not hasattr(lib, name):
+        raise _lib.LibraryNotFoundError(
+            f"{_lib.library_path()} has no {name}: the library is older than this package; "
+            "rebuild the library and reinstall the package together")
+    return getattr(lib, name)
 
 
 def version() -> str:
@@ -354,13 +396,21 @@ def version() -> str:
 
 
 def embed_with_report(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
-                      out: Optional[np.ndarray] = None, **params: Any) -> EmbedResult:
-    """Like :func:`embed`, also returning the :class:`EmbedReport`."""
+                      method: Optional[Any] = None, out: Optional[np.ndarray] = None,
+                      **params: Any) -> EmbedResult:
+    """Like :func:`embed`, also returning the :class:`EmbedReport`, the method used (the
+    library's choice without ``method=``) and every parameter used (``.params``)."""
     lib = _lib.load()
     v = _vertices(vertices)
     f = _faces(faces)
     bits = payload_bits(payload)
-    p = _params(params, bits=bits.size + _size("check_bits", params.get("check_bits", 0)))
+    library_chooses = method is None and not params
+    if method is not None:
+        params = dict(params, method=method)
+    if library_chooses:
+        p = _lib.default_params_struct(lib)  # receives the parameters used
+    else:
+        p = _params(params, bits=bits.size + _size("check_bits", params.get("check_bits", 0)))
     kbuf, klen = _key_buffer(key)
     n, stride, item = v.shape[0], _row_stride(v), v.itemsize
 
@@ -375,20 +425,48 @@ def embed_with_report(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: 
         target = np.ndarray((n, 3), dtype=v.dtype, buffer=raw, strides=(stride, item))
 
     report = _lib.SmEmbedReport()
-    fn = lib.sm_embed_f32 if v.dtype == np.float32 else lib.sm_embed
-    _check(fn(v.ctypes.data, n, stride, f.ctypes.data, f.shape[0], C.addressof(kbuf), klen,
-              bits.ctypes.data, bits.size, C.byref(p), target.ctypes.data, C.byref(report)))
+    if library_chooses:
+        name = "sm_embed_recommended_f32" if v.dtype == np.float32 else "sm_embed_recommended"
+        chosen, carriers = C.c_int32(-1), C.c_size_t(0)
+        _check(_need(lib, name)(v.ctypes.data, n, stride, f.ctypes.data, f.shape[0],
+                                C.addressof(kbuf), klen, bits.ctypes.data, bits.size,
+                                target.ctypes.data, C.byref(report), C.byref(chosen),
+                                C.byref(carriers), C.byref(p)))
+    else:
+        fn = lib.sm_embed_f32 if v.dtype == np.float32 else lib.sm_embed
+        _check(fn(v.ctypes.data, n, stride, f.ctypes.data, f.shape[0], C.addressof(kbuf), klen,
+                  bits.ctypes.data, bits.size, C.byref(p), target.ctypes.data,
+                  C.byref(report)))
     if out is not None and target is not out:
         out[...] = target
         target = out
     rep = EmbedReport(report.bits, report.patches_used, report.capacity, report.iterations,
                       report.min_margin, bool(report.converged))
-    return EmbedResult(target, rep)
+    used = _params_dict(p)
+    return EmbedResult(target, rep, str(used["method"]), used)
 
 
 def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
-          out: Optional[np.ndarray] = None, **params: Any) -> np.ndarray:
+          method: Optional[Any] = None, out: Optional[np.ndarray] = None,
+          **params: Any) -> np.ndarray:
     """Embeds ``payload`` into a triangle mesh; returns the moved vertex positions.
+
+    Defaults first: without ``method`` and parameters the library chooses
+    (``sm_embed_recommended``): the surface method (the most robust at the lowest
+    distortion; on a mesh it cannot carry the payload on, the next of cho-mean, spectral,
+    cho-var that can, its output verified to read back), with a 32-bit check value
+    (:data:`DEFAULT_CHECK_BITS`) and zero padding in 64, 80 or 96 carriers (a 48-bit payload:
+    80). :func:`detect` then needs only the key. The payload has 1 to 64 bits
+    (:data:`MAX_DEFAULT_PAYLOAD_BITS`). :func:`embed_with_report` says which method was
+    chosen (``.method``) and every parameter used (``.params``).
+
+    To reproduce the paper, name the method: ``embed(..., method="spectral")`` is the paper's
+    preset (:func:`default_params`: N = 70 patches, raw mode, as many carriers as payload
+    bits), and detection then needs ``detect(..., bits=64, method="spectral")``. Naming a
+    method, or giving any parameter keyword (then ``method`` is ``"spectral"`` unless named),
+    selects these explicit parameters over the paper's preset exactly as before: raw mode
+    unless ``check_bits`` is given, and raw mode's bits are never a verdict
+    (``Detection.verdict == "unverified"``).
 
     Args:
         vertices: (n, 3) positions, ``float32`` or ``float64`` (other real dtypes are
@@ -399,20 +477,22 @@ def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
             already so).
         key: secret key, ``bytes`` or ``str`` (UTF-8). Detection needs the same key.
         payload: the bits to embed: ``bytes`` (8 bits per byte, MSB first), a hex ``str``
-            (4 bits per digit, MSB first) or a sequence of 0/1. Its length plus
-            ``check_bits`` sets ``bits`` unless ``bits`` is given (then they must agree, else
-            :class:`PayloadLengthError`).
+            (4 bits per digit, MSB first) or a sequence of 0/1. With a named method, its
+            length plus ``check_bits`` sets ``bits`` unless ``bits`` is given (then, with
+            check bits, the payload may be shorter: zero padding fills the carriers; in raw
+            mode they must agree; else :class:`PayloadLengthError`).
+        method: ``None`` (the library chooses, see above) or a name of :data:`METHODS`:
+            ``"spectral"`` (the paper's), ``"cho-mean"``, ``"cho-var"``, ``"surface"``.
         out: optional array to write the result into (e.g. ``vertices`` itself, for in-place
             embedding into an interleaved buffer: only the 3 coordinates are written).
-        **params: ``SmParams`` fields (see :func:`default_params`): ``patches``, ``layers``,
-            ``bits``, ``strength``, ``threshold``, ``high_band``, ``alpha``,
-            ``max_iterations``, ``min_patch_vertices``, ``min_piece_fraction``,
-            ``segment_smoothing``, ``method`` (a name of :data:`METHODS`: ``"spectral"``,
-            ``"cho-mean"``, ``"cho-var"``, ``"surface"``), ``cho_strength``, ``cho_bins``,
-            ``surface_wavelength``, ``surface_filter``, ``surface_margin``,
-            ``memory_budget`` (bytes), ``check_bits`` (c check bits after the payload:
-            detection then tells this key's mark from any other with false-alarm probability
-            2^-c). Detection needs the same values (``memory_budget`` aside).
+        **params: ``SmParams`` fields for the explicit path (see :func:`default_params`):
+            ``patches``, ``layers``, ``bits``, ``strength``, ``threshold``, ``high_band``,
+            ``alpha``, ``max_iterations``, ``min_patch_vertices``, ``min_piece_fraction``,
+            ``segment_smoothing``, ``cho_strength``, ``cho_bins``, ``surface_wavelength``,
+            ``surface_filter``, ``surface_margin``, ``memory_budget`` (bytes),
+            ``check_bits`` (c check bits after the payload: detection then tells this key's
+            mark from any other with false-alarm probability below 2^-(c-1)). Detection
+            needs the same values (``memory_budget`` aside).
 
     Returns:
         The watermarked positions, same dtype and shape as the (converted) input; for a
@@ -427,27 +507,58 @@ def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
 
     The GIL is released during the computation (ctypes.CDLL), which may take seconds.
     """
-    return embed_with_report(vertices, faces, key, payload, out=out, **params).vertices
+    return embed_with_report(vertices, faces, key, payload, method=method, out=out,
+                             **params).vertices
 
 
-def detect(vertices: ArrayLike, faces: ArrayLike, key: Key, bits: int = 64,
-           **params: Any) -> Detection:
-    """Reads ``bits`` bits blindly (without the original) from a possibly edited copy, and
-    judges whether they are this key's watermark (``sm_detect_verdict``).
+def detect(vertices: ArrayLike, faces: ArrayLike, key: Key, bits: Optional[int] = None, *,
+           method: Optional[Any] = None, **params: Any) -> Detection:
+    """Blind detection (without the original) of this key's watermark in a possibly edited
+    copy, with the library's verdict.
 
-    Arguments as in :func:`embed`; ``bits`` and ``**params`` must equal the embedding's. With
-    ``check_bits=c`` the carried bits are ``bits`` = payload + c and ``Detection.bits`` is the
-    payload. Raises the same exceptions. The GIL is released during the call.
+    Defaults first: with only the key (no ``bits``, ``method`` or parameters) every method
+    is read at each carrier count of the defaults (``sm_detect_any``), which finds a mark of
+    :func:`embed` without a method, and of a method at its defaults with 32 check bits. The
+    result says which method found it (``.method``), the payload with the length found
+    (``.bits``, ``.payload``), the verdict, and ``p_false`` counted over every reading
+    (``.readings``).
+
+    To reproduce the paper, name the method and the carried bits:
+    ``detect(..., bits=64, method="spectral")`` reads the paper's preset. Naming a method,
+    giving ``bits`` or any parameter keyword reads with exactly those parameters over the
+    paper's preset (``sm_detect_verdict``; ``method`` is ``"spectral"`` unless named), as
+    before: ``bits`` (default 64) and ``**params`` must equal the embedding's (for a mark of
+    the defaults: ``**embed_with_report(...).params``). With ``check_bits=c`` the carried
+    bits are ``bits`` = payload + check value + padding and ``Detection.bits`` is the
+    payload; in raw mode (``check_bits=0``, the paper's) the bits are reported with
+    ``verdict == "unverified"``, never found.
+
+    Arguments and exceptions as in :func:`embed`. The GIL is released during the call.
     """
     lib = _lib.load()
     v = _vertices(vertices)
     f = _faces(faces)
-    p = _params(params, bits=_size("bits", bits))
     kbuf, klen = _key_buffer(key)
+    d = _lib.SmDetection()
+    if method is None and bits is None and not params:
+        name = "sm_detect_any_f32" if v.dtype == np.float32 else "sm_detect_any"
+        cap = MAX_DEFAULT_PAYLOAD_BITS
+        found = np.zeros(cap, dtype=np.uint8)
+        used, readings = C.c_int32(-1), C.c_size_t(0)
+        _check(_need(lib, name)(v.ctypes.data, v.shape[0], _row_stride(v), f.ctypes.data,
+                                f.shape[0], C.addressof(kbuf), klen, cap, found.ctypes.data,
+                                C.byref(d), C.byref(used), C.byref(readings)))
+        payload = found[:d.payload_bits]
+        return Detection(payload, bits_to_hex(payload), np.zeros(0, dtype=np.float64),
+                         d.min_margin, _verdict(d), d.score, d.p_score, d.p_false,
+                         None if d.check < 0 else bool(d.check), np.zeros(0, dtype=np.uint8),
+                         str(_method_name(used.value)), int(readings.value))
+    if method is not None:
+        params = dict(params, method=method)
+    p = _params(params, bits=_size("bits", 64 if bits is None else bits))
     count = p.bits
     out_bits = np.zeros(max(count, 1), dtype=np.uint8)
     ratios = np.zeros(max(count, 1), dtype=np.float64)
-    d = _lib.SmDetection()
     fn = lib.sm_detect_verdict_f32 if v.dtype == np.float32 else lib.sm_detect_verdict
     _check(fn(v.ctypes.data, v.shape[0], _row_stride(v), f.ctypes.data, f.shape[0],
               C.addressof(kbuf), klen, C.byref(p), count, out_bits.ctypes.data,
@@ -455,8 +566,9 @@ def detect(vertices: ArrayLike, faces: ArrayLike, key: Key, bits: int = 64,
     out_bits, ratios = out_bits[:count], ratios[:count]
     n = d.payload_bits
     return Detection(out_bits[:n], bits_to_hex(out_bits[:n]), ratios, d.min_margin,
-                     "found" if d.verdict == 1 else "not found", d.score, d.p_score, d.p_false,
-                     None if d.check < 0 else bool(d.check), out_bits[n:])
+                     _verdict(d), d.score, d.p_score, d.p_false,
+                     None if d.check < 0 else bool(d.check), out_bits[n:],
+                     str(_method_name(p.method)), 1)
 
 
 def volume_moments(vertices: ArrayLike, faces: ArrayLike) -> Moments:

@@ -158,6 +158,21 @@ def _declare(lib: C.CDLL) -> None:
         f.restype = C.c_int
         f.argtypes = _MESH + [_u8p, C.c_size_t, C.POINTER(SmParams), C.c_size_t, _u8p, _vp,
                               C.POINTER(SmDetection)]
+    # The library's defaults (issue 21); absent from libraries older than this package, which
+    # then fail only when the defaults are used.
+    for name in ("sm_embed_recommended", "sm_embed_recommended_f32"):
+        if hasattr(lib, name):
+            f = getattr(lib, name)
+            f.restype = C.c_int
+            f.argtypes = _MESH + [_u8p, C.c_size_t, _u8p, C.c_size_t, _vp,
+                                  C.POINTER(SmEmbedReport), C.POINTER(C.c_int32),
+                                  C.POINTER(C.c_size_t), C.POINTER(SmParams)]
+    for name in ("sm_detect_any", "sm_detect_any_f32"):
+        if hasattr(lib, name):
+            f = getattr(lib, name)
+            f.restype = C.c_int
+            f.argtypes = _MESH + [_u8p, C.c_size_t, C.c_size_t, _u8p, C.POINTER(SmDetection),
+                                  C.POINTER(C.c_int32), C.POINTER(C.c_size_t)]
     for name in ("sm_volume_moments", "sm_volume_moments_f32"):
         f = getattr(lib, name)
         f.restype = C.c_int

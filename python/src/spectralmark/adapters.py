@@ -53,9 +53,11 @@ def embed_trimesh(mesh: "trimesh.Trimesh", key: Key, payload: Payload,
     return out
 
 
-def detect_trimesh(mesh: "trimesh.Trimesh", key: Key, bits: int = 64,
+def detect_trimesh(mesh: "trimesh.Trimesh", key: Key, bits: Optional[int] = None,
                    **params: Any) -> Detection:
-    """Blind detection on a :class:`trimesh.Trimesh` (see :func:`spectralmark.detect`)."""
+    """Blind detection on a :class:`trimesh.Trimesh` (see :func:`spectralmark.detect`: with
+    only the key, the library's defaults are read; ``bits``, ``method`` or parameters read
+    exactly those)."""
     return detect(mesh.vertices.view(np.ndarray), mesh.faces.view(np.ndarray), key, bits=bits,
                   **params)
 
@@ -150,14 +152,14 @@ def embed_pymeshlab_mesh(mesh: "pymeshlab.Mesh", key: Key, payload: Payload,
                           face_matrix=faces, **kw)
 
 
-def detect_pymeshlab_mesh(mesh: "pymeshlab.Mesh", key: Key, bits: int = 64,
+def detect_pymeshlab_mesh(mesh: "pymeshlab.Mesh", key: Key, bits: Optional[int] = None,
                           **params: Any) -> Detection:
     """Blind detection on a :class:`pymeshlab.Mesh` (compacted first if needed)."""
     vertices, faces = _pml_arrays(mesh)
     return detect(vertices, faces, key, bits=bits, **params)
 
 
-def detect_meshset(ms: "pymeshlab.MeshSet", key: Key, bits: int = 64,
+def detect_meshset(ms: "pymeshlab.MeshSet", key: Key, bits: Optional[int] = None,
                    mesh_id: Optional[int] = None, **params: Any) -> Detection:
     """Blind detection on the current mesh of ``ms`` (or the mesh with id ``mesh_id``)."""
     mesh = ms.current_mesh() if mesh_id is None else ms.mesh(mesh_id)
