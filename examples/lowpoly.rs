@@ -28,6 +28,11 @@ fn main() {
             eprintln!("lowpoly: cannot write {}: {e}", path.display());
             std::process::exit(1)
         }
-        println!("{} ({} vertices, {} triangles)", path.display(), p.len(), t.len());
+        println!(
+            "{} ({} vertices, {} triangles)",
+            path.display(),
+            p.len(),
+            t.len()
+        );
     }
 }

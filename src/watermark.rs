@@ -5,11 +5,11 @@
 
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
+use crate::methods::patches::{self, Analysis};
+use crate::methods::spectral::SpectralParams;
 use crate::methods::surface::{SurfaceParams, WAVELENGTH_LADDER};
 use crate::methods::{AutoPreset, Method, MethodParams, PREFERENCE};
 use crate::params::CARRIER_COUNTS;
-use crate::methods::patches::{self, Analysis};
-use crate::methods::spectral::SpectralParams;
 use crate::params::Params;
 use crate::progress::Control;
 use crate::report::{Detection, Embedding};
@@ -417,11 +417,7 @@ fn detect_any_plan(
         .map(|(o, g)| {
             o.or(g).ok_or(Error::TooFewVertices {
                 vertices: mesh.vertex_count(),
-                required: plan
-                    .iter()
-                    .map(|p| p.bits)
-                    .min()
-                    .unwrap_or(0),
+                required: plan.iter().map(|p| p.bits).min().unwrap_or(0),
             })
         })
         .collect()

@@ -46,7 +46,16 @@ fn strays(dir: &Path, keep: &Path) -> Vec<String> {
 fn embed_in_place(file: &Path) -> Command {
     let mut c = bin();
     c.args(["embed", file.to_str().unwrap(), file.to_str().unwrap()])
-        .args(["--key", "k", "--payload", "c0de", "--patches", "24", "--check", "0"]);
+        .args([
+            "--key",
+            "k",
+            "--payload",
+            "c0de",
+            "--patches",
+            "24",
+            "--check",
+            "0",
+        ]);
     c
 }
 

@@ -311,7 +311,10 @@ fn the_automatic_preset_round_trips_and_reports_its_level() {
     let text = String::from_utf8_lossy(&d.stdout);
     // Raw mode: the bits unverified, exit 5, never "found" (issue 21).
     assert_eq!(d.status.code(), Some(5), "{text}");
-    assert!(text.starts_with("raw mode (--check 0): 64 bits read, unverified"), "{text}");
+    assert!(
+        text.starts_with("raw mode (--check 0): 64 bits read, unverified"),
+        "{text}"
+    );
     assert!(
         text.contains("preset auto: read at level 0 (N = 70, κ = 2, repeats = 1)"),
         "{text}"

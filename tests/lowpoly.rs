@@ -120,7 +120,9 @@ fn cho_carries_exactly_the_capacity_its_refusal_states() {
     let (mut p, t) = load("spot.obj");
     let c = [0, 1, 2].map(|d| p.iter().map(|q| q[d]).sum::<f64>() / p.len() as f64);
     let r = |q: &[f64; 3]| (0..3).map(|d| (q[d] - c[d]).powi(2)).sum::<f64>();
-    let far = (0..p.len()).max_by(|&a, &b| r(&p[a]).total_cmp(&r(&p[b]))).unwrap();
+    let far = (0..p.len())
+        .max_by(|&a, &b| r(&p[a]).total_cmp(&r(&p[b])))
+        .unwrap();
     p[far] = [0, 1, 2].map(|d| c[d] + 1.08 * (p[far][d] - c[d]));
     let mesh = Mesh::new(&p, &t).unwrap();
     let cho = |bits: usize| Params {
@@ -143,7 +145,8 @@ fn cho_carries_exactly_the_capacity_its_refusal_states() {
         assert!(available < 48);
         let e = embed(&mesh, key.as_bytes(), &bits_of(48), &cho(48)).unwrap_err();
         assert!(
-            e.to_string().contains(&format!("can carry {available} bits")),
+            e.to_string()
+                .contains(&format!("can carry {available} bits")),
             "{e}"
         );
         let out = embed(&mesh, key.as_bytes(), &bits_of(available), &cho(available))
@@ -152,8 +155,13 @@ fn cho_carries_exactly_the_capacity_its_refusal_states() {
         let d = detect(&marked, key.as_bytes(), &cho(available)).unwrap();
         assert_eq!(d.bits, bits_of(available), "key {i}");
         assert_eq!(
-            embed(&mesh, key.as_bytes(), &bits_of(available + 1), &cho(available + 1))
-                .unwrap_err(),
+            embed(
+                &mesh,
+                key.as_bytes(),
+                &bits_of(available + 1),
+                &cho(available + 1)
+            )
+            .unwrap_err(),
             Error::Capacity {
                 requested: available + 1,
                 available

@@ -104,7 +104,11 @@ fn raw_mode_sees_the_mark_by_its_score_but_never_says_found() {
     assert_eq!(own.check, None);
     assert_eq!(own.payload(), &payload[..]);
     assert_eq!(own.p_false, 1.0);
-    assert!(own.p_score <= spectralmark::verdict::SCORE_GATE, "{}", own.p_score);
+    assert!(
+        own.p_score <= spectralmark::verdict::SCORE_GATE,
+        "{}",
+        own.p_score
+    );
     let ks = keys(100, "raw");
     let refs: Vec<&[u8]> = ks.iter().map(Vec::as_slice).collect();
     let unmarked = detect_many(&mesh, &refs, &params).unwrap();

@@ -235,7 +235,8 @@ impl MethodArgs {
 
     /// Check bits: `--check`, else `verdict::DEFAULT_CHECK_BITS`.
     fn check(&self) -> usize {
-        self.check.unwrap_or(spectralmark::verdict::DEFAULT_CHECK_BITS)
+        self.check
+            .unwrap_or(spectralmark::verdict::DEFAULT_CHECK_BITS)
     }
 
     /// True when nothing names a method or sets one's parameters: the library then chooses
@@ -741,12 +742,20 @@ fn run(cli: Cli) -> Result<(), Fail> {
             let r = &out.report;
             if !quiet {
                 for (p, why) in &passed_over {
-                    eprintln!("note: {} {}cannot carry the payload on this mesh: {why}", p.method.method(), describe_variant(p));
+                    eprintln!(
+                        "note: {} {}cannot carry the payload on this mesh: {why}",
+                        p.method.method(),
+                        describe_variant(p)
+                    );
                 }
                 eprintln!(
                     "method {}{}: {} payload bits{}",
                     params.method.method(),
-                    if method.library_chooses() { " (chosen by the library)" } else { "" },
+                    if method.library_chooses() {
+                        " (chosen by the library)"
+                    } else {
+                        ""
+                    },
                     bits.len(),
                     if params.check_bits > 0 {
                         format!(
@@ -831,9 +840,14 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         // 64-bit payload's M = 64 + c.
                         let mut plan: Vec<Params> = spectralmark::CARRIER_COUNTS
                             .iter()
-                            .map(|&m| Params { bits: m, ..method.params(m - c) })
+                            .map(|&m| Params {
+                                bits: m,
+                                ..method.params(m - c)
+                            })
                             .collect();
-                        if method.check.is_some() && !spectralmark::CARRIER_COUNTS.contains(&(64 + c)) {
+                        if method.check.is_some()
+                            && !spectralmark::CARRIER_COUNTS.contains(&(64 + c))
+                        {
                             plan.push(method.params(64));
                         }
                         plan
@@ -843,7 +857,10 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     // Only --bits given: every method, at the carriers of that length.
                     spectralmark::key_only_plan()
                         .into_iter()
-                        .filter(|p| Some(p.bits) == bits.map(|b| spectralmark::carriers_for(b, p.check_bits)))
+                        .filter(|p| {
+                            Some(p.bits)
+                                == bits.map(|b| spectralmark::carriers_for(b, p.check_bits))
+                        })
                         .collect()
                 } else {
                     plan
@@ -874,7 +891,13 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 let ratios: Vec<String> = d.ratios.iter().map(|r| format!("{r:?}")).collect();
                 let mut s = format!(
                     "{{\"verdict\":\"{}\",\"found\":{found},\"method\":\"{name}\",\"readings\":{},\"p_false\":{:?},\"score\":{:?},\"p_score\":{:?},\"check\":{check},\"check_bits\":{},\"carriers\":{},\"payload\":\"{hex}\",\"bits\":{},\"carriers_near_0\":{k0},\"carriers_near_1\":{k1},\"ratios\":[{}],\"min_margin\":{:?}",
-                    if found { "found" } else if raw { "unverified" } else { "not found" },
+                    if found {
+                        "found"
+                    } else if raw {
+                        "unverified"
+                    } else {
+                        "not found"
+                    },
                     ko.readings,
                     d.p_false,
                     d.score,
@@ -899,7 +922,10 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 println!("{s}}}");
             } else {
                 if found {
-                    println!("watermark found: this key's mark, method {name}, {} payload bits", payload.len());
+                    println!(
+                        "watermark found: this key's mark, method {name}, {} payload bits",
+                        payload.len()
+                    );
                     println!("payload {hex}");
                     println!(
                         "p_false {:.1e}: the chance that a mesh without this key's mark is reported found ({} reading{} tried, each verified by a {}-bit check value)",
@@ -909,29 +935,37 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         params.check_bits
                     );
                 } else if raw {
-                    println!("raw mode (--check 0): {} bits read, unverified", payload.len());
+                    println!(
+                        "raw mode (--check 0): {} bits read, unverified",
+                        payload.len()
+                    );
                     println!("bits {hex}");
-                    println!("without a check value nothing tells this key's bits from another key's or from bits an attack flipped; embed with check bits (the default) to get a verdict");
+                    println!(
+                        "without a check value nothing tells this key's bits from another key's or from bits an attack flipped; embed with check bits (the default) to get a verdict"
+                    );
                 } else {
                     println!("no watermark of this key found");
                     println!(
                         "tried {} reading{} ({}), none passed its {}-bit check value",
                         ko.readings,
                         if ko.readings == 1 { "" } else { "s" },
-                        if method.library_chooses() { "every method at 64, 80 and 96 carriers".to_string() } else { format!("method {name}") },
+                        if method.library_chooses() {
+                            "every method at 64, 80 and 96 carriers".to_string()
+                        } else {
+                            format!("method {name}")
+                        },
                         params.check_bits
                     );
-                    println!("best guess (unreliable, {name}, {} carriers) {hex}", params.bits);
+                    println!(
+                        "best guess (unreliable, {name}, {} carriers) {hex}",
+                        params.bits
+                    );
                 }
                 if message {
                     println!(
                         "message {:?}{}",
                         bits_to_message(payload),
-                        if found {
-                            ""
-                        } else {
-                            " (unverified)"
-                        }
+                        if found { "" } else { " (unverified)" }
                     );
                 }
                 println!("{}", explain(&params, d, k0, k1));
@@ -1216,7 +1250,11 @@ fn inspect(input: &str, key: Option<&str>, method: &MethodArgs) -> Result<(), Fa
         Some(k) => println!(
             "default     the surface method at wavelength {} (ladder level {k}) for a 48-bit payload in {m48} carriers{}",
             spectralmark::methods::surface::WAVELENGTH_LADDER[k],
-            if k > 0 { ": the mesh is too coarse for the default wavelength" } else { "" }
+            if k > 0 {
+                ": the mesh is too coarse for the default wavelength"
+            } else {
+                ""
+            }
         ),
         None => println!(
             "default     the surface method cannot take {m48} carriers here (too few vertices or too coarse): embedding falls back to the next method that can"
@@ -1329,7 +1367,11 @@ fn demo(path: &str, output: &str, progress: &Progress) -> Result<(), Fail> {
     println!(
         "detect    {output} with only the key in {:.2} s: {}, payload {}, method {} (p_false {:.1e} over {} readings)",
         t1.elapsed().as_secs_f64(),
-        if found { "watermark found" } else { "NOT FOUND" },
+        if found {
+            "watermark found"
+        } else {
+            "NOT FOUND"
+        },
         bits_to_hex(d.payload()),
         ko.params.method.method(),
         d.p_false,
@@ -1388,9 +1430,17 @@ fn demo(path: &str, output: &str, progress: &Progress) -> Result<(), Fail> {
             .map(|ko| {
                 let d = ko.detection;
                 if d.verdict == spectralmark::Verdict::Found {
-                    format!("found, {} / {} wrong", bit_errors(&bits, d.payload()), bits.len())
+                    format!(
+                        "found, {} / {} wrong",
+                        bit_errors(&bits, d.payload()),
+                        bits.len()
+                    )
                 } else {
-                    format!("not found ({} / {})", bit_errors(&bits, d.payload()), bits.len())
+                    format!(
+                        "not found ({} / {})",
+                        bit_errors(&bits, d.payload()),
+                        bits.len()
+                    )
                 }
             });
         let (q, u) = attack.apply(&out_paper.positions, &file.triangles, seed);
