@@ -44,12 +44,18 @@ pub struct Detection {
     /// Smallest distance of a ratio from `threshold`, as max(ratio/t, t/ratio) >= 1.
     pub min_margin: f64,
     pub capacity: usize,
-    /// Found only when the score is significant and the check value (if any) matches.
+    /// Found only when the score is significant and the check value (if any) matches; Cho's
+    /// and the surface method: when the check value matches, never in raw mode.
     pub verdict: Verdict,
-    /// Fraction of the carrier patches whose ratio sits where embedding puts it.
+    /// Fraction of the carrier patches whose ratio sits where embedding puts it. The surface
+    /// method: its decoy score S / M instead, the mean over the M regions of z_j², the
+    /// correlation with the key's pattern squared over the mean square correlation with 16
+    /// public decoy patterns (about 1.2 without this key's mark, several times that with it).
     pub score: f64,
     /// Modelled probability that an unmarked mesh scores at least `score`; with `repeats` > 1
-    /// the agreement test's instead (`verdict::judge`).
+    /// the agreement test's instead (`verdict::judge`); the surface method: that a mesh
+    /// without this key's mark reaches S (`verdict::decoy_tail` with
+    /// `verdict::SURFACE_NULL_DF`), reported in raw mode too, where it is never found.
     pub p_score: f64,
     /// Whether the check value matches; `None` in raw mode (`Params::check_bits` = 0).
     pub check: Option<bool>,

@@ -52,7 +52,8 @@ pub enum Verdict {
 pub struct Judgement {
     pub verdict: Verdict,
     /// Fraction of the M carrier patches whose ratio sits where embedding puts a 0, near 1
-    /// (`score_count`); about 1/2 for a mark, near 0 for unmarked meshes.
+    /// (`score_count`); about 1/2 for a mark, near 0 for unmarked meshes. With `Model::Tail`
+    /// the method's own score instead (the surface method: S / M).
     pub score: f64,
     /// Probability that an unmarked mesh scores at least this high (modelled); with `repeats`
     /// > 1 that another grouping's patches agree as much (the F test of `judge`).
@@ -444,6 +445,15 @@ fn compute_sum_of_f(terms: usize, d: usize) -> SumLaw {
     }
     SumLaw { step, tail }
 }
+
+/// Degrees of freedom ν of the surface method's null model: S is judged as a sum of M
+/// F(1, ν), not F(1, 16) as 16 decoys and Gaussian correlations would give. Measured
+/// (bench/calibration/surface, 22,000 readings of 11 meshes unmarked and marked with another
+/// key): mean 75.7 and standard deviation 16.9 at M = 64, against 73.1 and 14.5 for F(1, 16),
+/// and a tail 7 times the F(1, 16) sum's at S = 130; the ν that keeps the modelled tail
+/// within the smallest factor of the measured one wherever 100 or more readings were seen
+/// (the summary's scan).
+pub const SURFACE_NULL_DF: usize = 11;
 
 /// The verdict on one detection: the method's `score` of its M carriers and the unscrambled
 /// `bits`, whose last `check_bits` = c are the check value.

@@ -50,9 +50,10 @@ fn the_decoy_score_tells_the_owners_key_from_others_and_only_the_check_decides()
     assert_eq!(raw.p_false, 1.0);
     assert!(raw.p_score < 1e-9, "raw: p_score {:e}", raw.p_score);
 
-    // Other keys, on the marked mesh and on the unmarked one: null scores. 60 readings of a
-    // sum of 64 F(1, 16) (mean 73, standard deviation 14.5): S/M above 2.5 has probability
-    // 2e-6 each, and none of them is significant at 1e-4.
+    // Other keys, on the marked mesh and on the unmarked one: null scores. S/M above 2.5
+    // (S = 160) has modelled probability 3.5e-4 per reading (the fitted sum of 64 F(1, 11);
+    // 2e-5 for F(1, 16)), so 60 readings all stay below (the highest here: 1.56), and none
+    // is significant at 1e-4.
     let keys: Vec<Vec<u8>> = (0..30).map(|i| format!("other {i}").into_bytes()).collect();
     let refs: Vec<&[u8]> = keys.iter().map(|k| k.as_slice()).collect();
     let mut worst: f64 = 0.0;

@@ -776,12 +776,15 @@ impl SurfaceParams {
         super::interface::first_found(&f.frame, common, |frame| {
             let (mut d, s) = read(ks, bits, self, f, &*reading(frame)?)?;
             d.bits = ks.carried_bits(&d.bits);
-            // The decoy score, S / M in the report (about 16/14 without the mark, 5 to 14
-            // with it: bench/calibration/surface), judged by its modelled tail; only the
-            // check value decides (`Model::Tail`).
+            // The decoy score, S / M in the report, judged by its modelled tail; only the
+            // check value decides (`Model::Tail`). Measured (bench/calibration/surface):
+            // 1.0-1.35 on average without this key's mark; 4.8-27 with it at the default
+            // wavelength, 1.5-7.2 after noise 0.5 %; but 0.9-1.4 on spot and cow at
+            // wavelength 0.03, where the embedding's margin is small next to the surface's
+            // own correlation with any pattern of that wavelength.
             let model = Model::Tail {
                 score: s / bits as f64,
-                p: crate::verdict::decoy_tail(s, bits, DECOYS),
+                p: crate::verdict::decoy_tail(s, bits, crate::verdict::SURFACE_NULL_DF),
             };
             let score = Score::of(&d.ratios, |r| self.embedded_like(r), model);
             Ok(d.judged(&score, common.check_bits, common.payload_bits()))

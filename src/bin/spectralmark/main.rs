@@ -390,8 +390,14 @@ enum Command {
         /// Random keys per mesh.
         #[arg(long, default_value_t = 1000)]
         keys: usize,
-        #[arg(long, default_value = "bench/calibration")]
-        out: String,
+        /// Output directory (default bench/calibration, bench/calibration/surface for the
+        /// surface method).
+        #[arg(long)]
+        out: Option<String>,
+        /// Method: spectral (the paper preset's score and check value) or surface (its
+        /// decoy score).
+        #[arg(long, value_parser = method_parser(), default_value_t = Method::Spectral)]
+        method: Method,
         /// Leave out the generated smooth, noisy and CAD-like solids.
         #[arg(long)]
         no_generated: bool,
@@ -833,8 +839,30 @@ fn run(cli: Cli) -> Result<(), Fail> {
             out,
             no_generated,
             from_samples,
+            method,
         } => {
+            let surface = match method {
+                Method::Spectral => false,
+                Method::Surface => true,
+                _ => {
+                    return Err(Fail {
+                        code: 2,
+                        msg: "calibrate covers the spectral and surface methods".into(),
+                    });
+                }
+            };
+            let out = out.unwrap_or_else(|| {
+                if surface {
+                    "bench/calibration/surface"
+                } else {
+                    "bench/calibration"
+                }
+                .into()
+            });
             if let Some(path) = from_samples {
+                if surface {
+                    return calibrate::from_samples_surface(&path, &out, keys).map_err(fail(INPUT));
+                }
                 return calibrate::from_samples(&path, &out, keys).map_err(fail(INPUT));
             }
             let opts = calibrate::Options {
@@ -844,11 +872,15 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 generated: !no_generated,
                 quiet,
             };
-            calibrate::run(&opts, &|path| {
+            let load = |path: &str| {
                 let f = formats::read(path)?;
                 Ok((f.positions, f.triangles))
-            })
-            .map_err(fail(INPUT))
+            };
+            if surface {
+                calibrate::run_surface(&opts, &load).map_err(fail(INPUT))
+            } else {
+                calibrate::run(&opts, &load).map_err(fail(INPUT))
+            }
         }
         Command::Bench {
             meshes,
