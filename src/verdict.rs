@@ -287,28 +287,31 @@ pub fn f_tail(f: f64, d1: f64, d2: f64) -> f64 {
     incomplete_beta(d2 / (d2 + d1 * f), d2 / 2.0, d1 / 2.0).clamp(0.0, 1.0)
 }
 
-/// P(S ≥ s) for S the sum of `terms` independent F(1, `decoys`) variables: the surface
-/// method's decoy-normalised score on a mesh without this key's mark (each region's
-/// z² = C² / mean of the `decoys` decoy correlations' C², with the key's and the decoys'
-/// correlations independent and of one variance: Student's t² with `decoys` degrees of
-/// freedom). Computed, not approximated by moments: F(1, 16) has a polynomial tail
-/// (P(F ≥ x) ~ x^-8), so a normal or gamma fitted to the sum's mean and variance is too light
-/// where one region's z² alone makes the score (P(S ≥ s) ≥ M P(F ≥ s - (M - 1) μ), which a
-/// gamma's exponential tail falls below far out). The one term's law is put on a grid (each bin's mass split between its
-/// two ends so as to keep its mean: `f_tail` of F(3, d - 2) gives E[F; bin]) and convolved
-/// `terms` times by squaring; the grid reaches Mμ + 40σ + 300 (953 at M = 64) and beyond it
-/// the answer is P(S ≥ end of grid), an upper bound. The grid's step, a quarter of one term's
-/// standard deviation, widens each term's variance by at most 1.6 % (up to ~4000 terms, then
-/// more: conservative). The unit tests check it against a Monte Carlo of the sum. Cached per
-/// (terms, decoys): 10-20 ms the first time.
-pub fn decoy_tail(s: f64, terms: usize, decoys: usize) -> f64 {
+/// P(S ≥ s) for S the sum of `terms` independent F(1, `nu`) variables: the surface method's
+/// decoy-normalised score on a mesh without this key's mark. With D decoys and Gaussian
+/// correlations of one variance each region's z² = C² / mean of the decoys' C² is Student's
+/// t² with D degrees of freedom, F(1, D); the measured null is heavier, and the surface
+/// method calls this with the fitted `SURFACE_NULL_DF` instead of D = 16.
+///
+/// Computed, not approximated by moments: F(1, ν) has a polynomial tail (P(F ≥ x) ~
+/// x^-ν/2), so a normal or gamma fitted to the sum's mean and variance is too light where one
+/// region's z² alone makes the score (P(S ≥ s) ≥ M P(F ≥ s - (M - 1) μ), which a gamma's
+/// exponential tail falls below far out). The one term's law is put on a grid (each bin's
+/// mass split between its two ends so as to keep its mean: `f_tail` of F(3, ν - 2) gives
+/// E[F; bin]) and convolved `terms` times by squaring; the grid reaches Mμ + 40σ + 300 (951
+/// at M = 64, ν = 16; 1038 at ν = 11) and beyond it the answer is P(S ≥ end of grid), an
+/// upper bound. The grid's step, a quarter of one term's standard deviation, widens each
+/// term's variance by at most 1.6 % (up to about 1300 terms; then the grid's 4096 points set
+/// the step, wider: conservative). The unit tests check it against a Monte Carlo of the sum.
+/// Cached per (terms, ν).
+pub fn decoy_tail(s: f64, terms: usize, nu: usize) -> f64 {
     if terms == 0 || s.is_nan() {
         return if s > 0.0 { 0.0 } else { 1.0 };
     }
     if !(s > 0.0) {
         return 1.0;
     }
-    let law = sum_of_f_law(terms, decoys);
+    let law = sum_of_f_law(terms, nu);
     // A lattice point's mass stands for the half steps either side of it (the split is a
     // linear interpolation of the density), so the continuous law's P(S ≥ k step) is halfway
     // between the lattice's P(S ≥ k step) and P(S ≥ (k + 1) step).
@@ -334,23 +337,24 @@ struct SumLaw {
     tail: Vec<f64>,
 }
 
-fn sum_of_f_law(terms: usize, decoys: usize) -> std::sync::Arc<SumLaw> {
+fn sum_of_f_law(terms: usize, nu: usize) -> std::sync::Arc<SumLaw> {
     use std::sync::{Arc, Mutex};
     static CACHE: Mutex<Vec<(usize, usize, Arc<SumLaw>)>> = Mutex::new(Vec::new());
     if let Some(hit) = CACHE
         .lock()
         .unwrap_or_else(|e| e.into_inner())
         .iter()
-        .find(|c| c.0 == terms && c.1 == decoys)
+        .find(|c| c.0 == terms && c.1 == nu)
     {
         return hit.2.clone();
     }
-    let law = Arc::new(compute_sum_of_f(terms, decoys.max(5)));
+    // ν ≥ 5: one term's variance is finite.
+    let law = Arc::new(compute_sum_of_f(terms, nu.max(5)));
     let mut cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
     if cache.len() > 16 {
         cache.remove(0);
     }
-    cache.push((terms, decoys, law.clone()));
+    cache.push((terms, nu, law.clone()));
     law
 }
 
@@ -465,7 +469,7 @@ pub const SURFACE_NULL_DF: usize = 11;
 ///   `p_false` = 2^-c: a mesh marked with another key passes the score and then the check
 ///   with probability 2^-c (an unmarked mesh with 2^-c · p_score, smaller).
 /// - `Model::None` (Cho: bins and therefore the score do not depend on the key, and the score
-///   has no calibrated model; the surface method likewise): only the check value can answer,
+///   has no calibrated model): only the check value can answer,
 ///   `Found` when it matches, p_false = 2^-c; in raw mode such a detection is never `Found`.
 ///
 /// - `Model::Tail` (the surface method's decoy-normalised score): as `Model::None`, with

@@ -26,6 +26,11 @@
 //! own correlation, which a blind detector cannot subtract, is cancelled by the embedder
 //! instead of spending distortion on overpowering it). Embedding and detection share
 //! `measure`.
+//!
+//! Detection's score (issue 21): each C_j over its correlations with 16 public decoy
+//! patterns (`DECOYS`), S = Σ z_j², modelled as a sum of M F(1, ν) without this key's mark
+//! (`verdict::decoy_tail`, calibrated in bench/calibration/surface). The check value decides;
+//! the score says how likely the reading is without the mark, in raw mode too.
 
 use super::interface::{Common, WatermarkMethod};
 use crate::align::Frame;
