@@ -136,9 +136,10 @@ pub fn detect_auto_with(
 /// the mesh once for all keys: the key reaches the segmentation through α alone (one of
 /// `key::ALPHA_LEVELS` values), so the mesh is segmented and every usable patch measured once
 /// per distinct α, and each key then only chooses, orders and unscrambles its carriers. For
-/// calibration (many wrong keys) and for users holding several keys. The others (Cho's
-/// histogram, cheap and key-independent anyway; the surface method's measure, which does not
-/// depend on α) read key by key.
+/// calibration (many wrong keys) and for users holding several keys. The surface method
+/// shares its heat filter, regions, heights and decoy correlations, which no key changes, and
+/// correlates each key's patterns; Cho's histogram (cheap and key-independent anyway) is read
+/// key by key.
 pub fn detect_many(mesh: &Mesh, keys: &[&[u8]], params: &Params) -> Result<Vec<Detection>> {
     params.validate()?;
     if keys.iter().any(|k| k.is_empty()) {

@@ -1108,7 +1108,7 @@ fn explain(params: &Params, d: &spectralmark::Detection, k0: usize, k1: usize) -
             d.score, d.p_score
         ),
         Method::Surface => format!(
-            "score {:.2}: the {n} regions' correlations with this key's patterns, each over 16 public decoys' (about 1.14 without this key's mark; a mesh without it scores this high with p = {:.1e}); {k1} beyond half the margin positively (bit 1), {k0} negatively (bit 0), {} nearer 0",
+            "score {:.2}: the {n} regions' correlations with this key's patterns, each over 16 public decoys' (about 1.2 without this key's mark; a mesh without it scores this high with p = {:.1e}); {k1} beyond half the margin positively (bit 1), {k0} negatively (bit 0), {} nearer 0",
             d.score,
             d.p_score,
             n - k0 - k1
