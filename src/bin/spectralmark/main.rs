@@ -6,6 +6,7 @@
 //! watermark found (`detect` without `--expect`); 6 bit errors against `--expect`; 130
 //! interrupted (Ctrl-C during `embed` or `detect`: the work stops, no output file is written).
 
+mod batch;
 mod bench;
 mod calibrate;
 mod render;
@@ -110,7 +111,7 @@ fn lib(path: &str) -> impl Fn(Error) -> Fail + '_ {
     name = "spectralmark",
     version,
     about = "Invisible, robust, blind watermarking of triangle meshes. Defaults: the library chooses the method (surface, the most robust) and carries 32 check bits, so that `detect FILE --key KEY` alone says whether the file carries this key's mark. The paper's method (Luo et al. 2009): --method spectral --check 0",
-    after_help = "Exit codes: 0 success (detect: watermark found, or no bit errors against --expect); 1 other failure (e.g. a file cannot be written); 2 usage; 3 input (unreadable file, unsupported format, invalid mesh); 4 capacity (mesh too small for the payload); 5 no watermark found (detect without --expect); 6 bit errors against --expect; 130 interrupted by Ctrl-C (embed, detect: no output file is written)."
+    after_help = "Exit codes: 0 success (detect: watermark found, or no bit errors against --expect); 1 other failure (e.g. a file cannot be written); 2 usage; 3 input (unreadable file, unsupported format, invalid mesh); 4 capacity (mesh too small for the payload); 5 no watermark found (detect without --expect); 6 bit errors against --expect; 130 interrupted by Ctrl-C (embed, detect: no output file is written). With --batch: 0 if every row is ok or skipped (detect: and every file carries a mark), else the code of the first failed row in manifest order (1, 2, 3 or 4), else 5 (detect: some file carries no mark); 130 after Ctrl-C (the rows done are in the report)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -383,12 +384,25 @@ enum Command {
         output: String,
     },
     /// Watermark IN and write OUT (only vertex positions change; formats by extension:
-    /// .obj .ply .off .stl).
+    /// .obj .ply .off .stl). With --batch MANIFEST: every row of the manifest instead.
     Embed {
-        input: String,
-        output: String,
-        #[arg(long)]
-        key: String,
+        #[arg(required_unless_present = "batch")]
+        input: Option<String>,
+        #[arg(required_unless_present = "batch")]
+        output: Option<String>,
+        #[arg(long, required_unless_present = "batch")]
+        key: Option<String>,
+        /// Batch mode: embed every row of MANIFEST (CSV with the header input,output,key,payload,
+        /// or .jsonl with those fields; relative paths from the manifest's directory), files in
+        /// parallel, with the library's choice of method; one JSON line per row in --report.
+        /// See docs/cli.md, "Batch mode".
+        #[arg(long, value_name = "MANIFEST", conflicts_with_all = ["input", "output", "key", "payload", "message", "segmentation_out", "distortion_out"])]
+        batch: Option<String>,
+        /// With --batch: the JSON-lines report (default stdout). An existing report is read
+        /// first: rows already done with the same inputs are skipped, so that an interrupted
+        /// batch goes on where it stopped.
+        #[arg(long, value_name = "FILE", requires = "batch")]
+        report: Option<String>,
         /// Payload as hex; its length in bits is 4 x the number of digits.
         #[arg(long, conflicts_with = "message")]
         payload: Option<String>,
@@ -404,11 +418,25 @@ enum Command {
         #[command(flatten)]
         method: MethodArgs,
     },
-    /// Read the watermark of IN blindly.
+    /// Read the watermark of IN blindly. With --batch MANIFEST: every row of the manifest.
     Detect {
-        input: String,
-        #[arg(long)]
-        key: String,
+        #[arg(required_unless_present = "batch")]
+        input: Option<String>,
+        #[arg(long, required_unless_present = "batch")]
+        key: Option<String>,
+        /// Batch mode: detect in every row of MANIFEST (CSV with the header input,key, or
+        /// .jsonl), key-only (every method), files in parallel; one JSON line per row in
+        /// --report. See docs/cli.md, "Batch mode".
+        #[arg(long, value_name = "MANIFEST", conflicts_with_all = ["input", "key", "bits", "expect", "message", "json"])]
+        batch: Option<String>,
+        /// With --batch: the JSON-lines report (default stdout); rows already done there with
+        /// the same inputs are skipped.
+        #[arg(long, value_name = "FILE", requires = "batch")]
+        report: Option<String>,
+        /// With --batch: try each key of FILE (one per line) on every file, and report which
+        /// found a mark (fingerprinting); the manifest's key column is then optional.
+        #[arg(long, value_name = "FILE", requires = "batch")]
+        keys: Option<String>,
         /// Payload bits, when known (with check bits: only the carriers holding that many are
         /// read; in raw mode, default 64, exactly that many). Without it every payload length
         /// of up to 64 bits is tried.
@@ -671,8 +699,18 @@ fn run(cli: Cli) -> Result<(), Fail> {
             message,
             segmentation_out,
             distortion_out,
+            batch,
+            report,
             method,
         } => {
+            if let Some(manifest) = batch {
+                return batch_mode(true, &manifest, report.as_deref(), None, &method, quiet);
+            }
+            let (input, output, key) = (
+                input.expect("clap requires IN"),
+                output.expect("clap requires OUT"),
+                key.expect("clap requires --key"),
+            );
             let bits = match (&payload, &message) {
                 (_, Some(m)) => message_to_bits(m),
                 (Some(h), None) => hex_to_bits(h).map_err(fail(2))?,
@@ -792,8 +830,15 @@ fn run(cli: Cli) -> Result<(), Fail> {
             expect,
             message,
             json,
+            batch,
+            report,
+            keys,
             method,
         } => {
+            if let Some(manifest) = batch {
+                return batch_mode(false, &manifest, report.as_deref(), keys.as_deref(), &method, quiet);
+            }
+            let (input, key) = (input.expect("clap requires IN"), key.expect("clap requires --key"));
             let expect = expect
                 .map(|h| hex_to_bits(&h))
                 .transpose()
@@ -1022,6 +1067,24 @@ fn run(cli: Cli) -> Result<(), Fail> {
             .map_err(fail(INPUT))
         }
     }
+}
+
+/// `--batch`: the library's defaults only (a named method or its parameters are refused).
+fn batch_mode(
+    embed: bool,
+    manifest: &str,
+    report: Option<&str>,
+    keys: Option<&str>,
+    method: &MethodArgs,
+    quiet: bool,
+) -> Result<(), Fail> {
+    if !method.library_chooses() {
+        return Err(Fail {
+            code: 2,
+            msg: "--batch uses the defaults (the library chooses the method; detection with only the key): --method, --check and the method's parameters do not apply".into(),
+        });
+    }
+    batch::run(embed, manifest, report, keys, quiet)
 }
 
 /// The level of a method's parameters that embedding without a named method passed over, in
