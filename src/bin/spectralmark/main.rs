@@ -401,7 +401,7 @@ enum Command {
         /// With --batch: the JSON-lines report (default stdout). An existing report is read
         /// first: rows already done with the same inputs are skipped, so that an interrupted
         /// batch goes on where it stopped.
-        #[arg(long, value_name = "FILE", requires = "batch")]
+        #[arg(long, value_name = "FILE")]
         report: Option<String>,
         /// Payload as hex; its length in bits is 4 x the number of digits.
         #[arg(long, conflicts_with = "message")]
@@ -431,11 +431,11 @@ enum Command {
         batch: Option<String>,
         /// With --batch: the JSON-lines report (default stdout); rows already done there with
         /// the same inputs are skipped.
-        #[arg(long, value_name = "FILE", requires = "batch")]
+        #[arg(long, value_name = "FILE")]
         report: Option<String>,
         /// With --batch: try each key of FILE (one per line) on every file, and report which
         /// found a mark (fingerprinting); the manifest's key column is then optional.
-        #[arg(long, value_name = "FILE", requires = "batch")]
+        #[arg(long, value_name = "FILE")]
         keys: Option<String>,
         /// Payload bits, when known (with check bits: only the carriers holding that many are
         /// read; in raw mode, default 64, exactly that many). Without it every payload length
@@ -706,6 +706,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             if let Some(manifest) = batch {
                 return batch_mode(true, &manifest, report.as_deref(), None, &method, quiet);
             }
+            batch_only(&[("--report", report.is_some())])?;
             let (input, output, key) = (
                 input.expect("clap requires IN"),
                 output.expect("clap requires OUT"),
@@ -838,6 +839,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             if let Some(manifest) = batch {
                 return batch_mode(false, &manifest, report.as_deref(), keys.as_deref(), &method, quiet);
             }
+            batch_only(&[("--report", report.is_some()), ("--keys", keys.is_some())])?;
             let (input, key) = (input.expect("clap requires IN"), key.expect("clap requires --key"));
             let expect = expect
                 .map(|h| hex_to_bits(&h))
@@ -1066,6 +1068,17 @@ fn run(cli: Cli) -> Result<(), Fail> {
             })
             .map_err(fail(INPUT))
         }
+    }
+}
+
+/// Refuses the options of batch mode without `--batch`.
+fn batch_only(given: &[(&str, bool)]) -> Result<(), Fail> {
+    match given.iter().find(|(_, g)| *g) {
+        Some((name, _)) => Err(Fail {
+            code: 2,
+            msg: format!("{name} is for batch mode (--batch MANIFEST)"),
+        }),
+        None => Ok(()),
     }
 }
 
