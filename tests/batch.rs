@@ -53,7 +53,10 @@ fn report(path: &Path) -> Vec<String> {
 
 fn field<'a>(line: &'a str, name: &str) -> &'a str {
     let tag = format!("\"{name}\":");
-    let start = line.find(&tag).unwrap_or_else(|| panic!("no {name} in {line}")) + tag.len();
+    let start = line
+        .find(&tag)
+        .unwrap_or_else(|| panic!("no {name} in {line}"))
+        + tag.len();
     let rest = &line[start..];
     let end = if let Some(s) = rest.strip_prefix('"') {
         s.find('"').unwrap() + 2
@@ -66,7 +69,16 @@ fn field<'a>(line: &'a str, name: &str) -> &'a str {
 fn embed_batch(dir: &Path, threads: &str, report: &str) -> Output {
     run(
         dir,
-        &["embed", "--batch", "m.csv", "--report", report, "--threads", threads, "-q"],
+        &[
+            "embed",
+            "--batch",
+            "m.csv",
+            "--report",
+            report,
+            "--threads",
+            threads,
+            "-q",
+        ],
     )
 }
 
@@ -76,7 +88,12 @@ fn embed_batch_reports_errors_detects_and_resumes() {
     std::fs::write(dir.join("m.csv"), MANIFEST).unwrap();
     let out = embed_batch(&dir, "2", "r.jsonl");
     // Two rows failed with input errors: exit 3 (the first failed row's), after all rows.
-    assert_eq!(out.status.code(), Some(3), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let lines = report(&dir.join("r.jsonl"));
     assert_eq!(lines.len(), 6);
     for (i, l) in lines.iter().enumerate() {
@@ -108,8 +125,23 @@ fn embed_batch_reports_errors_detects_and_resumes() {
         .map(|(_, o, k, _)| format!("{{\"input\":\"{o}\",\"key\":\"{k}\"}}\n"))
         .collect();
     std::fs::write(dir.join("d.jsonl"), jsonl).unwrap();
-    let out = run(&dir, &["detect", "--batch", "d.jsonl", "--report", "d.out.jsonl", "-q"]);
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = run(
+        &dir,
+        &[
+            "detect",
+            "--batch",
+            "d.jsonl",
+            "--report",
+            "d.out.jsonl",
+            "-q",
+        ],
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let det = report(&dir.join("d.out.jsonl"));
     assert_eq!(det.len(), 4);
     for (l, (_, o, _, payload)) in det.iter().zip(&GOOD) {
@@ -125,7 +157,10 @@ fn embed_batch_reports_errors_detects_and_resumes() {
         .iter()
         .map(|(_, o, _, _)| {
             let p = dir.join(o);
-            (std::fs::read(&p).unwrap(), std::fs::metadata(&p).unwrap().modified().unwrap())
+            (
+                std::fs::read(&p).unwrap(),
+                std::fs::metadata(&p).unwrap().modified().unwrap(),
+            )
         })
         .collect();
     std::thread::sleep(std::time::Duration::from_millis(20));
@@ -229,7 +264,12 @@ fn detect_batch_with_keys_finds_each_files_key() {
     )
     .unwrap();
     let out = embed_batch(&dir, "2", "r.jsonl");
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     std::fs::write(dir.join("keys.txt"), "buyer-a\nbuyer-b\nbuyer-c\n").unwrap();
     // The key column is optional with --keys; an unmarked file is not found (exit 5).
     std::fs::write(
@@ -239,9 +279,23 @@ fn detect_batch_with_keys_finds_each_files_key() {
     .unwrap();
     let out = run(
         &dir,
-        &["detect", "--batch", "d.csv", "--keys", "keys.txt", "--threads", "2", "-q"],
+        &[
+            "detect",
+            "--batch",
+            "d.csv",
+            "--keys",
+            "keys.txt",
+            "--threads",
+            "2",
+            "-q",
+        ],
     );
-    assert_eq!(out.status.code(), Some(5), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(5),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8(out.stdout).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 5);
@@ -277,7 +331,12 @@ fn batch_usage_errors() {
         &["detect", "--report", "r.jsonl", "x.obj", "--key", "k"],
     ] {
         let out = run(&dir, args);
-        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
     }
     assert!(!dir.join("out").exists());
     let _ = std::fs::remove_dir_all(&dir);

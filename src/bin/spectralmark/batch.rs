@@ -240,7 +240,10 @@ impl JsonParser<'_> {
             Some(c) if *c == b'-' || c.is_ascii_digit() => {
                 let start = self.i;
                 while self.i < self.s.len()
-                    && matches!(self.s[self.i], b'-' | b'+' | b'.' | b'e' | b'E' | b'0'..=b'9')
+                    && matches!(
+                        self.s[self.i],
+                        b'-' | b'+' | b'.' | b'e' | b'E' | b'0'..=b'9'
+                    )
                 {
                     self.i += 1;
                 }
@@ -313,7 +316,10 @@ impl JsonParser<'_> {
     }
 
     fn hex4(&mut self) -> Result<u32, String> {
-        let digits = self.s.get(self.i..self.i + 4).ok_or("unterminated \\u escape")?;
+        let digits = self
+            .s
+            .get(self.i..self.i + 4)
+            .ok_or("unterminated \\u escape")?;
         let text = std::str::from_utf8(digits).map_err(|_| "invalid \\u escape".to_string())?;
         let v = u32::from_str_radix(text, 16).map_err(|_| "invalid \\u escape".to_string())?;
         self.i += 4;
@@ -444,7 +450,10 @@ fn read_manifest(path: &str, required: &[&str]) -> Result<Vec<Row>, Fail> {
             let Some(((_, header), data)) = records.split_first() else {
                 return Err(Fail {
                     code: USAGE,
-                    msg: format!("{path}: empty manifest (a header line is needed: {})", required.join(",")),
+                    msg: format!(
+                        "{path}: empty manifest (a header line is needed: {})",
+                        required.join(",")
+                    ),
                 });
             };
             let header: Vec<String> = header.iter().map(|h| h.to_ascii_lowercase()).collect();
@@ -680,7 +689,10 @@ fn lib_error(shown: &str, e: spectralmark::Error) -> Outcome {
 fn embed_row(row: &Row, ctx: &Ctx) -> Result<Vec<(String, Json)>, Outcome> {
     let (input, output) = (row.field("input"), row.field("output"));
     let (Some(input), Some(output)) = (input, output) else {
-        return Err(Outcome::Error(USAGE, "the row needs an input and an output".into()));
+        return Err(Outcome::Error(
+            USAGE,
+            "the row needs an input and an output".into(),
+        ));
     };
     let key = row
         .field("key")
@@ -696,7 +708,11 @@ fn embed_row(row: &Row, ctx: &Ctx) -> Result<Vec<(String, Json)>, Outcome> {
     let d = digest(
         "embed",
         &bytes,
-        &[key.as_bytes(), hex_payload.as_bytes(), out_path.as_os_str().as_encoded_bytes()],
+        &[
+            key.as_bytes(),
+            hex_payload.as_bytes(),
+            out_path.as_os_str().as_encoded_bytes(),
+        ],
     );
     if let Some(prev) = ctx.earlier.get(&d) {
         let want = prev.get("output_digest").and_then(Json::as_str);
@@ -714,7 +730,8 @@ fn embed_row(row: &Row, ctx: &Ctx) -> Result<Vec<(String, Json)>, Outcome> {
         .map_err(|e| lib_error(input, e))?;
     let positions = &chosen.embedding.positions;
     let out = if out_kind == file.kind {
-        file.rewrite(positions).map_err(|e| Outcome::Error(OTHER, e))?
+        file.rewrite(positions)
+            .map_err(|e| Outcome::Error(OTHER, e))?
     } else {
         formats::plain(out_kind, positions, &file.triangles)
     };
@@ -756,12 +773,23 @@ fn detect_row(row: &Row, ctx: &Ctx) -> Result<(bool, Vec<(String, Json)>), Outco
         }
     }
     if keys.is_empty() {
-        return Err(Outcome::Error(USAGE, "the row has no key (give one, or --keys FILE)".into()));
+        return Err(Outcome::Error(
+            USAGE,
+            "the row has no key (give one, or --keys FILE)".into(),
+        ));
     }
     let in_path = resolve(&ctx.base, input);
     let bytes = read_input(&in_path, input)?;
     let parts: Vec<&[u8]> = keys.iter().map(|k| k.as_bytes()).collect();
-    let d = digest(if ctx.keys.is_some() { "detect --keys" } else { "detect" }, &bytes, &parts);
+    let d = digest(
+        if ctx.keys.is_some() {
+            "detect --keys"
+        } else {
+            "detect"
+        },
+        &bytes,
+        &parts,
+    );
     if let Some(prev) = ctx.earlier.get(&d) {
         return Err(Outcome::Skipped(recorded(prev)));
     }
@@ -771,7 +799,10 @@ fn detect_row(row: &Row, ctx: &Ctx) -> Result<(bool, Vec<(String, Json)>), Outco
     let results = if keys.len() == 1 {
         let cb = |_: &spectralmark::Progress| !interrupted();
         let ctl = spectralmark::Control::new(&cb);
-        vec![spectralmark::detect_any(&mesh, keys[0].as_bytes(), &ctl).map_err(|e| lib_error(input, e))?]
+        vec![
+            spectralmark::detect_any(&mesh, keys[0].as_bytes(), &ctl)
+                .map_err(|e| lib_error(input, e))?,
+        ]
     } else {
         spectralmark::detect_any_many(&mesh, &parts).map_err(|e| lib_error(input, e))?
     };
@@ -786,21 +817,34 @@ fn detect_row(row: &Row, ctx: &Ctx) -> Result<(bool, Vec<(String, Json)>), Outco
         .collect();
     let describe = |ko: &spectralmark::KeyOnly| {
         vec![
-            ("method".to_string(), Json::str(ko.params.method.method().name())),
-            ("payload".to_string(), Json::str(bits_to_hex(ko.detection.payload()))),
+            (
+                "method".to_string(),
+                Json::str(ko.params.method.method().name()),
+            ),
+            (
+                "payload".to_string(),
+                Json::str(bits_to_hex(ko.detection.payload())),
+            ),
             ("p_false".to_string(), Json::num(ko.detection.p_false)),
         ]
     };
     let mut fields = vec![(
         "verdict".to_string(),
-        Json::str(if found.is_empty() { "not found" } else { "found" }),
+        Json::str(if found.is_empty() {
+            "not found"
+        } else {
+            "found"
+        }),
     )];
     match found.first() {
         Some((_, ko)) => fields.extend(describe(ko)),
         None => fields.extend([
             ("method".to_string(), Json::Null),
             ("payload".to_string(), Json::Null),
-            ("p_false".to_string(), Json::num(results[0].detection.p_false)),
+            (
+                "p_false".to_string(),
+                Json::num(results[0].detection.p_false),
+            ),
         ]),
     }
     fields.push(("readings".into(), Json::num(results[0].readings)));
@@ -886,7 +930,9 @@ fn refusals(rows: &[Row], base: &Path) -> HashMap<usize, String> {
         .collect();
     let mut outputs: HashMap<PathBuf, usize> = HashMap::new();
     for (i, r) in rows.iter().enumerate() {
-        let Some(out) = r.field("output") else { continue };
+        let Some(out) = r.field("output") else {
+            continue;
+        };
         let out = resolve(base, out);
         if let Some(&j) = outputs.get(&out) {
             refused.insert(i, format!("row {j} writes the same output"));
@@ -969,7 +1015,11 @@ pub(crate) fn run(
     };
     super::catch_sigint();
     let ctx = Ctx {
-        refused: if embed { refusals(&rows, &base) } else { HashMap::new() },
+        refused: if embed {
+            refusals(&rows, &base)
+        } else {
+            HashMap::new()
+        },
         base,
         earlier,
         keys,
@@ -1035,21 +1085,32 @@ pub(crate) fn run(
     }) {
         return Err(Fail {
             code,
-            msg: format!("{failed} of {} rows failed; the first, row {i}: {msg}", rows.len()),
+            msg: format!(
+                "{failed} of {} rows failed; the first, row {i}: {msg}",
+                rows.len()
+            ),
         });
     }
-    let not_found = outcomes.iter().filter(|o| matches!(o, Outcome::NotFound(_))).count()
+    let not_found = outcomes
+        .iter()
+        .filter(|o| matches!(o, Outcome::NotFound(_)))
+        .count()
         + outcomes
             .iter()
             .filter(|o| match o {
-                Outcome::Skipped(r) => r.iter().any(|(k, v)| k == "verdict" && v.as_str() == Some("not found")),
+                Outcome::Skipped(r) => r
+                    .iter()
+                    .any(|(k, v)| k == "verdict" && v.as_str() == Some("not found")),
                 _ => false,
             })
             .count();
     if !embed && not_found > 0 {
         return Err(Fail {
             code: NOT_FOUND,
-            msg: format!("{not_found} of {} files carry no mark of their key(s)", rows.len()),
+            msg: format!(
+                "{not_found} of {} files carry no mark of their key(s)",
+                rows.len()
+            ),
         });
     }
     Ok(())

@@ -837,10 +837,20 @@ fn run(cli: Cli) -> Result<(), Fail> {
             method,
         } => {
             if let Some(manifest) = batch {
-                return batch_mode(false, &manifest, report.as_deref(), keys.as_deref(), &method, quiet);
+                return batch_mode(
+                    false,
+                    &manifest,
+                    report.as_deref(),
+                    keys.as_deref(),
+                    &method,
+                    quiet,
+                );
             }
             batch_only(&[("--report", report.is_some()), ("--keys", keys.is_some())])?;
-            let (input, key) = (input.expect("clap requires IN"), key.expect("clap requires --key"));
+            let (input, key) = (
+                input.expect("clap requires IN"),
+                key.expect("clap requires --key"),
+            );
             let expect = expect
                 .map(|h| hex_to_bits(&h))
                 .transpose()
