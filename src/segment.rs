@@ -44,6 +44,9 @@ pub(crate) struct SegmentParams {
     pub min_piece_fraction: f64,
     /// Umbrella smoothing steps (λ = 1/2) applied to a copy of the positions before the sweep.
     pub smoothing: usize,
+    /// The inner layer boundaries of eq. 7 moved along +w2 by this fraction of a layer's
+    /// height; 0 in the paper (issue 27: `methods::patches` moves them off a symmetry plane).
+    pub layer_offset: f64,
 }
 
 /// Low-pass copy of the positions that the segmentation sweeps instead of the raw ones.
@@ -187,13 +190,16 @@ pub(crate) fn segment(
     }
     let kappa = sp.layers;
     let height = (ymax - ymin) / kappa as f64;
+    let offset = sp.layer_offset;
     let bound = |i: usize| {
         if i == 0 {
             f64::NEG_INFINITY
         } else if i == kappa {
             f64::INFINITY
-        } else {
+        } else if offset == 0.0 {
             ymin + height * i as f64
+        } else {
+            ymin + height * (i as f64 + offset)
         }
     };
     // Eq. 8: layer of each trimmed vertex (-1 outside O_T); the top boundary closes the last layer.
@@ -202,7 +208,11 @@ pub(crate) fn segment(
             if !trimmed[v] {
                 return -1;
             }
-            let l = ((local[v][1] - ymin) / height).floor();
+            let l = if offset == 0.0 {
+                ((local[v][1] - ymin) / height).floor()
+            } else {
+                ((local[v][1] - ymin) / height - offset).floor()
+            };
             (if l.is_finite() {
                 l.max(0.0) as usize
             } else {

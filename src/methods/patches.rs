@@ -269,31 +269,32 @@ pub(crate) fn analyse(
         positions,
         &KeySchedule::new(key),
         sp,
-        common.bits,
+        common,
         &Control::default(),
         0,
         None,
     )
 }
 
-/// Sections 2-3 and the carriers; with `orient`, the frame's axes are turned to agree with
-/// that frame's (issue 27: the embedding's first round, or a candidate of detection).
+/// Sections 2-3 and the carriers; in `frame` when given (issue 27: a candidate orientation
+/// of detection, one of `Frame::candidates` of these positions' own frame), else in the frame
+/// the sign rule gives `positions`.
 #[allow(clippy::too_many_arguments)]
 fn analyse_with(
     mesh: &Mesh,
     positions: &[[f64; 3]],
     ks: &KeySchedule,
     sp: &SpectralParams,
-    bits: usize,
+    common: &Common,
     ctl: &Control,
     round: usize,
-    orient: Option<&Frame>,
+    frame: Option<&Frame>,
 ) -> Result<Analysis> {
     ctl.begin(Stage::Segment, round, 1)?;
-    let (frame, segmentation) =
-        segment_at(mesh, positions, sp.alpha.unwrap_or(ks.alpha), sp, orient)?;
+    let alpha = sp.alpha.unwrap_or(ks.alpha);
+    let (frame, segmentation) = segment_at(mesh, positions, alpha, sp, common.check_bits, frame)?;
     ctl.step()?;
-    let (carriers, capacity) = carriers_of(&segmentation, ks, sp, bits)?;
+    let (carriers, capacity) = carriers_of(&segmentation, ks, sp, common.bits)?;
     Ok(Analysis {
         frame,
         segmentation,
@@ -302,16 +303,46 @@ fn analyse_with(
     })
 }
 
-/// Sections 2-3 for one α: everything of the analysis the key decides through α alone.
+/// How far (in layer heights, along +w2) the inner layer boundaries of eq. 7 move off the
+/// paper's: 0, except with check bits on an object the sign rule cannot orient along w2
+/// (`Frame::skew` below `align::DECISIVE_SKEW`) cut into an even number of layers: then the
+/// object is (nearly) mirror-symmetric across the plane normal to w2 through its centre,
+/// and eq. 7's middle boundary lies on that plane. Two things then go wrong (issue 27,
+/// measured on the mirrored bunny, paper preset with 16 check bits, `tests/symmetric_paper`):
+/// each layer's area is exactly N/κ patches' worth, so whether its sweep ends in a last
+/// (unusable) patch or opens one more is decided by rounding, and a mild edit turns a patch
+/// usable and shifts every later carrier in the keyed order (noise 0.1 %: carriers 48-63 all
+/// other patches, 8 bits wrong); and the seam's vertices lie on the boundary, so a mild edit
+/// moves them between layers (81 to 250 of them under noise or quantisation). A quarter of
+/// a layer's height moves the boundary off the plane and makes the layers' areas unequal.
+/// Raw mode keeps the paper's boundaries: it is the reproduction, and its detection reads
+/// one orientation only. Detection reads each candidate orientation with the offset along
+/// that candidate's w2, as the embedding did in its own.
+pub(crate) const SYMMETRIC_LAYER_OFFSET: f64 = 0.25;
+
+fn layer_offset(frame: &Frame, sp: &SpectralParams, check_bits: usize) -> f64 {
+    if check_bits > 0 && sp.layers % 2 == 0 && frame.skew[1] < align::DECISIVE_SKEW {
+        SYMMETRIC_LAYER_OFFSET
+    } else {
+        0.0
+    }
+}
+
+/// Sections 2-3 for one α: everything of the analysis the key decides through α alone. With
+/// `frame`, in that frame as given: the caller computed the moments already (detection's
+/// candidates are orientations of the frame it computed once), so they are not summed again.
 fn segment_at(
     mesh: &Mesh,
     positions: &[[f64; 3]],
     alpha: f64,
     sp: &SpectralParams,
-    orient: Option<&Frame>,
+    check_bits: usize,
+    frame: Option<&Frame>,
 ) -> Result<(Frame, Segmentation)> {
-    let frame = align::frame_of(mesh, positions)?;
-    let frame = orient.map_or(frame, |r| frame.oriented_like(r));
+    let frame = match frame {
+        Some(f) => *f,
+        None => align::frame_of(mesh, positions)?,
+    };
     let seg = SegmentParams {
         alpha,
         layers: sp.layers,
@@ -319,6 +350,7 @@ fn segment_at(
         min_patch_vertices: sp.min_patch_vertices,
         min_piece_fraction: sp.min_piece_fraction,
         smoothing: sp.segment_smoothing,
+        layer_offset: layer_offset(&frame, sp, check_bits),
     };
     let segmentation = segment::segment(mesh, positions, &frame, &seg);
     Ok((frame, segmentation))
@@ -612,11 +644,25 @@ pub(crate) fn embed(
     let mut previous: Option<Vec<Vec<u32>>> = None;
     let mut best: Option<(f64, Vec<[f64; 3]>, Vec<f64>, f64, usize)> = None;
     let mut capacity = 0;
-    // Every round analyses in the frame the sign rule gives the current positions, as blind
-    // detection will (so raw mode reads the unattacked output even where the mark tips a
-    // nearly symmetric object's frame; issue 27's candidates are for later edits).
+    // Raw mode: every round analyses in the frame the sign rule gives the current positions,
+    // as blind detection will (so raw mode reads the unattacked output even where the mark
+    // tips a nearly symmetric object's frame). With check bits, detection reads every
+    // orientation the rule does not decide (`Frame::candidates`), so the rounds keep the
+    // first round's orientation instead: on a mirror-symmetric object the rule's sign of w2
+    // is decided by the mark of the round before (skew 1e-14 before it), and rounds that
+    // alternate between orientations swap the layers and the carriers and never reach a
+    // fixed point (issue 27, mirrored bunny, 10 keys, 16 check bits: 3 embeddings refused,
+    // 28, 1 and 29 bits not reading back; homer 7 of 10 refused).
+    let mut first: Option<Frame> = None;
     for round in 0..=sp.max_iterations {
-        let an = analyse_with(mesh, &current, &ks, sp, common.bits, ctl, round, None)?;
+        let turned = match &first {
+            Some(f) if common.check_bits > 0 && f.candidates().len() > 1 => {
+                Some(align::frame_of(mesh, &current)?.oriented_like(f))
+            }
+            _ => None,
+        };
+        let an = analyse_with(mesh, &current, &ks, sp, common, ctl, round, turned.as_ref())?;
+        first.get_or_insert(an.frame);
         capacity = an.capacity;
         let measures = measure(
             mesh,
@@ -705,18 +751,19 @@ pub(crate) fn detect(
     })
 }
 
-/// [`detect`], with the ratio of every carrier patch.
+/// [`detect`], with the ratio of every carrier patch; in `frame` when given (a candidate of
+/// the suspect's own frame), else in the rule's.
 fn detect_patches(
     mesh: &Mesh,
     key: &[u8],
     sp: &SpectralParams,
     common: &Common,
     ctl: &Control,
-    orient: Option<&Frame>,
+    frame: Option<&Frame>,
 ) -> Result<(Detection, Vec<f64>)> {
     check_common(mesh, key, sp, common)?;
     let ks = KeySchedule::new(key);
-    let an = analyse_with(mesh, mesh.positions(), &ks, sp, common.bits, ctl, 0, orient)?;
+    let an = analyse_with(mesh, mesh.positions(), &ks, sp, common, ctl, 0, frame)?;
     let measures = measure(
         mesh,
         mesh.positions(),
@@ -893,7 +940,8 @@ pub(crate) fn detect_many(
     // Per α: the segmentation, its capacity and the ratio of every usable patch.
     let mut shared: Vec<(f64, Segmentation, Vec<Option<f64>>)> = Vec::new();
     for &alpha in &alphas {
-        let (frame, segmentation) = segment_at(mesh, mesh.positions(), alpha, sp, None)?;
+        let (frame, segmentation) =
+            segment_at(mesh, mesh.positions(), alpha, sp, common.check_bits, None)?;
         let usable: Vec<usize> = (0..segmentation.patches.len())
             .filter(|&i| segmentation.patches[i].usable)
             .collect();
@@ -1125,7 +1173,21 @@ mod tests {
             memory_budget: DEFAULT_MEMORY_BUDGET,
         };
         let ks = KeySchedule::new(b"identity");
-        let an = analyse_with(&mesh, &p, &ks, &params, 8, &Control::default(), 0, None).unwrap();
+        let an = analyse_with(
+            &mesh,
+            &p,
+            &ks,
+            &params,
+            &Common {
+                bits: 8,
+                check_bits: 0,
+                memory_budget: DEFAULT_MEMORY_BUDGET,
+            },
+            &Control::default(),
+            0,
+            None,
+        )
+        .unwrap();
         let mut cache = BandCache::default();
         let measures = measure(
             &mesh,
