@@ -58,7 +58,7 @@ pub use verdict::Verdict;
 pub use watermark::{
     KeyOnly, Recommended, SPLIT_MIN_BITS, analyse, bit_threshold, detect, detect_any,
     detect_any_many, detect_auto, detect_auto_with, detect_many, detect_plan, detect_with, embed,
-    embed_recommended, embed_with, key_only_plan,
+    embed_choosing, embed_recommended, embed_with, key_only_plan,
 };
 
 /// Not part of the API: hooks for the benchmarks (benches/eigensolver.rs).

@@ -216,11 +216,27 @@ pub fn embed_recommended(
     payload: &[bool],
     ctl: &Control,
 ) -> Result<Recommended> {
+    embed_choosing(mesh, key, payload, &PREFERENCE, ctl)
+}
+
+/// [`embed_recommended`] among `methods` only, in their order: e.g. one named method at its
+/// defaults, with its coarse-mesh levels (`variants`), as the command line does for `--method M`
+/// without parameters of its own.
+pub fn embed_choosing(
+    mesh: &Mesh,
+    key: &[u8],
+    payload: &[bool],
+    methods: &[Method],
+    ctl: &Control,
+) -> Result<Recommended> {
     if key.is_empty() {
         return Err(Error::EmptyKey);
     }
+    if methods.is_empty() {
+        return Err(Error::InvalidParameter("no method to choose from"));
+    }
     let mut passed_over: Vec<(Params, Error)> = Vec::new();
-    for &method in &PREFERENCE {
+    for &method in methods {
         for params in variants(method, payload.len()) {
             let tried = embed_with(mesh, key, payload, &params, ctl).and_then(|embedding| {
                 let marked = Mesh::new(&embedding.positions, mesh.triangles())?;

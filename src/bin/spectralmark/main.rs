@@ -253,6 +253,17 @@ impl MethodArgs {
             && self.alpha.is_none()
     }
 
+    /// True when a method is named and nothing else about it is set: it is then read at the
+    /// defaults' readings (`key_only_plan`, its coarse-mesh levels included).
+    fn only_names_the_method(&self) -> bool {
+        self.method.is_some()
+            && Self {
+                method: None,
+                ..self.clone()
+            }
+            .library_chooses()
+    }
+
     /// Refuses combinations the automatic preset has no meaning for.
     fn check_preset(&self) -> Result<(), Fail> {
         if self.check() > spectralmark::verdict::MAX_CHECK_BITS {
@@ -743,6 +754,10 @@ fn run(cli: Cli) -> Result<(), Fail> {
             let chosen = if method.library_chooses() {
                 spectralmark::embed_recommended(&mesh, key.as_bytes(), &bits, &ctl)
                     .map(|r| (r.embedding, r.params, r.passed_over))
+            } else if method.only_names_the_method() {
+                // The named method at its defaults, with its coarse-mesh levels.
+                spectralmark::embed_choosing(&mesh, key.as_bytes(), &bits, &[method.method()], &ctl)
+                    .map(|r| (r.embedding, r.params, r.passed_over))
             } else {
                 let params = method.params_for(bits.len(), mesh.vertex_count());
                 spectralmark::embed_with(&mesh, key.as_bytes(), &bits, &params, &ctl)
@@ -916,15 +931,24 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         plan
                     }
                 };
-                let plan: Vec<Params> = if method.library_chooses() {
-                    // Only --bits given: every method, at the carriers of that length.
+                // A method named without parameters of its own (or none named, with --bits):
+                // the key-only plan's readings of it, its coarse-mesh levels included, at the
+                // carriers of --bits if given.
+                let defaults_of = |m: Option<Method>| {
                     spectralmark::key_only_plan()
                         .into_iter()
+                        .filter(|p| m.is_none_or(|m| p.method.method() == m))
                         .filter(|p| {
-                            Some(p.bits)
-                                == bits.map(|b| spectralmark::carriers_for(b, p.check_bits))
+                            bits.is_none_or(|b| {
+                                p.bits == spectralmark::carriers_for(b, p.check_bits)
+                            })
                         })
-                        .collect()
+                        .collect::<Vec<Params>>()
+                };
+                let plan: Vec<Params> = if method.library_chooses() {
+                    defaults_of(None)
+                } else if method.only_names_the_method() {
+                    defaults_of(method.method)
                 } else {
                     plan
                 };
