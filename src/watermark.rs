@@ -313,7 +313,15 @@ pub fn key_only_plan() -> Vec<Params> {
     for &method in &PREFERENCE {
         for m in CARRIER_COUNTS {
             for p in variants(method, m - verdict::DEFAULT_CHECK_BITS) {
-                plan.push(Params { bits: m, ..p });
+                // The paper preset's N patches in κ layers never hold more than N + κ
+                // carriers (bunny: 71 patches of N = 70, 69 usable): embedding refuses 80 and
+                // 96, so reading them would only cost an analysis per α level.
+                let holds = p
+                    .as_spectral()
+                    .is_none_or(|sp| m * sp.repeats <= sp.patches + sp.layers);
+                if holds {
+                    plan.push(Params { bits: m, ..p });
+                }
             }
         }
     }
