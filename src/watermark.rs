@@ -294,8 +294,8 @@ pub fn embed_choosing(
 #[derive(Debug, Clone, PartialEq)]
 pub struct KeyOnly {
     /// The reading: when found, the one whose check value matched, with `p_false` counting
-    /// every reading of the plan (`readings`); else the best guess, the recommended method's
-    /// reading at the carriers of a 48-bit payload.
+    /// every reading of the plan (`readings`); else the best guess, the reading whose score
+    /// is least likely without a mark (smallest `p_score`).
     pub detection: Detection,
     /// The method and parameters of that reading.
     pub params: Params,
@@ -371,8 +371,7 @@ pub fn detect_any_many(mesh: &Mesh, keys: &[&[u8]]) -> Result<Vec<KeyOnly>> {
 
 /// [`detect_any`] over the caller's `plan` of readings (e.g. one named method at each carrier
 /// count of `params::CARRIER_COUNTS`): the first that is this key's mark, with `p_false`
-/// counting the whole plan; else the best guess, the reading at the carriers of a 48-bit
-/// payload, or the first that applied.
+/// counting the whole plan; else the best guess, the reading with the smallest `p_score`.
 pub fn detect_plan(mesh: &Mesh, key: &[u8], plan: &[Params], ctl: &Control) -> Result<KeyOnly> {
     if plan.is_empty() {
         return Err(Error::InvalidParameter("the plan of readings is empty"));
@@ -429,10 +428,13 @@ fn detect_any_plan(
             };
             if found {
                 out[i] = Some(k);
-            } else if guess[i].as_ref().is_none_or(|g| {
-                let m48 = crate::params::carriers_for(48, params.check_bits);
-                g.params.bits != m48 && params.bits == m48
-            }) {
+            } else if guess[i]
+                .as_ref()
+                .is_none_or(|g| k.detection.p_score < g.detection.p_score)
+            {
+                // The best guess: the reading that looks most like a mark by its method's
+                // calibrated score (the surface method's decoy score tells its own layout
+                // from the others: bench/calibration/surface), the first one on a tie.
                 guess[i] = Some(k);
             }
         }

@@ -1564,11 +1564,9 @@ fn demo(path: &str, output: &str, progress: &Progress) -> Result<(), Fail> {
         progress.step(&format!("attack: {attack}"));
         let seed = 1000 + i as u64;
         let (q, u) = attack.apply(&out.positions, &file.triangles, seed);
-        let ours = Mesh::new(&q, &u)
+        let am2 = Mesh::new(&q, &u).map_err(lib(path))?;
+        let ours = spectralmark::detect_any(&am2, key.as_bytes(), &ctl)
             .map_err(|e| e.to_string())
-            .and_then(|am| {
-                spectralmark::detect_any(&am, key.as_bytes(), &ctl).map_err(|e| e.to_string())
-            })
             .map(|ko| {
                 let d = ko.detection;
                 if d.verdict == spectralmark::Verdict::Found {
@@ -1578,11 +1576,11 @@ fn demo(path: &str, output: &str, progress: &Progress) -> Result<(), Fail> {
                         bits.len()
                     )
                 } else {
-                    format!(
-                        "not found ({} / {})",
-                        bit_errors(&bits, d.payload()),
-                        bits.len()
-                    )
+                    // The bits as the embedding's own layout reads them, to show how far.
+                    let own = spectralmark::detect(&am2, key.as_bytes(), &params)
+                        .map(|d| bit_errors(&bits, d.payload()).to_string())
+                        .unwrap_or_else(|_| "-".into());
+                    format!("not found ({own} / {} wrong)", bits.len())
                 }
             });
         let (q, u) = attack.apply(&out_paper.positions, &file.triangles, seed);
