@@ -707,7 +707,7 @@ fn embed(
             // moves that would carry it grow without bound and the loop cannot converge
             // (spot, cow: 0.85 edges at the default, 2-3 bits of 64 never settle).
             return Err(Error::InvalidParameter(
-                "the mesh is too coarse for the surface method's wavelength (shorter than its mean edge): raise surface_wavelength or refine the mesh",
+                "the mesh is too coarse for the surface method's wavelength (shorter than its mean edge); a longer wavelength (WAVELENGTH_LADDER, which the defaults try in turn) or a finer mesh carries it",
             ));
         }
         // A bit is done at 99 % of its margin (the next round's filter and frame move a

@@ -803,7 +803,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             if !quiet {
                 for (p, why) in &passed_over {
                     eprintln!(
-                        "note: {} {}cannot carry the payload on this mesh: {why}",
+                        "note: {} {}cannot carry the payload on this mesh ({why}); trying the next choice",
                         p.method.method(),
                         describe_variant(p)
                     );
@@ -1218,9 +1218,14 @@ fn explain(params: &Params, d: &spectralmark::Detection, k0: usize, k1: usize) -
             d.score, d.p_score
         ),
         Method::Surface => format!(
-            "score {:.2}: the {n} regions' correlations with this key's patterns, each over 16 public decoys' (about 1.2 without this key's mark; a mesh without it scores this high with p = {:.1e}); {k1} beyond half the margin positively (bit 1), {k0} negatively (bit 0), {} nearer 0",
+            "score {:.2}: the {n} regions' correlations with this key's patterns, each over 16 public decoys' (about 1.2 without this key's mark; a mesh without it scores this high with p = {:.1e}{}); {k1} beyond half the margin positively (bit 1), {k0} negatively (bit 0), {} nearer 0",
             d.score,
             d.p_score,
+            if d.verdict == spectralmark::Verdict::Found && d.p_score > 1e-3 {
+                "; on this mesh the score does not tell a mark from none, the check value does"
+            } else {
+                ""
+            },
             n - k0 - k1
         ),
         _ => format!(
