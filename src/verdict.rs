@@ -612,14 +612,18 @@ pub fn judge_soft(
         }
     };
     let c = check_bits;
-    let soft = if reliability.len() == bits.len() {
-        reliability.to_vec()
-    } else {
-        vec![f64::INFINITY; bits.len()]
-    };
-    let decoded = (c > 0 && bits.len() > c).then(|| unseal_soft(bits, &soft, c));
+    // Soft decoding only with a reliability per bit; without, the bits as read (one
+    // pattern, so that p_false counts exactly the hypotheses tried).
+    let soft = reliability.len() == bits.len();
+    let decoded = (c > 0 && bits.len() > c).then(|| {
+        if soft {
+            unseal_soft(bits, reliability, c)
+        } else {
+            unseal(bits, c).map(|l| (l, bits.to_vec()))
+        }
+    });
     let check = decoded.as_ref().map(|l| l.is_some());
-    let patterns = if reliability.len() == bits.len() {
+    let patterns = if soft {
         (1u64 << chase_bits(c).min(bits.len())) as f64
     } else {
         1.0
