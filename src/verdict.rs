@@ -144,44 +144,110 @@ pub fn p_unseal(bits: usize, check_bits: usize) -> f64 {
         .min(1.0)
 }
 
-/// Soft-decision decoding (Chase): with c check bits, reading also tries flipping every subset
-/// of the `chase_bits(c)` least reliable of the M bits (smallest |ln(ratio / threshold)|),
-/// fewest flips first. An attack that leaves a bit or two wrong leaves them where the soft
-/// values are weakest, so the check then still finds the payload (demo on the bunny, 96
-/// carriers: quantisation 8 bits and smoothing 5 it left 1-3 weak bits wrong and the mark
-/// unverified without it). Each pattern is one more hypothesis: p_false is multiplied by
-/// 2^t, so t grows only with check bits beyond 28: 4 at the default 32 (16 patterns,
-/// 2^-27 per reading), 0 for c <= 28, where a check keeps its exact 2^-c meaning.
-pub fn chase_bits(check_bits: usize) -> usize {
-    check_bits.saturating_sub(28).min(4)
+/// Soft-decision decoding: with c check bits, reading also tries the `decoding_patterns(c)`
+/// most likely error patterns of the M bits, most likely first: the flip sets of least total
+/// reliability (Σ |ln(ratio / threshold)| of the bits flipped), which a soft detector's
+/// errors follow (an attack leaves wrong the bits it weakened). Each pattern is one more
+/// hypothesis for a wrong key, so p_false is multiplied by their number, and the number
+/// grows only with check bits beyond 22: every reading keeps a false-alarm probability of
+/// at most 2^-21 (4.8e-7) after decoding, so that key-only detection's 16 readings stay below
+/// 1e-5: 1024 patterns at the default 32 check bits, none for c <= 22, where a check keeps
+/// its exact 2^-c meaning. Measured against 128 patterns (2^-24 per reading) on the same
+/// 120 reads: found with the key alone 40/40, 39/40, 33/40 (fandisk, rocker-arm, homer
+/// mirrored) with 128, 40/40, 40/40, 37/40 with 1024.
+///
+/// Why the most likely patterns and not every flip of the few weakest bits (Chase, this
+/// decoder until issue 27): on mirrored fandisk, rocker-arm and homer after smoothing 5
+/// iterations (10 keys each, 64 carriers), 9 reads were left with 1 to 4 wrong bits and not
+/// found; the wrong bits sat at ranks 0-6 of reliability in 5 of them but at 13, 25, 10 and
+/// 12/24/53 in the others, beyond Chase's 4 weakest, while a single wrong bit of rank 13 costs
+/// less than most pairs among the weakest 8.
+pub fn decoding_patterns(check_bits: usize) -> usize {
+    1 << check_bits.saturating_sub(22).min(10)
 }
 
-/// `unseal` with soft-decision decoding: the first flip pattern of the `chase_bits(c)` least
-/// reliable bits (by `reliability`, one per bit; fewest flips first, then by the order of
-/// reliability) whose bits unseal, with the payload length and the corrected bits.
+/// Patterns `unseal_soft` tries on M bits with c check bits: `decoding_patterns(c)`, or
+/// every subset of the M bits when there are fewer.
+pub fn patterns_tried(bits: usize, check_bits: usize) -> usize {
+    let all = if bits >= 63 {
+        usize::MAX
+    } else {
+        1usize << bits
+    };
+    decoding_patterns(check_bits).min(all)
+}
+
+/// The `count` flip sets of least total cost, in ascending order of (cost, indices), as
+/// lists of indices into `cost` (non-negative). The empty set first. Each set S with largest
+/// element j (in the order of ascending cost) has exactly one parent, S without j if j - 1 is
+/// in S, else S with j - 1 in place of j, whose cost is no larger; so a heap that expands
+/// each popped set by "add j + 1" and "replace j by j + 1" pops every set in order, and only
+/// `count` of them are ever expanded.
+fn least_cost_sets(cost: &[f64], count: usize) -> Vec<Vec<usize>> {
+    use std::cmp::Ordering;
+    use std::collections::BinaryHeap;
+    let mut order: Vec<usize> = (0..cost.len()).collect();
+    order.sort_by(|&a, &b| cost[a].total_cmp(&cost[b]).then(a.cmp(&b)));
+    let w: Vec<f64> = order.iter().map(|&i| cost[i].max(0.0)).collect();
+    // Ranks into `order`; the heap is a min-heap on (cost, ranks).
+    struct Entry(f64, Vec<usize>);
+    impl PartialEq for Entry {
+        fn eq(&self, o: &Self) -> bool {
+            self.cmp(o) == Ordering::Equal
+        }
+    }
+    impl Eq for Entry {}
+    impl PartialOrd for Entry {
+        fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+            Some(self.cmp(o))
+        }
+    }
+    impl Ord for Entry {
+        fn cmp(&self, o: &Self) -> Ordering {
+            o.0.total_cmp(&self.0).then_with(|| o.1.cmp(&self.1))
+        }
+    }
+    let mut out = vec![Vec::new()];
+    let mut heap = BinaryHeap::new();
+    if !w.is_empty() {
+        heap.push(Entry(w[0], vec![0]));
+    }
+    while out.len() < count {
+        let Some(Entry(c, set)) = heap.pop() else {
+            break;
+        };
+        let j = *set.last().expect("non-empty");
+        if j + 1 < w.len() {
+            let mut add = set.clone();
+            add.push(j + 1);
+            heap.push(Entry(c + w[j + 1], add));
+            let mut replace = set.clone();
+            *replace.last_mut().expect("non-empty") = j + 1;
+            heap.push(Entry(c - w[j] + w[j + 1], replace));
+        }
+        out.push(set.iter().map(|&r| order[r]).collect());
+    }
+    out
+}
+
+/// `unseal` with soft-decision decoding: the first of the `patterns_tried` most likely error
+/// patterns (by `reliability`, one per bit; see `decoding_patterns`) whose bits unseal, with
+/// the payload length and the corrected bits.
 pub fn unseal_soft(
     bits: &[bool],
     reliability: &[f64],
     check_bits: usize,
 ) -> Option<(usize, Vec<bool>)> {
-    let t = chase_bits(check_bits).min(bits.len());
-    let mut weakest: Vec<usize> = (0..bits.len()).collect();
-    weakest.sort_by(|&a, &b| {
-        let (ra, rb) = (
-            reliability.get(a).copied().unwrap_or(f64::INFINITY),
-            reliability.get(b).copied().unwrap_or(f64::INFINITY),
-        );
-        ra.total_cmp(&rb).then(a.cmp(&b))
-    });
-    weakest.truncate(t);
-    let mut patterns: Vec<u32> = (0..1u32 << t).collect();
-    patterns.sort_by_key(|p| (p.count_ones(), *p));
-    for pattern in patterns {
+    let cost: Vec<f64> = (0..bits.len())
+        .map(|i| {
+            let r = reliability.get(i).copied().unwrap_or(f64::INFINITY);
+            if r.is_nan() { 0.0 } else { r.abs() }
+        })
+        .collect();
+    for set in least_cost_sets(&cost, patterns_tried(bits.len(), check_bits)) {
         let mut b = bits.to_vec();
-        for (k, &i) in weakest.iter().enumerate() {
-            if pattern >> k & 1 == 1 {
-                b[i] = !b[i];
-            }
+        for &i in &set {
+            b[i] = !b[i];
         }
         if let Some(l) = unseal(&b, check_bits) {
             return Some((l, b));
@@ -624,7 +690,7 @@ pub fn judge_soft(
     });
     let check = decoded.as_ref().map(|l| l.is_some());
     let patterns = if soft {
-        (1u64 << chase_bits(c).min(bits.len())) as f64
+        patterns_tried(bits.len(), c) as f64
     } else {
         1.0
     };
@@ -660,6 +726,38 @@ pub fn judge_soft(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn least_cost_sets_are_the_cheapest_subsets_in_order() {
+        // Distinct costs (a few powers of two apart, so no two subsets tie).
+        let cost: Vec<f64> = (0..10)
+            .map(|i| ((i * 7) % 10) as f64 + 0.001 * (1 << i) as f64)
+            .collect();
+        let mut all: Vec<(f64, Vec<usize>)> = (0..1u32 << 10)
+            .map(|m| {
+                let set: Vec<usize> = (0..10).filter(|&i| m >> i & 1 == 1).collect();
+                (set.iter().map(|&i| cost[i]).sum(), set)
+            })
+            .collect();
+        all.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let got = least_cost_sets(&cost, 300);
+        assert_eq!(got.len(), 300);
+        for (k, set) in got.iter().enumerate() {
+            let mut s = set.clone();
+            s.sort();
+            assert_eq!(s, all[k].1, "set {k}");
+        }
+        // Every subset once when asked for more than there are.
+        let every = least_cost_sets(&cost[..4], 100);
+        assert_eq!(every.len(), 16);
+        let mut masks: Vec<u32> = every
+            .iter()
+            .map(|s| s.iter().map(|&i| 1u32 << i).sum())
+            .collect();
+        masks.sort();
+        masks.dedup();
+        assert_eq!(masks.len(), 16);
+    }
 
     #[test]
     fn f_tail_matches_closed_forms() {

@@ -330,7 +330,7 @@ pub fn key_only_plan() -> Vec<Params> {
 
 /// The false-alarm probability of key-only detection on `mesh`: the union over the readings
 /// of `plan` of each one's chance that a wrong key passes its check of some payload length
-/// (`verdict::p_unseal`) after some flip pattern of its weakest bits (`verdict::chase_bits`)
+/// (`verdict::p_unseal`) after each error pattern soft decoding tries (`verdict::patterns_tried`)
 /// in some orientation the suspect's frame allows (`Frame::candidates`;
 /// the methods that read in the frame try them all, issue 27).
 fn plan_p_false(mesh: &Mesh, plan: &[Params]) -> f64 {
@@ -342,7 +342,7 @@ fn plan_p_false(mesh: &Mesh, plan: &[Params]) -> f64 {
                 _ => orientations,
             };
             // Every flip pattern of soft-decision decoding is a hypothesis too.
-            let patterns = (1u64 << verdict::chase_bits(p.check_bits).min(p.bits)) as f64;
+            let patterns = verdict::patterns_tried(p.bits, p.check_bits) as f64;
             o as f64 * patterns * verdict::p_unseal(p.bits, p.check_bits)
         })
         .sum::<f64>()

@@ -51,8 +51,12 @@ fn the_layout_reads_back_every_payload_length_and_counts_every_hypothesis() {
     );
 }
 
+fn sealed16() -> Vec<bool> {
+    verdict::seal(&bits(48, 5), 64, 16)
+}
+
 #[test]
-fn soft_decoding_corrects_the_weakest_bits_only() {
+fn soft_decoding_corrects_the_most_likely_errors_only() {
     let payload = bits(48, 3);
     let sealed = verdict::seal(&payload, 80, 32);
     let mut reliability: Vec<f64> = (0..80).map(|i| 1.0 + i as f64).collect();
@@ -68,9 +72,25 @@ fn soft_decoding_corrects_the_weakest_bits_only() {
     let mut b = sealed.clone();
     b[40] = !b[40];
     assert_eq!(verdict::unseal_soft(&b, &reliability, 32), None);
-    // 16 check bits: no soft decoding (a check keeps its 2^-c meaning).
-    assert_eq!(verdict::chase_bits(16), 0);
-    assert_eq!(verdict::chase_bits(32), 4);
+    // A single error of middling reliability (rank 13 of 80, as smoothing left on mirrored
+    // fandisk) is cheaper than most pairs of weak bits: corrected.
+    let mut b = sealed.clone();
+    b[12] = !b[12];
+    assert_eq!(
+        verdict::unseal_soft(&b, &reliability, 32),
+        Some((48, sealed.clone()))
+    );
+    // 16 check bits: no soft decoding (a check keeps its 2^-c meaning); 32: 1024 patterns,
+    // so that a reading's false alarm stays below 2^-21.
+    assert_eq!(verdict::decoding_patterns(16), 1);
+    assert_eq!(verdict::decoding_patterns(22), 1);
+    assert_eq!(verdict::decoding_patterns(32), 1024);
+    assert!(1024.0 * verdict::p_unseal(80, 32) <= 0.5f64.powi(21));
+    assert_eq!(verdict::patterns_tried(5, 32), 32);
+    // Without reliabilities (16 check bits), the bits as read only.
+    let mut b = sealed16();
+    b[3] = !b[3];
+    assert_eq!(verdict::unseal_soft(&b, &[0.0; 64], 16), None);
 }
 
 #[test]
@@ -92,16 +112,16 @@ fn the_defaults_embed_with_the_surface_method_and_detection_needs_only_the_key()
     assert_eq!(k.detection.payload(), &payload[..]);
     assert_eq!(k.params, r.params);
     assert_eq!(k.readings, key_only_plan().len());
-    // p_false counts every reading of the plan, each with its orientations, lengths and flip
-    // patterns: between 18 × 2^-31 and 4 × 18 × 16 × 2^-31.
+    // p_false counts every reading of the plan, each with its orientations, lengths and the
+    // 1024 error patterns of soft decoding: between n × 1024 × 2^-32 and 4 × n × 1024 × 2^-31.
     let n = k.readings as f64;
     assert!(
-        k.detection.p_false >= n * 0.5f64.powi(31),
+        k.detection.p_false >= n * 1024.0 * 0.5f64.powi(32),
         "{:e}",
         k.detection.p_false
     );
     assert!(
-        k.detection.p_false <= 64.0 * n * 0.5f64.powi(31),
+        k.detection.p_false <= 4.0 * 1024.0 * n * 0.5f64.powi(31),
         "{:e}",
         k.detection.p_false
     );

@@ -140,6 +140,44 @@ pub fn mirror_half(
     crate::eval::attacks::compact(&out, &all)
 }
 
+/// A closed surface of revolution about the z axis (issue 27: a vase, a wheel): the profile
+/// radius `r(t)` for heights t in [0, 1] (`rings` rings of `around` vertices, plus a pole at
+/// each end), outward-facing. Its second moments about the two axes across z are equal (up to
+/// the sampling's `around`-fold symmetry), so the aligned frame's w1 and w2 are ill-defined in
+/// that plane: the case `align::NEAR_EQUAL_MOMENTS` names.
+pub fn revolution(
+    r: impl Fn(f64) -> f64,
+    rings: usize,
+    around: usize,
+    height: f64,
+) -> (Positions, Triangles) {
+    assert!(rings >= 2 && around >= 3);
+    let mut pos = vec![[0.0, 0.0, 0.0]];
+    for i in 0..rings {
+        let t = (i as f64 + 0.5) / rings as f64;
+        let rad = r(t);
+        for j in 0..around {
+            let a = std::f64::consts::TAU * j as f64 / around as f64;
+            pos.push([rad * a.cos(), rad * a.sin(), t * height]);
+        }
+    }
+    pos.push([0.0, 0.0, height]);
+    let top = (pos.len() - 1) as u32;
+    let at = |i: usize, j: usize| (1 + i * around + j % around) as u32;
+    let mut tris = Vec::new();
+    for j in 0..around {
+        tris.push([0, at(0, j + 1), at(0, j)]);
+        tris.push([top, at(rings - 1, j), at(rings - 1, j + 1)]);
+    }
+    for i in 0..rings - 1 {
+        for j in 0..around {
+            tris.push([at(i, j), at(i, j + 1), at(i + 1, j + 1)]);
+            tris.push([at(i, j), at(i + 1, j + 1), at(i + 1, j)]);
+        }
+    }
+    (pos, tris)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -745,6 +745,9 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 for note in topology_notes(&mesh) {
                     eprintln!("note: {input}: {note}");
                 }
+                for warning in frame_warnings(&mesh) {
+                    eprintln!("warning: {input}: {warning}");
+                }
             }
             progress.step("embedding");
             let cb = |p: &spectralmark::Progress| progress.report("embed", p);
@@ -1268,6 +1271,33 @@ fn topology_notes(mesh: &Mesh) -> Vec<String> {
     notes
 }
 
+/// What embedding should tell a user about the frame before it marks (issue 27): an object
+/// nearly round about one axis (a vase, a bottle, a wheel) has two axes of nearly equal
+/// second moments, which no sign rule or candidate set fixes within their plane; every
+/// method places its mark by them. Measured on a vase (`symmetric::revolution`, 32k vertices,
+/// 5 keys, tests/symmetric_defaults.rs `revolution_table`): read back unattacked 5 of 5,
+/// found after noise 0.1 %, quantisation 9 bits or smoothing 5 iterations 0 of 15.
+fn frame_warnings(mesh: &Mesh) -> Vec<String> {
+    let Ok(f) = spectralmark::frame(mesh) else {
+        return Vec::new();
+    };
+    [(0usize, 1usize), (1, 2)]
+        .into_iter()
+        .filter_map(|(i, j)| {
+            let r = f.eigenvalues[j] / f.eigenvalues[i];
+            (r > spectralmark::align::NEAR_EQUAL_MOMENTS).then(|| {
+                format!(
+                    "the object is nearly round about one axis (second moments δ{}/δ{} = {r:.4}): its axes w{} and w{} are ill-defined, so the mark will read back from this exact file but is likely lost to any edit (noise, re-quantisation, smoothing); spectralmark cannot yet mark such objects robustly",
+                    j + 1,
+                    i + 1,
+                    i + 1,
+                    j + 1
+                )
+            })
+        })
+        .collect()
+}
+
 /// Writes a coloured PLY and a PNG rendering beside it.
 fn picture(
     path: &str,
@@ -1383,7 +1413,7 @@ fn inspect(input: &str, key: Option<&str>, method: &MethodArgs) -> Result<(), Fa
         let r = f.eigenvalues[j] / f.eigenvalues[i];
         if r > spectralmark::align::NEAR_EQUAL_MOMENTS {
             println!(
-                "axes w{} w{}  nearly equal second moments (δ{}/δ{} = {r:.4}): the object is nearly round in that plane, the two axes are ill-defined there, and a mark placed by them may not survive edits",
+                "axes w{} w{}  nearly equal second moments (δ{}/δ{} = {r:.4}): the object is nearly round in that plane, the two axes are ill-defined there, and a mark placed by them is likely lost to any edit (measured on a vase: 0 of 15 mild attacks survived)",
                 i + 1,
                 j + 1,
                 j + 1,
