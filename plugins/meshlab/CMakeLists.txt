@@ -56,7 +56,7 @@ target_link_options(filter_spectralmark PRIVATE "LINKER:--exclude-libs,ALL" "LIN
 set_target_properties(filter_spectralmark PROPERTIES
   PREFIX "lib" INSTALL_RPATH "${MESHLAB_LIB_DIR}" BUILD_RPATH "${MESHLAB_LIB_DIR}")
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
-  target_compile_options(filter_spectralmark PRIVATE -Wall -Wno-deprecated-declarations -Wno-deprecated-copy -Wno-class-memaccess)
+  target_compile_options(filter_spectralmark PRIVATE -Wall -Wno-unknown-pragmas -Wno-deprecated-declarations -Wno-deprecated-copy -Wno-class-memaccess)
 endif()
 
 install(TARGETS filter_spectralmark LIBRARY DESTINATION "${MESHLAB_PLUGIN_DIR}")

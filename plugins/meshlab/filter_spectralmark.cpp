@@ -384,7 +384,7 @@ bool FilterSpectralMarkPlugin::embed(MeshModel &mm, const RichParameterList &par
 	Log("spectralmark embed: method %s, %zu payload bits in %zu carriers (%zu check bits)",
 		qUtf8Printable(method_name(method)), bits.size(), carriers, size_t(SM_DEFAULT_CHECK_BITS));
 	Log("spectralmark embed: payload %s", qUtf8Printable(bits_to_hex(bits.data(), bits.size())));
-	Log("spectralmark embed: %zu vertices moved, %zu rounds, min margin %.3f",
+	Log("spectralmark embed: positions of %zu vertices written, %zu rounds, min margin %.3f",
 		nv, report.iterations, report.min_margin);
 	return true;
 }

@@ -87,12 +87,40 @@ script() {
   } >"$out"
 }
 # embed_params KEY PAYLOAD FORMAT METHOD: sets the array `params` (one element per Param).
+# meshlabserver 2020.09 needs every parameter, in the filter's order (else an assertion in
+# mainserver.cpp aborts it), and an enum's enum_cardinality.
 embed_params() {
   params=("<Param type=\"RichString\" value=\"$1\" name=\"key\"/>"
           "<Param type=\"RichString\" value=\"$2\" name=\"payload\"/>"
-          "<Param type=\"RichEnum\" value=\"$3\" name=\"payloadFormat\"/>"
-          "<Param type=\"RichEnum\" value=\"$4\" name=\"method\"/>")
+          "<Param type=\"RichEnum\" value=\"$3\" enum_cardinality=\"2\" name=\"payloadFormat\"/>"
+          "<Param type=\"RichEnum\" value=\"$4\" enum_cardinality=\"$ncard\" name=\"method\"/>"
+          "<Param type=\"RichFloat\" value=\"0\" name=\"strength\"/>")
 }
+# detect_params KEY METHOD
+detect_params() {
+  params=("<Param type=\"RichString\" value=\"$1\" name=\"key\"/>"
+          "<Param type=\"RichEnum\" value=\"$2\" enum_cardinality=\"$ncard\" name=\"method\"/>"
+          "<Param type=\"RichFloat\" value=\"0\" name=\"strength\"/>")
+}
+
+# The method parameter: 0 is the default, i + 1 the i-th row of the library's table
+# (sm_method_info, the CLI's order).
+read -r idx ncard <<<"$(python3 - "$target_dir/release/libspectralmark.so" <<'PY'
+import ctypes, sys
+lib = ctypes.CDLL(sys.argv[1])
+class Info(ctypes.Structure):
+    _fields_ = [("name", ctypes.c_char_p), ("method", ctypes.c_int32), ("description", ctypes.c_char_p),
+                ("auto_preset", ctypes.c_uint8), ("repeats", ctypes.c_uint8), ("check_bits", ctypes.c_uint8)]
+lib.sm_method_count.restype = ctypes.c_size_t
+for k in range(lib.sm_method_count()):
+    info = Info()
+    assert lib.sm_method_info(ctypes.c_size_t(k), ctypes.byref(info)) == 0
+    if info.name == b"spectral":
+        spectral = k + 1
+print(spectral, lib.sm_method_count() + 1)
+PY
+)"
+test -n "$idx"
 
 step "the plugin is loaded: its filters in meshlabserver's list"
 server -d "$work/filters.txt" || true
@@ -118,36 +146,20 @@ step "detect outside MeshLab: spectralmark detect"
 grep -q '^bit errors 0 / 48' "$work/cli.txt"
 
 step "detect inside MeshLab: the result in MeshLab's log"
-detect_params="<Param type=\"RichString\" value=\"$key\" name=\"key\"/>"
-script "$work/detect.mlx" "Watermark: detect" "$detect_params" '<Param type="RichEnum" value="0" name="method"/>'
+detect_params "$key" 0
+script "$work/detect.mlx" "Watermark: detect" "${params[@]}"
 server -i "$work/marked.ply" -s "$work/detect.mlx" -l "$work/detect.log"
 grep 'spectralmark detect' "$work/detect.log"
 grep -q "spectralmark detect: watermark found: this key's mark, method surface, 48 payload bits" "$work/detect.log"
 grep -q "spectralmark detect: payload $payload\$" "$work/detect.log"
 grep -Eq 'spectralmark detect: p_false [0-9.e+-]+ \(16 readings' "$work/detect.log"
-script "$work/other.mlx" "Watermark: detect" '<Param type="RichString" value="another key" name="key"/>'
+detect_params "another key" 0
+script "$work/other.mlx" "Watermark: detect" "${params[@]}"
 server -i "$work/marked.ply" -s "$work/other.mlx" -l "$work/other.log"
 grep -q 'spectralmark detect: no watermark of this key found' "$work/other.log"
 echo "another key: $(grep -m1 'no watermark' "$work/other.log")"
 
 step "a named method and a text payload (spectral, progress through SmParams.progress)"
-# The method parameter: 0 is the default, i + 1 the i-th row of the library's table
-# (sm_method_info, the CLI's order).
-idx="$(python3 - "$target_dir/release/libspectralmark.so" <<'PY'
-import ctypes, sys
-lib = ctypes.CDLL(sys.argv[1])
-class Info(ctypes.Structure):
-    _fields_ = [("name", ctypes.c_char_p), ("method", ctypes.c_int32), ("description", ctypes.c_char_p),
-                ("auto_preset", ctypes.c_uint8), ("repeats", ctypes.c_uint8), ("check_bits", ctypes.c_uint8)]
-lib.sm_method_count.restype = ctypes.c_size_t
-for k in range(lib.sm_method_count()):
-    info = Info()
-    assert lib.sm_method_info(ctypes.c_size_t(k), ctypes.byref(info)) == 0
-    if info.name == b"spectral":
-        print(k + 1)
-PY
-)"
-test -n "$idx"
 # "mark": 32 bits of text, with 32 check bits in 64 carriers (the paper preset's capacity).
 embed_params "$key" "mark" 1 "$idx"
 script "$work/named.mlx" "Watermark: embed" "${params[@]}"
@@ -157,8 +169,8 @@ grep -q 'spectralmark embed: method spectral, 32 payload bits in 64 carriers' "$
 "$cli" detect "$work/named.ply" --key "$key" --message | tee "$work/named-cli.txt"
 grep -q '^watermark found' "$work/named-cli.txt"
 grep -q 'mark' "$work/named-cli.txt"
-script "$work/named-detect.mlx" "Watermark: detect" "$detect_params" \
-  "<Param type=\"RichEnum\" value=\"$idx\" name=\"method\"/>"
+detect_params "$key" "$idx"
+script "$work/named-detect.mlx" "Watermark: detect" "${params[@]}"
 server -i "$work/named.ply" -s "$work/named-detect.mlx" -l "$work/named-detect.log"
 grep 'spectralmark detect' "$work/named-detect.log"
 grep -q "spectralmark detect: payload as text \"mark\"" "$work/named-detect.log"

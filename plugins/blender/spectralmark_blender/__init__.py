@@ -363,22 +363,16 @@ class OBJECT_OT_spectralmark_embed(_Modal, bpy.types.Operator):
 
 
 def write_positions(mesh, positions):
-    """Moves the vertices to `positions`, changing nothing else. With shape keys the
+    """Moves the vertices to `positions`, changing no other data. With shape keys the
     reference key holds the rest shape Blender restores on entering edit mode, so it gets the
-    same positions; every other key keeps its own. Custom normals are stored relative to the
-    vertex positions (per-corner spaces), so the corner normals the user sees are read before
-    and set again after, unchanged."""
-    custom = None
-    if mesh.has_custom_normals:
-        mesh.calc_normals_split()
-        custom = np.empty(len(mesh.loops) * 3, dtype=np.float32)
-        mesh.loops.foreach_get("normal", custom)
+    same positions; every other key keeps its own. Custom normals are kept as stored: Blender
+    stores them relative to each corner's fan of faces, so the normals it shows follow the
+    (slightly) moved faces, as after any vertex edit (on the bunny: median 1.3 degrees, where
+    Blender's own vertex normals turn 0.8)."""
     flat = np.ascontiguousarray(positions, dtype=np.float32).ravel()
     mesh.vertices.foreach_set("co", flat)
     if mesh.shape_keys is not None:
         mesh.shape_keys.reference_key.data.foreach_set("co", flat)
-    if custom is not None:
-        mesh.normals_split_custom_set(custom.reshape(-1, 3))
     mesh.update()
 
 
