@@ -1,7 +1,8 @@
 # The MeshLab filter plugin libfilter_spectralmark.so, built out of MeshLab's tree against an
 # installed MeshLab: its shared library libmeshlab-common.so (shipped in Debian's binary
 # package `meshlab`) and the plugin headers (src/common) and vcglib of the same version's
-# source (Debian: `apt-get source meshlab`; .ci/setup-dcc.sh fetches it). Only the plugin is
+# source (Debian: `apt-get source meshlab`; .ci/setup fetches it into target/meshlab-src, the
+# plugin headers and vcglib only). Only the plugin is
 # compiled, nothing of MeshLab itself.
 #
 #   cmake -S plugins/meshlab -B build/meshlab \

@@ -1,7 +1,7 @@
 // MeshLab filter plugin over spectralmark's C ABI (include/spectralmark.h): the filters
 // "Watermark: embed" and "Watermark: detect". Written against MeshLab 2020.09's plugin
 // interface (MeshFilterInterface, IID "vcg.meshlab.MeshFilterInterface/1.0"), the one
-// Debian 12 ships; see plugins/meshlab/README.md.
+// Debian 12 ships; how to build and install it: README.md, "Use it from MeshLab".
 #ifndef SPECTRALMARK_MESHLAB_FILTER_H
 #define SPECTRALMARK_MESHLAB_FILTER_H
 

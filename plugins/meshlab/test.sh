@@ -60,11 +60,12 @@ if readelf -d "$so" | grep -q 'NEEDED.*libspectralmark'; then
   echo "the plugin must link spectralmark statically" >&2; exit 1
 fi
 
-# meshlabserver ARGS...: runs it headless, returns its exit code; a crash (signal) fails.
+# meshlabserver ARGS...: runs it headless, returns its exit code (255 when a filter fails: it
+# exits with -1); a crash (killed by a signal: 128 + its number) fails the test.
 server() {
   local rc=0
   xvfb-run -a "$ml/bin/meshlabserver" "$@" >"$work/server.out" 2>&1 || rc=$?
-  if [ "$rc" -ge 128 ]; then
+  if [ "$rc" -gt 128 ] && [ "$rc" -lt 255 ]; then
     cat "$work/server.out"; echo "meshlabserver crashed (exit $rc)" >&2; exit 1
   fi
   return "$rc"
