@@ -15,8 +15,8 @@ work="$target_dir/blender-addon"
 rm -rf "$work"
 mkdir -p "$work"
 
-(cd "$root" && cargo build --release --quiet --bin spectralmark)
-(cd "$root" && cargo build --release --quiet --lib --no-default-features)
+# The command line and the C library: built if missing only (see plugins/meshlab/test.sh).
+[ -x "$target_dir/release/spectralmark" ] || (cd "$root" && cargo build --release --quiet --bin spectralmark)
 bash "$root/plugins/blender/build.sh" "$work/spectralmark_blender.zip"
 echo "$(blender --version 2>/dev/null | head -n1), Python $(blender -b --factory-startup --python-expr 'import sys; print("PYVER", sys.version.split()[0])' 2>/dev/null | sed -n 's/^PYVER //p')"
 BLENDER_USER_SCRIPTS="$work/scripts" blender -b --factory-startup --python-exit-code 1 \

@@ -32,10 +32,14 @@ meshlab_src="$target_dir/meshlab-src/$meshlab_version"
 test -f "$meshlab_src/ML_VERSION" || { echo "no MeshLab source in $meshlab_src: run .ci/setup" >&2; exit 1; }
 
 step "the C library (static, for the plugin) and the command line"
-(cd "$root" && cargo build --release --quiet --bin spectralmark)
+# Built if missing only, as .ci/python-tests.sh does: in the test command the Rust tests have
+# built the command line and cpp-tests/run.sh the C library, and building either again with
+# the other's features would recompile the crate (minutes on a 2-core machine).
 cli="$target_dir/release/spectralmark"
-# Last, so that target/release holds the documented C library (cpp-tests/run.sh builds the same).
-(cd "$root" && cargo build --release --quiet --lib --no-default-features)
+[ -x "$cli" ] || (cd "$root" && cargo build --release --quiet --bin spectralmark)
+for f in libspectralmark.a libspectralmark.so; do
+  [ -f "$target_dir/release/$f" ] || (cd "$root" && cargo build --release --quiet --lib --no-default-features)
+done
 rm -rf "$work"
 mkdir -p "$work"
 cmake -S "$root/cmake" -B "$work/package" -DCMAKE_INSTALL_PREFIX="$work/prefix" >/dev/null
