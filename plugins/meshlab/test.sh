@@ -173,7 +173,7 @@ grep 'spectralmark embed' "$work/named.log"
 grep -q 'spectralmark embed: method spectral, 32 payload bits in 64 carriers' "$work/named.log"
 "$cli" detect "$work/named.ply" --key "$key" --message | tee "$work/named-cli.txt"
 grep -q '^watermark found' "$work/named-cli.txt"
-grep -q 'mark' "$work/named-cli.txt"
+grep -q '^message "mark"$' "$work/named-cli.txt"
 detect_params "$key" "$idx"
 script "$work/named-detect.mlx" "Watermark: detect" "${params[@]}"
 server -i "$work/named.ply" -s "$work/named-detect.mlx" -l "$work/named-detect.log"
@@ -185,13 +185,15 @@ embed_params "" "$payload" 0 0
 script "$work/nokey.mlx" "Watermark: embed" "${params[@]}"
 rc=0; server -i "$work/bunny.ply" -o "$work/nokey.ply" -s "$work/nokey.mlx" -l "$work/nokey.log" || rc=$?
 grep 'spectralmark: error' "$work/nokey.log"
-test "$rc" -ne 0 && test ! -e "$work/nokey.ply"
+test "$rc" -ne 0
+test ! -e "$work/nokey.ply"
 grep -q 'spectralmark: error: the key is empty' "$work/nokey.log"
 embed_params "$key" "$payload" 0 0
 script "$work/tiny.mlx" "Watermark: embed" "${params[@]}"
 rc=0; server -i "$work/tiny.ply" -o "$work/tiny-out.ply" -s "$work/tiny.mlx" -l "$work/tiny.log" || rc=$?
 grep 'spectralmark: error' "$work/tiny.log"
-test "$rc" -ne 0 && test ! -e "$work/tiny-out.ply"
+test "$rc" -ne 0
+test ! -e "$work/tiny-out.ply"
 grep -q 'spectralmark: error: embedding failed, mesh unchanged' "$work/tiny.log"
 
 step "meshlab plugin: all passed"
