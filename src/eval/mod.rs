@@ -2,4 +2,5 @@
 pub mod attacks;
 pub mod lowpoly;
 pub mod metrics;
+pub mod render;
 pub mod symmetric;

@@ -1,8 +1,9 @@
 //! `spectralmark bench`: the evaluation of the field on our own meshes. For each mesh, method
 //! and seed: embed a random payload, measure distortion (MRMS, Hausdorff), detect without
 //! attack, then after every attack level; write results.json, results.md (a Table 1 of
-//! distortion, robustness tables, times) and one SVG plot of correlation per attack family in
-//! the style of the paper's Figs. 7 and 8.
+//! distortion, robustness tables, times), one SVG plot per mesh and attack family (bit error
+//! rate and detection score against the level, `plot.rs`; the paper's Figs. 7 and 8 plot the
+//! correlation 1 − 2 BER) and one PNG per mesh and method of what the mark does (`picture.rs`).
 
 use spectralmark::eval::attacks::{Attack, SMOOTH_LAMBDA};
 use spectralmark::eval::metrics;
@@ -158,12 +159,22 @@ pub fn run(
                         );
                     }
                     runs.push(earlier.swap_remove(k));
+                    if seed == 0 {
+                        // The picture needs the marked mesh: embed once more (deterministic).
+                        let params = bench_params(method, &mesh);
+                        let payload = payload_of(seed, params.bits);
+                        let out = spectralmark::embed(
+                            &mesh,
+                            key_bytes(seed).as_bytes(),
+                            &payload,
+                            &params,
+                        )
+                        .map_err(|e| format!("{path}: {e}"))?;
+                        write_picture(&opts.out, &name, method, &p, &t, &out.positions)?;
+                    }
                     continue;
                 }
-                let params = match method {
-                    BenchMethod::Paper(method) => Params::for_method(method),
-                    BenchMethod::Auto => Params::auto(mesh.vertex_count(), Params::default().bits),
-                };
+                let params = bench_params(method, &mesh);
                 // Detection: the paper preset reads with the embedding's parameters, the
                 // automatic one chooses the ladder level from the suspect (base: bits and
                 // bit rule of the paper preset).
@@ -190,9 +201,7 @@ pub fn run(
                         }
                     };
                 let key = key_bytes(seed);
-                let payload: Vec<bool> = (0..params.bits)
-                    .map(|i| splitmix(seed * 1000 + i as u64) & 1 == 1)
-                    .collect();
+                let payload = payload_of(seed, params.bits);
                 if !opts.quiet {
                     eprintln!(
                         "bench: {name} {} seed {seed}: embedding",
@@ -203,6 +212,9 @@ pub fn run(
                 let out = spectralmark::embed(&mesh, key.as_bytes(), &payload, &params)
                     .map_err(|e| format!("{path}: {e}"))?;
                 let embed_s = t0.elapsed().as_secs_f64();
+                if seed == 0 {
+                    write_picture(&opts.out, &name, method, &p, &t, &out.positions)?;
+                }
                 let d = metrics::distortion(&p, &t, &out.positions, &t);
                 let marked = Mesh::new(&out.positions, &t).map_err(|e| e.to_string())?;
                 let t1 = Instant::now();
@@ -261,6 +273,44 @@ pub fn run(
         );
     }
     Ok(())
+}
+
+/// The parameters a bench method embeds with.
+fn bench_params(method: BenchMethod, mesh: &Mesh) -> Params {
+    match method {
+        BenchMethod::Paper(method) => Params::for_method(method),
+        BenchMethod::Auto => Params::auto(mesh.vertex_count(), Params::default().bits),
+    }
+}
+
+/// The random payload of a seed's run.
+fn payload_of(seed: u64, bits: usize) -> Vec<bool> {
+    (0..bits)
+        .map(|i| splitmix(seed * 1000 + i as u64) & 1 == 1)
+        .collect()
+}
+
+/// `picture-<mesh>-<method>.png`: the original, the marked mesh (seed 0) and their difference,
+/// zoomed on the smoothest region (`picture::triple`), so a person can look at the mark.
+fn write_picture(
+    dir: &str,
+    mesh: &str,
+    method: BenchMethod,
+    original: &[[f64; 3]],
+    triangles: &[[u32; 3]],
+    marked: &[[f64; 3]],
+) -> Result<(), String> {
+    let img = crate::picture::triple(
+        original,
+        triangles,
+        marked,
+        triangles,
+        method_name(method),
+        crate::picture::PANEL,
+        crate::picture::ZOOM,
+    )
+    .map_err(|e| format!("{mesh}: {e}"))?;
+    img.write_png(&format!("{dir}/picture-{mesh}-{}.png", method_name(method)))
 }
 
 fn ber(e: Option<usize>, bits: usize) -> f64 {
@@ -510,120 +560,136 @@ fn write_markdown(dir: &str, runs: &[Run], methods: &[BenchMethod]) -> Result<()
             s += "\n";
         }
     }
-    s += "\nPlots: `plot-<mesh>-<family>.svg` (correlation against attack strength, one line per method; dashed: the detection score).\n";
+    s += "\nPlots: `plot-<mesh>-<family>.svg` (bit error rate and detection score against the attack level, one series per method, identical series drawn once). Pictures: `picture-<mesh>-<method>.png` (original, marked with seed 0, difference; zoomed on the smoothest region).\n";
     write_file(&format!("{dir}/results.md"), &s)
 }
 
+/// One run as the plots see it: per attack row (with "none" first) its label, family, BER and
+/// detection score (0 when the attacked mesh could not be analysed).
+struct PlotRun {
+    mesh: String,
+    method: String,
+    rows: Vec<(String, String, f64, f64)>,
+}
+
 fn write_plots(dir: &str, runs: &[Run], methods: &[BenchMethod]) -> Result<(), String> {
-    let colours = [
-        "#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b",
-    ];
-    for mesh in meshes(runs) {
+    let plot_runs: Vec<PlotRun> = methods
+        .iter()
+        .flat_map(|&m| runs.iter().filter(move |r| r.method == m))
+        .map(|r| PlotRun {
+            mesh: r.mesh.clone(),
+            method: method_name(r.method).to_string(),
+            rows: r
+                .rows
+                .iter()
+                .zip(&r.verdicts)
+                .map(|((label, fam, _, e), v)| {
+                    (
+                        label.clone(),
+                        fam.to_string(),
+                        ber(*e, r.bits),
+                        v.map_or(0.0, |v| v.1),
+                    )
+                })
+                .collect(),
+        })
+        .collect();
+    draw_plots(dir, &plot_runs)
+}
+
+/// One plot per mesh and attack family of two levels or more (`plot::svg`), series in the
+/// order their methods first appear in `runs`, each the mean over its seeds.
+fn draw_plots(dir: &str, runs: &[PlotRun]) -> Result<(), String> {
+    let mut names: Vec<&str> = Vec::new();
+    for r in runs {
+        if !names.contains(&r.method.as_str()) {
+            names.push(&r.method);
+        }
+    }
+    let mut meshes: Vec<&str> = Vec::new();
+    for r in runs {
+        if !meshes.contains(&r.mesh.as_str()) {
+            meshes.push(&r.mesh);
+        }
+    }
+    for mesh in meshes {
         let first = runs.iter().find(|r| r.mesh == mesh).expect("mesh has runs");
         let mut families: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
-        for (i, (_, fam, _, _)) in first.rows.iter().enumerate() {
+        for (i, (_, fam, ..)) in first.rows.iter().enumerate() {
             families.entry(fam).or_default().push(i);
         }
         for (fam, rows) in families {
             if rows.len() < 2 {
                 continue;
             }
-            let xs: Vec<f64> = rows.iter().map(|&i| first.rows[i].2).collect();
-            let (x0, x1) = (
-                xs.iter().cloned().fold(f64::INFINITY, f64::min),
-                xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
-            );
-            let (w, h, m) = (480.0, 320.0, 50.0);
-            let px = |x: f64| m + (x - x0) / (x1 - x0).max(1e-300) * (w - 2.0 * m);
-            let py = |c: f64| h - m - (c + 0.2) / 1.2 * (h - 2.0 * m);
-            let mut svg = format!(
-                "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{}\" y=\"20\" text-anchor=\"middle\">{mesh}: {fam}</text>\n",
-                w / 2.0
-            );
-            let _ = writeln!(
-                svg,
-                "<line x1=\"{m}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"black\"/><line x1=\"{m}\" y1=\"{m}\" x2=\"{m}\" y2=\"{}\" stroke=\"black\"/>",
-                h - m,
-                w - m,
-                h - m,
-                h - m
-            );
-            for c in [0.0, 0.5, 1.0] {
-                let _ = writeln!(
-                    svg,
-                    "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{c:.1}</text><line x1=\"{m}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"#ddd\"/>",
-                    m - 5.0,
-                    py(c) + 4.0,
-                    py(c),
-                    w - m,
-                    py(c)
-                );
-            }
-            for (&i, &x) in rows.iter().zip(&xs) {
-                let _ = writeln!(
-                    svg,
-                    "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>",
-                    px(x),
-                    h - m + 16.0,
-                    first.rows[i].0.trim_start_matches(fam).trim()
-                );
-            }
-            let _ = writeln!(
-                svg,
-                "<text x=\"14\" y=\"{}\" transform=\"rotate(-90 14 {})\" text-anchor=\"middle\">correlation (dashed: score)</text>",
-                h / 2.0,
-                h / 2.0
-            );
-            for (k, &meth) in methods.iter().enumerate() {
-                let pts: Vec<String> = rows
-                    .iter()
-                    .zip(&xs)
-                    .map(|(&i, &x)| {
-                        let b = mean(
-                            runs.iter()
-                                .filter(|r| r.mesh == mesh && r.method == meth)
-                                .map(|r| ber(r.rows[i].3, r.bits)),
-                        );
-                        format!("{:.1},{:.1}", px(x), py(1.0 - 2.0 * b))
+            let series = names
+                .iter()
+                .filter_map(|&name| {
+                    let sel: Vec<&PlotRun> = runs
+                        .iter()
+                        .filter(|r| {
+                            r.mesh == mesh && r.method == name && r.rows.len() == first.rows.len()
+                        })
+                        .collect();
+                    if sel.is_empty() {
+                        return None;
+                    }
+                    let at = |f: fn(&(String, String, f64, f64)) -> f64| -> Vec<f64> {
+                        rows.iter()
+                            .map(|&i| mean(sel.iter().map(|r| f(&r.rows[i]))))
+                            .collect()
+                    };
+                    Some(crate::plot::Series {
+                        name: name.to_string(),
+                        ber: at(|r| r.2),
+                        score: at(|r| r.3),
                     })
-                    .collect();
-                let col = colours[k % colours.len()];
-                let _ = writeln!(
-                    svg,
-                    "<polyline fill=\"none\" stroke=\"{col}\" stroke-width=\"2\" points=\"{}\"/>",
-                    pts.join(" ")
-                );
-                let scores: Vec<String> = rows
-                    .iter()
-                    .zip(&xs)
-                    .map(|(&i, &x)| {
-                        let sc = mean(
-                            runs.iter()
-                                .filter(|r| r.mesh == mesh && r.method == meth)
-                                .map(|r| r.verdicts[i].map_or(0.0, |v| v.1)),
-                        );
-                        format!("{:.1},{:.1}", px(x), py(sc))
-                    })
-                    .collect();
-                let _ = writeln!(
-                    svg,
-                    "<polyline fill=\"none\" stroke=\"{col}\" stroke-width=\"1.5\" stroke-dasharray=\"5 3\" points=\"{}\"/>",
-                    scores.join(" ")
-                );
-                let _ = writeln!(
-                    svg,
-                    "<text x=\"{}\" y=\"{}\" fill=\"{col}\">{}</text>",
-                    w - m - 60.0,
-                    m + 14.0 * k as f64,
-                    method_name(meth)
-                );
-            }
-            svg += "</svg>\n";
+                })
+                .collect();
+            let plot = crate::plot::Plot {
+                mesh: mesh.to_string(),
+                family: fam.to_string(),
+                labels: rows.iter().map(|&i| first.rows[i].0.clone()).collect(),
+                series,
+            };
             let file = format!("{dir}/plot-{mesh}-{}.svg", fam.replace(' ', "-"));
-            write_file(&file, &svg)?;
+            write_file(&file, &crate::plot::svg(&plot))?;
         }
     }
     Ok(())
+}
+
+/// `bench --replot`: redraws the plots of a results.json into `dir` without running anything.
+/// Every method in the file is drawn, also one the library no longer has (its numbers are
+/// what was measured).
+pub fn replot(file: &str, dir: &str) -> Result<(), String> {
+    let text = std::fs::read_to_string(file).map_err(|e| format!("cannot read {file}: {e}"))?;
+    let bad = || format!("{file}: not a results.json written by spectralmark bench");
+    let mut runs = Vec::new();
+    for line in text.lines().filter(|l| l.trim_start().starts_with('{')) {
+        let (head, rows) = line.split_once("\"attacks\":[").ok_or_else(bad)?;
+        let mut parsed = Vec::new();
+        for row in rows.split("{\"attack\":").skip(1) {
+            let row = format!("{{\"attack\":{row}");
+            let num = |k: &str| field(&row, k).and_then(|v| v.parse::<f64>().ok());
+            parsed.push((
+                field(&row, "attack").ok_or_else(bad)?.to_string(),
+                field(&row, "family").ok_or_else(bad)?.to_string(),
+                num("ber").ok_or_else(bad)?,
+                num("score").unwrap_or(0.0),
+            ));
+        }
+        runs.push(PlotRun {
+            mesh: field(head, "mesh").ok_or_else(bad)?.to_string(),
+            method: field(head, "method").ok_or_else(bad)?.to_string(),
+            rows: parsed,
+        });
+    }
+    if runs.is_empty() {
+        return Err(bad());
+    }
+    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {dir}: {e}"))?;
+    draw_plots(dir, &runs)
 }
 
 /// Writes a result file atomically (`formats::atomic_write`): a failed or interrupted run

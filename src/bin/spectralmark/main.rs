@@ -9,6 +9,8 @@
 mod batch;
 mod bench;
 mod calibrate;
+mod picture;
+mod plot;
 mod render;
 
 use clap::builder::TypedValueParser as _;
@@ -490,6 +492,27 @@ enum Command {
         /// copied from it instead of run again (runs are deterministic).
         #[arg(long)]
         reuse: Option<String>,
+        /// Run nothing: redraw the SVG plots into --out from this results.json.
+        #[arg(long, value_name = "RESULTS_JSON", conflicts_with_all = ["reuse", "quick"])]
+        replot: Option<String>,
+    },
+    /// A PNG of an original mesh, the marked mesh and their difference (displacement along the
+    /// normal), zoomed on the original's smoothest region and shaded with a specular highlight.
+    Picture {
+        original: String,
+        /// The marked mesh: the original's vertices in the same order.
+        marked: String,
+        #[arg(short, long)]
+        out: String,
+        /// Pixels of each panel's side.
+        #[arg(long, default_value_t = picture::PANEL)]
+        size: usize,
+        /// How much closer than the whole mesh the camera frames the smoothest region.
+        #[arg(long, default_value_t = picture::ZOOM)]
+        zoom: f64,
+        /// What to call the mark in the middle label.
+        #[arg(long, default_value = "marked")]
+        label: String,
     },
     /// Calibration of the verdict: scores and check passes of unmarked meshes and of wrong
     /// keys on marked meshes; writes samples.csv, summary.md and plots into --out.
@@ -1090,6 +1113,37 @@ fn run(cli: Cli) -> Result<(), Fail> {
             Ok(())
         }
         Command::Inspect { input, key, method } => inspect(&input, key.as_deref(), &method),
+        Command::Picture {
+            original,
+            marked,
+            out,
+            size,
+            zoom,
+            label,
+        } => {
+            if !(16..=4096).contains(&size) || !(1.0..=100.0).contains(&zoom) {
+                return Err(Fail {
+                    code: 2,
+                    msg: "--size must be 16 to 4096 pixels and --zoom 1 to 100".into(),
+                });
+            }
+            let a = formats::read(&original).map_err(fail(INPUT))?;
+            let b = formats::read(&marked).map_err(fail(INPUT))?;
+            let img = picture::triple(
+                &a.positions,
+                &a.triangles,
+                &b.positions,
+                &b.triangles,
+                &label,
+                size,
+                zoom,
+            )
+            .map_err(|e| Fail {
+                code: INPUT,
+                msg: format!("{marked}: {e}"),
+            })?;
+            img.write_png(&out).map_err(fail(OTHER))
+        }
         Command::Calibrate {
             meshes,
             keys,
@@ -1146,7 +1200,11 @@ fn run(cli: Cli) -> Result<(), Fail> {
             out,
             quick,
             reuse,
+            replot,
         } => {
+            if let Some(file) = replot {
+                return bench::replot(&file, &out).map_err(fail(INPUT));
+            }
             if meshes.is_empty() {
                 return Err(Fail {
                     code: 2,
