@@ -14,6 +14,12 @@
 //! v the direction to the viewer, n the interpolated and renormalised vertex normal (Phong
 //! interpolation).
 
+/// Weight of fine-scale roughness against large-scale normal spread in `View::smoothest`:
+/// a smooth region's fine term is about (edge angle)²/2, ~0.002 on a sphere of 5,000
+/// triangles, noise of a third of an edge gives ~0.05, which then outweighs the spread of
+/// a 40° cap (0.12).
+pub const FINE_WEIGHT: f64 = 5.0;
+
 /// An orthographic camera: the image is the square of half-width `half_width` around `centre`
 /// in the plane spanned by `right` and `up`, looked at from the side `toward` points to.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -62,9 +68,10 @@ impl View {
     /// whole-mesh view (whose half-width is half the bounding-box diagonal).
     ///
     /// A region is the surface within a ball of radius equal to the zoomed half-width around
-    /// a vertex; its roughness is 1 − |Σ a_i n_i| / Σ a_i over its vertices (a_i the vertex
-    /// area, n_i the unit vertex normal): 0 for a flat region, larger where the normals turn
-    /// (curvature, folds, fine detail) or the region holds two sheets. Regions with less
+    /// a vertex; its roughness is 1 − |Σ a_i n_i| / Σ a_i (a_i the vertex area, n_i the unit
+    /// vertex normal: 0 for a flat region, larger where the normals turn or the region holds
+    /// two sheets) plus `FINE_WEIGHT` times the area-weighted mean of the vertices' fine-scale
+    /// roughness 1 − n_i · m_i (m_i the mean normal of the neighbours: noise, fine detail). Regions with less
     /// surface than 60 % of the ball's great disk (the mesh's border, thin parts) are passed
     /// over. The camera looks at the smoothest region along its mean normal, with the world
     /// axis closest to the image plane among y, z, x (in that order of preference) as up.
@@ -72,6 +79,20 @@ impl View {
     pub fn smoothest(positions: &[[f64; 3]], triangles: &[[u32; 3]], zoom: f64) -> Option<View> {
         let normals = vertex_normals(positions, triangles);
         let areas = vertex_areas(positions, triangles);
+        // Fine-scale roughness per vertex: 1 − n_i · (the mean normal of its neighbours), near
+        // 0 on a smooth surface at any curvature, large on noise and fine detail.
+        let mut around = vec![[0.0; 3]; positions.len()];
+        for t in triangles {
+            for k in 0..3 {
+                let (i, j, l) = (t[k] as usize, t[(k + 1) % 3] as usize, t[(k + 2) % 3] as usize);
+                around[i] = add(around[i], add(normals[j], normals[l]));
+            }
+        }
+        let fine: Vec<f64> = normals
+            .iter()
+            .zip(&around)
+            .map(|(&n, &m)| normalise(m).map_or(0.0, |m| 1.0 - dot(n, m)))
+            .collect();
         let (lo, hi) = bounds(positions)?;
         let diagonal = norm(sub(hi, lo));
         if diagonal <= 0.0 {
@@ -88,15 +109,16 @@ impl View {
             if areas[c] <= 0.0 {
                 continue;
             }
-            let (mut sum_n, mut sum_a) = ([0.0; 3], 0.0);
+            let (mut sum_n, mut sum_a, mut sum_f) = ([0.0; 3], 0.0, 0.0);
             grid.within(positions, positions[c], radius, |i| {
                 sum_n = add(sum_n, scale(normals[i], areas[i]));
                 sum_a += areas[i];
+                sum_f += areas[i] * fine[i];
             });
             if sum_a < 0.6 * std::f64::consts::PI * radius * radius {
                 continue;
             }
-            let rough = 1.0 - norm(sum_n) / sum_a;
+            let rough = 1.0 - norm(sum_n) / sum_a + FINE_WEIGHT * sum_f / sum_a;
             if best.is_none_or(|(b, ..)| rough < b) {
                 best = Some((rough, c, sum_n));
             }
