@@ -179,6 +179,12 @@ fn displacement_along_the_normal_is_measured_and_zero_for_identical_meshes() {
     for &x in &d {
         assert!((x - 0.01).abs() < 1e-6, "displacement {x}");
     }
+    // Inward-wound (every triangle reversed): the same outward normals and displacements.
+    let flipped: Vec<[u32; 3]> = t.iter().map(|&[a, b, c]| [a, c, b]).collect();
+    assert_eq!(
+        render::normal_displacement(&p, &flipped, &grown),
+        render::normal_displacement(&p, &t, &grown)
+    );
     // Interpolated into the raster: 0 everywhere for identical meshes, 0.01 for the grown.
     let n = render::vertex_normals(&p, &t);
     let view = front_view(1.25);

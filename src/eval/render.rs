@@ -71,10 +71,12 @@ impl View {
     /// a vertex; its roughness is 1 − |Σ a_i n_i| / Σ a_i (a_i the vertex area, n_i the unit
     /// vertex normal: 0 for a flat region, larger where the normals turn or the region holds
     /// two sheets) plus `FINE_WEIGHT` times the area-weighted mean of the vertices' fine-scale
-    /// roughness 1 − n_i · m_i (m_i the mean normal of the neighbours: noise, fine detail). Regions with less
-    /// surface than 60 % of the ball's great disk (the mesh's border, thin parts) are passed
-    /// over. The camera looks at the smoothest region along its mean normal, with the world
-    /// axis closest to the image plane among y, z, x (in that order of preference) as up.
+    /// roughness 1 − n_i · m_i (m_i the mean normal of the neighbours: noise, fine detail).
+    /// Regions with less surface than 60 % of the ball's great disk (the mesh's border, thin
+    /// parts) are passed over, and so are regions that other parts of the mesh hide (more than
+    /// 0.1 % of the vertices in front of them within the image). The camera looks at the
+    /// smoothest region along its mean normal, with the world axis closest to the image plane
+    /// among y, z, x (in that order of preference) as up.
     /// Returns None for a mesh with no surface.
     pub fn smoothest(positions: &[[f64; 3]], triangles: &[[u32; 3]], zoom: f64) -> Option<View> {
         let normals = vertex_normals(positions, triangles);
@@ -84,7 +86,11 @@ impl View {
         let mut around = vec![[0.0; 3]; positions.len()];
         for t in triangles {
             for k in 0..3 {
-                let (i, j, l) = (t[k] as usize, t[(k + 1) % 3] as usize, t[(k + 2) % 3] as usize);
+                let (i, j, l) = (
+                    t[k] as usize,
+                    t[(k + 1) % 3] as usize,
+                    t[(k + 2) % 3] as usize,
+                );
                 around[i] = add(around[i], add(normals[j], normals[l]));
             }
         }
@@ -104,7 +110,7 @@ impl View {
         let n = positions.len();
         // About 1,500 candidate centres, evenly spread over the vertex order.
         let stride = (n / 1500).max(1);
-        let mut best: Option<(f64, usize, [f64; 3])> = None;
+        let mut regions: Vec<(f64, usize, [f64; 3])> = Vec::new();
         for c in (0..n).step_by(stride) {
             if areas[c] <= 0.0 {
                 continue;
@@ -119,10 +125,34 @@ impl View {
                 continue;
             }
             let rough = 1.0 - norm(sum_n) / sum_a + FINE_WEIGHT * sum_f / sum_a;
-            if best.is_none_or(|(b, ..)| rough < b) {
-                best = Some((rough, c, sum_n));
-            }
+            regions.push((rough, c, sum_n));
         }
+        // The smoothest region that nothing hides: no more than 0.1 % of the vertices in
+        // front of it (by more than a quarter of its radius) within the image's square. The
+        // clipping plane cuts away the rest; without such a region the smoothest is taken.
+        regions.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let hidden = |&(_, c, sum_n): &(f64, usize, [f64; 3])| {
+            let Some(t) = normalise(sum_n) else {
+                return true;
+            };
+            let (right, up, t) = basis(t, up_hint(t));
+            let mut count = 0;
+            for &p in positions {
+                let d = sub(p, positions[c]);
+                if dot(d, t) > 0.25 * radius
+                    && dot(d, right).abs() < half_width
+                    && dot(d, up).abs() < half_width
+                {
+                    count += 1;
+                }
+            }
+            count * 1000 > n
+        };
+        let best = regions
+            .iter()
+            .find(|r| !hidden(r))
+            .or(regions.first())
+            .copied();
         // No region large enough (a small or thin mesh): the vertex of largest area decides.
         let (_, c, sum_n) = match best {
             Some(b) => b,
@@ -132,11 +162,7 @@ impl View {
             }
         };
         let toward = normalise(sum_n)?;
-        let hint = [[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]
-            .into_iter()
-            .find(|a| dot(*a, toward).abs() < 0.9)
-            .unwrap_or([1.0, 0.0, 0.0]);
-        let (right, up, toward) = basis(toward, hint);
+        let (right, up, toward) = basis(toward, up_hint(toward));
         Some(View {
             centre: positions[c],
             right,
@@ -183,8 +209,8 @@ impl Raster {
 
 /// Rasterises the mesh, `size` pixels square: a pixel is covered by a triangle when its
 /// centre lies inside it (or on an edge); the nearest fragment wins. `normals` are per-vertex
-/// (see `vertex_normals`); a back-facing triangle's normals are turned to the viewer, so
-/// inward-wound meshes and the inside of a clipped one shade too. `values`, per vertex, are
+/// (see `vertex_normals`, outward); a back-facing triangle's normals are turned to the viewer,
+/// so the inside of a clipped mesh shades too. `values`, per vertex, are
 /// interpolated into `Raster::value` (0 without them).
 pub fn rasterise(
     positions: &[[f64; 3]],
@@ -202,6 +228,9 @@ pub fn rasterise(
     };
     let screen: Vec<[f64; 3]> = positions.iter().map(|&p| view.project(p, size)).collect();
     let clip = view.clip.unwrap_or(f64::INFINITY);
+    // `vertex_normals` point outward whatever the winding; a triangle faces the viewer when
+    // its winding, corrected by the mesh's orientation, says so.
+    let outward = orientation(positions, triangles);
     for t in triangles {
         let [ia, ib, ic] = t.map(|i| i as usize);
         let s = [screen[ia], screen[ib], screen[ic]];
@@ -212,7 +241,7 @@ pub fn rasterise(
         if area.abs() < 1e-12 || !area.is_finite() {
             continue;
         }
-        let facing = if area < 0.0 { 1.0 } else { -1.0 };
+        let facing = if area < 0.0 { outward } else { -outward };
         let x0 = s.iter().map(|p| p[0]).fold(f64::INFINITY, f64::min);
         let x1 = s.iter().map(|p| p[0]).fold(f64::NEG_INFINITY, f64::max);
         let y0 = s.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min);
@@ -330,7 +359,9 @@ pub fn to_byte(c: f64) -> u8 {
 }
 
 /// Area-weighted unit vertex normals (the sum of the incident triangles' cross products,
-/// normalised); zero for a vertex no non-degenerate triangle uses.
+/// normalised), pointing outward: turned round for an inward-wound mesh (negative signed
+/// volume about the centroid; the bundled horse is one); zero for a vertex no non-degenerate
+/// triangle uses.
 pub fn vertex_normals(positions: &[[f64; 3]], triangles: &[[u32; 3]]) -> Vec<[f64; 3]> {
     let mut n = vec![[0.0; 3]; positions.len()];
     for t in triangles {
@@ -340,9 +371,30 @@ pub fn vertex_normals(positions: &[[f64; 3]], triangles: &[[u32; 3]]) -> Vec<[f6
             n[i as usize] = add(n[i as usize], f);
         }
     }
+    let sign = orientation(positions, triangles);
     n.into_iter()
-        .map(|v| normalise(v).unwrap_or([0.0; 3]))
+        .map(|v| normalise(scale(v, sign)).unwrap_or([0.0; 3]))
         .collect()
+}
+
+/// 1 for an outward-wound mesh, −1 for an inward-wound one: the sign of the signed volume
+/// about the centroid (Σ (a − c) · ((b − a) × (c − a)) over the triangles).
+pub fn orientation(positions: &[[f64; 3]], triangles: &[[u32; 3]]) -> f64 {
+    if positions.is_empty() {
+        return 1.0;
+    }
+    let centroid = scale(
+        positions.iter().fold([0.0; 3], |s, &p| add(s, p)),
+        1.0 / positions.len() as f64,
+    );
+    let volume: f64 = triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| positions[i as usize]);
+            dot(sub(a, centroid), cross(sub(b, a), sub(c, a)))
+        })
+        .sum();
+    if volume < 0.0 { -1.0 } else { 1.0 }
 }
 
 /// A third of the area of the triangles around each vertex.
@@ -402,6 +454,14 @@ pub fn bounds(positions: &[[f64; 3]]) -> Option<([f64; 3], [f64; 3])> {
         }
     }
     Some((lo, hi))
+}
+
+/// The first of the world axes y, z, x not within 26° of the viewing direction.
+fn up_hint(toward: [f64; 3]) -> [f64; 3] {
+    [[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]
+        .into_iter()
+        .find(|a| dot(*a, toward).abs() < 0.9)
+        .unwrap_or([1.0, 0.0, 0.0])
 }
 
 /// Right-handed camera basis (right, up, toward) with up as close to the hint as possible.
