@@ -16,17 +16,25 @@ fn mirrored(name: &str) -> Solid {
     symmetric::mirror_half(&p, &t, f.centre, f.axes[1])
 }
 
-/// The paper preset (N = 70, κ = 2), M = 64 of which 16 check bits.
+/// Check bits of the measurement: 16, or `SM_CHECK` (32: the defaults' check).
+fn check() -> usize {
+    std::env::var("SM_CHECK")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(16)
+}
+
+/// The paper preset (N = 70, κ = 2), M = 64 of which `check()` check bits.
 fn paper_with_check() -> Params {
     Params {
         bits: 64,
-        check_bits: 16,
+        check_bits: check(),
         ..Params::for_method(Method::Spectral)
     }
 }
 
 fn payload_of(k: u64) -> Vec<bool> {
-    (0..48)
+    (0..64 - check() as u64)
         .map(|i| ((i as u64 * 13 + k * 7) % 11) < 5)
         .collect()
 }
@@ -53,7 +61,7 @@ fn wrong_bits(solid: &Solid, keys: u64) -> Vec<(u64, &'static str, usize, bool)>
         let key = format!("sym-{k}");
         let payload = payload_of(k);
         let mut carried = payload.clone();
-        carried.extend(verdict::check_value(&payload, 16));
+        carried.extend(verdict::check_value(&payload, check()));
         let m = match spectralmark::embed(&mesh, key.as_bytes(), &payload, &params) {
             Ok(m) => m,
             Err(e) => {
