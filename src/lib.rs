@@ -24,7 +24,6 @@
 
 pub mod align;
 mod error;
-#[cfg(feature = "eval")]
 pub mod eval;
 pub mod ffi;
 #[cfg(feature = "formats")]
