@@ -57,6 +57,24 @@ pub enum Error {
     MemoryBudget { needed: u64, budget: u64 },
     #[error("cancelled by the progress callback")]
     Cancelled,
+    #[error("{}", budget_message(*budget, *smallest))]
+    PerceptualBudget {
+        /// The MSDM2 budget asked for.
+        budget: f64,
+        /// The smallest MSDM2 of a mark that carried the payload, if any did.
+        smallest: Option<f64>,
+    },
+}
+
+fn budget_message(budget: f64, smallest: Option<f64>) -> String {
+    match smallest {
+        Some(m) => format!(
+            "the payload cannot be carried within an MSDM2 of {budget}: the least visible mark that read back has MSDM2 {m:.4}"
+        ),
+        None => format!(
+            "the payload cannot be carried within an MSDM2 of {budget}: no mark weak enough read back"
+        ),
+    }
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

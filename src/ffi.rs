@@ -80,6 +80,10 @@ pub enum SmStatus {
     /// `sm_params_auto`), or comes from a newer header than the library. Nothing was read
     /// beyond the first 8 bytes and nothing was written.
     SM_ERR_PARAMS_STRUCT = 20,
+    /// `sm_embed_within_msdm2`: no strength of the chosen method keeps the mark within the
+    /// MSDM2 budget and still reads back; nothing was written. A larger budget, or a shorter
+    /// payload, may work.
+    SM_ERR_PERCEPTUAL_BUDGET = 21,
 }
 
 /// Most vertices a mesh may have: 2^26 (beyond: SM_ERR_MESH_TOO_LARGE). Rust only: C has the
@@ -109,6 +113,7 @@ impl From<Error> for SmStatus {
             Error::MeshTooLarge { .. } => SM_ERR_MESH_TOO_LARGE,
             Error::MemoryBudget { .. } => SM_ERR_MEMORY_BUDGET,
             Error::Cancelled => SM_ERR_CANCELLED,
+            Error::PerceptualBudget { .. } => SM_ERR_PERCEPTUAL_BUDGET,
         }
     }
 }
@@ -1665,6 +1670,117 @@ pub unsafe extern "C" fn sm_embed_recommended_f32(
     }
 }
 
+/// Embeds a payload as `sm_embed_recommended` does (the same choice of method, check bits
+/// and carriers), at the strongest strength found whose output stays within `max_msdm2` of
+/// the input by the perceptual metric MSDM2 (Lavoué 2011, symmetric; 0 for no change, about
+/// 1 at most) and still reads back blindly with exactly the payload. The strength is the
+/// method's amplitude (SM_METHOD_SURFACE's margin, Cho's α, the part of the paper method's K
+/// above T), turned down from its default to at least 1/64 of it; each candidate is embedded
+/// and measured in full (at most 8).
+///
+/// - mesh arguments, `key`, `payload`, `payload_bits` and `out_positions` as in
+///   `sm_embed_recommended`;
+/// - `max_msdm2`: the budget, finite and > 0 (else SM_ERR_INVALID_PARAMETER);
+/// - `out_report`: optional (may be NULL), the embedding's report as in `sm_embed`;
+/// - `out_msdm2`: optional (may be NULL), receives the MSDM2 of the output, <= `max_msdm2`;
+/// - `out_strength`: optional (may be NULL), receives the strength used as a fraction of the
+///   method's default, in [1/64, 1];
+/// - `out_method`, `out_used`: optional (may be NULL), as in `sm_embed_recommended`
+///   (`out_used` holds the strength used).
+///
+/// Returns SM_OK; SM_ERR_PERCEPTUAL_BUDGET when no strength carries the payload within the
+/// budget; or the statuses of `sm_embed_recommended`. On failure nothing is written.
+/// Deterministic; takes up to 8 embeddings, detections and MSDM2 measures. The default
+/// memory budget applies; there is no progress callback. Thread safe; no memory is retained
+/// after return.
+#[allow(clippy::too_many_arguments)]
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_embed_within_msdm2(
+    vertex_positions: *const f64,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    key: *const u8,
+    key_length: usize,
+    payload: *const u8,
+    payload_bits: usize,
+    max_msdm2: f64,
+    out_positions: *mut f64,
+    out_report: *mut SmEmbedReport,
+    out_msdm2: *mut f64,
+    out_strength: *mut f64,
+    out_method: *mut i32,
+    out_used: *mut SmParams,
+) -> SmStatus {
+    guard(|| {
+        let input = unsafe {
+            mesh_input(
+                vertex_positions,
+                vertex_count,
+                vertex_positions_stride,
+                indices,
+                triangle_count,
+                &Params::recommended(payload_bits.min(SM_DETECT_ANY_MAX_PAYLOAD_BITS)),
+            )?
+        };
+        if out_positions.is_null() && vertex_count > 0 {
+            return Err(SM_ERR_NULL_POINTER);
+        }
+        let key = unsafe { read_key(key, key_length)? };
+        let payload = unsafe { read_payload(payload, payload_bits)? };
+        if payload.is_empty() {
+            return Err(SM_ERR_PAYLOAD_LENGTH);
+        }
+        if !(max_msdm2.is_finite() && max_msdm2 > 0.0) {
+            return Err(SM_ERR_INVALID_PARAMETER);
+        }
+        let used_size = unsafe { out_params_size(out_used)? };
+        let mesh = Mesh::new(&input.positions, &input.triangles)?;
+        let r = crate::budget::embed_within_msdm2(
+            &mesh,
+            &key,
+            &payload,
+            max_msdm2,
+            &Control::default(),
+        )?;
+        // Everything is computed and owned by now, so the output may alias the input.
+        unsafe {
+            write_positions(
+                out_positions,
+                vertex_positions_stride,
+                &r.embedding.positions,
+            )
+        };
+        if !out_report.is_null() {
+            let e = &r.embedding.report;
+            let report = SmEmbedReport {
+                bits: e.bits,
+                patches_used: e.patches_used,
+                capacity: e.capacity,
+                iterations: e.iterations,
+                min_margin: e.min_margin,
+                converged: e.converged as u8,
+            };
+            unsafe { out_report.write_unaligned(report) };
+        }
+        if !out_msdm2.is_null() {
+            unsafe { out_msdm2.write_unaligned(r.msdm2) };
+        }
+        if !out_strength.is_null() {
+            unsafe { out_strength.write_unaligned(r.strength) };
+        }
+        if !out_method.is_null() {
+            unsafe { out_method.write_unaligned(r.params.method.info().c_value) };
+        }
+        if let Some(size) = used_size {
+            // SAFETY: non-NULL, with `size` writable bytes (its struct_size, checked above).
+            unsafe { write_sm_params(out_used, size, SmParams::from(&r.params)) };
+        }
+        Ok(())
+    })
+}
+
 #[allow(clippy::too_many_arguments)]
 unsafe fn detect_any_impl<T: Coord>(
     vertex_positions: *const T,
@@ -1960,6 +2076,7 @@ pub extern "C" fn sm_status_message(status: c_int) -> *const c_char {
             20 => {
                 b"SmParams.struct_size is not a layout this library knows, or reserved is not 0\0"
             }
+            21 => b"the payload cannot be carried within the MSDM2 budget\0",
             _ => b"unknown status\0",
         }
     })
@@ -2258,7 +2375,7 @@ mod tests {
 
     #[test]
     fn every_status_has_a_message() {
-        for s in 0..=SM_ERR_PARAMS_STRUCT as c_int {
+        for s in 0..=SM_ERR_PERCEPTUAL_BUDGET as c_int {
             let m = unsafe { std::ffi::CStr::from_ptr(sm_status_message(s)) };
             assert_ne!(m.to_str().unwrap(), "unknown status");
         }

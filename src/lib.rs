@@ -23,6 +23,7 @@
 //! ```
 
 pub mod align;
+pub mod budget;
 mod error;
 pub mod eval;
 pub mod ffi;

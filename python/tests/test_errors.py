@@ -181,3 +181,23 @@ def test_status_messages_and_unknown_status():
         assert type(e) is cls and e.message and e.message != "unknown status"
     e = sm.errors.error_for(999, sm._core._message(999))
     assert type(e) is sm.SpectralmarkError and e.name == "SM_ERR_UNKNOWN_999"
+
+
+def test_perceptual_budget(rocker):
+    # The library's choice within an MSDM2 budget (sm_embed_within_msdm2): an impossible
+    # budget is PerceptualBudgetError with nothing written; a loose one keeps the default
+    # strength and reads back with only the key.
+    v, f = rocker
+    out = np.full_like(v, 3.0)
+    with pytest.raises(sm.PerceptualBudgetError):
+        sm.embed(v, f, KEY, PAYLOAD, max_msdm2=1e-6, out=out)
+    assert np.all(out == 3.0)
+    with pytest.raises(ValueError):
+        sm.embed(v, f, KEY, PAYLOAD, max_msdm2=0.1, method="surface")
+    with pytest.raises(ValueError):
+        sm.embed(v, f, KEY, PAYLOAD, max_msdm2=-1.0)
+    r = sm.embed_with_report(v, f, KEY, PAYLOAD, max_msdm2=0.9)
+    assert r.msdm2 is not None and 0 < r.msdm2 <= 0.9 and r.strength == 1.0
+    assert np.array_equal(r.vertices, sm.embed(v, f, KEY, PAYLOAD))
+    d = sm.detect(r.vertices, f, KEY)
+    assert d.verdict == "found" and d.payload == PAYLOAD

@@ -173,6 +173,8 @@ struct Scratch {
     mark: Vec<u32>,
     stamp: u32,
     stack: Vec<u32>,
+    /// A window's samples (weight, value on this mesh, matched value), reused.
+    samples: Vec<(f64, f64, f64)>,
 }
 
 impl Scratch {
@@ -181,6 +183,7 @@ impl Scratch {
             mark: vec![0; n],
             stamp: 0,
             stack: Vec::new(),
+            samples: Vec::new(),
         }
     }
 
@@ -424,11 +427,11 @@ impl<'a> Surface<'a> {
         // Gaussian of standard deviation σ = h/2: exp(-d²/(2σ²)) = exp(-2 d²/h²).
         let weight = |d2: f64| (-2.0 * d2 / h2).exp();
         // Samples (weight, y value, x value); moments accumulated in two passes below.
-        let mut samples: Vec<(f64, f64, f64)> = Vec::new();
+        s.samples.clear();
         s.next();
         s.mark[v as usize] = s.stamp;
         s.stack.push(v);
-        samples.push((1.0, cd[v as usize], cm[v as usize]));
+        s.samples.push((1.0, cd[v as usize], cm[v as usize]));
         while let Some(u) = s.stack.pop() {
             let pu = self.pos[u as usize];
             for &(w, _) in self.neighbours(u) {
@@ -438,13 +441,13 @@ impl<'a> Surface<'a> {
                     if s.mark[w as usize] != s.stamp {
                         s.mark[w as usize] = s.stamp;
                         s.stack.push(w);
-                        samples.push((weight(d2), cd[w as usize], cm[w as usize]));
+                        s.samples.push((weight(d2), cd[w as usize], cm[w as usize]));
                     }
                 } else {
                     // Where the edge leaves the ball: values interpolated along it.
                     let t = sphere_exit(o, h, pu, sub(pw, pu));
                     let (u, w) = (u as usize, w as usize);
-                    samples.push((
+                    s.samples.push((
                         weight(h2),
                         cd[u] + t * (cd[w] - cd[u]),
                         cm[u] + t * (cm[w] - cm[u]),
@@ -452,11 +455,12 @@ impl<'a> Surface<'a> {
                 }
             }
         }
+        let samples = &s.samples;
         let sw: f64 = samples.iter().map(|s| s.0).sum();
         let my = samples.iter().map(|s| s.0 * s.1).sum::<f64>() / sw;
         let mx = samples.iter().map(|s| s.0 * s.2).sum::<f64>() / sw;
         let (mut vy, mut vx, mut cxy) = (0.0, 0.0, 0.0);
-        for &(w, y, x) in &samples {
+        for &(w, y, x) in samples {
             vy += w * (y - my) * (y - my);
             vx += w * (x - mx) * (x - mx);
             cxy += w * (x - mx) * (y - my);

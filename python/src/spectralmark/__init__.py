@@ -58,6 +58,7 @@ from .errors import (
     UnstableError,
     MeshTooLargeError,
     MemoryBudgetError,
+    PerceptualBudgetError,
 )
 
 __version__ = "0.1.0"
@@ -70,5 +71,5 @@ __all__ = [
     "DegenerateError", "EigenFailureError", "EmptyKeyError", "EmptyMeshError",
     "IndexOutOfRangeError", "InvalidParameterError", "NoVolumeError", "NonFiniteError",
     "NullPointerError", "PanicError", "PayloadLengthError", "TooFewVerticesError",
-    "UnstableError", "MeshTooLargeError", "MemoryBudgetError",
+    "UnstableError", "MeshTooLargeError", "MemoryBudgetError", "PerceptualBudgetError",
 ]

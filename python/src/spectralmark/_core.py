@@ -109,6 +109,10 @@ class EmbedResult:
     params: Dict[str, Any] = field(default_factory=dict)
     """Every parameter used, as :func:`default_params` lists them: ``detect(..., **params)``
     reads the mark as a named method (:func:`detect` without them needs only the key)."""
+    msdm2: Optional[float] = None
+    """With ``max_msdm2=``: the MSDM2 of the output against the input (<= the budget)."""
+    strength: Optional[float] = None
+    """With ``max_msdm2=``: the strength used, as a fraction of the method's default."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -397,14 +401,23 @@ def version() -> str:
 
 def embed_with_report(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
                       method: Optional[Any] = None, out: Optional[np.ndarray] = None,
-                      **params: Any) -> EmbedResult:
+                      max_msdm2: Optional[float] = None, **params: Any) -> EmbedResult:
     """Like :func:`embed`, also returning the :class:`EmbedReport`, the method used (the
-    library's choice without ``method=``) and every parameter used (``.params``)."""
+    library's choice without ``method=``) and every parameter used (``.params``); with
+    ``max_msdm2=`` also the MSDM2 reached (``.msdm2``) and the strength used
+    (``.strength``)."""
     lib = _lib.load()
     v = _vertices(vertices)
     f = _faces(faces)
     bits = payload_bits(payload)
     library_chooses = method is None and not params
+    if max_msdm2 is not None:
+        if not library_chooses:
+            raise ValueError("max_msdm2 sets the strength of the library's choice of method; "
+                             "it takes no method or parameters")
+        budget = float(max_msdm2)
+        if not (np.isfinite(budget) and budget > 0):
+            raise ValueError(f"max_msdm2 must be a finite number > 0, not {max_msdm2!r}")
     if method is not None:
         params = dict(params, method=method)
     if library_chooses:
@@ -425,7 +438,19 @@ def embed_with_report(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: 
         target = np.ndarray((n, 3), dtype=v.dtype, buffer=raw, strides=(stride, item))
 
     report = _lib.SmEmbedReport()
-    if library_chooses:
+    reached, strength = None, None
+    if max_msdm2 is not None:
+        # The ABI takes double positions: a float32 input is widened, its result rounded back.
+        v64 = np.ascontiguousarray(v, dtype=np.float64)
+        t64 = np.empty((n, 3), dtype=np.float64)
+        chosen, m, s = C.c_int32(-1), C.c_double(0.0), C.c_double(0.0)
+        _check(_need(lib, "sm_embed_within_msdm2")(
+            v64.ctypes.data, n, 24, f.ctypes.data, f.shape[0], C.addressof(kbuf), klen,
+            bits.ctypes.data, bits.size, budget, t64.ctypes.data, C.byref(report),
+            C.byref(m), C.byref(s), C.byref(chosen), C.byref(p)))
+        target[...] = t64
+        reached, strength = float(m.value), float(s.value)
+    elif library_chooses:
         name = "sm_embed_recommended_f32" if v.dtype == np.float32 else "sm_embed_recommended"
         chosen, carriers = C.c_int32(-1), C.c_size_t(0)
         _check(_need(lib, name)(v.ctypes.data, n, stride, f.ctypes.data, f.shape[0],
@@ -443,12 +468,12 @@ def embed_with_report(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: 
     rep = EmbedReport(report.bits, report.patches_used, report.capacity, report.iterations,
                       report.min_margin, bool(report.converged))
     used = _params_dict(p)
-    return EmbedResult(target, rep, str(used["method"]), used)
+    return EmbedResult(target, rep, str(used["method"]), used, reached, strength)
 
 
 def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
           method: Optional[Any] = None, out: Optional[np.ndarray] = None,
-          **params: Any) -> np.ndarray:
+          max_msdm2: Optional[float] = None, **params: Any) -> np.ndarray:
     """Embeds ``payload`` into a triangle mesh; returns the moved vertex positions.
 
     Defaults first: without ``method`` and parameters the library chooses
@@ -485,6 +510,11 @@ def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
             ``"spectral"`` (the paper's), ``"cho-mean"``, ``"cho-var"``, ``"surface"``.
         out: optional array to write the result into (e.g. ``vertices`` itself, for in-place
             embedding into an interleaved buffer: only the 3 coordinates are written).
+        max_msdm2: a perceptual budget (``sm_embed_within_msdm2``; only without ``method``
+            and parameters): the library's choice of method at the strongest strength, at most
+            its default, whose output is within this MSDM2 of the input (Lavoué 2011: 0 for
+            no change, towards 1 very visible) and reads back; else
+            :class:`PerceptualBudgetError` and nothing is written.
         **params: ``SmParams`` fields for the explicit path (see :func:`default_params`):
             ``patches``, ``layers``, ``bits``, ``strength``, ``threshold``, ``high_band``,
             ``alpha``, ``max_iterations``, ``min_patch_vertices``, ``min_piece_fraction``,
@@ -508,7 +538,7 @@ def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
     The GIL is released during the computation (ctypes.CDLL), which may take seconds.
     """
     return embed_with_report(vertices, faces, key, payload, method=method, out=out,
-                             **params).vertices
+                             max_msdm2=max_msdm2, **params).vertices
 
 
 def detect(vertices: ArrayLike, faces: ArrayLike, key: Key, bits: Optional[int] = None, *,

@@ -167,6 +167,14 @@ def _declare(lib: C.CDLL) -> None:
             f.argtypes = _MESH + [_u8p, C.c_size_t, _u8p, C.c_size_t, _vp,
                                   C.POINTER(SmEmbedReport), C.POINTER(C.c_int32),
                                   C.POINTER(C.c_size_t), C.POINTER(SmParams)]
+    # The perceptual budget (issue 22); absent from older libraries (then only
+    # ``max_msdm2=`` fails).
+    if hasattr(lib, "sm_embed_within_msdm2"):
+        f = lib.sm_embed_within_msdm2
+        f.restype = C.c_int
+        f.argtypes = _MESH + [_u8p, C.c_size_t, _u8p, C.c_size_t, C.c_double, _vp,
+                              C.POINTER(SmEmbedReport), C.POINTER(C.c_double),
+                              C.POINTER(C.c_double), C.POINTER(C.c_int32), C.POINTER(SmParams)]
     for name in ("sm_detect_any", "sm_detect_any_f32"):
         if hasattr(lib, name):
             f = getattr(lib, name)

@@ -33,6 +33,7 @@ STATUS_NAMES: Dict[int, str] = {
     18: "SM_ERR_MEMORY_BUDGET",
     19: "SM_ERR_CANCELLED",
     20: "SM_ERR_PARAMS_STRUCT",
+    21: "SM_ERR_PERCEPTUAL_BUDGET",
 }
 
 
@@ -135,6 +136,10 @@ class MemoryBudgetError(SpectralmarkError):
     """SM_ERR_MEMORY_BUDGET: the call would need more memory than ``memory_budget``."""
 
 
+class PerceptualBudgetError(SpectralmarkError):
+    """SM_ERR_PERCEPTUAL_BUDGET: no strength carries the payload within ``max_msdm2``."""
+
+
 ERRORS_BY_STATUS: Dict[int, Type[SpectralmarkError]] = {
     1: NullPointerError,
     2: BadCountError,
@@ -154,6 +159,7 @@ ERRORS_BY_STATUS: Dict[int, Type[SpectralmarkError]] = {
     16: UnstableError,
     17: MeshTooLargeError,
     18: MemoryBudgetError,
+    21: PerceptualBudgetError,
 }
 
 

@@ -92,6 +92,9 @@ struct Run {
     seed: u64,
     mrms: f64,
     hausdorff: f64,
+    /// Symmetric MSDM2 (Lavoué 2011) of the marked mesh against the original; NaN for a run
+    /// reused from a results.json older than the column.
+    msdm2: f64,
     embed_s: f64,
     detect_s: f64,
     /// (attack label, family, strength, bit errors) with "none" first; errors None when the
@@ -205,6 +208,7 @@ pub fn run(
                 let embed_s = t0.elapsed().as_secs_f64();
                 let d = metrics::distortion(&p, &t, &out.positions, &t);
                 let marked = Mesh::new(&out.positions, &t).map_err(|e| e.to_string())?;
+                let msdm2 = spectralmark::eval::msdm2::msdm2(&mesh, &marked).value;
                 let t1 = Instant::now();
                 let (own, own_level) = detect(&marked).map_err(|e| e.to_string())?;
                 let detect_s = t1.elapsed().as_secs_f64();
@@ -240,6 +244,7 @@ pub fn run(
                     seed,
                     mrms: d.mrms,
                     hausdorff: d.hausdorff,
+                    msdm2,
                     embed_s,
                     detect_s,
                     rows,
@@ -290,13 +295,19 @@ fn write_json(dir: &str, runs: &[Run]) -> Result<(), String> {
             .collect();
         let _ = write!(
             s,
-            "  {{\"mesh\":{:?},\"method\":{:?},\"seed\":{},\"bits\":{},\"mrms\":{:?},\"hausdorff\":{:?},\"embed_s\":{:?},\"detect_s\":{:?},\"attacks\":[{}]}}{}\n",
+            "  {{\"mesh\":{:?},\"method\":{:?},\"seed\":{},\"bits\":{},\"mrms\":{:?},\"hausdorff\":{:?}{},\"embed_s\":{:?},\"detect_s\":{:?},\"attacks\":[{}]}}{}\n",
             r.mesh,
             method_name(r.method),
             r.seed,
             r.bits,
             r.mrms,
             r.hausdorff,
+            // Absent for a run reused from a file older than the column (written back as it was).
+            if r.msdm2.is_finite() {
+                format!(",\"msdm2\":{:?}", r.msdm2)
+            } else {
+                String::new()
+            },
             r.embed_s,
             r.detect_s,
             rows.join(","),
@@ -377,6 +388,7 @@ fn read_json(file: &str, attacks: &[Attack]) -> Result<Vec<Run>, String> {
             seed: num("seed")? as u64,
             mrms: num("mrms")?,
             hausdorff: num("hausdorff")?,
+            msdm2: num("msdm2").unwrap_or(f64::NAN),
             embed_s: num("embed_s")?,
             detect_s: num("detect_s")?,
             rows: out,
@@ -416,7 +428,7 @@ fn table_header(first: &str, methods: &[BenchMethod]) -> String {
 fn write_markdown(dir: &str, runs: &[Run], methods: &[BenchMethod]) -> Result<(), String> {
     let seeds = runs.iter().map(|r| r.seed).max().map_or(0, |s| s + 1);
     let mut s = format!(
-        "# spectralmark bench\n\nMeans over {seeds} seed(s) (random payload and key per seed), 64 bits, blind detection. Written by `spectralmark bench`.\n\n## Distortion (MRMS x 1e-4, as the paper's Table 1; Hausdorff x 1e-4 in brackets)\n\n"
+        "# spectralmark bench\n\nMeans over {seeds} seed(s) (random payload and key per seed), 64 bits, blind detection. Written by `spectralmark bench`.\n\n## Distortion (MRMS x 1e-4, as the paper's Table 1; Hausdorff x 1e-4 in brackets; MSDM2 after the slash: the perceptual metric of Lavoué 2011, 0 unchanged, towards 1 very visible)\n\n"
     );
     s += &table_header("mesh", methods);
     for mesh in meshes(runs) {
@@ -425,9 +437,10 @@ fn write_markdown(dir: &str, runs: &[Run], methods: &[BenchMethod]) -> Result<()
             let sel = || runs.iter().filter(|r| r.mesh == mesh && r.method == m);
             let _ = write!(
                 s,
-                " {:.2} ({:.1}) |",
+                " {:.2} ({:.1}) / {:.3} |",
                 mean(sel().map(|r| r.mrms)) * 1e4,
-                mean(sel().map(|r| r.hausdorff)) * 1e4
+                mean(sel().map(|r| r.hausdorff)) * 1e4,
+                mean(sel().map(|r| r.msdm2))
             );
         }
         s += "\n";

@@ -408,7 +408,7 @@ enum Command {
         /// or .jsonl with those fields; relative paths from the manifest's directory), files in
         /// parallel, with the library's choice of method; one JSON line per row in --report.
         /// See docs/cli.md, "Batch mode".
-        #[arg(long, value_name = "MANIFEST", conflicts_with_all = ["input", "output", "key", "payload", "message", "segmentation_out", "distortion_out"])]
+        #[arg(long, value_name = "MANIFEST", conflicts_with_all = ["input", "output", "key", "payload", "message", "segmentation_out", "distortion_out", "max_msdm2"])]
         batch: Option<String>,
         /// With --batch: the JSON-lines report (default stdout). An existing report is read
         /// first: rows already done with the same inputs are skipped, so that an interrupted
@@ -427,6 +427,12 @@ enum Command {
         /// Also write the mesh coloured by how far each vertex moved (PLY), and a PNG.
         #[arg(long)]
         distortion_out: Option<String>,
+        /// Perceptual budget: the library's choice of method at the strongest strength (at most
+        /// its default) whose output stays within this MSDM2 of the input (Lavoué 2011: 0 for
+        /// no change, towards 1 very visible) and still reads back; fails, writing nothing,
+        /// when no strength does. Not with a named method or parameters.
+        #[arg(long, value_name = "X")]
+        max_msdm2: Option<f64>,
         #[command(flatten)]
         method: MethodArgs,
     },
@@ -717,6 +723,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
             message,
             segmentation_out,
             distortion_out,
+            max_msdm2,
             batch,
             report,
             method,
@@ -737,6 +744,18 @@ fn run(cli: Cli) -> Result<(), Fail> {
             };
             formats::Kind::of(&output).map_err(fail(2))?;
             method.check_preset()?;
+            if let Some(x) = max_msdm2 {
+                if !method.library_chooses() {
+                    return Err(fail(2)(
+                        "--max-msdm2 sets the strength of the library's choice of method; it takes no --method or method parameters".into(),
+                    ));
+                }
+                if !(x.is_finite() && x > 0.0) {
+                    return Err(fail(2)(format!(
+                        "--max-msdm2 must be a number > 0, not {x}"
+                    )));
+                }
+            }
             catch_sigint();
             progress.step("reading");
             let file = load(&input)?;
@@ -751,7 +770,15 @@ fn run(cli: Cli) -> Result<(), Fail> {
             let ctl = spectralmark::Control::new(&cb);
             // Without a named method the library chooses, verifies the output reads back, and
             // says what it passed over; a named method is used as asked.
-            let chosen = if method.library_chooses() {
+            let mut reached: Option<(f64, f64)> = None;
+            let chosen = if let Some(x) = max_msdm2 {
+                spectralmark::budget::embed_within_msdm2(&mesh, key.as_bytes(), &bits, x, &ctl).map(
+                    |r| {
+                        reached = Some((r.msdm2, r.strength));
+                        (r.embedding, r.params, Vec::new())
+                    },
+                )
+            } else if method.library_chooses() {
                 spectralmark::embed_recommended(&mesh, key.as_bytes(), &bits, &ctl)
                     .map(|r| (r.embedding, r.params, r.passed_over))
             } else if method.only_names_the_method() {
@@ -828,6 +855,12 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         " in raw mode (no check value: detection can only report the bits, unverified)".to_string()
                     }
                 );
+                if let (Some((m, s)), Some(x)) = (reached, max_msdm2) {
+                    eprintln!(
+                        "MSDM2 {m:.4} (budget {x}) at {:.1} % of the method's default strength",
+                        100.0 * s
+                    );
+                }
                 if method.preset() == Preset::Auto {
                     let sp = method.patch_layout(&params);
                     eprintln!(
