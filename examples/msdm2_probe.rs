@@ -3,6 +3,9 @@
 //! perceptual budget at a few budgets.
 //!
 //!     cargo run --release --example msdm2_probe -- data/meshes/bunny.obj [budgets...]
+//!
+//! With MSDM2_TIME_ONLY set in the environment: the default method's MSDM2 and the metric's
+//! time only.
 use spectralmark::budget::{embed_within_msdm2, with_strength};
 use spectralmark::eval::msdm2::msdm2;
 use spectralmark::{
@@ -10,16 +13,31 @@ use spectralmark::{
 };
 use std::time::Instant;
 
-fn median3(mut f: impl FnMut() -> f64) -> (f64, f64) {
-    let mut t = Vec::new();
+/// CPU time of the process (all threads), seconds: the machine is shared, so wall time says
+/// little.
+fn cpu_seconds() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: a valid out pointer.
+    unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+/// Medians of 3 (wall, CPU) seconds, and the value.
+fn median3(mut f: impl FnMut() -> f64) -> (f64, f64, f64) {
+    let (mut t, mut c) = (Vec::new(), Vec::new());
     let mut v = 0.0;
     for _ in 0..3 {
-        let s = Instant::now();
+        let (s, c0) = (Instant::now(), cpu_seconds());
         v = f();
         t.push(s.elapsed().as_secs_f64());
+        c.push(cpu_seconds() - c0);
     }
     t.sort_by(f64::total_cmp);
-    (t[1], v)
+    c.sort_by(f64::total_cmp);
+    (t[1], c[1], v)
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -40,12 +58,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     let rec = embed_recommended(&mesh, key, &payload, &ctl)?;
     let marked = Mesh::new(&rec.embedding.positions, &file.triangles)?;
-    let (t, v) = median3(|| msdm2(&mesh, &marked).value);
+    let (t, c, v) = median3(|| msdm2(&mesh, &marked).value);
     println!(
-        "{path}: {} vertices; default ({}) MSDM2 {v:.4}; metric time median of 3: {t:.3} s",
+        "{path}: {} vertices; default ({}) MSDM2 {v:.4}; metric median of 3: {t:.3} s wall, {c:.3} s CPU",
         file.positions.len(),
         rec.params.method.method().name()
     );
+    if std::env::var_os("MSDM2_TIME_ONLY").is_some() {
+        return Ok(());
+    }
     let paper = Params::default();
     match embed(&mesh, key, &payload, &paper) {
         Ok(e) => {

@@ -134,6 +134,12 @@ typedef enum SmStatus {
      * beyond the first 8 bytes and nothing was written.
      */
     SM_ERR_PARAMS_STRUCT = 20,
+    /**
+     * `sm_embed_within_msdm2`: no strength of the chosen method keeps the mark within the
+     * MSDM2 budget and still reads back; nothing was written. A larger budget, or a shorter
+     * payload, may work.
+     */
+    SM_ERR_PERCEPTUAL_BUDGET = 21,
 } SmStatus;
 
 /**
@@ -855,6 +861,48 @@ enum SmStatus sm_embed_recommended_f32(const float *vertex_positions,
                                        int32_t *out_method,
                                        size_t *out_carriers,
                                        struct SmParams *out_used);
+
+/**
+ * Embeds a payload as `sm_embed_recommended` does (the same choice of method, check bits
+ * and carriers), at the strongest strength found whose output stays within `max_msdm2` of
+ * the input by the perceptual metric MSDM2 (Lavoué 2011, symmetric; 0 for no change, about
+ * 1 at most) and still reads back blindly with exactly the payload. The strength is the
+ * method's amplitude (SM_METHOD_SURFACE's margin, Cho's α, the part of the paper method's K
+ * above T), turned down from its default to at least 1/64 of it; each candidate is embedded
+ * and measured in full (at most 8).
+ *
+ * - mesh arguments, `key`, `payload`, `payload_bits` and `out_positions` as in
+ *   `sm_embed_recommended`;
+ * - `max_msdm2`: the budget, finite and > 0 (else SM_ERR_INVALID_PARAMETER);
+ * - `out_report`: optional (may be NULL), the embedding's report as in `sm_embed`;
+ * - `out_msdm2`: optional (may be NULL), receives the MSDM2 of the output, <= `max_msdm2`;
+ * - `out_strength`: optional (may be NULL), receives the strength used as a fraction of the
+ *   method's default, in [1/64, 1];
+ * - `out_method`, `out_used`: optional (may be NULL), as in `sm_embed_recommended`
+ *   (`out_used` holds the strength used).
+ *
+ * Returns SM_OK; SM_ERR_PERCEPTUAL_BUDGET when no strength carries the payload within the
+ * budget; or the statuses of `sm_embed_recommended`. On failure nothing is written.
+ * Deterministic; takes up to 8 embeddings, detections and MSDM2 measures. The default
+ * memory budget applies; there is no progress callback. Thread safe; no memory is retained
+ * after return.
+ */
+enum SmStatus sm_embed_within_msdm2(const double *vertex_positions,
+                                    size_t vertex_count,
+                                    size_t vertex_positions_stride,
+                                    const uint32_t *indices,
+                                    size_t triangle_count,
+                                    const uint8_t *key,
+                                    size_t key_length,
+                                    const uint8_t *payload,
+                                    size_t payload_bits,
+                                    double max_msdm2,
+                                    double *out_positions,
+                                    struct SmEmbedReport *out_report,
+                                    double *out_msdm2,
+                                    double *out_strength,
+                                    int32_t *out_method,
+                                    struct SmParams *out_used);
 
 /**
  * Blind detection with only the key, the way to read a mark of `sm_embed_recommended` (and
