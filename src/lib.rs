@@ -23,8 +23,8 @@
 //! ```
 
 pub mod align;
+pub mod budget;
 mod error;
-#[cfg(feature = "eval")]
 pub mod eval;
 pub mod ffi;
 #[cfg(feature = "formats")]
