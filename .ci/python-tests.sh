@@ -28,8 +28,9 @@ if [ ! -x "$py" ]; then
   python3 -m venv "$venv"
 fi
 "$py" -m pip install --quiet --upgrade pip
-# pillow: trimesh needs it to load textured OBJ files (materials)
-"$py" -m pip install --quiet numpy trimesh pillow pymeshlab pytest
+# pillow: trimesh needs it to load textured OBJ files (materials); dask[distributed]: the
+# package inside a local Dask cluster (tests/test_dask.py, examples/python/dask_batch.py)
+"$py" -m pip install --quiet numpy trimesh pillow pymeshlab pytest "dask[distributed]"
 # The package bundles the library found above (setup.py); reinstalled every run so that a
 # rebuilt library is picked up.
 SPECTRALMARK_LIB="$lib" "$py" -m pip install --quiet --force-reinstall --no-deps "$root/python"
@@ -54,5 +55,8 @@ step "examples/python/embed_detect.py (the README's Python example)"
 
 step "examples/python/pymeshlab_attacks.py"
 "$py" "$root/examples/python/pymeshlab_attacks.py"
+
+step "examples/python/dask_batch.py (a local Dask cluster of 1, then 2 workers)"
+"$py" "$root/examples/python/dask_batch.py" --files 20
 
 step "python: all passed"

@@ -3,6 +3,7 @@
 use crate::error::{Error, Result};
 
 pub use crate::limits::{MAX_TRIANGLES, MAX_VERTICES};
+use rayon::prelude::*;
 
 /// Upper bound of the bytes a mesh costs the library per vertex and per triangle, outside the
 /// patch spectra: the copies of the input, the welded adjacency, the hash maps of `Mesh::new`,
@@ -175,15 +176,22 @@ impl<'a> Mesh<'a> {
             return Err(Error::Degenerate);
         }
 
-        let mut first_at = std::collections::HashMap::with_capacity(n);
+        // Welding by sorting (issue 24: a hash map of every vertex cost ~100 MB and a
+        // hash per vertex at 2M vertices): the vertices ordered by their coordinates' bits,
+        // ties by index, so that the first of each run is the lowest index at that point.
         // +0.0 folds -0.0 into 0.0: the same point either way.
-        let rep: Vec<u32> = (0..n)
-            .map(|v| {
-                *first_at
-                    .entry(positions[v].map(|c| (c + 0.0).to_bits()))
-                    .or_insert(v as u32)
-            })
-            .collect();
+        let key = |v: u32| positions[v as usize].map(|c| (c + 0.0).to_bits());
+        let mut order: Vec<u32> = (0..n as u32).collect();
+        order.par_sort_unstable_by_key(|&v| (key(v), v));
+        let mut rep = vec![0u32; n];
+        let mut run = 0;
+        for k in 0..n {
+            if k == 0 || key(order[k]) != key(order[k - 1]) {
+                run = order[k];
+            }
+            rep[order[k] as usize] = run;
+        }
+        drop(order);
         let welded_duplicates = rep
             .iter()
             .enumerate()
@@ -236,26 +244,52 @@ impl<'a> Mesh<'a> {
         let (face_part, parts) = compact(&mut parent, welded.iter().map(|t| t[0]));
 
         // Boundary: undirected edges used by exactly one face, kept in that face's winding.
-        let mut uses: std::collections::HashMap<(u32, u32), (u32, u32, u32)> =
-            std::collections::HashMap::new();
-        for (f, t) in welded.iter().enumerate() {
-            for k in 0..3 {
-                let (a, b) = (t[k], t[(k + 1) % 3]);
-                if a != b {
-                    let e = uses.entry((a.min(b), a.max(b))).or_insert((0, 0, 0));
-                    e.0 += 1;
-                    if e.0 == 1 {
-                        (e.1, e.2) = (a, f as u32);
+        // Each edge {lo, hi} (lo < hi, a row of `neighbours`) counted over the faces of lo, in
+        // face order (rows of `vertex_faces` are), each face's edges in winding order: the
+        // uses and the first use are those of one pass over the faces, without a map of
+        // every edge (issue 24: hundreds of MB at 2M vertices).
+        type Found = (Vec<(u32, u32, u32)>, usize);
+        let per_vertex = |(mut open, mut non_manifold): Found, lo: usize| -> Found {
+            for &hi in neighbours.row(lo) {
+                let (lo, hi) = (lo as u32, hi);
+                if hi <= lo {
+                    continue;
+                }
+                let (mut uses, mut first) = (0u32, (0u32, 0u32));
+                for &f in vertex_faces.row(lo as usize) {
+                    let t = welded[f as usize];
+                    for k in 0..3 {
+                        let (a, b) = (t[k], t[(k + 1) % 3]);
+                        if a != b && a.min(b) == lo && a.max(b) == hi {
+                            uses += 1;
+                            if uses == 1 {
+                                first = (a, f);
+                            }
+                        }
                     }
                 }
+                if uses > 2 {
+                    non_manifold += 1;
+                }
+                if uses == 1 {
+                    let (a, f) = first;
+                    open.push(if a == lo { (lo, hi, f) } else { (hi, lo, f) });
+                }
             }
-        }
-        let non_manifold_edges = uses.values().filter(|u| u.0 > 2).count();
-        let mut open: Vec<(u32, u32, u32)> = uses
-            .iter()
-            .filter(|(_, u)| u.0 == 1)
-            .map(|(&(lo, hi), &(_, a, f))| if a == lo { (lo, hi, f) } else { (hi, lo, f) })
-            .collect();
+            (open, non_manifold)
+        };
+        // Any order of the vertices: `open` is sorted next, the count is a sum.
+        let (mut open, non_manifold_edges) = (0..n)
+            .into_par_iter()
+            .with_min_len(4096)
+            .fold(|| (Vec::new(), 0), per_vertex)
+            .reduce(
+                || (Vec::new(), 0),
+                |(mut a, i), (b, j)| {
+                    a.extend(b);
+                    (a, i + j)
+                },
+            );
         open.sort_unstable();
         let mut parent: Vec<u32> = (0..n as u32).collect();
         for &(a, b, _) in &open {
@@ -338,19 +372,25 @@ pub(crate) fn validate_positions(positions: &[[f64; 3]]) -> Result<()> {
 
 /// Sorts each row and removes repeated entries (an edge shared by two faces is listed twice).
 fn dedup_rows(csr: &mut Csr) {
+    // In place (issue 24: a copy of every row was an allocation per vertex).
     let rows = csr.offsets.len() - 1;
-    let mut out = Vec::with_capacity(csr.items.len() / 2 + 1);
-    let mut offsets = Vec::with_capacity(rows + 1);
-    offsets.push(0u32);
+    let (mut w, mut start) = (0, 0);
     for i in 0..rows {
-        let mut row = csr.row(i).to_vec();
-        row.sort_unstable();
-        row.dedup();
-        out.extend_from_slice(&row);
-        offsets.push(out.len() as u32);
+        let end = csr.offsets[i + 1] as usize;
+        csr.items[start..end].sort_unstable();
+        let row_start = w;
+        for k in start..end {
+            let x = csr.items[k];
+            if w == row_start || csr.items[w - 1] != x {
+                csr.items[w] = x;
+                w += 1;
+            }
+        }
+        csr.offsets[i + 1] = w as u32;
+        start = end;
     }
-    csr.items = out;
-    csr.offsets = offsets;
+    csr.items.truncate(w);
+    csr.items.shrink_to_fit();
 }
 
 #[inline]

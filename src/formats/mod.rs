@@ -4,6 +4,7 @@
 
 mod atomic;
 pub mod obj;
+mod ply;
 
 pub use atomic::{
     TEMP_MARKER, atomic_write, atomic_write_bytes, install_signal_cleanup,
@@ -46,6 +47,8 @@ impl Kind {
 enum Source {
     Obj(ObjFile),
     Ply(Box<Ply<DefaultElement>>),
+    /// A binary PLY read in place (`ply`): its bytes, and where its coordinates lie.
+    BinaryPly(ply::BinaryPly),
     Off(String),
     Stl(Stl),
 }
@@ -64,7 +67,7 @@ pub struct MeshFile {
 pub fn read(path: &str) -> Result<MeshFile, String> {
     let kind = Kind::of(path)?;
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read {path}: {e}"))?;
-    parse(kind, &bytes).map_err(|e| format!("{path}: {e}"))
+    parse_owned(kind, bytes).map_err(|e| format!("{path}: {e}"))
 }
 
 /// Parses the bytes of a mesh file of the given format. Any bytes give a value or an error
@@ -72,19 +75,39 @@ pub fn read(path: &str) -> Result<MeshFile, String> {
 /// in headers beyond `MAX_VERTICES` or `MAX_TRIANGLES`, or beyond what the bytes could hold,
 /// are refused.
 pub fn parse(kind: Kind, bytes: &[u8]) -> Result<MeshFile, String> {
+    parse_owned(kind, bytes.to_vec())
+}
+
+/// `parse` of bytes it may keep (a file's, read whole): an OBJ in UTF-8 and a binary PLY keep
+/// them for the rewrite without a copy.
+pub fn parse_owned(kind: Kind, bytes: Vec<u8>) -> Result<MeshFile, String> {
     let mesh = match kind {
         Kind::Obj => {
-            let o = obj::parse(String::from_utf8_lossy(bytes).into_owned())?;
+            let text = String::from_utf8(bytes)
+                .unwrap_or_else(|e| String::from_utf8_lossy(e.as_bytes()).into_owned());
+            let mut o = obj::parse(text)?;
+            // The arrays move to the MeshFile: the rewrite needs only the text.
             MeshFile {
                 kind,
-                positions: o.positions.clone(),
-                triangles: o.triangles.clone(),
+                positions: std::mem::take(&mut o.positions),
+                triangles: std::mem::take(&mut o.triangles),
                 polygons: o.polygons,
                 source: Source::Obj(o),
             }
         }
         Kind::Ply => {
-            let ply = read_ply(bytes)?;
+            let (header, data_start) = read_ply_header(&bytes)?;
+            if ply::handled(&header) {
+                let (b, positions, triangles, polygons) = ply::read(bytes, &header, data_start)?;
+                return Ok(MeshFile {
+                    kind,
+                    positions,
+                    triangles,
+                    polygons,
+                    source: Source::BinaryPly(b),
+                });
+            }
+            let ply = read_ply_payload(&bytes, header, data_start)?;
             ascii_values_fit(&ply)?;
             let (positions, triangles, polygons) = ply_geometry(&ply)?;
             MeshFile {
@@ -96,7 +119,7 @@ pub fn parse(kind: Kind, bytes: &[u8]) -> Result<MeshFile, String> {
             }
         }
         Kind::Off => {
-            let text = String::from_utf8_lossy(bytes).into_owned();
+            let text = String::from_utf8_lossy(&bytes).into_owned();
             let (positions, triangles, polygons) = off_geometry(&text)?;
             MeshFile {
                 kind,
@@ -107,7 +130,7 @@ pub fn parse(kind: Kind, bytes: &[u8]) -> Result<MeshFile, String> {
             }
         }
         Kind::Stl => {
-            let stl = Stl::parse(bytes)?;
+            let stl = Stl::parse(&bytes)?;
             let polygons = stl.corners.len();
             MeshFile {
                 kind,
@@ -150,6 +173,12 @@ impl MeshFile {
                     .map_err(|e| format!("cannot encode PLY: {e}"))?;
                 Ok(out)
             }
+            Source::BinaryPly(b) => {
+                let mut out = Vec::with_capacity(b.bytes.len());
+                b.write_to(positions, &mut out)
+                    .map_err(|e| format!("cannot encode PLY: {e}"))?;
+                Ok(out)
+            }
             Source::Off(text) => Ok(off_rewrite(text, positions).into_bytes()),
             Source::Stl(s) => Ok(s.rewrite(positions)),
         }
@@ -160,12 +189,24 @@ impl MeshFile {
     /// either left as it was or replaced whole, so it may be the file this was read from.
     pub fn write(&self, path: &str, positions: &[[f64; 3]]) -> Result<(), String> {
         let kind = Kind::of(path)?;
+        let failed = |e: std::io::Error| format!("cannot write {path}: {e}");
+        // Scan-sized OBJ and binary PLY are written as they are encoded, in one pass (issue
+        // 24): no copy of the whole output in memory.
+        match (&self.source, kind == self.kind) {
+            (Source::Obj(o), true) => {
+                return atomic_write(path, |w| obj::write_to(o, positions, w)).map_err(failed);
+            }
+            (Source::BinaryPly(b), true) => {
+                return atomic_write(path, |w| b.write_to(positions, w)).map_err(failed);
+            }
+            _ => {}
+        }
         let bytes = if kind == self.kind {
             self.rewrite(positions)?
         } else {
             plain(kind, positions, &self.triangles)
         };
-        atomic_write_bytes(path, &bytes).map_err(|e| format!("cannot write {path}: {e}"))
+        atomic_write_bytes(path, &bytes).map_err(failed)
     }
 }
 
@@ -284,13 +325,26 @@ pub const MAX_EMPTY_PLY_RECORDS: usize = 1 << 16;
 /// count the remaining bytes cannot hold is refused, as are more empty binary records than
 /// `MAX_EMPTY_PLY_RECORDS`, more vertices or faces than the mesh limits, and an element or
 /// property declared twice (the reader would merge the two and a rewrite would lose one).
-fn read_ply(bytes: &[u8]) -> Result<Ply<DefaultElement>, String> {
+fn read_ply_header(bytes: &[u8]) -> Result<(Header, usize), String> {
     let parser = Parser::<DefaultElement>::new();
     let mut rest = bytes;
     let header = parser
         .read_header(&mut rest)
         .map_err(|e| format!("bad PLY: {e}"))?;
-    ply_counts_fit(&header, &bytes[..bytes.len() - rest.len()], rest.len())?;
+    let data_start = bytes.len() - rest.len();
+    ply_counts_fit(&header, &bytes[..data_start], rest.len())?;
+    Ok((header, data_start))
+}
+
+/// The payload of a PLY whose header `read_ply_header` read, through ply-rs-bw (ASCII files
+/// and binary layouts the in-place reader `ply` does not take).
+fn read_ply_payload(
+    bytes: &[u8],
+    header: Header,
+    data_start: usize,
+) -> Result<Ply<DefaultElement>, String> {
+    let parser = Parser::<DefaultElement>::new();
+    let mut rest = &bytes[data_start..];
     let payload = parser
         .read_payload(&mut rest, &header)
         .map_err(|e| format!("bad PLY: {e}"))?;

@@ -215,7 +215,57 @@ struct Geometry {
 impl Geometry {
     fn new(mesh: &Mesh, p: &[[f64; 3]]) -> Geometry {
         let n = p.len();
-        let mut rows: Vec<Vec<(u32, f64)>> = vec![Vec::new(); n];
+        // Each corner k of a face adds w to entries (a, b) and (b, a) of its opposite edge.
+        // The rows' columns first (counted, filled, sorted, deduplicated: no vector per
+        // vertex, issue 24), then each w added to its entry in face order, from -0.0 (the
+        // identity of IEEE addition), which is the sum of the same terms in the same order
+        // as a per-row list sorted stably by column would give.
+        let opposite = |t: &[u32; 3], k: usize| (t[(k + 1) % 3], t[(k + 2) % 3]);
+        let mut offsets = vec![0usize; n + 1];
+        for t in &mesh.welded {
+            for k in 0..3 {
+                let (a, b) = opposite(t, k);
+                offsets[a as usize + 1] += 1;
+                offsets[b as usize + 1] += 1;
+            }
+        }
+        for i in 0..n {
+            offsets[i + 1] += offsets[i];
+        }
+        let mut fill = offsets.clone();
+        let mut columns = vec![0u32; offsets[n]];
+        for t in &mesh.welded {
+            for k in 0..3 {
+                let (a, b) = opposite(t, k);
+                columns[fill[a as usize]] = b;
+                fill[a as usize] += 1;
+                columns[fill[b as usize]] = a;
+                fill[b as usize] += 1;
+            }
+        }
+        drop(fill);
+        let (mut w, mut start) = (0, 0);
+        for i in 0..n {
+            let end = offsets[i + 1];
+            columns[start..end].sort_unstable();
+            let row_start = w;
+            for k in start..end {
+                let c = columns[k];
+                if w == row_start || columns[w - 1] != c {
+                    columns[w] = c;
+                    w += 1;
+                }
+            }
+            offsets[i + 1] = w;
+            start = end;
+        }
+        columns.truncate(w);
+        columns.shrink_to_fit();
+        let slot = |r: u32, c: u32| {
+            let (s, e) = (offsets[r as usize], offsets[r as usize + 1]);
+            s + columns[s..e].binary_search(&c).expect("in the pattern")
+        };
+        let mut values = vec![-0.0; columns.len()];
         let mut mass = vec![0.0; n];
         let mut area = 0.0;
         for t in &mesh.welded {
@@ -227,32 +277,21 @@ impl Geometry {
                 let (ea, eb) = (sub(q[(k + 1) % 3], q[k]), sub(q[(k + 2) % 3], q[k]));
                 let cot = dot(ea, eb) / norm(cross(ea, eb)).max(f64::MIN_POSITIVE);
                 let w = 0.5 * cot.clamp(-MAX_COT, MAX_COT);
-                let (a, b) = (t[(k + 1) % 3], t[(k + 2) % 3]);
-                rows[a as usize].push((b, w));
-                rows[b as usize].push((a, w));
+                let (a, b) = opposite(t, k);
+                values[slot(a, b)] += w;
+                values[slot(b, a)] += w;
             }
         }
-        let (mut offsets, mut columns, mut values) = (vec![0], Vec::new(), Vec::new());
         let mut diagonal = vec![0.0; n];
-        for (i, r) in rows.iter_mut().enumerate() {
-            r.sort_by_key(|e| e.0);
-            let mut j = 0;
-            while j < r.len() {
-                let (c, mut w) = r[j];
-                j += 1;
-                while j < r.len() && r[j].0 == c {
-                    w += r[j].1;
-                    j += 1;
-                }
+        for (i, d) in diagonal.iter_mut().enumerate() {
+            for v in &mut values[offsets[i]..offsets[i + 1]] {
                 // An edge whose two cotangents sum below zero (two obtuse opposite angles)
                 // would make the Laplacian indefinite; dropping it keeps M + t L positive
                 // definite, so that conjugate gradients always converge.
-                let w = w.max(0.0);
-                columns.push(c);
-                values.push(-w);
-                diagonal[i] += w;
+                let w = v.max(0.0);
+                *v = -w;
+                *d += w;
             }
-            offsets.push(columns.len());
         }
         Geometry {
             offsets,
