@@ -28,7 +28,7 @@ def rows(tmp_path):
     out = []
     for i in range(FILES):
         src = tmp_path / f"in{i:02d}.obj"
-        shutil.copyfile(mesh_path("spot.obj" if i % 2 else "rocker-arm.obj"), src)
+        shutil.copyfile(mesh_path("spot.obj" if i % 2 else "cow.obj"), src)
         out.append((str(src), f"buyer {i}", "%04x" % ((0x9e37 * (i + 1)) & 0xFFFF)))
     return out
 
