@@ -237,3 +237,51 @@ pub fn rewrite(obj: &ObjFile, positions: &[[f64; 3]]) -> String {
     write_to(obj, positions, &mut out).expect("writing to memory");
     String::from_utf8(out).expect("the text and formatted numbers are UTF-8")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A file of several chunks: comments, CRLF lines, quads, relative indices, colours.
+    fn big_text() -> String {
+        let mut s = String::from("# test\r\nmtllib x.mtl\n");
+        let mut v = 0usize;
+        while s.len() < 5 * MIN_CHUNK {
+            for k in 0..4 {
+                let _ = writeln!(s, "v {} {}.5 -{} 0.25 0.5 0.75\r", v + k, k, v);
+            }
+            v += 4;
+            let _ = writeln!(s, "f {} {} {} {}", v - 3, v - 2, v - 1, v);
+            s += "f -1 -2 -3\nvn 0 0 1\n";
+        }
+        s
+    }
+
+    #[test]
+    fn chunked_parsing_and_rewriting_equal_one_pass() {
+        let text = big_text();
+        let f = parse(text.clone()).unwrap();
+        assert!(f.chunks.len() > 1, "{} chunks", f.chunks.len());
+        let one = parse_chunk(&text, 0, 0).unwrap();
+        assert_eq!(f.positions, one.positions);
+        assert_eq!(f.triangles, one.triangles);
+        assert_eq!(f.polygons, one.polygons);
+        // The rewrite of the positions as read changes only the numbers' spelling.
+        let moved: Vec<[f64; 3]> = f.positions.iter().map(|p| p.map(|x| x + 0.125)).collect();
+        let mut whole = String::new();
+        rewrite_chunk(&text, &moved, &mut whole);
+        assert_eq!(rewrite(&f, &moved), whole);
+        assert_eq!(parse(whole).unwrap().positions, moved);
+        // An error in a later chunk: the line and the vertex count a single pass reports.
+        let at = text.len() - 100;
+        let cut = at + text[at..].find('\n').unwrap() + 1;
+        let bad = format!("{}f 1 2 999999999\n{}", &text[..cut], &text[cut..]);
+        let line = bad[..cut].matches('\n').count() + 1;
+        let e = parse(bad.clone()).err().unwrap();
+        assert_eq!(e, parse_chunk(&bad, 0, 0).err().unwrap());
+        assert!(
+            e.starts_with(&format!("line {line}: face index 999999999")),
+            "{e}"
+        );
+    }
+}
