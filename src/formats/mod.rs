@@ -1,8 +1,10 @@
 //! Mesh files by extension: OBJ, PLY (ASCII and binary, through ply-rs-bw), OFF, STL (ASCII
 //! and binary). Each reader keeps what it read so that a rewrite changes vertex positions and
-//! nothing else; polygons are fan-triangulated for the analysis only.
+//! nothing else; polygons are fan-triangulated for the analysis only. glTF 2.0 (`.gltf`,
+//! `.glb`): `gltf`.
 
 mod atomic;
+pub mod gltf;
 pub mod obj;
 
 pub use atomic::{
@@ -22,6 +24,8 @@ pub enum Kind {
     Ply,
     Off,
     Stl,
+    Gltf,
+    Glb,
 }
 
 impl Kind {
@@ -36,8 +40,10 @@ impl Kind {
             "ply" => Ok(Kind::Ply),
             "off" => Ok(Kind::Off),
             "stl" => Ok(Kind::Stl),
+            "gltf" => Ok(Kind::Gltf),
+            "glb" => Ok(Kind::Glb),
             _ => Err(format!(
-                "{path}: unsupported format '.{ext}' (use .obj, .ply, .off or .stl)"
+                "{path}: unsupported format '.{ext}' (use .obj, .ply, .off, .stl, .gltf or .glb)"
             )),
         }
     }
@@ -48,6 +54,7 @@ enum Source {
     Ply(Box<Ply<DefaultElement>>),
     Off(String),
     Stl(Stl),
+    Gltf(Box<gltf::GltfFile>),
 }
 
 /// A mesh as read from a file, with what is needed to write it back losslessly.
@@ -64,6 +71,11 @@ pub struct MeshFile {
 pub fn read(path: &str) -> Result<MeshFile, String> {
     let kind = Kind::of(path)?;
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read {path}: {e}"))?;
+    if matches!(kind, Kind::Gltf | Kind::Glb) {
+        // External buffers are read beside the file.
+        return gltf_mesh(kind, &bytes, Some(std::path::Path::new(path)))
+            .map_err(|e| format!("{path}: {e}"));
+    }
     parse(kind, &bytes).map_err(|e| format!("{path}: {e}"))
 }
 
@@ -117,8 +129,20 @@ pub fn parse(kind: Kind, bytes: &[u8]) -> Result<MeshFile, String> {
                 source: Source::Stl(stl),
             }
         }
+        Kind::Gltf | Kind::Glb => gltf_mesh(kind, bytes, None)?,
     };
     Ok(mesh)
+}
+
+fn gltf_mesh(kind: Kind, bytes: &[u8], path: Option<&std::path::Path>) -> Result<MeshFile, String> {
+    let r = gltf::parse(bytes, kind == Kind::Glb, path)?;
+    Ok(MeshFile {
+        kind,
+        polygons: r.triangles.len(),
+        positions: r.positions,
+        triangles: r.triangles,
+        source: Source::Gltf(Box::new(r.file)),
+    })
 }
 
 impl MeshFile {
@@ -152,6 +176,7 @@ impl MeshFile {
             }
             Source::Off(text) => Ok(off_rewrite(text, positions).into_bytes()),
             Source::Stl(s) => Ok(s.rewrite(positions)),
+            Source::Gltf(g) => g.rewrite(positions),
         }
     }
 
@@ -160,6 +185,10 @@ impl MeshFile {
     /// either left as it was or replaced whole, so it may be the file this was read from.
     pub fn write(&self, path: &str, positions: &[[f64; 3]]) -> Result<(), String> {
         let kind = Kind::of(path)?;
+        if let (Source::Gltf(g), true) = (&self.source, kind == self.kind) {
+            // A .gltf may come with .bin files: written together (gltf::GltfFile::write).
+            return g.write(std::path::Path::new(path), positions);
+        }
         let bytes = if kind == self.kind {
             self.rewrite(positions)?
         } else {
@@ -191,6 +220,7 @@ pub fn plain(kind: Kind, positions: &[[f64; 3]], triangles: &[[u32; 3]]) -> Vec<
             }
         }
         Kind::Ply => return coloured_ply(positions, triangles, None),
+        Kind::Gltf | Kind::Glb => return gltf::plain(kind == Kind::Glb, positions, triangles),
         Kind::Stl => {
             let stl = Stl::from_indexed(positions, triangles);
             return stl.rewrite(positions);
