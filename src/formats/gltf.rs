@@ -45,7 +45,10 @@
 //! neither copied nor written: an output in another directory needs them beside it. The
 //! buffers are written first, the `.gltf` last, each atomically (`atomic_write`), all of them
 //! complete in temporary files before the first rename. [`GltfFile::rewrite`] (one file of
-//! bytes) serves a `.glb` and a `.gltf` whose changed buffers are `data:` URIs.
+//! bytes) serves a `.glb` and a `.gltf` whose changed buffers are `data:` URIs; so does
+//! `formats::parse` (bytes, no path: the CLI's `--batch` mode), where an external buffer that
+//! holds POSITION or index data is refused. Writing another extension than the input's (`.glb`
+//! from `.gltf` too) writes the minimal file of positions and triangles ([`plain`]).
 //!
 //! # Refused, with a message
 //! Truncated or malformed GLB or JSON; indices or views outside their buffers; non-finite
