@@ -398,17 +398,16 @@ fn inverse(m: &Affine) -> Option<Affine> {
         a(r1, c1) * a(r2, c2) - a(r1, c2) * a(r2, c1)
     };
     let det = a(0, 0) * cof(0, 0) + a(0, 1) * cof(0, 1) + a(0, 2) * cof(0, 2);
-    if !(det.abs() > 0.0) || !det.is_finite() {
+    if det == 0.0 || !det.is_finite() {
         return None;
     }
-    let mut inv = [[0.0; 4]; 3];
-    for r in 0..3 {
-        for c in 0..3 {
-            inv[r][c] = cof(c, r) / det; // the adjugate is the transposed cofactor matrix
-        }
-    }
-    for r in 0..3 {
-        inv[r][3] = -(0..3).map(|k| inv[r][k] * m[k][3]).sum::<f64>();
+    // The adjugate is the transposed cofactor matrix; then t' = -A⁻¹ t.
+    let mut inv: Affine = std::array::from_fn(|r| {
+        let row: [f64; 3] = std::array::from_fn(|c| cof(c, r) / det);
+        [row[0], row[1], row[2], 0.0]
+    });
+    for row in inv.iter_mut() {
+        row[3] = -(0..3).map(|k| row[k] * m[k][3]).sum::<f64>();
     }
     inv.iter().flatten().all(|x| x.is_finite()).then_some(inv)
 }
@@ -459,8 +458,10 @@ fn local_transform(node: &Node, i: usize) -> Result<Affine, String> {
         None => [1.0; 3],
     };
     let len = q.iter().map(|x| x * x).sum::<f64>().sqrt();
-    if !(len > 0.0) {
-        return Err(format!("node {i}: 'rotation' is the zero quaternion"));
+    if len == 0.0 || !len.is_finite() {
+        return Err(format!(
+            "node {i}: 'rotation' is the zero quaternion or overflows"
+        ));
     }
     // Unit quaternion (x, y, z, w) to a rotation matrix; normalised, as viewers do.
     let [x, y, z, w] = q.map(|c| c / len);
@@ -657,6 +658,12 @@ fn percent_encode(name: &str) -> String {
 
 // ---------------------------------------------------------------------------------------------
 // The file.
+
+/// JSON patches: (byte range, new text), sorted and disjoint.
+type Patches = Vec<(std::ops::Range<usize>, String)>;
+
+/// A buffer view: buffer, byte offset, byte length, byte stride, and its JSON.
+type View<'a> = (usize, usize, usize, Option<usize>, &'a Node);
 
 /// One POSITION accessor: its analysis vertices in element order, and its min/max numbers.
 struct PosAccessor {
@@ -872,7 +879,7 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
         .collect();
 
     // Buffer views: (buffer, start, length, stride), checked against the buffer's byteLength.
-    let views: Vec<(usize, usize, usize, Option<usize>, &Node)> = list(&root, "bufferViews")?
+    let views: Vec<View> = list(&root, "bufferViews")?
         .iter()
         .enumerate()
         .map(|(i, v)| {
@@ -1174,7 +1181,7 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
 fn check_no_sharing(
     root: &Node,
     stored: &[Stored],
-    views: &[(usize, usize, usize, Option<usize>, &Node)],
+    views: &[View],
     accessors: &[Node],
     pos: &[PosAccessor],
     acc_slot: &HashMap<usize, usize>,
@@ -1293,10 +1300,7 @@ impl GltfFile {
     }
 
     /// The new buffers (only those that change) and the JSON patches: (span, text), sorted.
-    fn patched(
-        &self,
-        positions: &[[f64; 3]],
-    ) -> Result<(Vec<Option<Vec<u8>>>, Vec<(std::ops::Range<usize>, String)>), String> {
+    fn patched(&self, positions: &[[f64; 3]]) -> Result<(Vec<Option<Vec<u8>>>, Patches), String> {
         if positions.len() != self.stored.len() {
             return Err(format!(
                 "{} positions given for a glTF of {}",
