@@ -1,8 +1,10 @@
 //! Mesh files by extension: OBJ, PLY (ASCII and binary, through ply-rs-bw), OFF, STL (ASCII
 //! and binary). Each reader keeps what it read so that a rewrite changes vertex positions and
-//! nothing else; polygons are fan-triangulated for the analysis only.
+//! nothing else; polygons are fan-triangulated for the analysis only. glTF 2.0 (`.gltf`,
+//! `.glb`): `gltf`.
 
 mod atomic;
+pub mod gltf;
 pub mod obj;
 mod ply;
 
@@ -23,6 +25,8 @@ pub enum Kind {
     Ply,
     Off,
     Stl,
+    Gltf,
+    Glb,
 }
 
 impl Kind {
@@ -37,8 +41,10 @@ impl Kind {
             "ply" => Ok(Kind::Ply),
             "off" => Ok(Kind::Off),
             "stl" => Ok(Kind::Stl),
+            "gltf" => Ok(Kind::Gltf),
+            "glb" => Ok(Kind::Glb),
             _ => Err(format!(
-                "{path}: unsupported format '.{ext}' (use .obj, .ply, .off or .stl)"
+                "{path}: unsupported format '.{ext}' (use .obj, .ply, .off, .stl, .gltf or .glb)"
             )),
         }
     }
@@ -51,6 +57,7 @@ enum Source {
     BinaryPly(ply::BinaryPly),
     Off(String),
     Stl(Stl),
+    Gltf(Box<gltf::GltfFile>),
 }
 
 /// A mesh as read from a file, with what is needed to write it back losslessly.
@@ -67,6 +74,11 @@ pub struct MeshFile {
 pub fn read(path: &str) -> Result<MeshFile, String> {
     let kind = Kind::of(path)?;
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read {path}: {e}"))?;
+    if matches!(kind, Kind::Gltf | Kind::Glb) {
+        // External buffers are read beside the file.
+        return gltf_mesh(kind, &bytes, Some(std::path::Path::new(path)))
+            .map_err(|e| format!("{path}: {e}"));
+    }
     parse_owned(kind, bytes).map_err(|e| format!("{path}: {e}"))
 }
 
@@ -140,8 +152,20 @@ pub fn parse_owned(kind: Kind, bytes: Vec<u8>) -> Result<MeshFile, String> {
                 source: Source::Stl(stl),
             }
         }
+        Kind::Gltf | Kind::Glb => gltf_mesh(kind, &bytes, None)?,
     };
     Ok(mesh)
+}
+
+fn gltf_mesh(kind: Kind, bytes: &[u8], path: Option<&std::path::Path>) -> Result<MeshFile, String> {
+    let r = gltf::parse(bytes, kind == Kind::Glb, path)?;
+    Ok(MeshFile {
+        kind,
+        polygons: r.triangles.len(),
+        positions: r.positions,
+        triangles: r.triangles,
+        source: Source::Gltf(Box::new(r.file)),
+    })
 }
 
 impl MeshFile {
@@ -181,6 +205,7 @@ impl MeshFile {
             }
             Source::Off(text) => Ok(off_rewrite(text, positions).into_bytes()),
             Source::Stl(s) => Ok(s.rewrite(positions)),
+            Source::Gltf(g) => g.rewrite(positions),
         }
     }
 
@@ -198,6 +223,10 @@ impl MeshFile {
             }
             (Source::BinaryPly(b), true) => {
                 return atomic_write(path, |w| b.write_to(positions, w)).map_err(failed);
+            }
+            // A .gltf may come with .bin files: written together (gltf::GltfFile::write).
+            (Source::Gltf(g), true) => {
+                return g.write(std::path::Path::new(path), positions);
             }
             _ => {}
         }
@@ -232,6 +261,7 @@ pub fn plain(kind: Kind, positions: &[[f64; 3]], triangles: &[[u32; 3]]) -> Vec<
             }
         }
         Kind::Ply => return coloured_ply(positions, triangles, None),
+        Kind::Gltf | Kind::Glb => return gltf::plain(kind == Kind::Glb, positions, triangles),
         Kind::Stl => {
             let stl = Stl::from_indexed(positions, triangles);
             return stl.rewrite(positions);
