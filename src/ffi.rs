@@ -498,11 +498,12 @@ impl SmParams {
                 strength: self.cho_strength,
                 bins: self.cho_bins,
             }),
-            MethodParams::Surface(_) => MethodParams::Surface(SurfaceParams {
+            MethodParams::Surface(s) => MethodParams::Surface(SurfaceParams {
                 wavelength: self.surface_wavelength,
                 filter: self.surface_filter,
                 margin: self.surface_margin,
                 max_iterations: self.max_iterations,
+                ..s
             }),
         };
         Ok(Params {

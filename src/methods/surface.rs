@@ -59,6 +59,15 @@ pub struct SurfaceParams {
     pub margin: f64,
     /// Most measure-and-move rounds of the embedding loop.
     pub max_iterations: usize,
+    /// Perceptual masking (issue 22), the exponent γ of the per-vertex gain w = (ρ / ρ̃)^γ on
+    /// the embedding's moves, ρ the local roughness of the original surface
+    /// ([`roughness`]) and ρ̃ its area-weighted median: smooth regions, where the eye reads
+    /// every bump, move least, rough ones hide the difference. 0 turns masking off (every
+    /// vertex of a region moves by the same multiple of the pattern, the energy-optimal
+    /// shape for a given correlation, and the default: see [`MASKING_EXPONENT`] for the
+    /// measured trade-off). Detection does not depend on it: the gain only reshapes the
+    /// moves, and the loop still measures the blind detector's correlation.
+    pub masking: f64,
 }
 
 /// The defaults (wavelength, filter, margin), chosen on the bunny alone (issue 6; 3 payloads
@@ -78,6 +87,7 @@ impl Default for SurfaceParams {
             filter: 1.0,
             margin: 3.2e-5,
             max_iterations: 8,
+            masking: 0.0,
         }
     }
 }
@@ -322,6 +332,208 @@ impl Geometry {
         }
         xs
     }
+}
+
+/// Neighbourhood of the roughness statistics and of the gain's smoothing, √t of the heat
+/// kernel (M + t L)^-1 M in wavelengths of the patterns: half a wavelength is 1.2 mean edges
+/// on the bunny, 1.8 horse, 0.85 rocker-arm at the default wavelength (0.0075 S, about
+/// 0.7 % of the bounding-box diagonal), the scale of MSDM2's curvature windows (Lavoué 2011:
+/// radii 0.01-0.02 of the model's length). Measured on the bunny (1 key, γ = 1.5, MSDM2 of
+/// the issue-22 implementation; 0.121 without masking): windows of 1 wavelength for both
+/// the statistics and the gain 0.112, 0.5 / 0.5 0.101, 0.5 / 0.25 0.099, 0.25 / 0.25 0.099,
+/// 0.25 / 0.5 0.098 at MRMS 0.86-0.97e-4 (0.82e-4 without): below half a wavelength the
+/// perceptual gain levels off while the moves get rougher and the MRMS grows.
+const MASKING_WINDOW: f64 = 0.5;
+
+/// Fewest mean edges in the masking window: on meshes where half a wavelength is under an
+/// edge (rocker-arm 0.85, homer 0.65, fandisk 0.55) the statistics and the gain would vary
+/// from vertex to vertex, and the reshaped moves roughen the surface themselves (homer, 4
+/// keys: MSDM2 0.165 without masking, 0.174 with the window at half a wavelength). 1.2 is
+/// the bunny's half wavelength, where the window was chosen.
+const MASKING_MIN_EDGES: f64 = 1.2;
+
+/// t of the masking window's heat kernel: √t = the larger of `MASKING_WINDOW` wavelengths
+/// and `MASKING_MIN_EDGES` mean edges.
+fn masking_window(mesh: &Mesh, p: &[[f64; 3]], size: f64, sp: &SurfaceParams) -> f64 {
+    let window =
+        (MASKING_WINDOW * sp.wavelength * size).max(MASKING_MIN_EDGES * mean_edge(mesh, p));
+    window * window
+}
+
+/// The masking exponent γ (`SurfaceParams::masking`) chosen on the bunny (issue 22; 1 key,
+/// MSDM2 0.121 without masking): γ = 1 0.103, 1.5 0.101, 2 0.102 at MRMS 0.86, 0.92,
+/// 0.97e-4 (0.82e-4 without), every BER after the bench's attacks within a bit of 64 of the
+/// unmasked: 1.5 spreads the local MSDM2 most evenly over the roughness quintiles
+/// (0.107-0.086 from the smoothest to the roughest, against 0.163-0.072 without).
+///
+/// Checked with 4 keys of 64 bits each (`examples/masking_probe.rs` of the masking branch),
+/// off / γ = 1.5: MSDM2 bunny 0.123 / 0.101, horse 0.163 / 0.134, rocker-arm 0.197 / 0.186,
+/// homer 0.165 / 0.168, fandisk 0.487 / 0.460; MRMS (1e-4) 0.83 / 0.93, 0.82 / 0.95,
+/// 1.74 / 1.90, 1.62 / 1.67, 1.98 / 2.17; RMS displacement in the smoothest 20 % of the
+/// vertices 0.58, 0.62, 0.67, 0.76, 0.58 of the unmasked; BER after noise 0.5 %, smoothing
+/// 10 / 30 it, quantisation 8 bits and simplification to 10 % within 0.02 of the unmasked
+/// (most equal; smoothing 10 it on fandisk 0.152 against 0.137). Not the default: the MRMS
+/// grows by 10-16 % on bunny, horse and fandisk, above issue 6's budget of half the paper
+/// method's on horse (0.95 against 0.885e-4), and homer's MSDM2 does not fall.
+pub const MASKING_EXPONENT: f64 = 1.5;
+
+/// The masking gain is clamped to [1 / MASKING_CLAMP, MASKING_CLAMP] times the median's
+/// before it is smoothed: a needle triangle's curvature is unbounded, and one region's moves
+/// must not all land on a handful of vertices.
+const MASKING_CLAMP: f64 = 8.0;
+
+/// Local roughness of the surface (issue 22): at each vertex the standard deviation of the
+/// mean curvature over a neighbourhood of half a pattern wavelength (`MASKING_WINDOW`),
+/// times the size S (dimensionless). The curvature-variation masking of MSDM / MSDM2
+/// (Lavoué et al. 2006, Lavoué 2011), whose local statistics of the curvature are what
+/// such metrics compare; like the local roughness of Lavoué 2007 and of FMPD (Wang et al.
+/// 2012) it is near 0 on smooth regions, including curved ones of slowly varying curvature
+/// (a sphere, a cylinder), and large on noise, folds and creases.
+///
+/// The mean curvature is H = (L x)_v · n_v / (2 m_v) (cotangent Laplacian, lumped mass,
+/// area-weighted normal); the local mean and second moment are its heat-filtered values
+/// F H and F H² with F = (M + t L)^-1 M, whose kernel is non-negative with unit row sums (a
+/// weighted average), so ρ² = F H² - (F H)² ≥ 0 up to the solver's tolerance. 0 off the
+/// used vertices.
+pub fn roughness(mesh: &Mesh, sp: &SurfaceParams) -> Result<Vec<f64>> {
+    let p = mesh.positions();
+    let (_, moments, _) = crate::align::frame_and_moments(mesh, p)?;
+    let size = size_of(&moments)?;
+    let geo = Geometry::new(mesh, p);
+    Ok(roughness_of(mesh, p, &geo, size, sp))
+}
+
+fn roughness_of(
+    mesh: &Mesh,
+    p: &[[f64; 3]],
+    geo: &Geometry,
+    size: f64,
+    sp: &SurfaceParams,
+) -> Vec<f64> {
+    let n = p.len();
+    let mut normal = vec![[0.0; 3]; n];
+    for t in &mesh.welded {
+        let q = t.map(|i| p[i as usize]);
+        let a = cross(sub(q[1], q[0]), sub(q[2], q[0]));
+        for &v in t {
+            for d in 0..3 {
+                normal[v as usize][d] += a[d];
+            }
+        }
+    }
+    // H at each vertex: (L x)_v = Σ_j w_vj (x_v - x_j), along the unit normal, over 2 m_v.
+    let curvature: Vec<f64> = (0..n)
+        .map(|v| {
+            let (m, l) = (geo.mass[v], norm(normal[v]));
+            if !(m > 0.0 && l > 0.0) {
+                return 0.0;
+            }
+            let mut lx = 0.0;
+            let mut acc = [0.0; 3];
+            for k in geo.offsets[v]..geo.offsets[v + 1] {
+                let q = p[geo.columns[k] as usize];
+                // values = -w: Σ w (x_v - x_j) = Σ -values (x_v - x_j).
+                for d in 0..3 {
+                    acc[d] -= geo.values[k] * (p[v][d] - q[d]);
+                }
+            }
+            for d in 0..3 {
+                lx += acc[d] * normal[v][d] / l;
+            }
+            lx / (2.0 * m) * size
+        })
+        .collect();
+    let t = masking_window(mesh, p, size, sp);
+    let squared: Vec<f64> = curvature.iter().map(|h| h * h).collect();
+    let (mean, second) = rayon::join(|| geo.filter(t, &curvature), || geo.filter(t, &squared));
+    (0..n)
+        .map(|v| {
+            if geo.mass[v] > 0.0 {
+                (second[v] - mean[v] * mean[v]).max(0.0).sqrt()
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+/// The masking gain w of every vertex (`SurfaceParams::masking`): (ρ / ρ̃)^γ, ρ̃ the
+/// area-weighted median roughness, clamped (`MASKING_CLAMP`) and smoothed by the same heat
+/// kernel, so that it varies over about a wavelength. The embedding scales it per region so
+/// that Σ m w g² = Σ m g² (`region_gain`): the same step moves the region's correlation as
+/// far as without masking, the energy moved from its smooth vertices to its rough ones.
+/// Returned with the lumped mass of the original, which `region_gain` weighs by.
+fn masking_gain(mesh: &Mesh, p: &[[f64; 3]], size: f64, sp: &SurfaceParams) -> Masking {
+    let geo = Geometry::new(mesh, p);
+    let rho = roughness_of(mesh, p, &geo, size, sp);
+    let mut used: Vec<(f64, f64)> = (0..p.len())
+        .filter(|&v| geo.mass[v] > 0.0)
+        .map(|v| (rho[v], geo.mass[v]))
+        .collect();
+    used.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let total: f64 = used.iter().map(|u| u.1).sum();
+    let mut acc = 0.0;
+    let mut median = used.last().map_or(0.0, |u| u.0);
+    for &(r, m) in &used {
+        acc += m;
+        if acc >= 0.5 * total {
+            median = r;
+            break;
+        }
+    }
+    if !(median > 0.0 && median.is_finite()) {
+        // A surface without curvature variation (a plane, a sphere): nothing to mask.
+        return Masking {
+            gain: vec![1.0; p.len()],
+            mass: geo.mass,
+        };
+    }
+    let raw: Vec<f64> = rho
+        .iter()
+        .map(|&r| {
+            (r / median)
+                .powf(sp.masking)
+                .clamp(1.0 / MASKING_CLAMP, MASKING_CLAMP)
+        })
+        .collect();
+    let t = masking_window(mesh, p, size, sp);
+    let gain = geo
+        .filter(t, &raw)
+        .into_iter()
+        .map(|w| if w.is_finite() { w.max(0.0) } else { 1.0 })
+        .collect();
+    Masking {
+        gain,
+        mass: geo.mass,
+    }
+}
+
+/// The masking gain of every vertex and the original's lumped mass.
+struct Masking {
+    gain: Vec<f64>,
+    mass: Vec<f64>,
+}
+
+/// Per region, the factor c_j that makes Σ m (c_j w) g² = Σ m g² over region j with the
+/// current pattern g (1 without masking).
+fn region_gain(m: &Measure, mask: &Masking, bits: usize) -> Vec<f64> {
+    let (mass, w) = (&mask.mass, &mask.gain);
+    let mut plain = vec![0.0; bits];
+    let mut masked = vec![0.0; bits];
+    for v in 0..m.region.len() {
+        let r = m.region[v];
+        if r == u32::MAX {
+            continue;
+        }
+        let g2 = mass[v] * m.pattern[v] * m.pattern[v];
+        plain[r as usize] += g2;
+        masked[r as usize] += w[v] * g2;
+    }
+    plain
+        .iter()
+        .zip(&masked)
+        .map(|(&a, &b)| if b > 0.0 && a > 0.0 { a / b } else { 1.0 })
+        .collect()
 }
 
 /// Region of every vertex (`u32::MAX` for vertices no face uses): M regions of equal area by
@@ -694,6 +906,9 @@ fn embed(
     let mut gain = vec![1.0 + 1.0 / sp.filter; bits];
     let mut last: Option<(Vec<f64>, Vec<f64>)> = None; // (values, intended changes)
     let mut best: Option<(f64, Vec<[f64; 3]>, Vec<f64>, usize, bool)> = None;
+    // The perceptual masking gain, from the original surface (issue 22); None when off, so
+    // that the moves are exactly those without masking.
+    let mut mask: Option<Masking> = None;
     // Every round reads in the frame the sign rule gives the current positions, as blind
     // detection will: where the mark itself tips a nearly symmetric object's weak third
     // moment, the loop settles in the tipped orientation, so that even raw mode (no
@@ -709,6 +924,9 @@ fn embed(
             return Err(Error::InvalidParameter(
                 "the mesh is too coarse for the surface method's wavelength (shorter than its mean edge); a longer wavelength (WAVELENGTH_LADDER, which the defaults try in turn) or a finer mesh carries it",
             ));
+        }
+        if round == 0 && sp.masking != 0.0 {
+            mask = Some(masking_gain(mesh, &current, m.size, sp));
         }
         // A bit is done at 99 % of its margin (the next round's filter and frame move a
         // little with the vertices).
@@ -783,12 +1001,16 @@ fn embed(
             .map(|j| intended[j] * gain[j] * sp.margin * m.size)
             .collect();
         last = Some((m.value.clone(), intended));
+        let region_gain = mask.as_ref().map(|w| region_gain(&m, w, bits));
         for v in 0..current.len() {
             let r = m.region[v];
             if r == u32::MAX || step[r as usize] == 0.0 {
                 continue;
             }
-            let e = step[r as usize] * m.pattern[v];
+            let mut e = step[r as usize] * m.pattern[v];
+            if let (Some(w), Some(c)) = (&mask, &region_gain) {
+                e *= c[r as usize] * w.gain[v];
+            }
             for d in 0..3 {
                 current[v][d] += e * m.normal[v][d];
             }
@@ -919,6 +1141,9 @@ impl WatermarkMethod for SurfaceParams {
         }
         if !(self.margin > 0.0 && self.margin <= 0.01) {
             return Err(bad("surface_margin must lie in (0, 0.01]"));
+        }
+        if !(self.masking >= 0.0 && self.masking <= 4.0) {
+            return Err(bad("surface masking must lie in [0, 4]"));
         }
         Ok(())
     }
@@ -1124,6 +1349,7 @@ mod tests {
             filter: 2.0,
             margin: 1e-4,
             max_iterations: 8,
+            masking: 0.0,
         };
         let carried: Vec<bool> = (0..16).map(|i| i % 3 == 0).collect();
         let out = embed(&mesh, &ks, &carried, &sp, &Control::default()).unwrap();
