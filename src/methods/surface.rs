@@ -366,7 +366,7 @@ fn masking_window(mesh: &Mesh, p: &[[f64; 3]], size: f64, sp: &SurfaceParams) ->
 /// unmasked: 1.5 spreads the local MSDM2 most evenly over the roughness quintiles
 /// (0.107-0.086 from the smoothest to the roughest, against 0.163-0.072 without).
 ///
-/// Checked with 4 keys of 64 bits each (`examples/masking_probe.rs` of the masking branch),
+/// Checked with 4 keys of 64 bits each (`research/masking_probe.rs`),
 /// off / γ = 1.5: MSDM2 bunny 0.123 / 0.101, horse 0.163 / 0.134, rocker-arm 0.197 / 0.186,
 /// homer 0.165 / 0.168, fandisk 0.487 / 0.460; MRMS (1e-4) 0.83 / 0.93, 0.82 / 0.95,
 /// 1.74 / 1.90, 1.62 / 1.67, 1.98 / 2.17; RMS displacement in the smoothest 20 % of the
