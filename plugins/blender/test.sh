@@ -24,3 +24,12 @@ BLENDER_USER_SCRIPTS="$work/scripts" blender -b --factory-startup --python-exit-
   --zip "$work/spectralmark_blender.zip" --mesh "$root/data/meshes/bunny.obj" \
   --out "$work/marked.obj" --cli "$target_dir/release/spectralmark" 2>&1 | tee "$work/blender.log"
 grep -q '^blender add-on test: all passed' "$work/blender.log"
+
+# glTF through Blender (issue 26): an asset Blender made (two meshes, UVs, normals, a texture),
+# embedded by the command line (every non-position accessor and the image byte-identical),
+# then imported and exported again by Blender's own glTF add-on, and read back with 0 errors.
+blender -b --factory-startup --python-exit-code 1 \
+  --python "$root/tests/blender/test_gltf_roundtrip.py" -- \
+  --meshes "$root/data/meshes/bunny.obj" "$root/data/meshes/fandisk.obj" \
+  --work "$work/gltf" --cli "$target_dir/release/spectralmark" 2>&1 | tee "$work/gltf.log"
+grep -q '^blender glTF round trip: all passed' "$work/gltf.log"
