@@ -1138,7 +1138,7 @@ void test_defaults() {
                 d.p_false, readings, seconds_since(t0));
     CHECK(d.verdict == SM_VERDICT_FOUND && d.check == 1 && d.payload_bits == 48);
     CHECK(read_method == SM_METHOD_SURFACE && readings >= 12);
-    CHECK(d.p_false > 0 && d.p_false < 1e-5);
+    CHECK(d.p_false > 0 && d.p_false < 3e-5);
     CHECK(std::equal(payload.begin(), payload.end(), found.begin()));
     CHECK(std::all_of(found.begin() + 48, found.end(), [](uint8_t b) { return b == 0xEE; }));
 

@@ -150,8 +150,9 @@ pub fn p_unseal(bits: usize, check_bits: usize) -> f64 {
 /// errors follow (an attack leaves wrong the bits it weakened). Each pattern is one more
 /// hypothesis for a wrong key, so p_false is multiplied by their number, and the number
 /// grows only with check bits beyond 22: every reading keeps a false-alarm probability of
-/// at most 2^-21 (4.8e-7) after decoding, so that key-only detection's 16 readings stay below
-/// 1e-5: 1024 patterns at the default 32 check bits, none for c <= 22, where a check keeps
+/// at most 2^-21 (4.8e-7) after decoding, so that key-only detection's 16 readings stay near
+/// 1e-5 (7.6e-6, up to twice that where a nearly symmetric frame adds an orientation to each
+/// reading in the frame): 1024 patterns at the default 32 check bits, none for c <= 22, where a check keeps
 /// its exact 2^-c meaning. Measured against 128 patterns (2^-24 per reading) on the same
 /// 120 reads: found with the key alone 40/40, 39/40, 33/40 (fandisk, rocker-arm, homer
 /// mirrored) with 128, 40/40, 40/40, 37/40 with 1024.

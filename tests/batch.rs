@@ -148,7 +148,7 @@ fn embed_batch_reports_errors_detects_and_resumes() {
         assert_eq!(field(l, "input"), *o);
         assert_eq!(field(l, "verdict"), "found", "{l}");
         assert_eq!(field(l, "payload"), *payload);
-        assert!(field(l, "p_false").parse::<f64>().unwrap() < 1e-5);
+        assert!(field(l, "p_false").parse::<f64>().unwrap() < 3e-5);
     }
 
     // A re-run with the same report skips the done rows and leaves their outputs untouched;

@@ -202,7 +202,7 @@ def test_bunny_roundtrip_defaults():
     assert res.params["check_bits"] == sm.DEFAULT_CHECK_BITS
     d = sm.detect(res.vertices, f, KEY)
     assert d.found and d.payload == payload and d.bit_errors(payload) == 0
-    assert d.method == "surface" and d.readings >= 12 and d.p_false < 1e-5
+    assert d.method == "surface" and d.readings >= 12 and d.p_false < 3e-5
 
 
 def test_bunny_roundtrip_paper_preset():
@@ -255,7 +255,7 @@ def test_defaults_key_only(rocker):
     d = sm.detect(res.vertices, f, KEY)
     assert d.found and d.verdict == "found" and d.check is True
     assert d.payload == payload and d.bits.shape == (48,) and d.method == "surface"
-    assert 0 < d.p_false < 1e-5 and d.readings >= 12
+    assert 0 < d.p_false < 3e-5 and d.readings >= 12
     named = sm.detect(res.vertices, f, KEY, **res.params)
     assert named.found and named.payload == payload and named.readings == 1
     assert named.check_bits.shape == (32,)  # the check value; no padding at 48 + 32 = 80
