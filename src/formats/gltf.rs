@@ -1544,7 +1544,7 @@ impl GltfFile {
             let Some(((p, b), rest)) = files.split_first() else {
                 return Ok(());
             };
-            super::atomic_write(p, |w| {
+            super::atomic::atomic_write(p, |w| {
                 w.write_all(b)?;
                 w.flush()?;
                 nest(rest)

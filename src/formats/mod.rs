@@ -327,21 +327,6 @@ fn prop_indices(p: &Property) -> Option<Vec<i64>> {
     })
 }
 
-fn fan(poly: &[i64], count: usize, tris: &mut Vec<[u32; 3]>, what: &str) -> Result<(), String> {
-    if poly.len() < 3 {
-        return Err(format!("{what} with fewer than 3 vertices"));
-    }
-    if let Some(&bad) = poly.iter().find(|&&i| i < 0 || i as usize >= count) {
-        return Err(format!(
-            "{what} refers to vertex {bad}, but there are {count}"
-        ));
-    }
-    for k in 1..poly.len() - 1 {
-        tris.push([poly[0] as u32, poly[k] as u32, poly[k + 1] as u32]);
-    }
-    Ok(())
-}
-
 /// Records of a binary PLY element without properties take no bytes, so the file's length
 /// cannot bound their count (a rewrite writes none of the bytes that followed them): a fixed
 /// limit does, a few MB of empty records at most.
@@ -500,7 +485,7 @@ fn ply_geometry(
             .or_else(|| f.get("vertex_index"))
             .and_then(prop_indices)
             .ok_or_else(|| format!("PLY face {i} has no vertex_indices list"))?;
-        fan(
+        ply::fan(
             &idx,
             positions.len(),
             &mut triangles,
@@ -583,7 +568,7 @@ fn off_geometry(text: &str) -> Result<(Vec<[f64; 3]>, Vec<[u32; 3]>, usize), Str
         if t.len() < n + 1 {
             return Err(format!("OFF face {i} lists fewer than {n} vertices"));
         }
-        fan(&t[1..=n], nv, &mut triangles, &format!("OFF face {i}"))?;
+        ply::fan(&t[1..=n], nv, &mut triangles, &format!("OFF face {i}"))?;
     }
     Ok((positions, triangles, nf))
 }
@@ -782,4 +767,157 @@ pub fn unit_normal(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> Option<[f64; 3]> {
     ];
     let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
     (len > 0.0).then(|| n.map(|x| x / len))
+}
+
+/// The in-place binary PLY reader (`ply`) against ply-rs-bw's: kept here, in the parent, so
+/// that `ply` imports nothing from it (tests/module_graph.rs).
+#[cfg(test)]
+mod ply_tests {
+    use super::{Kind, Source, parse, ply_geometry, read_ply_header, read_ply_payload};
+    use ply_rs_bw::ply::{Encoding, Ply};
+    use ply_rs_bw::writer::Writer;
+
+    /// A binary PLY: `double` or `float` coordinates between other vertex properties, faces
+    /// with a scalar before their (quad and triangle) index lists, and an element with a list
+    /// after them.
+    fn file(big: bool, double: bool) -> Vec<u8> {
+        let (ty, fmt) = (
+            if double { "double" } else { "float" },
+            if big {
+                "binary_big_endian"
+            } else {
+                "binary_little_endian"
+            },
+        );
+        let mut b = format!(
+            "ply\nformat {fmt} 1.0\ncomment test\nelement vertex 5\nproperty uchar red\n\
+             property {ty} x\nproperty {ty} y\nproperty short s\nproperty {ty} z\n\
+             element face 2\nproperty int flags\nproperty list uchar uint vertex_indices\n\
+             element strip 1\nproperty list int int items\nend_header\n"
+        )
+        .into_bytes();
+        let f = |b: &mut Vec<u8>, x: f64| {
+            if double {
+                b.extend(if big {
+                    x.to_be_bytes()
+                } else {
+                    x.to_le_bytes()
+                })
+            } else {
+                let x = x as f32;
+                b.extend(if big {
+                    x.to_be_bytes()
+                } else {
+                    x.to_le_bytes()
+                })
+            }
+        };
+        let i32b = |b: &mut Vec<u8>, x: i32| {
+            b.extend(if big {
+                x.to_be_bytes()
+            } else {
+                x.to_le_bytes()
+            })
+        };
+        for v in 0..5 {
+            b.push(v as u8 * 10);
+            f(&mut b, v as f64 * 0.1 + 1.0 / 3.0);
+            f(&mut b, -(v as f64));
+            b.extend(if big {
+                (-7i16).to_be_bytes()
+            } else {
+                (-7i16).to_le_bytes()
+            });
+            f(&mut b, 1e-3 * v as f64);
+        }
+        for (flags, face) in [(9, &[0u32, 1, 2, 3][..]), (-1, &[2, 3, 4][..])] {
+            i32b(&mut b, flags);
+            b.push(face.len() as u8);
+            for &i in face {
+                b.extend(if big {
+                    i.to_be_bytes()
+                } else {
+                    i.to_le_bytes()
+                });
+            }
+        }
+        i32b(&mut b, 2);
+        i32b(&mut b, 4);
+        i32b(&mut b, 1);
+        b
+    }
+
+    #[test]
+    fn in_place_reading_and_rewriting_equal_ply_rs() {
+        for big in [false, true] {
+            for double in [false, true] {
+                let bytes = file(big, double);
+                let f = parse(Kind::Ply, &bytes).unwrap();
+                assert!(
+                    matches!(f.source, Source::BinaryPly(_)),
+                    "the in-place reader"
+                );
+                // ply-rs-bw's reading of the same bytes.
+                let (header, start) = read_ply_header(&bytes).unwrap();
+                assert_ne!(header.encoding, Encoding::Ascii);
+                let mut ply: Ply<_> = read_ply_payload(&bytes, header, start).unwrap();
+                let (p, t, n) = ply_geometry(&ply).unwrap();
+                assert_eq!(
+                    (f.positions.clone(), f.triangles.clone(), f.polygons),
+                    (p, t, n)
+                );
+                assert_eq!(f.triangles, [[0, 1, 2], [0, 2, 3], [2, 3, 4]]);
+                // The rewrite with the positions as read is the file itself, and with moved
+                // positions it is what ply-rs-bw writes (which keeps this header as it is).
+                assert_eq!(f.rewrite(&f.positions).unwrap(), bytes);
+                let moved: Vec<[f64; 3]> = f
+                    .positions
+                    .iter()
+                    .map(|q| q.map(|x| x * 1.5 + 0.25))
+                    .collect();
+                let ours = f.rewrite(&moved).unwrap();
+                for (el, q) in ply
+                    .payload
+                    .get_mut("vertex")
+                    .unwrap()
+                    .iter_mut()
+                    .zip(&moved)
+                {
+                    for (name, &c) in ["x", "y", "z"].iter().zip(q) {
+                        let v = el.get_mut(*name).unwrap();
+                        *v = match v {
+                            ply_rs_bw::ply::Property::Float(_) => {
+                                ply_rs_bw::ply::Property::Float(c as f32)
+                            }
+                            _ => ply_rs_bw::ply::Property::Double(c),
+                        };
+                    }
+                }
+                let mut theirs = Vec::new();
+                Writer::new().write_ply(&mut theirs, &mut ply).unwrap();
+                assert_eq!(ours, theirs, "big {big} double {double}");
+                let g = parse(Kind::Ply, &ours).unwrap();
+                let expect: Vec<[f64; 3]> = if double {
+                    moved.clone()
+                } else {
+                    moved.iter().map(|q| q.map(|x| x as f32 as f64)).collect()
+                };
+                assert_eq!(g.positions, expect);
+            }
+        }
+    }
+
+    #[test]
+    fn truncated_or_bad_binary_files_are_errors() {
+        let bytes = file(false, true);
+        for cut in [bytes.len() - 1, bytes.len() - 13, bytes.len() - 60] {
+            assert!(parse(Kind::Ply, &bytes[..cut]).is_err(), "cut at {cut}");
+        }
+        // A face index past the vertices.
+        let mut bad = bytes.clone();
+        let at = bytes.len() - 12 - 4;
+        bad[at..at + 4].copy_from_slice(&5u32.to_le_bytes());
+        let e = parse(Kind::Ply, &bad).err().unwrap();
+        assert!(e.contains("PLY face 1 refers to vertex 5"), "{e}");
+    }
 }
