@@ -591,6 +591,19 @@ pub struct SmEmbedReport {
     pub converged: u8,
 }
 
+impl From<&crate::report::EmbedReport> for SmEmbedReport {
+    fn from(r: &crate::report::EmbedReport) -> Self {
+        SmEmbedReport {
+            bits: r.bits,
+            patches_used: r.patches_used,
+            capacity: r.capacity,
+            iterations: r.iterations,
+            min_margin: r.min_margin,
+            converged: r.converged as u8,
+        }
+    }
+}
+
 /// The answer of `sm_detect_verdict`.
 #[allow(non_camel_case_types)]
 #[repr(C)]
@@ -945,16 +958,7 @@ unsafe fn embed_impl<T: Coord>(
         // Everything is computed and owned by now, so the output may alias the input.
         unsafe { write_positions(out_positions, vertex_positions_stride, &marked.positions) };
         if !out_report.is_null() {
-            let r = &marked.report;
-            let report = SmEmbedReport {
-                bits: r.bits,
-                patches_used: r.patches_used,
-                capacity: r.capacity,
-                iterations: r.iterations,
-                min_margin: r.min_margin,
-                converged: r.converged as u8,
-            };
-            unsafe { out_report.write_unaligned(report) };
+            unsafe { out_report.write_unaligned(SmEmbedReport::from(&marked.report)) };
         }
         Ok(())
     })
@@ -1540,16 +1544,7 @@ unsafe fn embed_recommended_impl<T: Coord>(
             )
         };
         if !out_report.is_null() {
-            let e = &r.embedding.report;
-            let report = SmEmbedReport {
-                bits: e.bits,
-                patches_used: e.patches_used,
-                capacity: e.capacity,
-                iterations: e.iterations,
-                min_margin: e.min_margin,
-                converged: e.converged as u8,
-            };
-            unsafe { out_report.write_unaligned(report) };
+            unsafe { out_report.write_unaligned(SmEmbedReport::from(&r.embedding.report)) };
         }
         if !out_method.is_null() {
             unsafe { out_method.write_unaligned(r.params.method.info().c_value) };
@@ -1754,16 +1749,7 @@ pub unsafe extern "C" fn sm_embed_within_msdm2(
             )
         };
         if !out_report.is_null() {
-            let e = &r.embedding.report;
-            let report = SmEmbedReport {
-                bits: e.bits,
-                patches_used: e.patches_used,
-                capacity: e.capacity,
-                iterations: e.iterations,
-                min_margin: e.min_margin,
-                converged: e.converged as u8,
-            };
-            unsafe { out_report.write_unaligned(report) };
+            unsafe { out_report.write_unaligned(SmEmbedReport::from(&r.embedding.report)) };
         }
         if !out_msdm2.is_null() {
             unsafe { out_msdm2.write_unaligned(r.msdm2) };

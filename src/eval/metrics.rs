@@ -10,6 +10,7 @@
 //! nearest triangle is never missed). Sums are taken in a fixed order: results are identical
 //! for any thread count.
 
+use super::grid::{Ties, TriangleGrid};
 use rayon::prelude::*;
 
 /// Distances between an original mesh `a` and a modified mesh `b`.
@@ -150,167 +151,42 @@ fn one_sided(pos: &[[f64; 3]], tris: &[[u32; 3]], grid: &Grid, samples: usize) -
     ((sum / total).sqrt(), max.sqrt())
 }
 
-/// Triangles bucketed into a uniform grid over their bounding box.
+/// Triangles bucketed into a uniform grid over their bounding box (`grid::TriangleGrid`).
 struct Grid<'a> {
     pos: &'a [[f64; 3]],
     tris: &'a [[u32; 3]],
-    lo: [f64; 3],
-    cell: f64,
-    dims: [usize; 3],
-    offsets: Vec<u32>,
-    items: Vec<u32>,
+    cells: TriangleGrid,
 }
 
 impl<'a> Grid<'a> {
     fn new(pos: &'a [[f64; 3]], tris: &'a [[u32; 3]]) -> Grid<'a> {
         let used: Vec<[f64; 3]> = tris.iter().flatten().map(|&i| pos[i as usize]).collect();
         let (lo, hi) = super::attacks::bounding_box(&used);
-        let ext = [0, 1, 2].map(|k| (hi[k] - lo[k]).max(0.0));
-        // Cell edge: about the mean edge length, capped at ~ 8 cells per triangle.
-        let mean_edge = tris
-            .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|i| pos[i as usize]);
-                dist(a, b) + dist(b, c) + dist(c, a)
-            })
-            .sum::<f64>()
-            / (3 * tris.len().max(1)) as f64;
-        let longest = ext[0].max(ext[1]).max(ext[2]).max(f64::MIN_POSITIVE);
-        let mut cell = mean_edge.max(longest * 1e-6);
-        let budget = (8 * tris.len()).clamp(1, 1 << 24) as f64;
-        loop {
-            let n: f64 = ext.iter().map(|e| (e / cell).floor() + 1.0).product();
-            if n <= budget {
-                break;
-            }
-            cell *= 1.25;
-        }
-        let dims = ext.map(|e| ((e / cell).floor() as usize + 1).max(1));
-        let cell_of = |x: f64, k: usize| -> usize {
-            (((x - lo[k]) / cell).floor().max(0.0) as usize).min(dims[k] - 1)
-        };
-        let index = |i: usize, j: usize, k: usize| (i * dims[1] + j) * dims[2] + k;
-        let ncells = dims[0] * dims[1] * dims[2];
-        let range = |t: &[u32; 3]| {
-            let [a, b, c] = t.map(|i| pos[i as usize]);
-            let l = [0, 1, 2].map(|k| cell_of(a[k].min(b[k]).min(c[k]), k));
-            let h = [0, 1, 2].map(|k| cell_of(a[k].max(b[k]).max(c[k]), k));
-            (l, h)
-        };
-        let mut counts = vec![0u32; ncells + 1];
-        for t in tris {
-            let (l, h) = range(t);
-            for i in l[0]..=h[0] {
-                for j in l[1]..=h[1] {
-                    for k in l[2]..=h[2] {
-                        counts[index(i, j, k) + 1] += 1;
-                    }
-                }
-            }
-        }
-        for c in 0..ncells {
-            counts[c + 1] += counts[c];
-        }
-        let mut fill = counts.clone();
-        let mut items = vec![0u32; counts[ncells] as usize];
-        for (f, t) in tris.iter().enumerate() {
-            let (l, h) = range(t);
-            for i in l[0]..=h[0] {
-                for j in l[1]..=h[1] {
-                    for k in l[2]..=h[2] {
-                        let c = index(i, j, k);
-                        items[fill[c] as usize] = f as u32;
-                        fill[c] += 1;
-                    }
-                }
-            }
-        }
         Grid {
             pos,
             tris,
-            lo,
-            cell,
-            dims,
-            offsets: counts,
-            items,
+            cells: TriangleGrid::new(pos, tris, lo, hi),
         }
     }
 
-    /// Tests the triangles of cell c unless the cell's box is already further than `best`.
-    fn visit_cell(&self, c: [usize; 3], p: [f64; 3], best: &mut f64) {
-        let mut gap = 0.0;
-        for k in 0..3 {
-            let l = self.lo[k] + c[k] as f64 * self.cell;
-            let g = (l - p[k]).max(p[k] - (l + self.cell)).max(0.0);
-            gap += g * g;
-        }
-        if gap >= *best {
-            return;
-        }
-        let idx = (c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2];
-        let (s, e) = (self.offsets[idx] as usize, self.offsets[idx + 1] as usize);
-        for &f in &self.items[s..e] {
-            let t = self.tris[f as usize].map(|i| self.pos[i as usize]);
-            let d = point_triangle_sq(p, t[0], t[1], t[2]);
-            if d < *best {
-                *best = d;
-            }
-        }
-    }
-
-    /// Squared distance from p to the nearest triangle: cells in growing Chebyshev shells
-    /// around p's (clamped) cell, until no unvisited cell can hold anything nearer.
+    /// Squared distance from p to the nearest triangle.
     fn nearest_sq(&self, p: [f64; 3]) -> f64 {
-        let cell_of = |k: usize| -> usize {
-            (((p[k] - self.lo[k]) / self.cell).floor().max(0.0) as usize).min(self.dims[k] - 1)
-        };
-        let c = [cell_of(0), cell_of(1), cell_of(2)];
         let mut best = f64::INFINITY;
-        for r in 0.. {
-            let lo = c.map(|x| x as isize - r as isize);
-            let hi = c.map(|x| x as isize + r as isize);
-            let clamp_lo = [0, 1, 2].map(|k| lo[k].max(0) as usize);
-            let clamp_hi = [0, 1, 2].map(|k| (hi[k].min(self.dims[k] as isize - 1)) as usize);
-            for i in clamp_lo[0]..=clamp_hi[0] {
-                let on_i = i as isize == lo[0] || i as isize == hi[0];
-                for j in clamp_lo[1]..=clamp_hi[1] {
-                    if on_i || j as isize == lo[1] || j as isize == hi[1] {
-                        for k in clamp_lo[2]..=clamp_hi[2] {
-                            self.visit_cell([i, j, k], p, &mut best);
-                        }
-                    } else {
-                        // Inside the shell's extent in i and j: only its two caps along k.
-                        for k in [lo[2], hi[2]] {
-                            if k >= 0 && (k as usize) < self.dims[2] {
-                                self.visit_cell([i, j, k as usize], p, &mut best);
-                            }
-                        }
-                    }
+        self.cells.search(
+            p,
+            Ties::Skip,
+            &mut best,
+            |b| *b,
+            |best, f| {
+                let t = self.tris[f as usize].map(|i| self.pos[i as usize]);
+                let d = point_triangle_sq(p, t[0], t[1], t[2]);
+                if d < *best {
+                    *best = d;
                 }
-            }
-            // An unvisited cell differs from c by more than r along some axis k, on a side
-            // where cells still exist; its distance from p is at least the gap to that slab.
-            let mut bound = f64::INFINITY;
-            for k in 0..3 {
-                if lo[k] > 0 {
-                    let face = self.lo[k] + lo[k] as f64 * self.cell;
-                    bound = bound.min((p[k] - face).max(0.0));
-                }
-                if hi[k] < self.dims[k] as isize - 1 {
-                    let face = self.lo[k] + (hi[k] + 1) as f64 * self.cell;
-                    bound = bound.min((face - p[k]).max(0.0));
-                }
-            }
-            if bound == f64::INFINITY || best <= bound * bound {
-                break;
-            }
-        }
+            },
+        );
         best
     }
-}
-
-fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
 #[inline]

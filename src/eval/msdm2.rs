@@ -45,6 +45,7 @@
 //! Every per-vertex value is computed in a fixed order and summed in vertex order, so the
 //! result is identical for any thread count.
 
+use super::grid::{Ties, TriangleGrid};
 use crate::mesh::Mesh;
 use nalgebra::{Matrix3, SymmetricEigen};
 use rayon::prelude::*;
@@ -489,21 +490,16 @@ fn sphere_exit(o: [f64; 3], r: f64, p: [f64; 3], e: [f64; 3]) -> f64 {
     ((-b + disc.sqrt()) / (2.0 * a)).clamp(0.0, 1.0)
 }
 
-/// Triangles of a surface bucketed into a uniform grid, for nearest-point queries that also
-/// return the triangle and the barycentric coordinates (compare `metrics::Grid`).
+/// Triangles of a surface bucketed into a uniform grid (`grid::TriangleGrid`), for
+/// nearest-point queries that also return the triangle and the barycentric coordinates.
 struct Grid<'s> {
     surface: &'s Surface<'s>,
-    lo: [f64; 3],
-    cell: f64,
-    dims: [usize; 3],
-    offsets: Vec<u32>,
-    items: Vec<u32>,
+    cells: TriangleGrid,
 }
 
 impl<'s> Grid<'s> {
     fn new(surface: &'s Surface<'s>) -> Grid<'s> {
         let pos = surface.pos;
-        let tris = &surface.tris;
         let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
         for &v in &surface.verts {
             for k in 0..3 {
@@ -511,145 +507,30 @@ impl<'s> Grid<'s> {
                 hi[k] = hi[k].max(pos[v as usize][k]);
             }
         }
-        let ext = [0, 1, 2].map(|k| (hi[k] - lo[k]).max(0.0));
-        let mean_edge = tris
-            .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|i| pos[i as usize]);
-                norm(sub(a, b)) + norm(sub(b, c)) + norm(sub(c, a))
-            })
-            .sum::<f64>()
-            / (3 * tris.len().max(1)) as f64;
-        let longest = ext[0].max(ext[1]).max(ext[2]).max(f64::MIN_POSITIVE);
-        let mut cell = mean_edge.max(longest * 1e-6);
-        let budget = (8 * tris.len()).clamp(1, 1 << 24) as f64;
-        while ext
-            .iter()
-            .map(|e| (e / cell).floor() + 1.0)
-            .product::<f64>()
-            > budget
-        {
-            cell *= 1.25;
-        }
-        let dims = ext.map(|e| ((e / cell).floor() as usize + 1).max(1));
-        let cell_of = |x: f64, k: usize| -> usize {
-            (((x - lo[k]) / cell).floor().max(0.0) as usize).min(dims[k] - 1)
-        };
-        let index = |i: usize, j: usize, k: usize| (i * dims[1] + j) * dims[2] + k;
-        let ncells = dims[0] * dims[1] * dims[2];
-        let range = |t: &[u32; 3]| {
-            let [a, b, c] = t.map(|i| pos[i as usize]);
-            let l = [0, 1, 2].map(|k| cell_of(a[k].min(b[k]).min(c[k]), k));
-            let h = [0, 1, 2].map(|k| cell_of(a[k].max(b[k]).max(c[k]), k));
-            (l, h)
-        };
-        let mut offsets = vec![0u32; ncells + 1];
-        for t in tris {
-            let (l, h) = range(t);
-            for i in l[0]..=h[0] {
-                for j in l[1]..=h[1] {
-                    for k in l[2]..=h[2] {
-                        offsets[index(i, j, k) + 1] += 1;
-                    }
-                }
-            }
-        }
-        for c in 0..ncells {
-            offsets[c + 1] += offsets[c];
-        }
-        let mut fill = offsets.clone();
-        let mut items = vec![0u32; offsets[ncells] as usize];
-        for (f, t) in tris.iter().enumerate() {
-            let (l, h) = range(t);
-            for i in l[0]..=h[0] {
-                for j in l[1]..=h[1] {
-                    for k in l[2]..=h[2] {
-                        let c = index(i, j, k);
-                        items[fill[c] as usize] = f as u32;
-                        fill[c] += 1;
-                    }
-                }
-            }
-        }
         Grid {
             surface,
-            lo,
-            cell,
-            dims,
-            offsets,
-            items,
+            cells: TriangleGrid::new(pos, &surface.tris, lo, hi),
         }
     }
 
-    fn visit_cell(&self, c: [usize; 3], p: [f64; 3], best: &mut (f64, u32, [f64; 3])) {
-        let mut gap = 0.0;
-        for k in 0..3 {
-            let l = self.lo[k] + c[k] as f64 * self.cell;
-            let g = (l - p[k]).max(p[k] - (l + self.cell)).max(0.0);
-            gap += g * g;
-        }
-        if gap > best.0 {
-            return;
-        }
-        let idx = (c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2];
-        let (s, e) = (self.offsets[idx] as usize, self.offsets[idx + 1] as usize);
-        for &f in &self.items[s..e] {
-            let t = self.surface.tris[f as usize].map(|i| self.surface.pos[i as usize]);
-            let (d, bary) = closest_on_triangle(p, t[0], t[1], t[2]);
-            // Ties (a point on a shared edge or vertex) go to the lower triangle index, so
-            // that the answer does not depend on the order of the cells visited.
-            if d < best.0 || (d == best.0 && f < best.1) {
-                *best = (d, f, bary);
-            }
-        }
-    }
-
-    /// Nearest triangle to p and p's projection on it in barycentric coordinates: cells in
-    /// growing Chebyshev shells around p's (clamped) cell until no unvisited cell can hold
-    /// anything nearer (the search of `metrics::Grid::nearest_sq`).
+    /// Nearest triangle to p and p's projection on it in barycentric coordinates.
     fn nearest(&self, p: [f64; 3]) -> (u32, [f64; 3]) {
-        let cell_of = |k: usize| -> usize {
-            (((p[k] - self.lo[k]) / self.cell).floor().max(0.0) as usize).min(self.dims[k] - 1)
-        };
-        let c = [cell_of(0), cell_of(1), cell_of(2)];
         let mut best = (f64::INFINITY, u32::MAX, [1.0, 0.0, 0.0]);
-        for r in 0isize.. {
-            let lo = c.map(|x| x as isize - r);
-            let hi = c.map(|x| x as isize + r);
-            let clamp_lo = [0, 1, 2].map(|k| lo[k].max(0) as usize);
-            let clamp_hi = [0, 1, 2].map(|k| (hi[k].min(self.dims[k] as isize - 1)) as usize);
-            for i in clamp_lo[0]..=clamp_hi[0] {
-                let on_i = i as isize == lo[0] || i as isize == hi[0];
-                for j in clamp_lo[1]..=clamp_hi[1] {
-                    if on_i || j as isize == lo[1] || j as isize == hi[1] {
-                        for k in clamp_lo[2]..=clamp_hi[2] {
-                            self.visit_cell([i, j, k], p, &mut best);
-                        }
-                    } else {
-                        for k in [lo[2], hi[2]] {
-                            if k >= 0 && (k as usize) < self.dims[2] {
-                                self.visit_cell([i, j, k as usize], p, &mut best);
-                            }
-                        }
-                    }
+        self.cells.search(
+            p,
+            Ties::Visit,
+            &mut best,
+            |b| b.0,
+            |best, f| {
+                let t = self.surface.tris[f as usize].map(|i| self.surface.pos[i as usize]);
+                let (d, bary) = closest_on_triangle(p, t[0], t[1], t[2]);
+                // Ties (a point on a shared edge or vertex) go to the lower triangle index, so
+                // that the answer does not depend on the order of the cells visited.
+                if d < best.0 || (d == best.0 && f < best.1) {
+                    *best = (d, f, bary);
                 }
-            }
-            let mut bound = f64::INFINITY;
-            for k in 0..3 {
-                if lo[k] > 0 {
-                    let face = self.lo[k] + lo[k] as f64 * self.cell;
-                    bound = bound.min((p[k] - face).max(0.0));
-                }
-                if hi[k] < self.dims[k] as isize - 1 {
-                    let face = self.lo[k] + (hi[k] + 1) as f64 * self.cell;
-                    bound = bound.min((face - p[k]).max(0.0));
-                }
-            }
-            // Strictly beyond the bound: a tie at exactly the bound could sit in the next shell.
-            if bound == f64::INFINITY || best.0 < bound * bound {
-                break;
-            }
-        }
+            },
+        );
         (best.1, best.2)
     }
 }
