@@ -2,74 +2,10 @@
 //! and the distortion of the watermarking methods on the bunny.
 #![cfg(feature = "eval")]
 mod common;
-use common::{Rng, load};
+use common::{Rng, icosphere, load};
 use spectralmark::eval::attacks::{self, Attack};
 use spectralmark::eval::metrics::{self, distortion, distortion_with};
 use spectralmark::{Mesh, Params};
-use std::collections::HashMap;
-
-/// Unit icosphere with `levels` midpoint subdivisions projected onto the sphere.
-fn icosphere(levels: usize) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
-    let g = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut p: Vec<[f64; 3]> = vec![
-        [-1.0, g, 0.0],
-        [1.0, g, 0.0],
-        [-1.0, -g, 0.0],
-        [1.0, -g, 0.0],
-        [0.0, -1.0, g],
-        [0.0, 1.0, g],
-        [0.0, -1.0, -g],
-        [0.0, 1.0, -g],
-        [g, 0.0, -1.0],
-        [g, 0.0, 1.0],
-        [-g, 0.0, -1.0],
-        [-g, 0.0, 1.0],
-    ];
-    let mut t: Vec<[u32; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    let unit = |v: [f64; 3]| {
-        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-        v.map(|x| x / n)
-    };
-    p = p.into_iter().map(unit).collect();
-    for _ in 0..levels {
-        let mut mid: HashMap<(u32, u32), u32> = HashMap::new();
-        let mut nt = Vec::new();
-        let mut m = |a: u32, b: u32, p: &mut Vec<[f64; 3]>| -> u32 {
-            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                let (x, y) = (p[a as usize], p[b as usize]);
-                p.push(unit([0, 1, 2].map(|k| x[k] + y[k])));
-                (p.len() - 1) as u32
-            })
-        };
-        for &[a, b, c] in &t {
-            let (ab, bc, ca) = (m(a, b, &mut p), m(b, c, &mut p), m(c, a, &mut p));
-            nt.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
-        }
-        t = nt;
-    }
-    (p, t)
-}
 
 #[test]
 fn a_mesh_against_itself_is_zero() {

@@ -2,70 +2,11 @@
 //! picture`, and `spectralmark bench --replot`, checked against analytic truths: a sphere's
 //! silhouette, the Blinn-Phong highlight's position, a known displacement, the smoothest
 //! region of a half-rough sphere, determinism.
+mod common;
+
+use common::icosphere;
 use spectralmark::eval::render::{self, Shading, View};
 use std::process::Command;
-
-/// An icosphere of radius 1: the icosahedron subdivided `levels` times, vertices projected
-/// onto the sphere, triangles wound outward.
-fn icosphere(levels: usize) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
-    let g = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut p: Vec<[f64; 3]> = [
-        [-1.0, g, 0.0],
-        [1.0, g, 0.0],
-        [-1.0, -g, 0.0],
-        [1.0, -g, 0.0],
-        [0.0, -1.0, g],
-        [0.0, 1.0, g],
-        [0.0, -1.0, -g],
-        [0.0, 1.0, -g],
-        [g, 0.0, -1.0],
-        [g, 0.0, 1.0],
-        [-g, 0.0, -1.0],
-        [-g, 0.0, 1.0],
-    ]
-    .into_iter()
-    .map(unit)
-    .collect();
-    let mut t: Vec<[u32; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..levels {
-        let mut mid = std::collections::HashMap::new();
-        let mut next = Vec::with_capacity(t.len() * 4);
-        let mut m = |a: u32, b: u32, p: &mut Vec<[f64; 3]>| -> u32 {
-            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                let (x, y) = (p[a as usize], p[b as usize]);
-                p.push(unit([x[0] + y[0], x[1] + y[1], x[2] + y[2]]));
-                p.len() as u32 - 1
-            })
-        };
-        for &[a, b, c] in &t {
-            let (ab, bc, ca) = (m(a, b, &mut p), m(b, c, &mut p), m(c, a, &mut p));
-            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-        }
-        t = next;
-    }
-    (p, t)
-}
 
 fn unit(v: [f64; 3]) -> [f64; 3] {
     let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
