@@ -95,6 +95,17 @@ impl Frame {
         f
     }
 
+    /// The pairs of successive axes (i, i + 1, counted from 0) whose second moments are
+    /// nearly equal (δ_{i+1}/δ_i above `NEAR_EQUAL_MOMENTS`), with that ratio: the plane of
+    /// such a pair has ill-defined axes, which no candidate set fixes.
+    pub fn nearly_equal_axes(&self) -> Vec<(usize, usize, f64)> {
+        [(0usize, 1usize), (1, 2)]
+            .into_iter()
+            .map(|(i, j)| (i, j, self.eigenvalues[j] / self.eigenvalues[i]))
+            .filter(|&(_, _, r)| r > NEAR_EQUAL_MOMENTS)
+            .collect()
+    }
+
     /// The frames detection must try: this one first, then the sign flips of the axes whose
     /// skewness is below `DECISIVE_SKEW` (up to 4 in all). Right-handedness fixes w3.
     pub fn candidates(&self) -> Vec<Frame> {

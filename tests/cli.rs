@@ -397,3 +397,34 @@ fn ctrl_c_cancels_an_embedding_with_exit_code_130_and_no_output() {
     assert!(!output.exists(), "no output file after Ctrl-C");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A mesh no method can carry the default payload on: the error speaks of what the user
+/// asked (the defaults), not of options of the last method tried, exits 4 and writes nothing.
+#[test]
+fn a_payload_the_defaults_cannot_carry_is_explained_in_the_users_terms() {
+    let dir = std::env::temp_dir().join(format!("sm-cli-small-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (p, t) = common::ellipsoid(1.0, 0.7, 0.5, 10, 16);
+    let mut obj = String::new();
+    for q in &p {
+        obj += &format!("v {} {} {}\n", q[0], q[1], q[2]);
+    }
+    for tr in &t {
+        obj += &format!("f {} {} {}\n", tr[0] + 1, tr[1] + 1, tr[2] + 1);
+    }
+    let (input, output) = (dir.join("small.obj"), dir.join("small-marked.obj"));
+    std::fs::write(&input, obj).unwrap();
+    let out = bin()
+        .args(["embed", input.to_str().unwrap(), output.to_str().unwrap()])
+        .args(["--key", "k"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    println!("{err}");
+    assert_eq!(out.status.code(), Some(4), "{err}");
+    assert!(err.contains("by any method"), "{err}");
+    assert!(err.contains("64-bit payload"), "{err}");
+    assert!(!err.contains("--patches"), "{err}");
+    assert!(!output.exists());
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -817,7 +817,19 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     .map(|e| (e, params, Vec::new()))
             };
             progress.done();
-            let (out, params, passed_over) = chosen.map_err(lib(&input))?;
+            let (out, params, passed_over) = chosen.map_err(|e| {
+                if method.library_chooses() || method.only_names_the_method() {
+                    let who = if method.library_chooses() {
+                        "by any method".to_string()
+                    } else {
+                        format!("by the {} method", method.method())
+                    };
+                    chosen_cannot_carry(&input, &who, &e, bits.len())
+                        .unwrap_or_else(|| lib(&input)(e))
+                } else {
+                    lib(&input)(e)
+                }
+            })?;
             // Written only after a successful embedding, and not once Ctrl-C was pressed.
             not_interrupted()?;
             progress.step("writing");
@@ -1362,6 +1374,47 @@ fn topology_notes(mesh: &Mesh) -> Vec<String> {
     notes
 }
 
+/// When the library chose among its methods (no method parameters given) and none could
+/// carry the payload: the error in the user's terms, with the longest payload some choice
+/// might carry (a smaller carrier count of `CARRIER_COUNTS` within the capacity found),
+/// instead of the last choice's "these parameters" and a hint at options the user did not
+/// give. `None` for other errors.
+fn chosen_cannot_carry(path: &str, who: &str, e: &Error, payload_bits: usize) -> Option<Fail> {
+    let check = spectralmark::verdict::DEFAULT_CHECK_BITS;
+    let needed = spectralmark::carriers_for(payload_bits, check);
+    let why = match e {
+        Error::Capacity { available, .. } => {
+            // Each choice's capacity was measured at the carrier count it needed; a shorter
+            // payload needs fewer carriers, which may fit (their capacity was not measured).
+            let shorter = spectralmark::CARRIER_COUNTS
+                .iter()
+                .filter(|&&m| m < needed && m <= *available)
+                .max();
+            format!(
+                "the mesh can carry at most {available} carriers {who}, but a {payload_bits}-bit payload with its {check} check bits needs {needed}; {}",
+                match shorter {
+                    Some(&m) => format!(
+                        "a shorter payload may fit: up to {} bits in {m} carriers (--payload)",
+                        m - check
+                    ),
+                    None => format!(
+                        "the defaults need at least {} carriers",
+                        spectralmark::CARRIER_COUNTS[0]
+                    ),
+                }
+            )
+        }
+        Error::TooFewVertices { vertices, required } => format!(
+            "the mesh has {vertices} vertices, too few for a {payload_bits}-bit payload {who}: its {needed} carriers with {check} check bits need at least {required}; use a shorter payload (--payload) or a finer mesh"
+        ),
+        _ => return None,
+    };
+    Some(Fail {
+        code: CAPACITY,
+        msg: format!("{path}: {why}"),
+    })
+}
+
 /// What embedding should tell a user about the frame before it marks (issue 27): an object
 /// nearly round about one axis (a vase, a bottle, a wheel) has two axes of nearly equal
 /// second moments, which no sign rule or candidate set fixes within their plane; every
@@ -1372,11 +1425,9 @@ fn frame_warnings(mesh: &Mesh) -> Vec<String> {
     let Ok(f) = spectralmark::frame(mesh) else {
         return Vec::new();
     };
-    [(0usize, 1usize), (1, 2)]
+    f.nearly_equal_axes()
         .into_iter()
-        .filter_map(|(i, j)| {
-            let r = f.eigenvalues[j] / f.eigenvalues[i];
-            (r > spectralmark::align::NEAR_EQUAL_MOMENTS).then(|| {
+        .map(|(i, j, r)| {
                 format!(
                     "the object is nearly round about one axis (second moments δ{}/δ{} = {r:.4}): its axes w{} and w{} are ill-defined, so the mark will read back from this exact file but is likely lost to any edit (noise, re-quantisation, smoothing); spectralmark cannot yet mark such objects robustly",
                     j + 1,
@@ -1384,7 +1435,6 @@ fn frame_warnings(mesh: &Mesh) -> Vec<String> {
                     i + 1,
                     j + 1
                 )
-            })
         })
         .collect()
 }
@@ -1500,17 +1550,14 @@ fn inspect(input: &str, key: Option<&str>, method: &MethodArgs) -> Result<(), Fa
         };
         println!("skewness w{} {s:.4}  ({words})", i + 1);
     }
-    for (i, j) in [(0usize, 1usize), (1, 2)] {
-        let r = f.eigenvalues[j] / f.eigenvalues[i];
-        if r > spectralmark::align::NEAR_EQUAL_MOMENTS {
-            println!(
-                "axes w{} w{}  nearly equal second moments (δ{}/δ{} = {r:.4}): the object is nearly round in that plane, the two axes are ill-defined there, and a mark placed by them is likely lost to any edit (measured on a vase: 0 of 15 mild attacks survived)",
-                i + 1,
-                j + 1,
-                j + 1,
-                i + 1
-            );
-        }
+    for (i, j, r) in f.nearly_equal_axes() {
+        println!(
+            "axes w{} w{}  nearly equal second moments (δ{}/δ{} = {r:.4}): the object is nearly round in that plane, the two axes are ill-defined there, and a mark placed by them is likely lost to any edit (measured on a vase: 0 of 15 mild attacks survived)",
+            i + 1,
+            j + 1,
+            j + 1,
+            i + 1
+        );
     }
     // What embedding with the defaults would start from (issue 21).
     let m48 = spectralmark::carriers_for(48, spectralmark::verdict::DEFAULT_CHECK_BITS);
