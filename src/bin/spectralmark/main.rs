@@ -1108,7 +1108,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         ko.readings,
                         if ko.readings == 1 { "" } else { "s" },
                         if method.library_chooses() {
-                            "every method at 64, 80 and 96 carriers".to_string()
+                            describe_plan(&spectralmark::key_only_plan())
                         } else {
                             format!("method {name}")
                         },
@@ -1372,6 +1372,46 @@ fn topology_notes(mesh: &Mesh) -> Vec<String> {
         ));
     }
     notes
+}
+
+/// The readings of a key-only plan in words: each method with its carrier counts and, where
+/// it reads several variants at one count (the surface method's wavelengths), how many.
+fn describe_plan(plan: &[spectralmark::Params]) -> String {
+    let mut parts: Vec<(spectralmark::Method, Vec<usize>, usize)> = Vec::new();
+    for p in plan {
+        let m = p.method.method();
+        match parts.iter_mut().find(|(q, _, _)| *q == m) {
+            Some((_, counts, n)) => {
+                *n += 1;
+                if !counts.contains(&p.bits) {
+                    counts.push(p.bits);
+                }
+            }
+            None => parts.push((m, vec![p.bits], 1)),
+        }
+    }
+    parts
+        .iter()
+        .map(|(m, counts, n)| {
+            let list: Vec<String> = counts.iter().map(|c| c.to_string()).collect();
+            let list = match list.split_last() {
+                Some((last, rest)) if !rest.is_empty() => {
+                    format!("{} and {last}", rest.join(", "))
+                }
+                _ => list.join(""),
+            };
+            let per = n / counts.len();
+            format!(
+                "{m} at {list} carriers{}",
+                if per > 1 {
+                    format!(", {per} readings each")
+                } else {
+                    String::new()
+                }
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
 }
 
 /// When the library chose among its methods (no method parameters given) and none could
