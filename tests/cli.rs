@@ -428,3 +428,41 @@ fn a_payload_the_defaults_cannot_carry_is_explained_in_the_users_terms() {
     assert!(!output.exists());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `embed --max-msdm2`: the MSDM2 the output reached is within the budget and the mark reads
+/// back with the key alone; a budget no mark meets exits 4 (capacity) and writes nothing.
+#[test]
+fn embed_within_a_perceptual_budget_holds_it_or_refuses_it() {
+    let dir = std::env::temp_dir().join(format!("sm-cli-msdm2-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let input = common::mesh_path("fandisk.obj");
+    let (ok, refused) = (dir.join("within.obj"), dir.join("refused.obj"));
+    let run = |out: &std::path::Path, budget: &str| {
+        bin()
+            .args(["embed", input.to_str().unwrap(), out.to_str().unwrap()])
+            .args(["--key", "k", "--max-msdm2", budget])
+            .output()
+            .unwrap()
+    };
+    let r = run(&ok, "0.3");
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(0), "{err}");
+    let reached: f64 = err
+        .lines()
+        .find_map(|l| l.strip_prefix("MSDM2 "))
+        .and_then(|l| l.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no MSDM2 line: {err}"));
+    assert!(reached > 0.0 && reached <= 0.3, "{reached}");
+    let d = bin()
+        .args(["detect", ok.to_str().unwrap(), "--key", "k"])
+        .output()
+        .unwrap();
+    assert_eq!(d.status.code(), Some(0));
+    let r = run(&refused, "0.01");
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(4), "{err}");
+    assert!(err.contains("MSDM2 of 0.01"), "{err}");
+    assert!(!refused.exists());
+    std::fs::remove_dir_all(&dir).ok();
+}

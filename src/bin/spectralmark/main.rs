@@ -2,7 +2,7 @@
 //!
 //! Exit codes: 0 success (for `detect`: watermark found, or no bit errors against
 //! `--expect`); 1 other failure (e.g. a file cannot be written); 2 usage; 3 input (unreadable
-//! file, unsupported format, invalid mesh); 4 capacity (mesh too small for the payload); 5 no
+//! file, unsupported format, invalid mesh); 4 capacity (mesh too small for the payload, or no mark within --max-msdm2); 5 no
 //! watermark found (`detect` without `--expect`); 6 bit errors against `--expect`; 130
 //! interrupted (Ctrl-C during `embed` or `detect`: the work stops, no output file is written).
 
@@ -88,7 +88,11 @@ fn lib(path: &str) -> impl Fn(Error) -> Fail + '_ {
             return interrupted();
         }
         let code = match e {
-            Error::Capacity { .. } | Error::TooFewVertices { .. } => CAPACITY,
+            // A budget the payload cannot be carried within is the payload's or the budget's
+            // to change, like a mesh too small for it: not a bad input file.
+            Error::Capacity { .. }
+            | Error::TooFewVertices { .. }
+            | Error::PerceptualBudget { .. } => CAPACITY,
             Error::InvalidParameter(_) | Error::PayloadLength { .. } | Error::EmptyKey => 2,
             _ => INPUT,
         };
@@ -113,7 +117,7 @@ fn lib(path: &str) -> impl Fn(Error) -> Fail + '_ {
     name = "spectralmark",
     version,
     about = "Invisible, robust, blind watermarking of triangle meshes. Defaults: the library chooses the method (surface, the most robust) and carries 32 check bits, so that `detect FILE --key KEY` alone says whether the file carries this key's mark. The paper's method (Luo et al. 2009): --method spectral --check 0",
-    after_help = "Exit codes: 0 success (detect: watermark found, or no bit errors against --expect); 1 other failure (e.g. a file cannot be written); 2 usage; 3 input (unreadable file, unsupported format, invalid mesh); 4 capacity (mesh too small for the payload); 5 no watermark found (detect without --expect); 6 bit errors against --expect; 130 interrupted by Ctrl-C (embed, detect: no output file is written). With --batch: 0 if every row is ok or skipped (detect: and every file carries a mark), else the code of the first failed row in manifest order (1, 2, 3 or 4), else 5 (detect: some file carries no mark); 130 after Ctrl-C (the rows done are in the report)."
+    after_help = "Exit codes: 0 success (detect: watermark found, or no bit errors against --expect); 1 other failure (e.g. a file cannot be written); 2 usage; 3 input (unreadable file, unsupported format, invalid mesh); 4 capacity (mesh too small for the payload, or no mark within --max-msdm2); 5 no watermark found (detect without --expect); 6 bit errors against --expect; 130 interrupted by Ctrl-C (embed, detect: no output file is written). With --batch: 0 if every row is ok or skipped (detect: and every file carries a mark), else the code of the first failed row in manifest order (1, 2, 3 or 4), else 5 (detect: some file carries no mark); 130 after Ctrl-C (the rows done are in the report)."
 )]
 struct Cli {
     #[command(subcommand)]
