@@ -466,3 +466,39 @@ fn embed_within_a_perceptual_budget_holds_it_or_refuses_it() {
     assert!(!refused.exists());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_text_payload_is_read_back_as_text_without_a_flag() {
+    let dir = std::env::temp_dir().join(format!("sm-cli-text-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let src = common::mesh_path("rocker-arm.obj");
+    let detect = |file: &std::path::Path| {
+        let out = bin()
+            .args(["detect", file.to_str().unwrap(), "--key", "text key"])
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(0), "found");
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let (text, hex) = (dir.join("text.obj"), dir.join("hex.obj"));
+    for (out, flag, payload) in [
+        (&text, "--message", "car-0042"),
+        (&hex, "--payload", "0123456789abcdef"),
+    ] {
+        let st = bin()
+            .args(["embed", src.to_str().unwrap(), out.to_str().unwrap()])
+            .args(["--key", "text key", flag, payload])
+            .status()
+            .unwrap();
+        assert!(st.success());
+    }
+    // "car-0042" is 63 61 72 2d 30 30 34 32: the hex line and the text line.
+    let read = detect(&text);
+    assert!(read.contains("payload 6361722d30303432"), "{read}");
+    assert!(read.contains("message \"car-0042\""), "{read}");
+    // 01 23 45 ...: not printable, so no text line is made up.
+    let read = detect(&hex);
+    assert!(read.contains("payload 0123456789abcdef"), "{read}");
+    assert!(!read.contains("message"), "{read}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -328,7 +328,7 @@ fn errors_have_messages_and_exit_codes() {
                 "xyz".into(),
             ],
             2,
-            "not a hex digit",
+            "not hex ('x' is not a hex digit; hex digits are 0-9 and a-f): for a text payload use --message",
         ),
         (vec!["embed".into()], 2, "Usage"),
     ];

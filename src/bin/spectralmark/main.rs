@@ -564,9 +564,12 @@ fn hex_to_bits(hex: &str) -> Result<Vec<bool>, String> {
     }
     let mut bits = Vec::with_capacity(hex.len() * 4);
     for c in hex.chars() {
-        let d = c
-            .to_digit(16)
-            .ok_or_else(|| format!("'{c}' is not a hex digit"))?;
+        let d = c.to_digit(16).ok_or_else(|| {
+            format!(
+                "the payload '{hex}' is not hex ('{c}' is not a hex digit; hex digits are \
+                     0-9 and a-f)"
+            )
+        })?;
         bits.extend((0..4).rev().map(|b| (d >> b) & 1 == 1));
     }
     Ok(bits)
@@ -585,6 +588,16 @@ fn message_to_bits(text: &str) -> Vec<bool> {
     text.bytes()
         .flat_map(|b| (0..8).rev().map(move |k| (b >> k) & 1 == 1))
         .collect()
+}
+
+/// Whether the bits are two or more whole bytes, each printable ASCII (space to '~').
+fn is_printable_text(bits: &[bool]) -> bool {
+    bits.len() >= 16
+        && bits.len() % 8 == 0
+        && bits.chunks(8).all(|c| {
+            let b = c.iter().fold(0u8, |a, &b| (a << 1) | b as u8);
+            (0x20..=0x7e).contains(&b)
+        })
 }
 
 fn bits_to_message(bits: &[bool]) -> String {
@@ -766,7 +779,9 @@ fn run(cli: Cli) -> Result<(), Fail> {
             );
             let bits = match (&payload, &message) {
                 (_, Some(m)) => message_to_bits(m),
-                (Some(h), None) => hex_to_bits(h).map_err(fail(2))?,
+                (Some(h), None) => hex_to_bits(h)
+                    .map_err(|e| format!("{e}: for a text payload use --message"))
+                    .map_err(fail(2))?,
                 (None, None) => hex_to_bits("5a17c0de2026beef").expect("valid"),
             };
             formats::Kind::of(&output).map_err(fail(2))?;
@@ -1123,7 +1138,10 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         params.bits
                     );
                 }
-                if message {
+                // A found payload whose bytes are all printable ASCII was, almost surely, a
+                // text given with `embed --message` (8 random bytes are all printable with
+                // probability (95/256)^8 = 4e-4): say so without a flag the user must know.
+                if message || (found && is_printable_text(payload)) {
                     println!(
                         "message {:?}{}",
                         bits_to_message(payload),
