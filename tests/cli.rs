@@ -502,3 +502,42 @@ fn a_text_payload_is_read_back_as_text_without_a_flag() {
     assert!(!read.contains("message"), "{read}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_payload_over_64_bits_is_embedded_with_the_detect_command_that_reads_it() {
+    let dir = std::env::temp_dir().join(format!("sm-cli-long-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (src, out) = (common::mesh_path("rocker-arm.obj"), dir.join("long.obj"));
+    // 9 bytes, 72 bits: beyond the 64 that key-only detection's carrier counts hold.
+    let embed = bin()
+        .args(["embed", src.to_str().unwrap(), out.to_str().unwrap()])
+        .args(["--key", "long key", "--message", "sym-alpha"])
+        .output()
+        .unwrap();
+    assert!(embed.status.success());
+    let said = String::from_utf8_lossy(&embed.stderr);
+    assert!(
+        said.contains("in 104 carriers") && said.contains("detect FILE --key KEY --bits 72"),
+        "{said}"
+    );
+    let detect = |extra: &[&str]| {
+        let r = bin()
+            .args(["detect", out.to_str().unwrap(), "--key", "long key"])
+            .args(extra)
+            .output()
+            .unwrap();
+        (r.status.code(), String::from_utf8(r.stdout).unwrap())
+    };
+    let (code, text) = detect(&[]);
+    assert_eq!(code, Some(5), "{text}");
+    assert!(text.contains("--bits L"), "{text}");
+    for extra in [
+        &["--bits", "72"][..],
+        &["--method", "surface", "--bits", "72"],
+    ] {
+        let (code, text) = detect(extra);
+        assert_eq!(code, Some(0), "{extra:?}: {text}");
+        assert!(text.contains("message \"sym-alpha\""), "{extra:?}: {text}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

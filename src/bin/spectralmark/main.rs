@@ -590,6 +590,30 @@ fn message_to_bits(text: &str) -> Vec<bool> {
         .collect()
 }
 
+/// The detect command that reads back a mark embedded with these options and a payload of
+/// `payload_bits` bits. Key-only detection tries the payload lengths the defaults' carrier
+/// counts hold (up to 64 bits); a longer payload, or explicit check bits, needs its length.
+fn detect_command(method: &MethodArgs, payload_bits: usize) -> String {
+    let defaults = method.library_chooses() || method.only_names_the_method();
+    let longest = spectralmark::CARRIER_COUNTS.iter().max().expect("counts")
+        - spectralmark::verdict::DEFAULT_CHECK_BITS;
+    let bits = if !defaults || payload_bits > longest {
+        format!(" --bits {payload_bits}")
+    } else {
+        String::new()
+    };
+    if defaults {
+        let why = if bits.is_empty() {
+            ""
+        } else {
+            " (a payload over 64 bits is found only with its length)"
+        };
+        format!("`spectralmark detect FILE --key KEY{bits}`{why}")
+    } else {
+        format!("`spectralmark detect FILE --key KEY{bits}` and the same method options")
+    }
+}
+
 /// Whether the bits are two or more whole bytes, each printable ASCII (space to '~').
 fn is_printable_text(bits: &[bool]) -> bool {
     bits.len() >= 16
@@ -903,10 +927,11 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     bits.len(),
                     if params.check_bits > 0 {
                         format!(
-                            ", {} check bits and {} zero bits of padding in {} carriers; read it back with `spectralmark detect FILE --key KEY`",
+                            ", {} check bits and {} zero bits of padding in {} carriers; read it back with {}",
                             params.check_bits,
                             params.bits - params.check_bits - bits.len(),
-                            params.bits
+                            params.bits,
+                            detect_command(&method, bits.len())
                         )
                     } else {
                         " in raw mode (no check value: detection can only report the bits, unverified)".to_string()
@@ -1028,10 +1053,20 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     spectralmark::key_only_plan()
                         .into_iter()
                         .filter(|p| m.is_none_or(|m| p.method.method() == m))
-                        .filter(|p| {
-                            bits.is_none_or(|b| {
-                                p.bits == spectralmark::carriers_for(b, p.check_bits)
-                            })
+                        .filter_map(|p| match bits {
+                            None => Some(p),
+                            // A length the defaults' counts hold: the readings at its M. A
+                            // longer one (embedded in M = L + 32 carriers): each reading of
+                            // the smallest count, at that M.
+                            Some(b) => {
+                                let m = spectralmark::carriers_for(b, p.check_bits);
+                                let smallest = spectralmark::CARRIER_COUNTS[0];
+                                if spectralmark::CARRIER_COUNTS.contains(&m) {
+                                    (p.bits == m).then_some(p)
+                                } else {
+                                    (p.bits == smallest).then_some(Params { bits: m, ..p })
+                                }
+                            }
                         })
                         .collect::<Vec<Params>>()
                 };
@@ -1137,6 +1172,13 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         "best guess (unreliable, {name}, {} carriers) {hex}",
                         params.bits
                     );
+                    if bits.is_none()
+                        && (method.library_chooses() || method.only_names_the_method())
+                    {
+                        println!(
+                            "a payload of more than 64 bits (a --message of more than 8 bytes) is read only with its length: --bits L"
+                        );
+                    }
                 }
                 // A found payload whose bytes are all printable ASCII was, almost surely, a
                 // text given with `embed --message` (8 random bytes are all printable with
