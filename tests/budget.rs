@@ -88,3 +88,92 @@ fn with_strength_scales_each_method_amplitude() {
     }
     assert_eq!(with_strength(&paper, 1.0), paper);
 }
+
+/// The measurement behind issue 22's closing note (ignored: minutes; run with
+/// `--ignored --nocapture`): per shared mesh and budget (`SM_BUDGETS`, default 0.10, 0.07,
+/// 0.05), 2 keys of 64-bit payloads, the MSDM2 reached, the strength, the MRMS, and the BER
+/// of the carried bits (payload and check value) after the bench's attacks, read with the
+/// parameters used; and whether key-only detection still finds the payload after each.
+#[test]
+#[ignore]
+fn budget_table() {
+    use spectralmark::eval::{attacks::Attack, metrics};
+    let budgets: Vec<f64> = std::env::var("SM_BUDGETS")
+        .unwrap_or_else(|_| "0.10,0.07,0.05".into())
+        .split(',')
+        .map(|s| s.parse().unwrap())
+        .collect();
+    let attacks = [
+        ("noise 0.3 %", Attack::Noise(0.003)),
+        ("noise 0.5 %", Attack::Noise(0.005)),
+        (
+            "smoothing 10 it",
+            Attack::Smooth {
+                lambda: 0.1,
+                iterations: 10,
+            },
+        ),
+        ("quantisation 8 bits", Attack::Quantize(8)),
+        ("simplification 30 %", Attack::Simplify(0.3)),
+        ("simplification 10 %", Attack::Simplify(0.1)),
+    ];
+    let ctl = Control::default();
+    for name in ["bunny", "horse", "rocker-arm"] {
+        let (p, t) = load(&format!("{name}.obj"));
+        let mesh = Mesh::new(&p, &t).unwrap();
+        for &budget in &budgets {
+            let mut rows = vec![(0.0, 0usize); attacks.len()];
+            let (mut reached, mut strength, mut mrms) = (Vec::new(), Vec::new(), Vec::new());
+            for k in 0..2u64 {
+                let key = format!("budget-{k}");
+                let payload: Vec<bool> = (0..64).map(|i| (i * 7 + k * 3) % 5 < 2).collect();
+                let r = match embed_within_msdm2(&mesh, key.as_bytes(), &payload, budget, &ctl) {
+                    Ok(r) => r,
+                    Err(e) => {
+                        println!("| {name} | {budget} | key {k}: {e} |");
+                        continue;
+                    }
+                };
+                reached.push(r.msdm2);
+                strength.push(r.strength);
+                mrms.push(metrics::distortion(&p, &t, &r.embedding.positions, &t).mrms);
+                let mut carried = payload.clone();
+                carried.extend(spectralmark::verdict::check_value(
+                    &payload,
+                    r.params.check_bits,
+                ));
+                carried.resize(r.params.bits, false);
+                for (i, (_, a)) in attacks.iter().enumerate() {
+                    let (q, qt) = a.apply(&r.embedding.positions, &t, k + 1);
+                    let sus = Mesh::new(&q, &qt).unwrap();
+                    let d = spectralmark::detect(&sus, key.as_bytes(), &r.params).unwrap();
+                    let wrong = d.bits.iter().zip(&carried).filter(|(a, b)| a != b).count();
+                    rows[i].0 += wrong as f64 / carried.len() as f64 / 2.0;
+                    let any = detect_any(&sus, key.as_bytes(), &ctl).unwrap();
+                    rows[i].1 += (any.detection.verdict == spectralmark::Verdict::Found
+                        && any.detection.payload() == &payload[..])
+                        as usize;
+                }
+            }
+            let cells: Vec<String> = rows
+                .iter()
+                .map(|(ber, found)| format!("{ber:.3} ({found}/2)"))
+                .collect();
+            println!(
+                "| {name} | {budget} | {:?} | {:?} | {:?} | {} |",
+                reached
+                    .iter()
+                    .map(|m| format!("{m:.4}"))
+                    .collect::<Vec<_>>(),
+                strength
+                    .iter()
+                    .map(|s| format!("{s:.3}"))
+                    .collect::<Vec<_>>(),
+                mrms.iter()
+                    .map(|m| format!("{:.2}", m * 1e4))
+                    .collect::<Vec<_>>(),
+                cells.join(" | ")
+            );
+        }
+    }
+}

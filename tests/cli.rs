@@ -541,3 +541,95 @@ fn a_payload_over_64_bits_is_embedded_with_the_detect_command_that_reads_it() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// What `embed`'s robustness check should print for `input`, computed here through the
+/// library: the defaults' embedding (which the CLI's output must equal), each mild edit, a
+/// reading with the parameters used.
+fn expected_robustness(input: &std::path::Path, output: &std::path::Path, key: &str) -> String {
+    use spectralmark::eval::attacks;
+    let read = |f: &std::path::Path| spectralmark::formats::read(f.to_str().unwrap()).unwrap();
+    let (inp, out) = (read(input), read(output));
+    let mesh = spectralmark::Mesh::new(&inp.positions, &inp.triangles).unwrap();
+    let payload = (0..64)
+        .map(|i| (0x5a17c0de2026beefu64 >> (63 - i)) & 1 == 1)
+        .collect::<Vec<_>>();
+    let rec = spectralmark::embed_recommended(&mesh, key.as_bytes(), &payload, &Default::default())
+        .unwrap();
+    assert_eq!(
+        out.positions, rec.embedding.positions,
+        "the CLI's output is the library's"
+    );
+    let (p, t, params) = (&out.positions, &inp.triangles, &rec.params);
+    let mut carried = payload.clone();
+    carried.extend(spectralmark::verdict::check_value(
+        &payload,
+        params.check_bits,
+    ));
+    carried.resize(params.bits, false);
+    let cells: Vec<String> = [
+        ("noise 0.1 %", attacks::noise(p, 0.001, 1)),
+        ("quantisation 9 bits", attacks::quantize(p, 9)),
+        (
+            "smoothing 5 it",
+            attacks::smooth(p, t, attacks::SMOOTH_LAMBDA, 5),
+        ),
+    ]
+    .into_iter()
+    .map(|(what, q)| {
+        let m = spectralmark::Mesh::new(&q, t).unwrap();
+        let d = spectralmark::detect(&m, key.as_bytes(), params).unwrap();
+        let wrong = d.bits.iter().zip(&carried).filter(|(a, b)| a != b).count();
+        let found = d.verdict == spectralmark::Verdict::Found && d.payload() == &payload[..];
+        format!(
+            "{what} {wrong}/{} bits wrong{}",
+            params.bits,
+            if found { "" } else { " (not found)" }
+        )
+    })
+    .collect();
+    cells.join(", ")
+}
+
+#[test]
+fn embed_says_whether_its_output_survives_mild_edits() {
+    let dir = std::env::temp_dir().join(format!("sm-cli-robust-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let embed = |input: &std::path::Path, out: &std::path::Path| {
+        let r = bin()
+            .args(["embed", input.to_str().unwrap(), out.to_str().unwrap()])
+            .args(["--key", "robust key", "--payload", "5a17c0de2026beef"])
+            .output()
+            .unwrap();
+        assert!(r.status.success());
+        String::from_utf8(r.stderr).unwrap()
+    };
+    // The bunny (362 vertices per carrier), and the horse decimated to 4,123 vertices (43 per
+    // carrier), which does not survive and is told what survives more.
+    let (p, t) = common::load("horse.obj");
+    let (q, u) = spectralmark::eval::attacks::simplify(&p, &t, 0.085);
+    let coarse = dir.join("horse-4k.obj");
+    std::fs::write(&coarse, spectralmark::eval::lowpoly::to_obj(&q, &u)).unwrap();
+    for (input, warned) in [(common::mesh_path("bunny.obj"), None), (coarse, Some(true))] {
+        let out = dir.join("out.obj");
+        let said = embed(&input, &out);
+        let line = expected_robustness(&input, &out, "robust key");
+        assert!(
+            said.contains(&format!("read with the key): {line}\n")),
+            "{said}\n{line}"
+        );
+        let fails = line.contains("(not found)");
+        assert_eq!(
+            said.contains("warning: the mark may not survive mild edits of this mesh"),
+            fails,
+            "{said}"
+        );
+        if let Some(w) = warned {
+            assert_eq!(fails, w, "{said}");
+            assert!(
+                said.contains("a payload of at most 32 bits goes into 64 carriers"),
+                "{said}"
+            );
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

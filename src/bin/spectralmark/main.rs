@@ -614,6 +614,60 @@ fn detect_command(method: &MethodArgs, payload_bits: usize) -> String {
     }
 }
 
+/// Largest mesh `embed` checks the robustness of its output on (three more detections).
+const ROBUSTNESS_CHECK_MAX_VERTICES: usize = 300_000;
+
+/// The output after each mild edit of issue 27 (uniform noise of 0.1 % of the mean distance
+/// to the centroid, 9-bit quantisation, 5 umbrella smoothing iterations with λ = 0.1), read
+/// with the parameters used: bits wrong of the carriers, and whether the payload was found
+/// (with check bits: this key's mark with exactly the payload; raw: no bit wrong). Tells a
+/// user before the file leaves whether the mark is fragile on this mesh. Stops early after
+/// Ctrl-C (the output is written already).
+fn robustness_check(
+    positions: &[[f64; 3]],
+    triangles: &[[u32; 3]],
+    key: &[u8],
+    params: &Params,
+    payload: &[bool],
+) -> Vec<(&'static str, usize, bool)> {
+    use spectralmark::eval::attacks;
+    let mut carried = payload.to_vec();
+    if params.check_bits > 0 {
+        carried.extend(spectralmark::verdict::check_value(
+            payload,
+            params.check_bits,
+        ));
+    }
+    carried.resize(params.bits, false);
+    let edits: [(&'static str, &dyn Fn() -> Vec<[f64; 3]>); 3] = [
+        ("noise 0.1 %", &|| attacks::noise(positions, 0.001, 1)),
+        ("quantisation 9 bits", &|| attacks::quantize(positions, 9)),
+        ("smoothing 5 it", &|| {
+            attacks::smooth(positions, triangles, attacks::SMOOTH_LAMBDA, 5)
+        }),
+    ];
+    let mut reads = Vec::new();
+    for (what, edit) in edits {
+        if SIGINT_SEEN.load(std::sync::atomic::Ordering::SeqCst) {
+            break;
+        }
+        let q = edit();
+        let Ok(d) = Mesh::new(&q, triangles).and_then(|m| spectralmark::detect(&m, key, params))
+        else {
+            reads.push((what, params.bits, false));
+            continue;
+        };
+        let wrong = d.bits.iter().zip(&carried).filter(|(a, b)| a != b).count();
+        let found = if params.check_bits > 0 {
+            d.verdict == spectralmark::Verdict::Found && d.payload() == payload
+        } else {
+            wrong == 0
+        };
+        reads.push((what, wrong, found));
+    }
+    reads
+}
+
 /// Whether the bits are two or more whole bytes, each printable ASCII (space to '~').
 fn is_printable_text(bits: &[bool]) -> bool {
     bits.len() >= 16
@@ -966,6 +1020,58 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         " (WARNING: some bits will not read back)"
                     }
                 );
+                if mesh.vertex_count() <= ROBUSTNESS_CHECK_MAX_VERTICES {
+                    let reads = robustness_check(
+                        &out.positions,
+                        &file.triangles,
+                        key.as_bytes(),
+                        &params,
+                        &bits,
+                    );
+                    let cells: Vec<String> = reads
+                        .iter()
+                        .map(|(what, wrong, found)| {
+                            format!(
+                                "{what} {wrong}/{} bits wrong{}",
+                                params.bits,
+                                if *found || params.check_bits == 0 {
+                                    ""
+                                } else {
+                                    " (not found)"
+                                }
+                            )
+                        })
+                        .collect();
+                    eprintln!(
+                        "robustness check (the output after mild edits, read with the key): {}",
+                        cells.join(", ")
+                    );
+                    if reads.iter().any(|r| !r.2) {
+                        if let Some((_, strength)) = reached.filter(|r| r.1 < 1.0) {
+                            eprintln!(
+                                "warning: the mark may not survive mild edits at {:.1} % of the default strength; a larger --max-msdm2 survives more",
+                                100.0 * strength
+                            );
+                        } else if method.library_chooses() {
+                            eprintln!(
+                                "warning: the mark may not survive mild edits of this mesh ({} vertices for {} carriers, about {} each){}",
+                                mesh.vertex_count(),
+                                params.bits,
+                                mesh.vertex_count() / params.bits,
+                                if params.bits > spectralmark::CARRIER_COUNTS[0] {
+                                    "; a payload of at most 32 bits goes into 64 carriers, which survive more"
+                                } else {
+                                    ""
+                                }
+                            );
+                        } else {
+                            eprintln!(
+                                "warning: the {} method's mark may not survive mild edits of this mesh; the library's choice (no --method) is the most robust",
+                                params.method.method()
+                            );
+                        }
+                    }
+                }
             }
             Ok(())
         }
