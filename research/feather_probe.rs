@@ -15,7 +15,11 @@
 //!   curvature field (`eval::msdm2::curvature` at radius 0.003 L, × L) over a heat window of
 //!   √t = SM_MASKWIN × L (default 0.0075, MSDM2's middle window h/2), instead of the roughness
 //!   (hypothesis 3): K = 1 and σ, μ are what MSDM2's contrast and luminance terms divide by;
-//! - SM_NORMAL=1: moves along the original's vertex normals instead of the filtered ones.
+//! - SM_NORMAL=1: moves along the original's vertex normals instead of the filtered ones;
+//! - SM_QMARGIN=α: region j's margin × (q_j / median q)^(α/2), clamped to [0.6, 2.5] and
+//!   normalised to mean 1, q_j the region's decoy power on the original (its own correlation
+//!   with patterns of the wavelength);
+//! - SM_GAINFILE=path: the masking statistic read from a file (`oracle_probe.rs`).
 //!
 //! Prints per mesh: MSDM2 (mean and per key), MRMS (1e-4), the local MSDM2 (cube mean) at the
 //! 10 % of vertices where the displacement jumps most between neighbours against the rest,
