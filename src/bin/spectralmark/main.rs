@@ -639,7 +639,8 @@ fn robustness_check(
         ));
     }
     carried.resize(params.bits, false);
-    let edits: [(&'static str, &dyn Fn() -> Vec<[f64; 3]>); 3] = [
+    type Edit<'a> = &'a dyn Fn() -> Vec<[f64; 3]>;
+    let edits: [(&'static str, Edit); 3] = [
         ("noise 0.1 %", &|| attacks::noise(positions, 0.001, 1)),
         ("quantisation 9 bits", &|| attacks::quantize(positions, 9)),
         ("smoothing 5 it", &|| {
