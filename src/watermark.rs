@@ -5,6 +5,7 @@
 
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
+use crate::methods::interface::Shared;
 use crate::methods::patches::{self, Analysis};
 use crate::methods::spectral::SpectralParams;
 use crate::methods::surface::{SurfaceParams, WAVELENGTH_LADDER};
@@ -305,14 +306,22 @@ pub struct KeyOnly {
 }
 
 /// The readings key-only detection tries, in order: every method of `methods::PREFERENCE`
-/// at each of its `variants` and each carrier count of `params::CARRIER_COUNTS`, with
+/// at each of its `variants` (the surface method's levels), each at every carrier count of
+/// `params::CARRIER_COUNTS`, with
 /// `verdict::DEFAULT_CHECK_BITS` check bits: everything [`embed_recommended`] and a named
 /// method at its defaults (`Params::for_payload`) produce for payloads of up to 64 bits.
 pub fn key_only_plan() -> Vec<Params> {
     let mut plan = Vec::new();
     for &method in &PREFERENCE {
-        for m in CARRIER_COUNTS {
-            for p in variants(method, m - verdict::DEFAULT_CHECK_BITS) {
+        // Each variant at every carrier count in turn: the readings of one analysis (the
+        // surface method's filter at one wavelength) follow each other, and `detect_plan`
+        // analyses once for them (`interface::Shared`).
+        let levels = variants(method, CARRIER_COUNTS[0] - verdict::DEFAULT_CHECK_BITS).len();
+        for level in 0..levels {
+            for m in CARRIER_COUNTS {
+                let Some(&p) = variants(method, m - verdict::DEFAULT_CHECK_BITS).get(level) else {
+                    continue;
+                };
                 // The paper preset's N patches in κ layers never hold more than N + κ
                 // carriers (bunny: 71 patches of N = 70, 69 usable): embedding refuses 80 and
                 // 96, so reading them would only cost an analysis per α level.
@@ -326,6 +335,23 @@ pub fn key_only_plan() -> Vec<Params> {
         }
     }
     plan
+}
+
+/// [`detect_with`] as one reading of a plan, with what the readings before it left in
+/// `shared` (`WatermarkMethod::detect_shared`): the same result.
+fn detect_shared(
+    mesh: &Mesh,
+    key: &[u8],
+    params: &Params,
+    ctl: &Control,
+    shared: &mut Shared,
+) -> Result<Detection> {
+    params.check_mesh_budget(mesh.vertex_count(), mesh.triangle_count())?;
+    params.validate()?;
+    params
+        .method
+        .imp()
+        .detect_shared(&params.common(), mesh, key, ctl, shared)
 }
 
 /// The false-alarm probability of key-only detection on `mesh`: the union over the readings
@@ -400,6 +426,7 @@ fn detect_any_plan(
     let p_false = plan_p_false(mesh, plan);
     let mut out: Vec<Option<KeyOnly>> = vec![None; keys.len()];
     let mut guess: Vec<Option<KeyOnly>> = vec![None; keys.len()];
+    let mut shared = Shared::default();
     for params in plan {
         let open: Vec<usize> = (0..keys.len()).filter(|&i| out[i].is_none()).collect();
         if open.is_empty() {
@@ -407,7 +434,7 @@ fn detect_any_plan(
         }
         let these: Vec<&[u8]> = open.iter().map(|&i| keys[i]).collect();
         let read = if these.len() == 1 {
-            detect_with(mesh, these[0], params, ctl).map(|d| vec![d])
+            detect_shared(mesh, these[0], params, ctl, &mut shared).map(|d| vec![d])
         } else {
             detect_many(mesh, &these, params)
         };

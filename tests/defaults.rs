@@ -193,3 +193,37 @@ fn raw_mode_is_never_found_but_the_paper_preset_reads_its_bits() {
     assert_eq!(d.check, None);
     assert_eq!(d.p_false, 1.0);
 }
+
+/// Issue 24: the readings of the key-only plan share the surface method's filtered surface
+/// between carrier counts (each level's counts in turn), and give exactly what each reading
+/// gives alone: the found reading, and every reading of a wrong key (the best guess among
+/// them), equal to `detect` with the same parameters but for the plan's p_false.
+#[test]
+fn the_plan_shares_the_filtered_surface_and_reads_as_each_reading_alone() {
+    let (p, t) = common::load("rocker-arm.obj");
+    let mesh = Mesh::new(&p, &t).unwrap();
+    let ctl = Control::default();
+    // A 64-bit payload: 96 carriers, read after the plan's 64 and 80 at the same level.
+    let payload = bits(64, 3);
+    let r = embed_recommended(&mesh, b"shared", &payload, &ctl).unwrap();
+    assert_eq!(r.params.bits, 96);
+    let plan = key_only_plan();
+    let at = plan.iter().position(|q| *q == r.params).unwrap();
+    assert!(
+        plan[..at]
+            .iter()
+            .filter(|q| q.method == r.params.method)
+            .count()
+            >= 2,
+        "the counts of the mark's level come one after another"
+    );
+    let marked = Mesh::new(&r.embedding.positions, &t).unwrap();
+    for key in [&b"shared"[..], b"someone else"] {
+        let k = detect_any(&marked, key, &ctl).unwrap();
+        let mut alone = detect(&marked, key, &k.params).unwrap();
+        if alone.verdict == Verdict::Found {
+            alone.p_false = k.detection.p_false;
+        }
+        assert_eq!(k.detection, alone, "{}", String::from_utf8_lossy(key));
+    }
+}

@@ -102,6 +102,21 @@ pub(crate) trait WatermarkMethod {
         None
     }
 
+    /// `detect` as one reading of a plan (`crate::detect_plan`): what the method's analysis
+    /// of the mesh does not owe to the key or the carrier count may be kept in `shared` for
+    /// the plan's next reading, and taken from it (the surface method's heat filter, the
+    /// same for every carrier count at one wavelength). The same result as `detect`.
+    fn detect_shared(
+        &self,
+        common: &Common,
+        mesh: &Mesh,
+        key: &[u8],
+        ctl: &Control,
+        _shared: &mut Shared,
+    ) -> Result<Detection> {
+        self.detect(common, mesh, key, ctl)
+    }
+
     /// Detection at the automatic preset's ladder level that reads best, and that level,
     /// for the methods whose table row says `AutoPreset::Ladder`; `None` for the others.
     fn detect_ladder(
@@ -112,6 +127,37 @@ pub(crate) trait WatermarkMethod {
         _ctl: &Control,
     ) -> Option<Result<(Detection, u32)>> {
         None
+    }
+}
+
+/// What the readings of one plan on one mesh pass on to each other (`detect_shared`): one
+/// slot, which a method fills with its own analysis and recognises by its type and its own
+/// parameters, so that a plan whose readings of one analysis come one after another
+/// (`crate::key_only_plan`: each level's carrier counts in turn) analyses once per level and
+/// holds one analysis at a time.
+#[derive(Default)]
+pub struct Shared {
+    slot: Option<Box<dyn std::any::Any>>,
+}
+
+impl Shared {
+    /// The analysis kept, if it is a `T` for which `same` holds.
+    pub(crate) fn get<T: 'static>(&self, same: impl Fn(&T) -> bool) -> Option<&T> {
+        self.slot
+            .as_ref()
+            .and_then(|b| b.downcast_ref::<T>())
+            .filter(|t| same(t))
+    }
+
+    /// Keeps `value` in place of what was kept (which is dropped first, so that two analyses
+    /// are never held at once).
+    pub(crate) fn keep<T: 'static>(&mut self, value: T) -> &T {
+        self.slot = None;
+        self.slot = Some(Box::new(value));
+        self.slot
+            .as_ref()
+            .and_then(|b| b.downcast_ref::<T>())
+            .expect("just kept")
     }
 }
 

@@ -32,7 +32,7 @@
 //! (`verdict::decoy_tail`, calibrated in bench/calibration/surface). The check value decides;
 //! the score says how likely the reading is without the mark, in raw mode too.
 
-use super::interface::{Common, WatermarkMethod};
+use super::interface::{Common, Shared, WatermarkMethod};
 use crate::align::Frame;
 use crate::error::{Error, Result};
 use crate::key::KeySchedule;
@@ -326,6 +326,12 @@ impl Geometry {
 
     /// x̄ = (M + t L)^-1 M x, one coordinate, by Jacobi-preconditioned conjugate gradients
     /// from x (sequential: bit-identical whatever the thread count).
+    ///
+    /// Each iteration makes three passes over the vectors, allocating nothing: the product
+    /// with p.Ap beside it, the updates of x and r with z = D^-1 r, r.z and r.r beside them,
+    /// and the new direction (issue 24: the textbook's seven passes and a new z per iteration
+    /// took twice as long on a 557k-vertex mesh). Every value and every sum is formed in the
+    /// same order as in those seven passes, so the result is the same to the bit.
     fn filter(&self, t: f64, x: &[f64]) -> Vec<f64> {
         let n = x.len();
         let diag: Vec<f64> = (0..n)
@@ -333,41 +339,51 @@ impl Geometry {
             .collect();
         let b: Vec<f64> = (0..n).map(|i| self.mass[i] * x[i]).collect();
         let mut xs = x.to_vec();
-        let mut ax = vec![0.0; n];
-        self.apply(t, &xs, &mut ax);
-        let mut r: Vec<f64> = (0..n).map(|i| b[i] - ax[i]).collect();
+        let mut r = vec![0.0; n];
+        self.apply(t, &xs, &mut r);
+        for i in 0..n {
+            r[i] = b[i] - r[i];
+        }
         // Unused vertices have an empty row: they keep their position.
-        let precondition = |r: &[f64]| -> Vec<f64> {
-            (0..n)
-                .map(|i| if diag[i] > 0.0 { r[i] / diag[i] } else { 0.0 })
-                .collect()
-        };
-        let mut z = precondition(&r);
+        let precondition = |i: usize, r: f64| if diag[i] > 0.0 { r / diag[i] } else { 0.0 };
+        let mut z: Vec<f64> = (0..n).map(|i| precondition(i, r[i])).collect();
         let mut p = z.clone();
         let mut rz: f64 = (0..n).map(|i| r[i] * z[i]).sum();
+        let mut rr: f64 = r.iter().map(|v| v * v).sum();
         let goal = 1e-12 * b.iter().map(|v| v * v).sum::<f64>();
+        drop(b);
         let mut ap = vec![0.0; n];
         for _ in 0..MAX_CG {
-            if rz <= 0.0 || r.iter().map(|v| v * v).sum::<f64>() <= goal {
+            if rz <= 0.0 || rr <= goal {
                 break;
             }
-            self.apply(t, &p, &mut ap);
-            let pap: f64 = (0..n).map(|i| p[i] * ap[i]).sum();
+            let mut pap = 0.0;
+            for (i, o) in ap.iter_mut().enumerate() {
+                let mut s = diag[i] * p[i];
+                for k in self.offsets[i]..self.offsets[i + 1] {
+                    s += t * self.values[k] * p[self.columns[k] as usize];
+                }
+                *o = s;
+                pap += p[i] * s;
+            }
             if pap <= 0.0 {
                 break;
             }
             let alpha = rz / pap;
+            let (mut rz2, mut rr2) = (0.0, 0.0);
             for i in 0..n {
                 xs[i] += alpha * p[i];
                 r[i] -= alpha * ap[i];
+                z[i] = precondition(i, r[i]);
+                rz2 += r[i] * z[i];
+                rr2 += r[i] * r[i];
             }
-            z = precondition(&r);
-            let rz2: f64 = (0..n).map(|i| r[i] * z[i]).sum();
             let beta = rz2 / rz;
             for i in 0..n {
                 p[i] = z[i] + beta * p[i];
             }
             rz = rz2;
+            rr = rr2;
         }
         xs
     }
@@ -662,6 +678,13 @@ fn measure(
     let f = filtered(mesh, p, sp)?;
     let frame = orient.map_or(f.frame, |r| f.frame.oriented_like(r));
     correlate(mesh, p, &f, &frame, ks, sp, bits)
+}
+
+/// A `Filtered` kept between the readings of a plan, with the two parameters it depends on.
+struct SharedFilter {
+    wavelength: f64,
+    filter: f64,
+    filtered: Filtered,
 }
 
 /// What `measure` computes before the frame's orientation matters: the frame by the sign
@@ -1201,13 +1224,40 @@ impl WatermarkMethod for SurfaceParams {
     }
 
     fn detect(&self, common: &Common, mesh: &Mesh, key: &[u8], ctl: &Control) -> Result<Detection> {
+        self.detect_shared(common, mesh, key, ctl, &mut Shared::default())
+    }
+
+    /// The filtered surface depends on the wavelength and the filter only: kept for the
+    /// plan's next reading at the same two (issue 24: on a 557k-vertex mesh a mark of 96
+    /// carriers was filtered 7 times by the readings before it, once per level and count).
+    fn detect_shared(
+        &self,
+        common: &Common,
+        mesh: &Mesh,
+        key: &[u8],
+        ctl: &Control,
+        shared: &mut Shared,
+    ) -> Result<Detection> {
         check_surface(mesh, key, common)?;
         let ks = KeySchedule::new(key);
         ctl.begin(Stage::Patches, 0, 1)?;
-        let f = filtered(mesh, mesh.positions(), self)?;
+        let same = |s: &SharedFilter| s.wavelength == self.wavelength && s.filter == self.filter;
+        let f = match shared.get(same) {
+            Some(s) => &s.filtered,
+            None => {
+                let filtered = filtered(mesh, mesh.positions(), self)?;
+                &shared
+                    .keep(SharedFilter {
+                        wavelength: self.wavelength,
+                        filter: self.filter,
+                        filtered,
+                    })
+                    .filtered
+            }
+        };
         ctl.step()?;
-        self.detect_key(common, &ks, &f, |frame| {
-            Ok(std::rc::Rc::new(reading(mesh, &f, frame, common.bits)))
+        self.detect_key(common, &ks, f, |frame| {
+            Ok(std::rc::Rc::new(reading(mesh, f, frame, common.bits)))
         })
     }
 
