@@ -341,3 +341,28 @@ fn batch_usage_errors() {
     assert!(!dir.join("out").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_payload_batch_detection_could_not_find_is_refused_per_row() {
+    let dir = workdir("long");
+    // 72 bits: embedded, it would never be found by batch detection's key-only reading.
+    std::fs::write(
+        dir.join("m.csv"),
+        "input,output,key,payload\nspot.obj,out/long.obj,alice,5a17c0de2026beef00\n\
+         spot.obj,out/short.obj,alice,5a17c0de2026beef\n",
+    )
+    .unwrap();
+    let out = embed_batch(&dir, "1", "r.jsonl");
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines = report(&dir.join("r.jsonl"));
+    assert_eq!(field(&lines[0], "status"), "error", "{}", lines[0]);
+    assert!(field(&lines[0], "error").contains("72 bits, but batch mode carries at most 64"));
+    assert!(!dir.join("out/long.obj").exists());
+    assert_eq!(field(&lines[1], "status"), "ok", "{}", lines[1]);
+    assert!(dir.join("out/short.obj").exists());
+}

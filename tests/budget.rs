@@ -90,8 +90,9 @@ fn with_strength_scales_each_method_amplitude() {
 }
 
 /// The measurement behind issue 22's closing note (ignored: minutes; run with
-/// `--ignored --nocapture`): per shared mesh and budget (`SM_BUDGETS`, default 0.10, 0.07,
-/// 0.05), 2 keys of 64-bit payloads, the MSDM2 reached, the strength, the MRMS, and the BER
+/// `--ignored --nocapture`): per shared mesh (`SM_MESHES`) and budget (`SM_BUDGETS`, default
+/// 0.10, 0.07, 0.05), 2 keys of 64-bit payloads, the MSDM2 reached, the strength, the MRMS,
+/// and the BER
 /// of the carried bits (payload and check value) after the bench's attacks, read with the
 /// parameters used; and whether key-only detection still finds the payload after each.
 #[test]
@@ -118,7 +119,8 @@ fn budget_table() {
         ("simplification 10 %", Attack::Simplify(0.1)),
     ];
     let ctl = Control::default();
-    for name in ["bunny", "horse", "rocker-arm"] {
+    let names = std::env::var("SM_MESHES").unwrap_or_else(|_| "bunny,horse,rocker-arm".into());
+    for name in names.split(',') {
         let (p, t) = load(&format!("{name}.obj"));
         let mesh = Mesh::new(&p, &t).unwrap();
         for &budget in &budgets {
@@ -146,7 +148,11 @@ fn budget_table() {
                 for (i, (_, a)) in attacks.iter().enumerate() {
                     let (q, qt) = a.apply(&r.embedding.positions, &t, k + 1);
                     let sus = Mesh::new(&q, &qt).unwrap();
-                    let d = spectralmark::detect(&sus, key.as_bytes(), &r.params).unwrap();
+                    // A copy too small for the carriers reads at chance, and is not found.
+                    let Ok(d) = spectralmark::detect(&sus, key.as_bytes(), &r.params) else {
+                        rows[i].0 += 0.25;
+                        continue;
+                    };
                     let wrong = d.bits.iter().zip(&carried).filter(|(a, b)| a != b).count();
                     rows[i].0 += wrong as f64 / carried.len() as f64 / 2.0;
                     let any = detect_any(&sus, key.as_bytes(), &ctl).unwrap();

@@ -701,6 +701,19 @@ fn embed_row(row: &Row, ctx: &Ctx) -> Result<Vec<(String, Json)>, Outcome> {
         .field("payload")
         .ok_or_else(|| Outcome::Error(USAGE, "the row has no payload".into()))?;
     let bits = hex_to_bits(payload).map_err(|e| Outcome::Error(USAGE, format!("payload: {e}")))?;
+    // Batch detection reads with the key alone, which finds payloads of up to 64 bits (the
+    // defaults' carrier counts): a longer one would embed and never be found again.
+    let longest = spectralmark::CARRIER_COUNTS.iter().max().expect("counts")
+        - spectralmark::verdict::DEFAULT_CHECK_BITS;
+    if bits.len() > longest {
+        return Err(Outcome::Error(
+            USAGE,
+            format!(
+                "payload: {} bits, but batch mode carries at most {longest} (16 hex digits), which batch detection finds with the key alone",
+                bits.len()
+            ),
+        ));
+    }
     let out_kind = formats::Kind::of(output).map_err(|e| Outcome::Error(USAGE, e))?;
     let (in_path, out_path) = (resolve(&ctx.base, input), resolve(&ctx.base, output));
     let bytes = read_input(&in_path, input)?;
