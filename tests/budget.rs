@@ -92,9 +92,9 @@ fn with_strength_scales_each_method_amplitude() {
 /// The measurement behind issue 22's closing note (ignored: minutes; run with
 /// `--ignored --nocapture`): per shared mesh (`SM_MESHES`) and budget (`SM_BUDGETS`, default
 /// 0.10, 0.07, 0.05), 2 keys of 64-bit payloads, the MSDM2 reached, the strength, the MRMS,
-/// and the BER
-/// of the carried bits (payload and check value) after the bench's attacks, read with the
-/// parameters used; and whether key-only detection still finds the payload after each.
+/// and the BER of the carried bits (payload and check value) after the bench's attacks, read
+/// with the parameters used; and whether key-only detection still finds the payload after
+/// each.
 #[test]
 #[ignore]
 fn budget_table() {
@@ -160,6 +160,9 @@ fn budget_table() {
                         && any.detection.payload() == &payload[..])
                         as usize;
                 }
+            }
+            if reached.is_empty() {
+                continue;
             }
             let cells: Vec<String> = rows
                 .iter()
