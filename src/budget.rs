@@ -2,7 +2,7 @@
 //! stays within a given MSDM2 of the original ([`crate::eval::msdm2`], Lavoué 2011), and
 //! still reads back.
 //!
-//! The method and its parameters are those of [`embed_recommended`] (the first method of
+//! The method and its parameters are those of [`crate::embed_recommended`] (the first method of
 //! `PREFERENCE` that carries the payload on this mesh, at its level); only its strength is
 //! turned down, by a factor s in [`MIN_STRENGTH`, 1] of the default (`with_strength`): the
 //! surface method's margin, Cho's α, or the part of the paper method's K above its threshold
@@ -21,7 +21,7 @@ use crate::params::Params;
 use crate::progress::Control;
 use crate::report::Embedding;
 use crate::verdict::Verdict;
-use crate::watermark::{detect_with, embed_recommended, embed_with};
+use crate::watermark::{detect_with, embed_recommended_default_strength, embed_with};
 
 /// The weakest strength tried, as a fraction of the default.
 pub const MIN_STRENGTH: f64 = 1.0 / 64.0;
@@ -102,11 +102,11 @@ pub fn with_strength(params: &Params, factor: f64) -> Params {
     p
 }
 
-/// Embeds `payload` with the library's choice of method (as [`embed_recommended`]) at the
+/// Embeds `payload` with the library's choice of method (as [`crate::embed_recommended`]) at the
 /// strongest strength found whose output is within `max_msdm2` of the original (symmetric
 /// MSDM2) and reads back blindly with exactly the payload. `Error::PerceptualBudget` when no
 /// candidate does (with the smallest MSDM2 of a candidate that carried it, if any did); the
-/// errors of [`embed_recommended`] otherwise. Deterministic: the same mesh, key, payload and
+/// errors of [`crate::embed_recommended`] otherwise. Deterministic: the same mesh, key, payload and
 /// budget give the same output for any thread count.
 pub fn embed_within_msdm2(
     mesh: &Mesh,
@@ -120,7 +120,8 @@ pub fn embed_within_msdm2(
             "the MSDM2 budget must be a finite number > 0",
         ));
     }
-    let rec = embed_recommended(mesh, key, payload, ctl)?;
+    // From the default strength down (not the robustness check's stronger one).
+    let rec = embed_recommended_default_strength(mesh, key, payload, ctl)?;
     let base = rec.params;
     let measure = |e: &Embedding| -> Result<f64> {
         let marked = Mesh::new(&e.positions, mesh.triangles())?;

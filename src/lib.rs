@@ -56,9 +56,10 @@ pub use report::{Detection, EmbedReport, Embedding};
 pub use segment::{Patch, Segmentation};
 pub use verdict::Verdict;
 pub use watermark::{
-    KeyOnly, Recommended, SPLIT_MIN_BITS, analyse, bit_threshold, detect, detect_any,
-    detect_any_many, detect_auto, detect_auto_with, detect_many, detect_plan, detect_with, embed,
-    embed_choosing, embed_recommended, embed_with, key_only_plan,
+    KeyOnly, MILD_EDITS, MildRead, ROBUST_STRENGTHS, ROBUSTNESS_CHECK_MAX_VERTICES, Recommended,
+    SPLIT_MIN_BITS, analyse, bit_threshold, detect, detect_any, detect_any_many, detect_auto,
+    detect_auto_with, detect_many, detect_plan, detect_with, embed, embed_choosing,
+    embed_recommended, embed_with, key_only_plan, mild_reads,
 };
 
 /// Not part of the API: hooks for the benchmarks (benches/eigensolver.rs).

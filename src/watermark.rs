@@ -168,6 +168,149 @@ pub struct Recommended {
     /// Each method (or level of one) tried before `params` and why it could not carry the
     /// payload on this mesh, in the order tried.
     pub passed_over: Vec<(Params, Error)>,
+    /// The robustness check of the output ([`mild_reads`]), one read per edit of
+    /// [`MILD_EDITS`]; empty for a mesh of more than [`ROBUSTNESS_CHECK_MAX_VERTICES`].
+    pub robustness: Vec<MildRead>,
+    /// The strength used, a factor of the method's default (`budget::with_strength`, one of
+    /// [`ROBUST_STRENGTHS`]): above 1 when the default's output did not survive every mild
+    /// edit and a stronger one did.
+    pub strength: f64,
+}
+
+/// What a mark read after one mild edit of its output ([`mild_reads`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MildRead {
+    /// The edit, as in [`MILD_EDITS`] ("noise 0.1 %", ...).
+    pub edit: &'static str,
+    /// Carried bits (payload, check value, padding) read wrong after it.
+    pub wrong: usize,
+    /// Whether detection with the parameters used found this key's mark with exactly the
+    /// payload (raw mode: no bit wrong).
+    pub found: bool,
+}
+
+/// The mild edits of the robustness check, those issue 27 measures nearly symmetric objects
+/// by (`eval::edits`): uniform noise of 0.1 % of the mean distance to the centroid (seed 1),
+/// 9-bit quantisation, 5 umbrella smoothing iterations with λ = 0.1.
+pub const MILD_EDITS: [&str; 3] = ["noise 0.1 %", "quantisation 9 bits", "smoothing 5 it"];
+
+/// The largest mesh whose output [`embed_recommended`] checks (three more detections, and
+/// more embeddings when the default strength does not survive).
+pub const ROBUSTNESS_CHECK_MAX_VERTICES: usize = 300_000;
+
+/// The strengths [`embed_recommended`] tries, in order, until the output survives every mild
+/// edit. Measured on homer mirrored (6,051 vertices, 10 keys, 32-bit payloads in 64 carriers,
+/// smoothing 5 it): found 7 / 10 at the default margin, 10 / 10 at 1.5 and at 2 times it.
+pub const ROBUST_STRENGTHS: [f64; 3] = [1.0, 1.5, 2.0];
+
+/// Reads the mark in `positions` (an output of embedding into `mesh`, same connectivity)
+/// after each of [`MILD_EDITS`], with `params`, against `payload`.
+pub fn mild_reads(
+    mesh: &Mesh,
+    positions: &[[f64; 3]],
+    key: &[u8],
+    params: &Params,
+    payload: &[bool],
+    ctl: &Control,
+) -> Result<Vec<MildRead>> {
+    use crate::eval::edits;
+    let triangles = mesh.triangles();
+    let carried = if params.check_bits > 0 {
+        verdict::seal(payload, params.bits, params.check_bits)
+    } else {
+        payload.to_vec()
+    };
+    let mut reads = Vec::new();
+    for edit in MILD_EDITS {
+        let q = match edit {
+            "noise 0.1 %" => edits::noise(positions, 0.001, 1),
+            "quantisation 9 bits" => edits::quantize(positions, 9),
+            _ => edits::smooth(positions, triangles, edits::SMOOTH_LAMBDA, 5),
+        };
+        let read = Mesh::new(&q, triangles).and_then(|m| detect_with(&m, key, params, ctl));
+        let d = match read {
+            Ok(d) => d,
+            Err(Error::Cancelled) => return Err(Error::Cancelled),
+            Err(_) => {
+                reads.push(MildRead {
+                    edit,
+                    wrong: params.bits,
+                    found: false,
+                });
+                continue;
+            }
+        };
+        let wrong = d.bits.iter().zip(&carried).filter(|(a, b)| a != b).count();
+        let found = if params.check_bits > 0 {
+            d.verdict == verdict::Verdict::Found && d.payload() == payload
+        } else {
+            wrong == 0
+        };
+        reads.push(MildRead { edit, wrong, found });
+    }
+    Ok(reads)
+}
+
+/// Embedding at `params` that reads back blindly with exactly the payload, else why not.
+fn embed_verified(
+    mesh: &Mesh,
+    key: &[u8],
+    payload: &[bool],
+    params: &Params,
+    ctl: &Control,
+) -> Result<Embedding> {
+    embed_with(mesh, key, payload, params, ctl).and_then(|embedding| {
+        let marked = Mesh::new(&embedding.positions, mesh.triangles())?;
+        let d = detect_with(&marked, key, params, ctl)?;
+        if d.verdict == verdict::Verdict::Found && d.payload() == payload {
+            Ok(embedding)
+        } else {
+            let wrong = d
+                .payload()
+                .iter()
+                .zip(payload)
+                .filter(|(a, b)| a != b)
+                .count()
+                .max(1);
+            Err(Error::Unstable {
+                wrong,
+                bits: payload.len(),
+            })
+        }
+    })
+}
+
+/// The robustness check of a choice's output, and the stronger embeddings of
+/// [`ROBUST_STRENGTHS`] when it does not survive every mild edit: the first that reads back
+/// and survives them all, else the default's (the least distortion, its fragility reported).
+fn strengthened(
+    mesh: &Mesh,
+    key: &[u8],
+    payload: &[bool],
+    embedding: Embedding,
+    params: Params,
+    ctl: &Control,
+) -> Result<(Embedding, Params, Vec<MildRead>, f64)> {
+    if mesh.vertex_count() > ROBUSTNESS_CHECK_MAX_VERTICES {
+        return Ok((embedding, params, Vec::new(), 1.0));
+    }
+    let first = mild_reads(mesh, &embedding.positions, key, &params, payload, ctl)?;
+    if first.iter().all(|r| r.found) {
+        return Ok((embedding, params, first, 1.0));
+    }
+    for &s in &ROBUST_STRENGTHS[1..] {
+        let p = crate::budget::with_strength(&params, s);
+        let e = match embed_verified(mesh, key, payload, &p, ctl) {
+            Ok(e) => e,
+            Err(Error::Cancelled) => return Err(Error::Cancelled),
+            Err(_) => continue,
+        };
+        let reads = mild_reads(mesh, &e.positions, key, &p, payload, ctl)?;
+        if reads.iter().all(|r| r.found) {
+            return Ok((e, p, reads, s));
+        }
+    }
+    Ok((embedding, params, first, 1.0))
 }
 
 /// The parameters a method is tried with when none is named, in order: its defaults with the
@@ -208,9 +351,13 @@ fn cannot_carry(e: &Error) -> bool {
 /// `verdict::DEFAULT_CHECK_BITS` check bits and M = `params::carriers_for`; the first whose
 /// output reads back as this key's mark with exactly this payload (blind detection of the
 /// output with the same parameters: found, no bit wrong) is kept. A payload of up to 64 bits
-/// is then read back by [`detect_any`] with only the key. Errors that say nothing can carry
-/// it (an empty key, a bad mesh, cancellation, the memory budget) return at once; when no
-/// method can carry it, the first method's error.
+/// is then read back by [`detect_any`] with only the key. The kept output is then read after
+/// each of [`MILD_EDITS`] (the robustness check, on meshes of up to
+/// [`ROBUSTNESS_CHECK_MAX_VERTICES`] vertices); when one loses the mark, the same choice is
+/// embedded at the stronger [`ROBUST_STRENGTHS`] in turn and the first that survives all three
+/// is kept, else the default strength's output (`Recommended::robustness` says what it
+/// survives). Errors that say nothing can carry it (an empty key, a bad mesh, cancellation,
+/// the memory budget) return at once; when no method can carry it, the first method's error.
 pub fn embed_recommended(
     mesh: &Mesh,
     key: &[u8],
@@ -230,6 +377,28 @@ pub fn embed_choosing(
     methods: &[Method],
     ctl: &Control,
 ) -> Result<Recommended> {
+    choose(mesh, key, payload, methods, ctl, true)
+}
+
+/// [`embed_recommended`] at the methods' default strength, without the robustness check
+/// (`budget::embed_within_msdm2` turns the strength down from there).
+pub(crate) fn embed_recommended_default_strength(
+    mesh: &Mesh,
+    key: &[u8],
+    payload: &[bool],
+    ctl: &Control,
+) -> Result<Recommended> {
+    choose(mesh, key, payload, &PREFERENCE, ctl, false)
+}
+
+fn choose(
+    mesh: &Mesh,
+    key: &[u8],
+    payload: &[bool],
+    methods: &[Method],
+    ctl: &Control,
+    check: bool,
+) -> Result<Recommended> {
     if key.is_empty() {
         return Err(Error::EmptyKey);
     }
@@ -239,31 +408,19 @@ pub fn embed_choosing(
     let mut passed_over: Vec<(Params, Error)> = Vec::new();
     for &method in methods {
         for params in variants(method, payload.len()) {
-            let tried = embed_with(mesh, key, payload, &params, ctl).and_then(|embedding| {
-                let marked = Mesh::new(&embedding.positions, mesh.triangles())?;
-                let d = detect_with(&marked, key, &params, ctl)?;
-                if d.verdict == verdict::Verdict::Found && d.payload() == payload {
-                    Ok(embedding)
-                } else {
-                    let wrong = d
-                        .payload()
-                        .iter()
-                        .zip(payload)
-                        .filter(|(a, b)| a != b)
-                        .count()
-                        .max(1);
-                    Err(Error::Unstable {
-                        wrong,
-                        bits: payload.len(),
-                    })
-                }
-            });
-            match tried {
+            match embed_verified(mesh, key, payload, &params, ctl) {
                 Ok(embedding) => {
+                    let (embedding, params, robustness, strength) = if check {
+                        strengthened(mesh, key, payload, embedding, params, ctl)?
+                    } else {
+                        (embedding, params, Vec::new(), 1.0)
+                    };
                     return Ok(Recommended {
                         embedding,
                         params,
                         passed_over,
+                        robustness,
+                        strength,
                     });
                 }
                 Err(e) if cannot_carry(&e) => passed_over.push((params, e)),

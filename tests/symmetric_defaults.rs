@@ -269,3 +269,54 @@ fn a_surface_of_revolution_is_named_ill_defined_and_reads_back_unattacked() {
     assert!(!String::from_utf8_lossy(&plain.stderr).contains("nearly round"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The robustness check of `embed_recommended`: on homer mirrored (6,051 vertices) the
+/// default strength's mark is lost to one of the mild edits for this key, so the output is
+/// the surface method's at 1.5 times its margin, which survives all three; on the bunny the
+/// default's output survives them and is kept as it is.
+#[test]
+fn the_defaults_strengthen_a_mark_that_a_mild_edit_would_erase() {
+    use spectralmark::{MILD_EDITS, Params, ROBUST_STRENGTHS, budget, embed, embed_recommended};
+    let hex = |h: u64, n: usize| {
+        (0..n)
+            .map(|i| (h >> (n - 1 - i)) & 1 == 1)
+            .collect::<Vec<_>>()
+    };
+    let ctl = spectralmark::Control::default();
+    let (p, t) = mirrored("homer");
+    let mesh = Mesh::new(&p, &t).unwrap();
+    let payload = hex(0x5a17c0d0, 32);
+    let rec = embed_recommended(&mesh, b"hk0", &payload, &ctl).unwrap();
+    let default = Params::recommended(32);
+    // The default strength's output reads back unattacked, and loses the mark to an edit.
+    let weak = embed(&mesh, b"hk0", &payload, &default).unwrap();
+    let reads =
+        spectralmark::mild_reads(&mesh, &weak.positions, b"hk0", &default, &payload, &ctl).unwrap();
+    assert_eq!(reads.len(), MILD_EDITS.len());
+    assert!(reads.iter().any(|r| !r.found), "{reads:?}");
+    // So the output is the first stronger one that survives every edit.
+    assert_eq!(rec.strength, ROBUST_STRENGTHS[1]);
+    assert_eq!(rec.params, budget::with_strength(&default, 1.5));
+    let strong = embed(&mesh, b"hk0", &payload, &rec.params).unwrap();
+    assert_eq!(strong.positions, rec.embedding.positions);
+    assert!(
+        rec.robustness.iter().all(|r| r.found && r.wrong <= 2),
+        "{:?}",
+        rec.robustness
+    );
+
+    let (p, t) = common::load("bunny.obj");
+    let mesh = Mesh::new(&p, &t).unwrap();
+    let rec = embed_recommended(&mesh, b"hk0", &payload, &ctl).unwrap();
+    assert_eq!(rec.strength, 1.0);
+    assert_eq!(rec.params, default);
+    assert_eq!(
+        rec.embedding.positions,
+        embed(&mesh, b"hk0", &payload, &default).unwrap().positions
+    );
+    assert!(
+        rec.robustness.iter().all(|r| r.found),
+        "{:?}",
+        rec.robustness
+    );
+}

@@ -6,8 +6,12 @@
 //! same inputs give bit-identical outputs. Attacks that keep the connectivity return the
 //! triangles unchanged.
 
+pub use super::edits::{
+    SMOOTH_LAMBDA, bounding_box, centroid, mean_centroid_distance, noise, quantize, smooth,
+};
+use super::edits::{rng, uniform};
 use rand_chacha::ChaCha20Rng;
-use rand_chacha::rand_core::{Rng, SeedableRng};
+use rand_chacha::rand_core::Rng;
 use std::collections::HashMap;
 use std::fmt;
 
@@ -35,9 +39,6 @@ pub enum Attack {
     /// One step of midpoint subdivision (each triangle into 4).
     Subdivide,
 }
-
-/// λ of the benchmark's smoothing levels.
-pub const SMOOTH_LAMBDA: f64 = 0.1;
 
 impl Attack {
     /// Applies the attack; `seed` drives every random choice.
@@ -140,14 +141,6 @@ pub fn standard_attacks() -> Vec<(&'static str, String, Attack)> {
         .collect()
 }
 
-fn rng(seed: u64, label: u64) -> ChaCha20Rng {
-    ChaCha20Rng::seed_from_u64(seed ^ label.wrapping_mul(0x9E37_79B9_7F4A_7C15))
-}
-
-fn uniform(r: &mut ChaCha20Rng) -> f64 {
-    (r.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-}
-
 fn normal(r: &mut ChaCha20Rng) -> f64 {
     let (u, v) = (uniform(r).max(1e-300), uniform(r));
     (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
@@ -157,123 +150,6 @@ fn shuffle<T>(r: &mut ChaCha20Rng, v: &mut [T]) {
     for i in (1..v.len()).rev() {
         v.swap(i, (r.next_u64() % (i as u64 + 1)) as usize);
     }
-}
-
-/// Mean of the vertex positions.
-pub fn centroid(pos: &[[f64; 3]]) -> [f64; 3] {
-    let mut s = [0.0; 3];
-    for p in pos {
-        for k in 0..3 {
-            s[k] += p[k];
-        }
-    }
-    s.map(|x| x / pos.len().max(1) as f64)
-}
-
-/// Mean distance from the vertices to their centroid: the unit of the noise levels.
-pub fn mean_centroid_distance(pos: &[[f64; 3]]) -> f64 {
-    let c = centroid(pos);
-    pos.iter().map(|p| dist(*p, c)).sum::<f64>() / pos.len().max(1) as f64
-}
-
-fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-}
-
-/// Additive noise, uniform in [-a, a] per coordinate, a = `fraction` × mean distance to the
-/// centroid.
-pub fn noise(pos: &[[f64; 3]], fraction: f64, seed: u64) -> Positions {
-    let a = fraction * mean_centroid_distance(pos);
-    let mut r = rng(seed, 1);
-    pos.iter()
-        .map(|p| p.map(|x| x + a * (2.0 * uniform(&mut r) - 1.0)))
-        .collect()
-}
-
-/// Sorted, deduplicated neighbours of every vertex (compressed rows).
-fn neighbours(n: usize, tris: &[[u32; 3]]) -> (Vec<usize>, Vec<u32>) {
-    let mut rows: Vec<Vec<u32>> = vec![Vec::new(); n];
-    for t in tris {
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            if a != b {
-                rows[a as usize].push(b);
-                rows[b as usize].push(a);
-            }
-        }
-    }
-    let mut offsets = Vec::with_capacity(n + 1);
-    let mut items = Vec::new();
-    offsets.push(0);
-    for mut r in rows {
-        r.sort_unstable();
-        r.dedup();
-        items.extend_from_slice(&r);
-        offsets.push(items.len());
-    }
-    (offsets, items)
-}
-
-/// Uniform (umbrella) Laplacian smoothing: v += λ (mean of neighbours − v), Jacobi-style
-/// (every step reads the previous positions). Isolated vertices stay put.
-pub fn smooth(pos: &[[f64; 3]], tris: &[[u32; 3]], lambda: f64, iterations: usize) -> Positions {
-    let (off, nb) = neighbours(pos.len(), tris);
-    let mut cur = pos.to_vec();
-    let mut next = cur.clone();
-    for _ in 0..iterations {
-        for i in 0..cur.len() {
-            let row = &nb[off[i]..off[i + 1]];
-            if row.is_empty() {
-                next[i] = cur[i];
-                continue;
-            }
-            let mut m = [0.0; 3];
-            for &j in row {
-                for k in 0..3 {
-                    m[k] += cur[j as usize][k];
-                }
-            }
-            let inv = 1.0 / row.len() as f64;
-            for k in 0..3 {
-                next[i][k] = cur[i][k] + lambda * (m[k] * inv - cur[i][k]);
-            }
-        }
-        std::mem::swap(&mut cur, &mut next);
-    }
-    cur
-}
-
-/// Axis-aligned bounding box (min, max).
-pub fn bounding_box(pos: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for p in pos {
-        for k in 0..3 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
-        }
-    }
-    (lo, hi)
-}
-
-/// Quantisation to `bits` bits per axis: 2^bits evenly spaced levels spanning the bounding box
-/// on each axis, every coordinate rounded to the nearest.
-pub fn quantize(pos: &[[f64; 3]], bits: u32) -> Positions {
-    let (lo, hi) = bounding_box(pos);
-    let steps = ((1u64 << bits.min(52)) - 1) as f64;
-    pos.iter()
-        .map(|p| {
-            let mut o = *p;
-            for k in 0..3 {
-                let w = hi[k] - lo[k];
-                if w > 0.0 {
-                    let q = ((p[k] - lo[k]) / w * steps).round();
-                    o[k] = lo[k] + q * w / steps;
-                }
-            }
-            o
-        })
-        .collect()
 }
 
 /// Drops unused vertices (keeping the order of the others) and renumbers the triangles.

@@ -2,6 +2,7 @@
 //! metric MSDM2, which the library's perceptual budget also uses (always built).
 #[cfg(feature = "eval")]
 pub mod attacks;
+pub mod edits;
 mod grid;
 #[cfg(feature = "eval")]
 pub mod lowpoly;

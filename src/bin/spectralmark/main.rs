@@ -614,61 +614,6 @@ fn detect_command(method: &MethodArgs, payload_bits: usize) -> String {
     }
 }
 
-/// Largest mesh `embed` checks the robustness of its output on (three more detections).
-const ROBUSTNESS_CHECK_MAX_VERTICES: usize = 300_000;
-
-/// The output after each mild edit of issue 27 (uniform noise of 0.1 % of the mean distance
-/// to the centroid, 9-bit quantisation, 5 umbrella smoothing iterations with λ = 0.1), read
-/// with the parameters used: bits wrong of the carriers, and whether the payload was found
-/// (with check bits: this key's mark with exactly the payload; raw: no bit wrong). Tells a
-/// user before the file leaves whether the mark is fragile on this mesh. Stops early after
-/// Ctrl-C (the output is written already).
-fn robustness_check(
-    positions: &[[f64; 3]],
-    triangles: &[[u32; 3]],
-    key: &[u8],
-    params: &Params,
-    payload: &[bool],
-) -> Vec<(&'static str, usize, bool)> {
-    use spectralmark::eval::attacks;
-    let mut carried = payload.to_vec();
-    if params.check_bits > 0 {
-        carried.extend(spectralmark::verdict::check_value(
-            payload,
-            params.check_bits,
-        ));
-    }
-    carried.resize(params.bits, false);
-    type Edit<'a> = &'a dyn Fn() -> Vec<[f64; 3]>;
-    let edits: [(&'static str, Edit); 3] = [
-        ("noise 0.1 %", &|| attacks::noise(positions, 0.001, 1)),
-        ("quantisation 9 bits", &|| attacks::quantize(positions, 9)),
-        ("smoothing 5 it", &|| {
-            attacks::smooth(positions, triangles, attacks::SMOOTH_LAMBDA, 5)
-        }),
-    ];
-    let mut reads = Vec::new();
-    for (what, edit) in edits {
-        if SIGINT_SEEN.load(std::sync::atomic::Ordering::SeqCst) {
-            break;
-        }
-        let q = edit();
-        let Ok(d) = Mesh::new(&q, triangles).and_then(|m| spectralmark::detect(&m, key, params))
-        else {
-            reads.push((what, params.bits, false));
-            continue;
-        };
-        let wrong = d.bits.iter().zip(&carried).filter(|(a, b)| a != b).count();
-        let found = if params.check_bits > 0 {
-            d.verdict == spectralmark::Verdict::Found && d.payload() == payload
-        } else {
-            wrong == 0
-        };
-        reads.push((what, wrong, found));
-    }
-    reads
-}
-
 /// Whether the bits are two or more whole bytes, each printable ASCII (space to '~').
 fn is_printable_text(bits: &[bool]) -> bool {
     bits.len() >= 16
@@ -895,6 +840,9 @@ fn run(cli: Cli) -> Result<(), Fail> {
             // Without a named method the library chooses, verifies the output reads back, and
             // says what it passed over; a named method is used as asked.
             let mut reached: Option<(f64, f64)> = None;
+            // The library's choices come with their robustness check (and the strength it
+            // led to); the others are checked after writing, below.
+            let mut checked: Option<(Vec<spectralmark::MildRead>, f64)> = None;
             let chosen = if let Some(x) = max_msdm2 {
                 spectralmark::budget::embed_within_msdm2(&mesh, key.as_bytes(), &bits, x, &ctl).map(
                     |r| {
@@ -902,13 +850,19 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         (r.embedding, r.params, Vec::new())
                     },
                 )
-            } else if method.library_chooses() {
-                spectralmark::embed_recommended(&mesh, key.as_bytes(), &bits, &ctl)
-                    .map(|r| (r.embedding, r.params, r.passed_over))
-            } else if method.only_names_the_method() {
+            } else if method.library_chooses() || method.only_names_the_method() {
                 // The named method at its defaults, with its coarse-mesh levels.
-                spectralmark::embed_choosing(&mesh, key.as_bytes(), &bits, &[method.method()], &ctl)
-                    .map(|r| (r.embedding, r.params, r.passed_over))
+                let methods = if method.library_chooses() {
+                    spectralmark::methods::PREFERENCE.to_vec()
+                } else {
+                    vec![method.method()]
+                };
+                spectralmark::embed_choosing(&mesh, key.as_bytes(), &bits, &methods, &ctl).map(
+                    |r| {
+                        checked = Some((r.robustness, r.strength));
+                        (r.embedding, r.params, r.passed_over)
+                    },
+                )
             } else {
                 let params = method.params_for(bits.len(), mesh.vertex_count());
                 spectralmark::embed_with(&mesh, key.as_bytes(), &bits, &params, &ctl)
@@ -1021,21 +975,45 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         " (WARNING: some bits will not read back)"
                     }
                 );
-                if mesh.vertex_count() <= ROBUSTNESS_CHECK_MAX_VERTICES {
-                    let reads = robustness_check(
-                        &out.positions,
-                        &file.triangles,
-                        key.as_bytes(),
-                        &params,
-                        &bits,
+                let reads = match checked {
+                    Some((reads, strength)) => {
+                        if strength > 1.0 {
+                            eprintln!(
+                                "note: at the method's default strength the mark did not survive every mild edit of this mesh; embedded at {strength} times it"
+                            );
+                        }
+                        reads
+                    }
+                    None if mesh.vertex_count() <= spectralmark::ROBUSTNESS_CHECK_MAX_VERTICES => {
+                        spectralmark::mild_reads(
+                            &mesh,
+                            &out.positions,
+                            key.as_bytes(),
+                            &params,
+                            &bits,
+                            &spectralmark::Control::new(&|_: &spectralmark::Progress| {
+                                !SIGINT_SEEN.load(std::sync::atomic::Ordering::SeqCst)
+                            }),
+                        )
+                        .unwrap_or_default()
+                    }
+                    None => Vec::new(),
+                };
+                if reads.is_empty() {
+                    eprintln!(
+                        "robustness check skipped (more than {} vertices)",
+                        spectralmark::ROBUSTNESS_CHECK_MAX_VERTICES
                     );
+                } else {
                     let cells: Vec<String> = reads
                         .iter()
-                        .map(|(what, wrong, found)| {
+                        .map(|r| {
                             format!(
-                                "{what} {wrong}/{} bits wrong{}",
+                                "{} {}/{} bits wrong{}",
+                                r.edit,
+                                r.wrong,
                                 params.bits,
-                                if *found || params.check_bits == 0 {
+                                if r.found || params.check_bits == 0 {
                                     ""
                                 } else {
                                     " (not found)"
@@ -1047,13 +1025,15 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         "robustness check (the output after mild edits, read with the key): {}",
                         cells.join(", ")
                     );
-                    if reads.iter().any(|r| !r.2) {
+                    if reads.iter().any(|r| !r.found) {
                         if let Some((_, strength)) = reached.filter(|r| r.1 < 1.0) {
                             eprintln!(
                                 "warning: the mark may not survive mild edits at {:.1} % of the default strength; a larger --max-msdm2 survives more",
                                 100.0 * strength
                             );
-                        } else if method.library_chooses() {
+                        } else if method.library_chooses()
+                            || params.method.method() == spectralmark::Method::RECOMMENDED
+                        {
                             eprintln!(
                                 "warning: the mark may not survive mild edits of this mesh ({} vertices for {} carriers, about {} each){}",
                                 mesh.vertex_count(),
