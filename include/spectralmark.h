@@ -824,8 +824,13 @@ enum SmStatus sm_detect_auto_f32(const float *vertex_positions,
  * The default memory budget (8 GiB) applies; there is no progress callback. Returns SM_OK,
  * or the statuses of `sm_embed` (SM_ERR_PAYLOAD_LENGTH for an empty payload; the first
  * method's status when no method can carry the payload); on failure nothing is written.
- * Takes as long as one `sm_embed` plus one detection when the first method carries the
- * payload, longer when it falls back. Thread safe; no memory is retained after return.
+ * On meshes of up to 300,000 vertices the output is then read after three mild edits
+ * (uniform noise of 0.1 %, 9-bit quantisation, 5 smoothing iterations); when one erases the
+ * mark, the same method is embedded at 1.5, then 2 times its default strength, and the first
+ * output that survives all three is written (`out_used` has the strength used), else the
+ * default strength's. Takes as long as one `sm_embed` plus four detections when the first
+ * method carries the payload and survives, longer when it falls back or is strengthened.
+ * Thread safe; no memory is retained after return.
  */
 enum SmStatus sm_embed_recommended(const double *vertex_positions,
                                    size_t vertex_count,

@@ -479,7 +479,9 @@ def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
     Defaults first: without ``method`` and parameters the library chooses
     (``sm_embed_recommended``): the surface method (the most robust at the lowest
     distortion; on a mesh it cannot carry the payload on, the next of cho-mean, spectral,
-    cho-var that can, its output verified to read back), with a 32-bit check value
+    cho-var that can, its output verified to read back, and on meshes of up to 300,000
+    vertices strengthened 1.5 or 2 times where noise of 0.1 %, 9-bit quantisation or 5
+    smoothing iterations would erase it), with a 32-bit check value
     (:data:`DEFAULT_CHECK_BITS`) and zero padding in 64, 80 or 96 carriers (a 48-bit payload:
     80). :func:`detect` then needs only the key. The payload has 1 to 64 bits
     (:data:`MAX_DEFAULT_PAYLOAD_BITS`). :func:`embed_with_report` says which method was
