@@ -16,7 +16,6 @@
 use crate::error::{Error, Result};
 use crate::eval::msdm2::msdm2;
 use crate::mesh::Mesh;
-use crate::methods::MethodParams;
 use crate::params::Params;
 use crate::progress::Control;
 use crate::report::Embedding;
@@ -80,26 +79,11 @@ fn predict(measured: &[(f64, f64)], over: f64, target: f64) -> Option<f64> {
     }
 }
 
-/// These parameters with the method's strength at `factor` times its value (see the module
-/// documentation); `factor` = 1 gives them back unchanged.
+/// These parameters with the method's strength at `factor` times its value
+/// ([`Params::with_strength`]: the surface method's margin, Cho's α, or the part of the paper
+/// method's K above its threshold T); `factor` = 1 gives them back unchanged.
 pub fn with_strength(params: &Params, factor: f64) -> Params {
-    let mut p = *params;
-    p.method = match params.method {
-        MethodParams::Surface(mut s) => {
-            s.margin *= factor;
-            MethodParams::Surface(s)
-        }
-        MethodParams::Cho(mut c) => {
-            c.strength *= factor;
-            MethodParams::Cho(c)
-        }
-        MethodParams::Spectral(mut s) => {
-            // K must stay above T (eq. 21) for a bit of 1 to read as one.
-            s.strength = s.threshold + factor * (s.strength - s.threshold);
-            MethodParams::Spectral(s)
-        }
-    };
-    p
+    params.with_strength(factor)
 }
 
 /// Embeds `payload` with the library's choice of method (as [`crate::embed_recommended`]) at the

@@ -70,6 +70,30 @@ pub fn carriers_for(payload_bits: usize, check_bits: usize) -> usize {
 }
 
 impl Params {
+    /// These parameters with the method's strength at `factor` times its value: the surface
+    /// method's margin, Cho's α, or the part of the paper method's K above its threshold T
+    /// (K must stay above T, eq. 21, for a bit of 1 to read as one); `factor` = 1 gives them
+    /// back unchanged. The perceptual budget turns it down (`budget`), the robustness check
+    /// of the defaults up (`crate::ROBUST_STRENGTHS`).
+    pub fn with_strength(&self, factor: f64) -> Params {
+        let mut p = *self;
+        p.method = match self.method {
+            MethodParams::Surface(mut s) => {
+                s.margin *= factor;
+                MethodParams::Surface(s)
+            }
+            MethodParams::Cho(mut c) => {
+                c.strength *= factor;
+                MethodParams::Cho(c)
+            }
+            MethodParams::Spectral(mut s) => {
+                s.strength = s.threshold + factor * (s.strength - s.threshold);
+                MethodParams::Spectral(s)
+            }
+        };
+        p
+    }
+
     /// What embedding uses when the caller names no method (issue 21): `method` (the default,
     /// `Method::RECOMMENDED`, is the surface method, the most robust on the bench at the
     /// lowest distortion) with `verdict::DEFAULT_CHECK_BITS` check bits and M =

@@ -171,7 +171,7 @@ pub struct Recommended {
     /// The robustness check of the output ([`mild_reads`]), one read per edit of
     /// [`MILD_EDITS`]; empty for a mesh of more than [`ROBUSTNESS_CHECK_MAX_VERTICES`].
     pub robustness: Vec<MildRead>,
-    /// The strength used, a factor of the method's default (`budget::with_strength`, one of
+    /// The strength used, a factor of the method's default (`Params::with_strength`, one of
     /// [`ROBUST_STRENGTHS`]): above 1 when the default's output did not survive every mild
     /// edit and a stronger one did.
     pub strength: f64,
@@ -299,7 +299,7 @@ fn strengthened(
         return Ok((embedding, params, first, 1.0));
     }
     for &s in &ROBUST_STRENGTHS[1..] {
-        let p = crate::budget::with_strength(&params, s);
+        let p = params.with_strength(s);
         let e = match embed_verified(mesh, key, payload, &p, ctl) {
             Ok(e) => e,
             Err(Error::Cancelled) => return Err(Error::Cancelled),
