@@ -50,10 +50,8 @@ fn main() {
     });
     let file = spectralmark::formats::read(&args[1]).unwrap_or_else(|e| fail(e));
     let (p, t) = attack.apply(&file.positions, &file.triangles, seed);
-    // Written whole to a temporary name, then renamed: never a half-written output.
-    let tmp = format!("{}.part", args[2]);
-    std::fs::write(&tmp, lowpoly::to_ply_f32(&p, &t))
-        .and_then(|()| std::fs::rename(&tmp, &args[2]))
+    // Never a half-written output (the library's writer: temporary file, then rename).
+    spectralmark::formats::atomic_write_bytes(&args[2], &lowpoly::to_ply_f32(&p, &t))
         .unwrap_or_else(|e| fail(format!("cannot write {}: {e}", args[2])));
     println!("{} ({} vertices, {} triangles)", args[2], p.len(), t.len());
 }

@@ -1456,21 +1456,12 @@ pub unsafe extern "C" fn sm_detect_auto_f32(
 /// `SM_DEFAULT_CHECK_BITS` (written into cbindgen.toml; a test holds the two equal).
 pub const SM_DEFAULT_CHECK_BITS: usize = crate::verdict::DEFAULT_CHECK_BITS;
 
-/// Most payload bits a reading of key-only detection carries: the largest carrier count of
-/// the defaults (`CARRIER_COUNTS`, 96) minus the default check bits, 64. The capacity of
-/// `sm_detect_any`'s payload buffer, and the longest payload `sm_embed_recommended` embeds
-/// so that `sm_detect_any` reads it back. The C header's `SM_DETECT_ANY_MAX_PAYLOAD_BITS`.
-pub const SM_DETECT_ANY_MAX_PAYLOAD_BITS: usize = {
-    let mut most = 0;
-    let mut i = 0;
-    while i < crate::CARRIER_COUNTS.len() {
-        if crate::CARRIER_COUNTS[i] > most {
-            most = crate::CARRIER_COUNTS[i];
-        }
-        i += 1;
-    }
-    most - SM_DEFAULT_CHECK_BITS
-};
+/// Most payload bits a reading of key-only detection carries (`MAX_KEY_ONLY_PAYLOAD_BITS`:
+/// the largest carrier count of the defaults, 96, minus the default check bits), 64. The
+/// capacity of `sm_detect_any`'s payload buffer, and the longest payload
+/// `sm_embed_recommended` embeds so that `sm_detect_any` reads it back. The C header's
+/// `SM_DETECT_ANY_MAX_PAYLOAD_BITS`.
+pub const SM_DETECT_ANY_MAX_PAYLOAD_BITS: usize = crate::MAX_KEY_ONLY_PAYLOAD_BITS;
 
 /// Reads a payload of `payload_bits` bytes, each 0 or 1.
 unsafe fn read_payload(payload: *const u8, payload_bits: usize) -> Result<Vec<bool>, SmStatus> {

@@ -50,7 +50,9 @@ pub use methods::patches::Analysis;
 pub use methods::spectral::SpectralParams;
 pub use methods::surface::SurfaceParams;
 pub use methods::{AutoPreset, METHODS, Method, MethodInfo, MethodParams, PREFERENCE};
-pub use params::{CARRIER_COUNTS, DEFAULT_MEMORY_BUDGET, Params, carriers_for};
+pub use params::{
+    CARRIER_COUNTS, DEFAULT_MEMORY_BUDGET, MAX_KEY_ONLY_PAYLOAD_BITS, Params, carriers_for,
+};
 pub use progress::{Control, Progress, Stage};
 pub use report::{Detection, EmbedReport, Embedding};
 pub use segment::{Patch, Segmentation};

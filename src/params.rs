@@ -54,6 +54,21 @@ impl Default for Params {
 /// one.
 pub const CARRIER_COUNTS: [usize; 3] = [64, 80, 96];
 
+/// The longest payload the defaults carry so that key-only detection (`crate::detect_any`)
+/// reads it back: the largest of `CARRIER_COUNTS` minus `verdict::DEFAULT_CHECK_BITS`, 64. A
+/// longer one goes into L + 32 carriers, which only a reading told its length finds.
+pub const MAX_KEY_ONLY_PAYLOAD_BITS: usize = {
+    let mut most = 0;
+    let mut i = 0;
+    while i < CARRIER_COUNTS.len() {
+        if CARRIER_COUNTS[i] > most {
+            most = CARRIER_COUNTS[i];
+        }
+        i += 1;
+    }
+    most - crate::verdict::DEFAULT_CHECK_BITS
+};
+
 /// M for a payload of `payload_bits` bits and `check_bits` check bits: the smallest of
 /// `CARRIER_COUNTS` that holds both (the rest is zero padding, `verdict::seal`), else exactly
 /// their sum; in raw mode the payload's length.

@@ -129,78 +129,12 @@ fn masking_is_deterministic_whatever_the_thread_count() {
     assert_ne!(bits(&plain), bits(&b));
 }
 
-/// An icosphere of radius r: the icosahedron subdivided `levels` times, projected.
-fn icosphere(r: f64, levels: usize) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
-    let g = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut p: Vec<[f64; 3]> = vec![
-        [-1.0, g, 0.0],
-        [1.0, g, 0.0],
-        [-1.0, -g, 0.0],
-        [1.0, -g, 0.0],
-        [0.0, -1.0, g],
-        [0.0, 1.0, g],
-        [0.0, -1.0, -g],
-        [0.0, 1.0, -g],
-        [g, 0.0, -1.0],
-        [g, 0.0, 1.0],
-        [-g, 0.0, -1.0],
-        [-g, 0.0, 1.0],
-    ];
-    let mut t: Vec<[u32; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..levels {
-        let mut mid = std::collections::HashMap::new();
-        let mut next = Vec::new();
-        for f in &t {
-            let mut m = [0u32; 3];
-            for k in 0..3 {
-                let (a, b) = (f[k].min(f[(k + 1) % 3]), f[k].max(f[(k + 1) % 3]));
-                m[k] = *mid.entry((a, b)).or_insert_with(|| {
-                    let (x, y) = (p[a as usize], p[b as usize]);
-                    p.push([0, 1, 2].map(|d| 0.5 * (x[d] + y[d])));
-                    p.len() as u32 - 1
-                });
-            }
-            next.push([f[0], m[0], m[2]]);
-            next.push([f[1], m[1], m[0]]);
-            next.push([f[2], m[2], m[1]]);
-            next.push(m);
-        }
-        t = next;
-    }
-    for q in &mut p {
-        let l = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
-        *q = q.map(|x| r * x / l);
-    }
-    (p, t)
-}
-
 #[test]
 fn roughness_is_near_zero_on_a_sphere_grows_with_noise_and_has_no_unit() {
     // Constant curvature has no variation: a sphere is smooth, however curved; the same
     // sphere with noise is rough; and the roughness is dimensionless and independent of the
     // pose (curvature times the size S, cotangent weights invariant to similarities).
-    let (p, t) = icosphere(1.0, 5);
+    let (p, t) = common::icosphere(5);
     let sp = SurfaceParams::default();
     let mean = |r: &[f64]| r.iter().sum::<f64>() / r.len() as f64;
     let sphere = roughness(&Mesh::new(&p, &t).unwrap(), &sp).unwrap();

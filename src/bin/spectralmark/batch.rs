@@ -703,8 +703,7 @@ fn embed_row(row: &Row, ctx: &Ctx) -> Result<Vec<(String, Json)>, Outcome> {
     let bits = hex_to_bits(payload).map_err(|e| Outcome::Error(USAGE, format!("payload: {e}")))?;
     // Batch detection reads with the key alone, which finds payloads of up to 64 bits (the
     // defaults' carrier counts): a longer one would embed and never be found again.
-    let longest = spectralmark::CARRIER_COUNTS.iter().max().expect("counts")
-        - spectralmark::verdict::DEFAULT_CHECK_BITS;
+    let longest = spectralmark::MAX_KEY_ONLY_PAYLOAD_BITS;
     if bits.len() > longest {
         return Err(Outcome::Error(
             USAGE,

@@ -595,8 +595,7 @@ fn message_to_bits(text: &str) -> Vec<bool> {
 /// counts hold (up to 64 bits); a longer payload, or explicit check bits, needs its length.
 fn detect_command(method: &MethodArgs, payload_bits: usize) -> String {
     let defaults = method.library_chooses() || method.only_names_the_method();
-    let longest = spectralmark::CARRIER_COUNTS.iter().max().expect("counts")
-        - spectralmark::verdict::DEFAULT_CHECK_BITS;
+    let longest = spectralmark::MAX_KEY_ONLY_PAYLOAD_BITS;
     let bits = if !defaults || payload_bits > longest {
         format!(" --bits {payload_bits}")
     } else {
