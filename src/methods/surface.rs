@@ -984,7 +984,7 @@ fn embed(
             // moves that would carry it grow without bound and the loop cannot converge
             // (spot, cow: 0.85 edges at the default, 2-3 bits of 64 never settle).
             return Err(Error::InvalidParameter(
-                "the mesh is too coarse for the surface method's wavelength (shorter than its mean edge); a longer wavelength (WAVELENGTH_LADDER, which the defaults try in turn) or a finer mesh carries it",
+                "the mesh is too coarse for the surface method's wavelength (its mean edge is too long for the pattern); a longer wavelength (the defaults try the longer ones of their ladder in turn) or a finer mesh carries it",
             ));
         }
         if round == 0 && sp.masking != 0.0 {

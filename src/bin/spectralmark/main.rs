@@ -918,6 +918,11 @@ fn run(cli: Cli) -> Result<(), Fail> {
             let r = &out.report;
             if !quiet {
                 for (p, why) in &passed_over {
+                    // The library's choice, not a parameter the user gave: its reason alone.
+                    let why = match why {
+                        spectralmark::Error::InvalidParameter(m) => m.to_string(),
+                        e => e.to_string(),
+                    };
                     eprintln!(
                         "note: {} {}cannot carry the payload on this mesh ({why}); trying the next choice",
                         p.method.method(),
