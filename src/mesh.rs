@@ -180,16 +180,19 @@ impl<'a> Mesh<'a> {
         // hash per vertex at 2M vertices): the vertices ordered by their coordinates' bits,
         // ties by index, so that the first of each run is the lowest index at that point.
         // +0.0 folds -0.0 into 0.0: the same point either way.
+        // The keys sit beside the indices while sorting: looked up per comparison, they were
+        // a random read of the positions each time (0.36 s of 1.6 s at 2.2M vertices).
         let key = |v: u32| positions[v as usize].map(|c| (c + 0.0).to_bits());
-        let mut order: Vec<u32> = (0..n as u32).collect();
-        order.par_sort_unstable_by_key(|&v| (key(v), v));
+        let mut order: Vec<([u64; 3], u32)> =
+            (0..n as u32).into_par_iter().map(|v| (key(v), v)).collect();
+        order.par_sort_unstable();
         let mut rep = vec![0u32; n];
         let mut run = 0;
         for k in 0..n {
-            if k == 0 || key(order[k]) != key(order[k - 1]) {
-                run = order[k];
+            if k == 0 || order[k].0 != order[k - 1].0 {
+                run = order[k].1;
             }
-            rep[order[k] as usize] = run;
+            rep[order[k].1 as usize] = run;
         }
         drop(order);
         let welded_duplicates = rep

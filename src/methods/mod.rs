@@ -22,6 +22,7 @@
 pub mod cho;
 pub(crate) mod interface;
 pub(crate) mod patches;
+pub(crate) mod proxy;
 pub mod spectral;
 pub mod surface;
 

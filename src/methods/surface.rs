@@ -33,6 +33,7 @@
 //! the score says how likely the reading is without the mark, in raw mode too.
 
 use super::interface::{Common, Shared, WatermarkMethod};
+use super::proxy::Proxy;
 use crate::align::Frame;
 use crate::error::{Error, Result};
 use crate::key::KeySchedule;
@@ -597,7 +598,7 @@ fn region_gain(m: &Measure, mask: &Masking, bits: usize) -> Vec<f64> {
 /// regions hold k / M of it), then each band cut by azimuth about the first axis into its
 /// k regions of equal area. Area quantiles, not fixed angles, so that no region is empty
 /// on any shape, and a uniform change of area (simplification, subdivision) moves no cut.
-fn regions(mesh: &Mesh, frame: &Frame, p: &[[f64; 3]], mass: &[f64], bits: usize) -> Vec<u32> {
+fn regions(in_use: &[bool], frame: &Frame, p: &[[f64; 3]], mass: &[f64], bits: usize) -> Vec<u32> {
     let n = p.len();
     let bands = (bits as f64).sqrt().ceil().max(1.0) as usize;
     let per: Vec<usize> = (0..bands)
@@ -611,7 +612,7 @@ fn regions(mesh: &Mesh, frame: &Frame, p: &[[f64; 3]], mass: &[f64], bits: usize
             ((u[0] / r).clamp(-1.0, 1.0), u[2].atan2(u[1]))
         })
         .collect();
-    let used: Vec<usize> = (0..n).filter(|&v| mesh.in_use[v]).collect();
+    let used: Vec<usize> = (0..n).filter(|&v| in_use[v]).collect();
     let total: f64 = used.iter().map(|&v| mass[v]).sum();
     let mut order = used.clone();
     order.sort_by(|&a, &b| dir[a].0.total_cmp(&dir[b].0).then(a.cmp(&b)));
@@ -680,11 +681,104 @@ fn measure(
     correlate(mesh, p, &f, &frame, ks, sp, bits)
 }
 
-/// A `Filtered` kept between the readings of a plan, with the two parameters it depends on.
+/// An `Analysis` kept between the readings of a plan, with the two parameters it depends on.
 struct SharedFilter {
     wavelength: f64,
     filter: f64,
+    analysis: Analysis,
+}
+
+/// Meshes with at least this many vertices in use are analysed on their [`Proxy`]
+/// (issue 24). Measured on the bunny subdivided 3 times (2.23M vertices, binary PLY, before
+/// the proxy): one round of the embedding loop took 36-44 s, 95 % of it the heat filter,
+/// whose conjugate gradients need more iterations the finer the mesh; embedding 149 s,
+/// detection 60 s, against 2.6 s for pymeshlab's load and save of the same file. At 500k
+/// vertices a cell of the bunny's proxy holds about 5 of them; below, the mesh is analysed
+/// as it is (every bundled mesh, 2.9k-50k vertices, and the bench are unchanged).
+pub const PROXY_MIN_VERTICES: usize = 500_000;
+
+/// The proxy's cell in wavelengths of the patterns: a quarter (0.00375 of the size S at
+/// level 0; 91.6k cells on the bunny subdivided twice), finer than the shared meshes' own
+/// vertices (the bunny's mean edge is 0.0057 S), on which the method reads after
+/// simplification to a tenth. Measured on the bunny subdivided twice (557k vertices, 1 key,
+/// 96 carriers, CLI wall seconds, with an earlier loop that kept the original's cells; the
+/// weakest bit's ratio on detection's own proxy / on the mesh itself, e = the margin): a sixth
+/// of a wavelength (189k cells) embedded in 10.0 s and detected in 4.5 s, 2.41 / 2.35; a
+/// quarter 5.2 s, 2.7 s, 2.25 / 2.08; a third 3.8 s, 2.2 s, 2.23 / 2.20; the mesh itself (no
+/// proxy) 15.8 s, 8.6 s, 2.70. The loop now cuts detection's cells every round and reaches
+/// the margin on them (2.70-2.72).
+const PROXY_CELL_WAVELENGTHS: f64 = 0.25;
+
+/// The grid of a mesh's proxy (its frame and cell), or `None` for a mesh analysed as it is.
+fn proxy_grid(mesh: &Mesh, p: &[[f64; 3]], sp: &SurfaceParams) -> Result<Option<(Frame, f64)>> {
+    if mesh.in_use.iter().filter(|&&u| u).count() < PROXY_MIN_VERTICES {
+        return Ok(None);
+    }
+    let (frame, moments, _) = crate::align::frame_and_moments(mesh, p)?;
+    let cell = PROXY_CELL_WAVELENGTHS * sp.wavelength * size_of(&moments)?;
+    Ok(Some((frame, cell)))
+}
+
+/// The positions and used vertices a reading works on: the mesh's own or its proxy's.
+#[derive(Clone, Copy)]
+struct Surface<'s> {
+    positions: &'s [[f64; 3]],
+    in_use: &'s [bool],
+}
+
+impl<'s> Surface<'s> {
+    fn of(mesh: &'s Mesh) -> Surface<'s> {
+        Surface {
+            positions: mesh.positions(),
+            in_use: &mesh.in_use,
+        }
+    }
+}
+
+/// What detection reads a mesh by: the filtered surface of the mesh, or of its proxy (with
+/// the proxy's positions and used vertices) when the mesh is scan-sized.
+struct Analysis {
+    proxy: Option<(Vec<[f64; 3]>, Vec<bool>)>,
     filtered: Filtered,
+}
+
+impl Analysis {
+    fn new(mesh: &Mesh, sp: &SurfaceParams) -> Result<Analysis> {
+        let p = mesh.positions();
+        match proxy_grid(mesh, p, sp)? {
+            None => Ok(Analysis {
+                proxy: None,
+                filtered: filtered(mesh, p, sp)?,
+            }),
+            Some(grid) => Analysis::proxied(mesh, p, grid, sp),
+        }
+    }
+
+    /// The analysis of the proxy of `mesh` with its vertices at `p` on `grid`.
+    fn proxied(
+        mesh: &Mesh,
+        p: &[[f64; 3]],
+        (frame, cell): (Frame, f64),
+        sp: &SurfaceParams,
+    ) -> Result<Analysis> {
+        let proxy = Proxy::new(mesh, p, &frame, cell);
+        let pm = Mesh::new(&proxy.positions, &proxy.triangles)?;
+        let filtered = filtered(&pm, &proxy.positions, sp)?;
+        let in_use = pm.in_use.clone();
+        drop(pm);
+        Ok(Analysis {
+            proxy: Some((proxy.positions, in_use)),
+            filtered,
+        })
+    }
+
+    /// The surface read: `mesh`'s own (at the positions analysed) or the proxy's.
+    fn surface<'s>(&'s self, mesh: &'s Mesh) -> Surface<'s> {
+        match &self.proxy {
+            None => Surface::of(mesh),
+            Some((positions, in_use)) => Surface { positions, in_use },
+        }
+    }
 }
 
 /// What `measure` computes before the frame's orientation matters: the frame by the sign
@@ -759,13 +853,13 @@ struct Setting {
     height: Vec<f64>,
 }
 
-fn setting(mesh: &Mesh, p: &[[f64; 3]], f: &Filtered, frame: &Frame, bits: usize) -> Setting {
+fn setting(in_use: &[bool], p: &[[f64; 3]], f: &Filtered, frame: &Frame, bits: usize) -> Setting {
     let (filtered, normal) = (&f.positions, &f.normal);
     // Regions and patterns are placed by the filtered positions: noise or quantisation of
     // the order of the pattern's wavelength would otherwise scramble the pattern's value at
     // each vertex (measured on horse: noise 0.3 % and 8-bit quantisation took 59 % and 96 %
     // of the correlation with it), and the filtered surface hardly moves under them.
-    let region = regions(mesh, frame, filtered, &f.mass, bits);
+    let region = regions(in_use, frame, filtered, &f.mass, bits);
     let local = filtered.iter().map(|&x| frame.to_local(x)).collect();
     let height = (0..p.len())
         .map(|v| dot(sub(p[v], filtered[v]), normal[v]))
@@ -867,7 +961,7 @@ fn correlate(
     sp: &SurfaceParams,
     bits: usize,
 ) -> Result<Measure> {
-    let s = setting(mesh, p, f, frame, bits);
+    let s = setting(&mesh.in_use, p, f, frame, bits);
     let waves: Vec<Vec<([f64; 3], f64)>> = (0..bits).map(|j| ks.surface_waves(j, WAVES)).collect();
     let pattern = pattern(&s, &waves, f.omega);
     // The margin is a distance in units of the object's size S, like the MRMS that measures
@@ -913,8 +1007,8 @@ struct Reading {
     decoy_power: Vec<f64>,
 }
 
-fn reading(mesh: &Mesh, f: &Filtered, frame: &Frame, bits: usize) -> Reading {
-    let setting = setting(mesh, mesh.positions(), f, frame, bits);
+fn reading(surface: Surface, f: &Filtered, frame: &Frame, bits: usize) -> Reading {
+    let setting = setting(surface.in_use, surface.positions, f, frame, bits);
     // Decoys in parallel (each pattern is itself parallel over the vertices); summed in decoy
     // order, so the score does not depend on the thread count.
     let decoys: Vec<Vec<f64>> = (0..DECOYS)
@@ -971,24 +1065,50 @@ fn embed(
     // The perceptual masking gain, from the original surface (issue 22); None when off, so
     // that the moves are exactly those without masking.
     let mut mask: Option<Masking> = None;
+    // A scan-sized mesh is measured on its proxy, cut every round from the current positions
+    // as detection will cut it from the output (so that the loop's reading is detection's,
+    // as on a mesh read as it is), and moved vertex by vertex along the pattern of its cell's
+    // region at the vertex's own position.
+    let proxied = proxy_grid(mesh, &current, sp)?.is_some();
+    let waves: Vec<Vec<([f64; 3], f64)>> = (0..bits).map(|j| ks.surface_waves(j, WAVES)).collect();
     // Every round reads in the frame the sign rule gives the current positions, as blind
     // detection will: where the mark itself tips a nearly symmetric object's weak third
     // moment, the loop settles in the tipped orientation, so that even raw mode (no
     // candidates, issue 27) reads the unattacked output.
     for round in 0..=sp.max_iterations {
         ctl.begin(Stage::Patches, round, 1)?;
-        let m = measure(mesh, &current, ks, sp, bits, None)?;
+        let grid = match proxied {
+            true => proxy_grid(mesh, &current, sp)?,
+            false => None,
+        };
+        let (m, edge, on_proxy) = match grid {
+            Some((frame, cell)) => {
+                let px = Proxy::new(mesh, &current, &frame, cell);
+                let pm = Mesh::new(&px.positions, &px.triangles)?;
+                let f = filtered(&pm, &px.positions, sp)?;
+                let m = correlate(&pm, &px.positions, &f, &f.frame, ks, sp, bits)?;
+                if round == 0 && sp.masking != 0.0 {
+                    mask = Some(masking_gain(&pm, &px.positions, m.size, sp));
+                }
+                let edge = mean_edge(&pm, &px.positions);
+                (m, edge, Some((px, f)))
+            }
+            None => {
+                let m = measure(mesh, &current, ks, sp, bits, None)?;
+                if round == 0 && sp.masking != 0.0 {
+                    mask = Some(masking_gain(mesh, &current, m.size, sp));
+                }
+                (m, mean_edge(mesh, &current), None)
+            }
+        };
         ctl.step()?;
-        if round == 0 && too_coarse(sp.wavelength, m.size, mean_edge(mesh, &current)) {
+        if round == 0 && too_coarse(sp.wavelength, m.size, edge) {
             // The heat filter passes next to nothing of a wave shorter than the edges, so the
             // moves that would carry it grow without bound and the loop cannot converge
             // (spot, cow: 0.85 edges at the default, 2-3 bits of 64 never settle).
             return Err(Error::InvalidParameter(
                 "the mesh is too coarse for the surface method's wavelength (its mean edge is too long for the pattern); a longer wavelength (the defaults try the longer ones of their ladder in turn) or a finer mesh carries it",
             ));
-        }
-        if round == 0 && sp.masking != 0.0 {
-            mask = Some(masking_gain(mesh, &current, m.size, sp));
         }
         // A bit is done at 99 % of its margin (the next round's filter and frame move a
         // little with the vertices).
@@ -1064,6 +1184,42 @@ fn embed(
             .collect();
         last = Some((m.value.clone(), intended));
         let region_gain = mask.as_ref().map(|w| region_gain(&m, w, bits));
+        if let Some((px, f)) = &on_proxy {
+            let pp = &px.positions;
+            // Vertex v of cell c: the pattern at v's filtered position estimated by v's
+            // offset from its cell's mean carried to the cell's filtered position (the
+            // pattern is evaluated where each vertex is, so the moves are as smooth as the
+            // pattern, not constant per cell), along the cell's filtered normal.
+            let amp = (2.0 / WAVES as f64).sqrt();
+            current.par_iter_mut().enumerate().for_each(|(v, x)| {
+                let c = px.cell[v];
+                if c == u32::MAX {
+                    return;
+                }
+                let c = c as usize;
+                let r = m.region[c];
+                if r == u32::MAX || step[r as usize] == 0.0 {
+                    return;
+                }
+                let u = f
+                    .frame
+                    .to_local([0, 1, 2].map(|d| x[d] + f.positions[c][d] - pp[c][d]));
+                let g = amp
+                    * waves[r as usize]
+                        .iter()
+                        .map(|(dir, phase)| (f.omega * dot(*dir, u) + phase).cos())
+                        .sum::<f64>();
+                let mut e = step[r as usize] * g;
+                if let (Some(w), Some(cg)) = (&mask, &region_gain) {
+                    e *= cg[r as usize] * w.gain[c];
+                }
+                for d in 0..3 {
+                    x[d] += e * m.normal[c][d];
+                }
+            });
+            mesh.sync_welded(&mut current);
+            continue;
+        }
         for v in 0..current.len() {
             let r = m.region[v];
             if r == u32::MAX || step[r as usize] == 0.0 {
@@ -1092,7 +1248,7 @@ fn detect(
     f: &Filtered,
     frame: &Frame,
 ) -> Result<Detection> {
-    read(ks, bits, sp, f, &reading(mesh, f, frame, bits)).map(|r| r.0)
+    read(ks, bits, sp, f, &reading(Surface::of(mesh), f, frame, bits)).map(|r| r.0)
 }
 
 /// Blind detection in a reading's frame: the raw (scrambled) bits, soft ratios and margin,
@@ -1242,22 +1398,28 @@ impl WatermarkMethod for SurfaceParams {
         let ks = KeySchedule::new(key);
         ctl.begin(Stage::Patches, 0, 1)?;
         let same = |s: &SharedFilter| s.wavelength == self.wavelength && s.filter == self.filter;
-        let f = match shared.get(same) {
-            Some(s) => &s.filtered,
+        let a = match shared.get(same) {
+            Some(s) => &s.analysis,
             None => {
-                let filtered = filtered(mesh, mesh.positions(), self)?;
+                let analysis = Analysis::new(mesh, self)?;
                 &shared
                     .keep(SharedFilter {
                         wavelength: self.wavelength,
                         filter: self.filter,
-                        filtered,
+                        analysis,
                     })
-                    .filtered
+                    .analysis
             }
         };
         ctl.step()?;
+        let f = &a.filtered;
         self.detect_key(common, &ks, f, |frame| {
-            Ok(std::rc::Rc::new(reading(mesh, f, frame, common.bits)))
+            Ok(std::rc::Rc::new(reading(
+                a.surface(mesh),
+                f,
+                frame,
+                common.bits,
+            )))
         })
     }
 
@@ -1278,16 +1440,17 @@ impl WatermarkMethod for SurfaceParams {
             if keys.is_empty() {
                 return Ok(Vec::new());
             }
-            let f = filtered(mesh, mesh.positions(), self)?;
+            let a = Analysis::new(mesh, self)?;
+            let f = &a.filtered;
             let mut shared: Vec<(Frame, std::rc::Rc<Reading>)> = Vec::new();
             keys.iter()
                 .map(|key| {
                     let ks = KeySchedule::new(key);
-                    self.detect_key(common, &ks, &f, |frame| {
+                    self.detect_key(common, &ks, f, |frame| {
                         if let Some((_, r)) = shared.iter().find(|(fr, _)| fr == frame) {
                             return Ok(r.clone());
                         }
-                        let r = std::rc::Rc::new(reading(mesh, &f, frame, common.bits));
+                        let r = std::rc::Rc::new(reading(a.surface(mesh), f, frame, common.bits));
                         shared.push((*frame, r.clone()));
                         Ok(r)
                     })
@@ -1411,7 +1574,7 @@ mod tests {
         let geo = Geometry::new(&mesh, &p);
         let frame = crate::align::frame_of(&mesh, &p).unwrap();
         for bits in [64usize, 10, 7] {
-            let r = regions(&mesh, &frame, &p, &geo.mass, bits);
+            let r = regions(&mesh.in_use, &frame, &p, &geo.mass, bits);
             let mut area = vec![0.0; bits];
             for v in 0..p.len() {
                 assert!((r[v] as usize) < bits);

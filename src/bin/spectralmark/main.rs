@@ -763,10 +763,10 @@ impl Progress {
     }
 }
 
+/// Reads a mesh file; every caller then builds its `Mesh`, which validates it (issue 24:
+/// validating here too built the adjacency of a 2.2M-vertex scan twice, 1.7 s each).
 fn load(path: &str) -> Result<formats::MeshFile, Fail> {
-    let f = formats::read(path).map_err(fail(INPUT))?;
-    Mesh::new(&f.positions, &f.triangles).map_err(lib(path))?;
-    Ok(f)
+    formats::read(path).map_err(fail(INPUT))
 }
 
 fn bit_errors(a: &[bool], b: &[bool]) -> usize {
