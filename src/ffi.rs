@@ -182,7 +182,7 @@ pub struct SmParams {
     /// distortion: MRMS about 2.7 x the margin on the bunny and horse.
     pub surface_margin: f64,
     /// Most bytes of memory a call may need, estimated before allocating as an upper bound
-    /// (default 8 GiB): 320 bytes per vertex and 256 per triangle, plus what the carrier
+    /// (default 8 GiB): 320 bytes per vertex and 96 per triangle, plus what the carrier
     /// patches' spectra keep (about 2.4 n^2 bytes for a patch of n <= 300 vertices, within
     /// 64 n log2 n + 1 KiB n above) and, once per worker thread, the largest transient of
     /// forming one (32 n^2 dense, 128 n log2 n + 4 KiB n above 300 vertices). Beyond it the

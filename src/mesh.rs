@@ -6,10 +6,16 @@ pub use crate::limits::{MAX_TRIANGLES, MAX_VERTICES};
 use rayon::prelude::*;
 
 /// Upper bound of the bytes a mesh costs the library per vertex and per triangle, outside the
-/// patch spectra: the copies of the input, the welded adjacency, the hash maps of `Mesh::new`,
-/// the aligned and smoothed copies of the positions and the segmentation's labels.
+/// patch spectra: the copies of the input, the welded adjacency and the sorts of `Mesh::new`,
+/// the aligned and smoothed copies of the positions and the segmentation's labels. Per
+/// triangle: the input's and the welded copy (24), its part (4), its three places in the
+/// vertices' face lists (12), its six directed edges while the neighbour lists are formed
+/// (24), and a file's bytes for it (a binary PLY's 13, an OBJ's 20-40): 96 (256 when
+/// `Mesh::new` held hash maps of every edge and vertex, which refused a 12.4M-vertex mesh
+/// within the default 8 GiB; the surface method's embedding of a 2.2M-vertex PLY peaks at
+/// 743 MiB for the whole process, 349 bytes per vertex with its two triangles).
 pub(crate) const BYTES_PER_VERTEX: u64 = 320;
-pub(crate) const BYTES_PER_TRIANGLE: u64 = 256;
+pub(crate) const BYTES_PER_TRIANGLE: u64 = 96;
 
 /// `Error::MeshTooLarge` beyond `MAX_VERTICES` or `MAX_TRIANGLES`.
 pub(crate) fn check_size(vertices: usize, triangles: usize) -> Result<()> {

@@ -28,7 +28,9 @@ pub struct Params {
     /// (about 8 n · 0.3 n bytes for a dense band of n vertices, 64 n log2 n + 1 KiB n for a
     /// rational one) and, once per worker thread, the largest transient peak of forming one
     /// band (32 n² dense, 128 n log2 n + 4 KiB n rational): see `check_spectral_budget`; for
-    /// the surface method 1 KiB per vertex (`SURFACE_BYTES_PER_VERTEX`). The estimate grows
+    /// the surface method 1 KiB per vertex (`SURFACE_BYTES_PER_VERTEX`), and from
+    /// `PROXY_MIN_VERTICES` vertices on, where it analyses a proxy, 96 bytes per vertex
+    /// (`PROXIED_BYTES_PER_VERTEX`) plus 1 KiB for each of 500,000 proxy vertices. The estimate grows
     /// with the thread count by those per-thread peaks only. A larger need gives
     /// `Error::MemoryBudget` instead of an allocation failure.
     pub memory_budget: usize,

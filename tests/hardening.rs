@@ -85,11 +85,11 @@ fn counts_beyond_the_maximum_are_refused_before_any_read() {
 #[test]
 fn a_mesh_beyond_the_memory_budget_gets_a_status_and_nothing_is_written() {
     let mut p = default_sm_params();
-    // A tetrahedron costs 4 * 320 + 4 * 256 = 2304 bytes by the documented estimate.
-    p.memory_budget = 2303;
+    // A tetrahedron costs 4 * 320 + 4 * 96 = 1664 bytes by the documented estimate.
+    p.memory_budget = 1663;
     let (s, untouched) = detect_with(4, 4, &p);
     assert_eq!((s, untouched), (SmStatus::SM_ERR_MEMORY_BUDGET, true));
-    p.memory_budget = 2304;
+    p.memory_budget = 1664;
     let (s, untouched) = detect_with(4, 4, &p);
     assert_eq!((s, untouched), (SmStatus::SM_ERR_TOO_FEW_VERTICES, true));
 

@@ -134,3 +134,46 @@ fn roughness(p: &[[f64; 3]], q: &[[f64; 3]], t: &[[u32; 3]]) -> f64 {
     }
     (jump / size).sqrt()
 }
+
+/// 1,000 wrong keys against scan-sized meshes marked with the defaults, read with
+/// `detect_any_many` (key-only, every reading of the plan through the proxy). Ignored:
+/// minutes; run with `--ignored --nocapture`; `SM_KEYS` sets the count.
+#[test]
+#[ignore]
+fn wrong_keys_are_never_found_on_a_proxy() {
+    let keys: usize = std::env::var("SM_KEYS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1000);
+    let wrong: Vec<Vec<u8>> = (0..keys)
+        .map(|i| format!("wrong {i}").into_bytes())
+        .collect();
+    let refs: Vec<&[u8]> = wrong.iter().map(Vec::as_slice).collect();
+    let mut total = 0;
+    for name in ["bunny", "horse"] {
+        let (p0, t0) = load(&format!("{name}.obj"));
+        let (p1, t1) = subdivide(&p0, &t0);
+        let (p, t) = subdivide(&p1, &t1);
+        assert!(p.len() >= PROXY_MIN_VERTICES);
+        let mesh = Mesh::new(&p, &t).unwrap();
+        let payload: Vec<bool> = (0..64).map(|i| i % 3 == 0).collect();
+        let rec =
+            spectralmark::embed_recommended(&mesh, b"the owner", &payload, &Default::default())
+                .unwrap();
+        let marked = Mesh::new(&rec.embedding.positions, &t).unwrap();
+        let owner = spectralmark::detect_any(&marked, b"the owner", &Default::default()).unwrap();
+        assert_eq!(owner.detection.verdict, Verdict::Found, "{name}: the owner");
+        assert_eq!(owner.detection.payload(), &payload[..]);
+        let got = spectralmark::detect_any_many(&marked, &refs).unwrap();
+        let found = got
+            .iter()
+            .filter(|k| k.detection.verdict == Verdict::Found)
+            .count();
+        println!(
+            "{name} x2 ({} vertices): {found} of {keys} wrong keys found",
+            p.len()
+        );
+        total += found;
+    }
+    assert_eq!(total, 0);
+}

@@ -1334,11 +1334,22 @@ fn check_surface(mesh: &Mesh, key: &[u8], common: &Common) -> Result<()> {
         });
     }
     let (vertices, triangles) = (mesh.vertex_count(), mesh.triangle_count());
-    common.check_budget(
-        crate::mesh::linear_memory(vertices, triangles)
-            .saturating_add(SURFACE_BYTES_PER_VERTEX.saturating_mul(vertices as u64)),
-    )
+    // A proxied mesh keeps only its positions' copies and cells per vertex; the analysis is
+    // the proxy's, whose cells number about 70k × area / S² (92k on the bunny), budgeted as
+    // `PROXY_MIN_VERTICES` vertices analysed as they are.
+    let analysed = if vertices >= PROXY_MIN_VERTICES {
+        SURFACE_BYTES_PER_VERTEX
+            .saturating_mul(PROXY_MIN_VERTICES as u64)
+            .saturating_add(PROXIED_BYTES_PER_VERTEX.saturating_mul(vertices as u64))
+    } else {
+        SURFACE_BYTES_PER_VERTEX.saturating_mul(vertices as u64)
+    };
+    common.check_budget(crate::mesh::linear_memory(vertices, triangles).saturating_add(analysed))
 }
+
+/// What the analysis of a proxied mesh keeps per vertex of the mesh: the embedding's current,
+/// best and output positions (72 bytes), the cell and the clustering's sort keys.
+pub const PROXIED_BYTES_PER_VERTEX: u64 = 96;
 
 impl WatermarkMethod for SurfaceParams {
     fn validate(&self, common: &Common) -> Result<()> {
