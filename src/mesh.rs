@@ -430,3 +430,39 @@ pub(crate) fn triangle_area(p: &[[f64; 3]], t: &[u32; 3]) -> f64 {
     let [a, b, c] = t.map(|i| p[i as usize]);
     0.5 * norm(cross(sub(b, a), sub(c, a)))
 }
+
+/// A UV ellipsoid of semi-axes `axes` (closed, outward), `rings` × `segs`: the unit tests'.
+#[cfg(test)]
+pub(crate) fn uv_ellipsoid(
+    axes: [f64; 3],
+    rings: usize,
+    segs: usize,
+) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+    let mut p = vec![[0.0, 0.0, axes[2]]];
+    for i in 1..rings {
+        let th = std::f64::consts::PI * i as f64 / rings as f64;
+        for j in 0..segs {
+            let ph = std::f64::consts::TAU * j as f64 / segs as f64;
+            p.push([
+                axes[0] * th.sin() * ph.cos(),
+                axes[1] * th.sin() * ph.sin(),
+                axes[2] * th.cos(),
+            ]);
+        }
+    }
+    p.push([0.0, 0.0, -axes[2]]);
+    let last = p.len() as u32 - 1;
+    let at = |i: usize, j: usize| (1 + (i - 1) * segs + j % segs) as u32;
+    let mut t = Vec::new();
+    for j in 0..segs {
+        t.push([0, at(1, j), at(1, j + 1)]);
+        t.push([last, at(rings - 1, j + 1), at(rings - 1, j)]);
+    }
+    for i in 1..rings - 1 {
+        for j in 0..segs {
+            t.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+            t.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+        }
+    }
+    (p, t)
+}

@@ -141,13 +141,8 @@ fn roughness(p: &[[f64; 3]], q: &[[f64; 3]], t: &[[u32; 3]]) -> f64 {
 #[test]
 #[ignore]
 fn wrong_keys_are_never_found_on_a_proxy() {
-    let keys: usize = std::env::var("SM_KEYS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(1000);
-    let wrong: Vec<Vec<u8>> = (0..keys)
-        .map(|i| format!("wrong {i}").into_bytes())
-        .collect();
+    let wrong = common::wrong_keys();
+    let keys = wrong.len();
     let refs: Vec<&[u8]> = wrong.iter().map(Vec::as_slice).collect();
     let mut total = 0;
     for name in ["bunny", "horse"] {

@@ -11,13 +11,8 @@ use spectralmark::{Mesh, Verdict, frame};
 #[test]
 #[ignore]
 fn wrong_keys_are_never_found() {
-    let keys: usize = std::env::var("SM_KEYS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(1000);
-    let wrong: Vec<Vec<u8>> = (0..keys)
-        .map(|i| format!("wrong {i}").into_bytes())
-        .collect();
+    let wrong = common::wrong_keys();
+    let keys = wrong.len();
     let refs: Vec<&[u8]> = wrong.iter().map(Vec::as_slice).collect();
     let mut total = 0;
     for name in ["bunny", "horse", "rocker-arm", "homer", "fandisk"] {

@@ -130,33 +130,7 @@ mod tests {
         // cells of 0.05 hold a few vertices each; every cluster's mean lies within a cell's
         // diagonal of the surface (inside it, by the chord), and every proxy vertex is used
         // by a triangle.
-        let (rings, segs) = (200usize, 400usize);
-        let mut p = vec![[0.0, 0.0, 0.8]];
-        for i in 1..rings {
-            let th = std::f64::consts::PI * i as f64 / rings as f64;
-            for j in 0..segs {
-                let ph = std::f64::consts::TAU * j as f64 / segs as f64;
-                p.push([
-                    1.3 * th.sin() * ph.cos(),
-                    th.sin() * ph.sin(),
-                    0.8 * th.cos(),
-                ]);
-            }
-        }
-        p.push([0.0, 0.0, -0.8]);
-        let last = p.len() as u32 - 1;
-        let at = |i: usize, j: usize| (1 + (i - 1) * segs + j % segs) as u32;
-        let mut t = Vec::new();
-        for j in 0..segs {
-            t.push([0, at(1, j), at(1, j + 1)]);
-            t.push([last, at(rings - 1, j + 1), at(rings - 1, j)]);
-        }
-        for i in 1..rings - 1 {
-            for j in 0..segs {
-                t.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
-                t.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
-            }
-        }
+        let (p, t) = crate::mesh::uv_ellipsoid([1.3, 1.0, 0.8], 200, 400);
         let mesh = Mesh::new(&p, &t).unwrap();
         let frame = crate::align::frame_of(&mesh, &p).unwrap();
         let cell = 0.05;

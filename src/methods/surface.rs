@@ -1480,36 +1480,10 @@ impl WatermarkMethod for SurfaceParams {
 mod tests {
     use super::*;
 
-    /// A UV sphere of radius r (closed, outward).
+    /// A UV ellipsoid of semi-axes 1.3 r, 0.8 r, r (squashed along y so that the volume
+    /// moments give a unique frame).
     fn sphere(r: f64, rings: usize, segs: usize) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
-        let mut p = vec![[0.0, 0.0, r]];
-        for i in 1..rings {
-            let th = std::f64::consts::PI * i as f64 / rings as f64;
-            for j in 0..segs {
-                let ph = 2.0 * std::f64::consts::PI * j as f64 / segs as f64;
-                // Squash along y so the volume moments give a unique frame.
-                p.push([
-                    1.3 * r * th.sin() * ph.cos(),
-                    0.8 * r * th.sin() * ph.sin(),
-                    r * th.cos(),
-                ]);
-            }
-        }
-        p.push([0.0, 0.0, -r]);
-        let last = p.len() as u32 - 1;
-        let at = |i: usize, j: usize| (1 + (i - 1) * segs + j % segs) as u32;
-        let mut t = Vec::new();
-        for j in 0..segs {
-            t.push([0, at(1, j), at(1, j + 1)]);
-            t.push([last, at(rings - 1, j + 1), at(rings - 1, j)]);
-        }
-        for i in 1..rings - 1 {
-            for j in 0..segs {
-                t.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
-                t.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
-            }
-        }
-        (p, t)
+        crate::mesh::uv_ellipsoid([1.3 * r, 0.8 * r, r], rings, segs)
     }
 
     #[test]

@@ -249,3 +249,14 @@ pub fn icosphere(levels: usize) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
     }
     (p, t)
 }
+
+/// `SM_KEYS` (default 1,000) wrong keys, "wrong 0", "wrong 1", ...: the false-alarm tests'.
+pub fn wrong_keys() -> Vec<Vec<u8>> {
+    let keys: usize = std::env::var("SM_KEYS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1000);
+    (0..keys)
+        .map(|i| format!("wrong {i}").into_bytes())
+        .collect()
+}
