@@ -710,13 +710,27 @@ pub const PROXY_MIN_VERTICES: usize = 500_000;
 const PROXY_CELL_WAVELENGTHS: f64 = 0.25;
 
 /// The grid of a mesh's proxy (its frame and cell), or `None` for a mesh analysed as it is.
-fn proxy_grid(mesh: &Mesh, p: &[[f64; 3]], sp: &SurfaceParams) -> Result<Option<(Frame, f64)>> {
+fn proxy_grid(mesh: &Mesh, p: &[[f64; 3]], sp: &SurfaceParams) -> Result<Option<Grid>> {
     if mesh.in_use.iter().filter(|&&u| u).count() < PROXY_MIN_VERTICES {
         return Ok(None);
     }
     let (frame, moments, _) = crate::align::frame_and_moments(mesh, p)?;
-    let cell = PROXY_CELL_WAVELENGTHS * sp.wavelength * size_of(&moments)?;
-    Ok(Some((frame, cell)))
+    let size = size_of(&moments)?;
+    let cell = PROXY_CELL_WAVELENGTHS * sp.wavelength * size;
+    Ok(Some(Grid { frame, size, cell }))
+}
+
+/// The mesh's own frame and size S, and the proxy's cell. The analysis of the proxy keeps
+/// the mesh's frame and size rather than the proxy's own: after strong noise on a dense mesh
+/// (the bunny subdivided 3 times, noise 0.3 % of the mean distance, about an edge) the
+/// proxy's triangles, cut from the noisy positions, fold, and their moments turned the frame
+/// enough that neither a proxied nor an unproxied mark was found; with the mesh's frame both
+/// are (weakest bit 1.20 and 1.13), as they are read without the proxy.
+#[derive(Clone, Copy)]
+struct Grid {
+    frame: Frame,
+    size: f64,
+    cell: f64,
 }
 
 /// The positions and used vertices a reading works on: the mesh's own or its proxy's.
@@ -750,20 +764,15 @@ impl Analysis {
                 proxy: None,
                 filtered: filtered(mesh, p, sp)?,
             }),
-            Some(grid) => Analysis::proxied(mesh, p, grid, sp),
+            Some(grid) => Analysis::proxied(mesh, p, &grid, sp),
         }
     }
 
     /// The analysis of the proxy of `mesh` with its vertices at `p` on `grid`.
-    fn proxied(
-        mesh: &Mesh,
-        p: &[[f64; 3]],
-        (frame, cell): (Frame, f64),
-        sp: &SurfaceParams,
-    ) -> Result<Analysis> {
-        let proxy = Proxy::new(mesh, p, &frame, cell);
+    fn proxied(mesh: &Mesh, p: &[[f64; 3]], grid: &Grid, sp: &SurfaceParams) -> Result<Analysis> {
+        let proxy = Proxy::new(mesh, p, &grid.frame, grid.cell);
         let pm = Mesh::new(&proxy.positions, &proxy.triangles)?;
-        let filtered = filtered(&pm, &proxy.positions, sp)?;
+        let filtered = filtered_in(&pm, &proxy.positions, sp, Some(grid))?;
         let in_use = pm.in_use.clone();
         drop(pm);
         Ok(Analysis {
@@ -794,14 +803,28 @@ struct Filtered {
 }
 
 fn filtered(mesh: &Mesh, p: &[[f64; 3]], sp: &SurfaceParams) -> Result<Filtered> {
-    let (frame, moments, part_signs) = crate::align::frame_and_moments(mesh, p)?;
+    filtered_in(mesh, p, sp, None)
+}
+
+/// [`filtered`] in a given frame and size S (a proxy's analysis, in its mesh's: [`Grid`]),
+/// else the mesh's own.
+fn filtered_in(
+    mesh: &Mesh,
+    p: &[[f64; 3]],
+    sp: &SurfaceParams,
+    given: Option<&Grid>,
+) -> Result<Filtered> {
+    let (own, moments, part_signs) = crate::align::frame_and_moments(mesh, p)?;
     let geo = Geometry::new(mesh, p);
     // The size that sets the wavelength and the margin: the radius of gyration of the solid,
     // √(trace of the central second moments / volume) (of the surface, for a sheet). Not
     // √area: noise and quantisation roughen the surface and add area (enough on horse to
     // shift the pattern's phase by radians at the far end of the body and erase the
     // correlation), where the moments of the solid stay put.
-    let scale = size_of(&moments)?;
+    let (frame, scale) = match given {
+        Some(g) => (g.frame, g.size),
+        None => (own, size_of(&moments)?),
+    };
     let omega = 2.0 * std::f64::consts::PI / (sp.wavelength * scale);
     let t = sp.filter / (omega * omega);
     // Filtered about the frame's centre (the filter keeps constants exactly): the solver's
@@ -1082,10 +1105,10 @@ fn embed(
             false => None,
         };
         let (m, edge, on_proxy) = match grid {
-            Some((frame, cell)) => {
-                let px = Proxy::new(mesh, &current, &frame, cell);
+            Some(grid) => {
+                let px = Proxy::new(mesh, &current, &grid.frame, grid.cell);
                 let pm = Mesh::new(&px.positions, &px.triangles)?;
-                let f = filtered(&pm, &px.positions, sp)?;
+                let f = filtered_in(&pm, &px.positions, sp, Some(&grid))?;
                 let m = correlate(&pm, &px.positions, &f, &f.frame, ks, sp, bits)?;
                 if round == 0 && sp.masking != 0.0 {
                     mask = Some(masking_gain(&pm, &px.positions, m.size, sp));
