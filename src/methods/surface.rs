@@ -711,13 +711,18 @@ const PROXY_CELL_WAVELENGTHS: f64 = 0.25;
 
 /// The grid of a mesh's proxy (its frame and cell), or `None` for a mesh analysed as it is.
 fn proxy_grid(mesh: &Mesh, p: &[[f64; 3]], sp: &SurfaceParams) -> Result<Option<Grid>> {
-    if mesh.in_use.iter().filter(|&&u| u).count() < PROXY_MIN_VERTICES {
+    if !proxied(mesh) {
         return Ok(None);
     }
     let (frame, moments, _) = crate::align::frame_and_moments(mesh, p)?;
     let size = size_of(&moments)?;
     let cell = PROXY_CELL_WAVELENGTHS * sp.wavelength * size;
     Ok(Some(Grid { frame, size, cell }))
+}
+
+/// Whether `mesh` is analysed on its proxy ([`PROXY_MIN_VERTICES`] vertices in use or more).
+fn proxied(mesh: &Mesh) -> bool {
+    mesh.in_use.iter().filter(|&&u| u).count() >= PROXY_MIN_VERTICES
 }
 
 /// The mesh's own frame and size S, and the proxy's cell. The analysis of the proxy keeps
@@ -906,7 +911,6 @@ fn pattern_with(
     omega: f64,
     cos: impl Fn(f64) -> f64 + Sync,
 ) -> Vec<f64> {
-    let amp = (2.0 / WAVES as f64).sqrt();
     (0..s.region.len())
         .into_par_iter()
         .map(|v| {
@@ -914,13 +918,18 @@ fn pattern_with(
             if r == u32::MAX {
                 return 0.0;
             }
-            let u = s.local[v];
-            amp * waves[r as usize]
-                .iter()
-                .map(|(d, phase)| cos(omega * dot(*d, u) + phase))
-                .sum::<f64>()
+            pattern_at(&waves[r as usize], omega, s.local[v], &cos)
         })
         .collect()
+}
+
+/// g(u) = √(2 / WAVES) Σ cos(ω d · u + φ) over one region's waves, at a point u of the frame.
+fn pattern_at(waves: &[([f64; 3], f64)], omega: f64, u: [f64; 3], cos: impl Fn(f64) -> f64) -> f64 {
+    let amp = (2.0 / WAVES as f64).sqrt();
+    amp * waves
+        .iter()
+        .map(|(d, phase)| cos(omega * dot(*d, u) + phase))
+        .sum::<f64>()
 }
 
 /// The Taylor coefficients (-1)^n / (2n)! of cos, n = 0..=12.
@@ -1092,7 +1101,7 @@ fn embed(
     // as detection will cut it from the output (so that the loop's reading is detection's,
     // as on a mesh read as it is), and moved vertex by vertex along the pattern of its cell's
     // region at the vertex's own position.
-    let proxied = proxy_grid(mesh, &current, sp)?.is_some();
+    let proxied = proxied(mesh);
     let waves: Vec<Vec<([f64; 3], f64)>> = (0..bits).map(|j| ks.surface_waves(j, WAVES)).collect();
     // Every round reads in the frame the sign rule gives the current positions, as blind
     // detection will: where the mark itself tips a nearly symmetric object's weak third
@@ -1213,7 +1222,6 @@ fn embed(
             // offset from its cell's mean carried to the cell's filtered position (the
             // pattern is evaluated where each vertex is, so the moves are as smooth as the
             // pattern, not constant per cell), along the cell's filtered normal.
-            let amp = (2.0 / WAVES as f64).sqrt();
             current.par_iter_mut().enumerate().for_each(|(v, x)| {
                 let c = px.cell[v];
                 if c == u32::MAX {
@@ -1227,11 +1235,7 @@ fn embed(
                 let u = f
                     .frame
                     .to_local([0, 1, 2].map(|d| x[d] + f.positions[c][d] - pp[c][d]));
-                let g = amp
-                    * waves[r as usize]
-                        .iter()
-                        .map(|(dir, phase)| (f.omega * dot(*dir, u) + phase).cos())
-                        .sum::<f64>();
+                let g = pattern_at(&waves[r as usize], f.omega, u, f64::cos);
                 let mut e = step[r as usize] * g;
                 if let (Some(w), Some(cg)) = (&mask, &region_gain) {
                     e *= cg[r as usize] * w.gain[c];
