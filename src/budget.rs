@@ -108,7 +108,7 @@ pub fn embed_within_msdm2(
     let rec = embed_recommended_default_strength(mesh, key, payload, ctl)?;
     let base = rec.params;
     let measure = |e: &Embedding| -> Result<f64> {
-        let marked = Mesh::new(&e.positions, mesh.triangles())?;
+        let marked = mesh.moved(&e.positions)?;
         Ok(msdm2(mesh, &marked).value)
     };
     let m1 = measure(&rec.embedding)?;
@@ -153,7 +153,7 @@ pub fn embed_within_msdm2(
         let (m, carried, embedding) = match embed_with(mesh, key, payload, &params, ctl) {
             Ok(embedding) => {
                 let m = measure(&embedding)?;
-                let marked = Mesh::new(&embedding.positions, mesh.triangles())?;
+                let marked = mesh.moved(&embedding.positions)?;
                 let d = detect_with(&marked, key, &params, ctl)?;
                 let carried = d.verdict == Verdict::Found && d.payload() == payload;
                 measured.push((s, m));

@@ -4,6 +4,7 @@ use crate::error::{Error, Result};
 
 pub use crate::limits::{MAX_TRIANGLES, MAX_VERTICES};
 use rayon::prelude::*;
+use std::sync::{Arc, OnceLock};
 
 /// Upper bound of the bytes a mesh costs the library per vertex and per triangle, outside the
 /// patch spectra: the copies of the input, the welded adjacency and the sorts of `Mesh::new`,
@@ -47,24 +48,6 @@ impl Csr {
     pub fn row(&self, i: usize) -> &[u32] {
         &self.items[self.offsets[i] as usize..self.offsets[i + 1] as usize]
     }
-
-    /// Builds rows from (row, item) pairs; items keep the order of `pairs` within a row.
-    fn from_pairs(rows: usize, pairs: impl Iterator<Item = (u32, u32)> + Clone) -> Csr {
-        let mut offsets = vec![0u32; rows + 1];
-        for (r, _) in pairs.clone() {
-            offsets[r as usize + 1] += 1;
-        }
-        for i in 0..rows {
-            offsets[i + 1] += offsets[i];
-        }
-        let mut fill = offsets.clone();
-        let mut items = vec![0u32; offsets[rows] as usize];
-        for (r, it) in pairs {
-            items[fill[r as usize] as usize] = it;
-            fill[r as usize] += 1;
-        }
-        Csr { offsets, items }
-    }
 }
 
 /// How the mesh is put together, as the analysis sees it (see `Mesh::topology`).
@@ -104,18 +87,26 @@ pub(crate) struct BoundaryEdge {
 pub struct Mesh<'a> {
     positions: &'a [[f64; 3]],
     triangles: &'a [[u32; 3]],
+    // The adjacency depends on the triangles and the weld only, so [`Mesh::moved`] shares it
+    // between a mesh and its moved copy (the embedding's read-back check, issue 24).
     /// Representative (lowest index at the same position) of each vertex.
-    pub(crate) rep: Vec<u32>,
+    pub(crate) rep: Arc<Vec<u32>>,
     /// Triangles over representatives.
-    pub(crate) welded: Vec<[u32; 3]>,
+    pub(crate) welded: Arc<Vec<[u32; 3]>>,
     /// True for representatives that some face uses: the vertices the analysis works on.
-    pub(crate) in_use: Vec<bool>,
+    pub(crate) in_use: Arc<Vec<bool>>,
     /// Part of each face.
-    pub(crate) face_part: Vec<u32>,
-    pub(crate) boundary: Vec<BoundaryEdge>,
-    pub(crate) vertex_faces: Csr,
-    pub(crate) neighbours: Csr,
+    pub(crate) face_part: Arc<Vec<u32>>,
+    pub(crate) boundary: Arc<Vec<BoundaryEdge>>,
+    pub(crate) vertex_faces: Arc<Csr>,
+    pub(crate) neighbours: Arc<Csr>,
     topology: Topology,
+    /// The frame, moments and part signs of `positions` (`align::frame_and_moments`), computed
+    /// once: the command line's warnings, the methods' choice, the proxy's grid and
+    /// detection's count of orientations all ask for them (0.5 s each at 2.2M vertices).
+    /// Typed by `align`, which owns it: this module does not import `align` (which imports
+    /// it), as the module graph has no cycles.
+    pub(crate) frame: OnceLock<Arc<dyn std::any::Any + Send + Sync>>,
 }
 
 fn find(parent: &mut [u32], mut x: u32) -> u32 {
@@ -220,29 +211,8 @@ impl<'a> Mesh<'a> {
             .filter(|&v| rep[v] as usize == v && !in_use[v])
             .count();
 
-        let vertex_faces = Csr::from_pairs(
-            n,
-            welded.iter().enumerate().flat_map(|(f, t)| {
-                // A vertex repeated in a degenerate face is listed once.
-                let [a, b, c] = *t;
-                let f = f as u32;
-                [(a, f), (b, f), (c, f)]
-                    .into_iter()
-                    .enumerate()
-                    .filter(move |&(k, (v, _))| {
-                        (k != 1 || v != a) && (k != 2 || (v != a && v != b))
-                    })
-                    .map(|(_, p)| p)
-            }),
-        );
-        let edges = welded.iter().flat_map(|t| {
-            let [a, b, c] = *t;
-            [(a, b), (b, a), (b, c), (c, b), (c, a), (a, c)]
-                .into_iter()
-                .filter(|(x, y)| x != y)
-        });
-        let mut neighbours = Csr::from_pairs(n, edges);
-        dedup_rows(&mut neighbours);
+        let vertex_faces = vertex_faces(n, &welded);
+        let neighbours = neighbours(&welded, &vertex_faces);
 
         // Parts: faces connected through shared vertices.
         let mut parent: Vec<u32> = (0..n as u32).collect();
@@ -327,15 +297,81 @@ impl<'a> Mesh<'a> {
         Ok(Mesh {
             positions,
             triangles,
-            rep,
-            welded,
-            in_use,
-            face_part,
-            boundary,
-            vertex_faces,
-            neighbours,
+            rep: Arc::new(rep),
+            welded: Arc::new(welded),
+            in_use: Arc::new(in_use),
+            face_part: Arc::new(face_part),
+            boundary: Arc::new(boundary),
+            vertex_faces: Arc::new(vertex_faces),
+            neighbours: Arc::new(neighbours),
             topology,
+            frame: OnceLock::new(),
         })
+    }
+
+    /// The same triangles with the vertices at `positions`: equal in every field to
+    /// `Mesh::new(positions, self.triangles())`, and sharing this mesh's adjacency when the
+    /// moves kept the weld (every welded copy still at its representative's point, no two
+    /// representatives at one point), as a watermark's moves do; otherwise built anew. For a
+    /// 2.2M-vertex mesh this is the weld's check (0.3 s) instead of all of `Mesh::new`
+    /// (2.0 s).
+    pub fn moved<'b>(&self, positions: &'b [[f64; 3]]) -> Result<Mesh<'b>>
+    where
+        'a: 'b,
+    {
+        if positions.len() != self.positions.len() {
+            return Mesh::new(positions, self.triangles);
+        }
+        validate_positions(positions)?;
+        let key = |v: usize| positions[v].map(|c| (c + 0.0).to_bits());
+        let copies_kept = (0..positions.len())
+            .into_par_iter()
+            .all(|v| self.rep[v] as usize == v || key(v) == key(self.rep[v] as usize));
+        let mut reps: Vec<[u64; 3]> = (0..positions.len())
+            .into_par_iter()
+            .filter(|&v| self.rep[v] as usize == v)
+            .map(key)
+            .collect();
+        reps.par_sort_unstable();
+        if !copies_kept || reps.windows(2).any(|w| w[0] == w[1]) {
+            return Mesh::new(positions, self.triangles);
+        }
+        drop(reps);
+        let degenerate_faces = self
+            .triangles
+            .par_iter()
+            .filter(|t| !(triangle_area(positions, t) > 0.0))
+            .count();
+        if degenerate_faces == self.triangles.len() {
+            return Err(Error::Degenerate);
+        }
+        Ok(Mesh {
+            positions,
+            triangles: self.triangles,
+            topology: Topology {
+                degenerate_faces,
+                ..self.topology
+            },
+            frame: OnceLock::new(),
+            ..self.clone_adjacency()
+        })
+    }
+
+    /// This mesh with its adjacency shared (the frame's cache empty).
+    fn clone_adjacency(&self) -> Mesh<'a> {
+        Mesh {
+            positions: self.positions,
+            triangles: self.triangles,
+            rep: self.rep.clone(),
+            welded: self.welded.clone(),
+            in_use: self.in_use.clone(),
+            face_part: self.face_part.clone(),
+            boundary: self.boundary.clone(),
+            vertex_faces: self.vertex_faces.clone(),
+            neighbours: self.neighbours.clone(),
+            topology: self.topology,
+            frame: OnceLock::new(),
+        }
     }
 
     pub fn positions(&self) -> &'a [[f64; 3]] {
@@ -379,27 +415,75 @@ pub(crate) fn validate_positions(positions: &[[f64; 3]]) -> Result<()> {
     }
 }
 
-/// Sorts each row and removes repeated entries (an edge shared by two faces is listed twice).
-fn dedup_rows(csr: &mut Csr) {
-    // In place (issue 24: a copy of every row was an allocation per vertex).
-    let rows = csr.offsets.len() - 1;
-    let (mut w, mut start) = (0, 0);
-    for i in 0..rows {
-        let end = csr.offsets[i + 1] as usize;
-        csr.items[start..end].sort_unstable();
-        let row_start = w;
-        for k in start..end {
-            let x = csr.items[k];
-            if w == row_start || csr.items[w - 1] != x {
-                csr.items[w] = x;
-                w += 1;
+/// The faces of each vertex in face order (the boundary search below relies on it); a vertex
+/// repeated in a degenerate face is listed once. Plain loops: the iterator chain it replaces
+/// (pairs flat-mapped through filters, walked twice) took 0.6 s of `Mesh::new`'s 2.0 s at
+/// 2.2M vertices.
+fn vertex_faces(n: usize, welded: &[[u32; 3]]) -> Csr {
+    let distinct = |t: &[u32; 3], k: usize| match k {
+        0 => true,
+        1 => t[1] != t[0],
+        _ => t[2] != t[0] && t[2] != t[1],
+    };
+    let mut offsets = vec![0u32; n + 1];
+    for t in welded {
+        for k in 0..3 {
+            if distinct(t, k) {
+                offsets[t[k] as usize + 1] += 1;
             }
         }
-        csr.offsets[i + 1] = w as u32;
-        start = end;
     }
-    csr.items.truncate(w);
-    csr.items.shrink_to_fit();
+    for i in 0..n {
+        offsets[i + 1] += offsets[i];
+    }
+    let mut fill = offsets.clone();
+    let mut items = vec![0u32; offsets[n] as usize];
+    for (f, t) in welded.iter().enumerate() {
+        for k in 0..3 {
+            if distinct(t, k) {
+                let v = t[k] as usize;
+                items[fill[v] as usize] = f as u32;
+                fill[v] += 1;
+            }
+        }
+    }
+    Csr { offsets, items }
+}
+
+/// The vertices sharing a face with each vertex, each row sorted and without repeats: from
+/// the rows of `vertex_faces`, in parallel over fixed chunks of vertices concatenated in
+/// order (so the result does not depend on the thread count). It replaces a serial counting
+/// sort of every directed edge followed by a per-row sort and dedup (0.6 s at 2.2M vertices).
+fn neighbours(welded: &[[u32; 3]], vertex_faces: &Csr) -> Csr {
+    const CHUNK: usize = 1 << 12;
+    let n = vertex_faces.offsets.len() - 1;
+    let pieces: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|k| {
+            let (mut lens, mut items, mut row) = (Vec::new(), Vec::new(), Vec::new());
+            for v in k * CHUNK..((k + 1) * CHUNK).min(n) {
+                row.clear();
+                for &f in vertex_faces.row(v) {
+                    row.extend(welded[f as usize].iter().filter(|&&u| u as usize != v));
+                }
+                row.sort_unstable();
+                row.dedup();
+                lens.push(row.len() as u32);
+                items.extend_from_slice(&row);
+            }
+            (lens, items)
+        })
+        .collect();
+    let mut offsets = Vec::with_capacity(n + 1);
+    offsets.push(0u32);
+    let mut items = Vec::with_capacity(pieces.iter().map(|p| p.1.len()).sum());
+    for (lens, chunk) in pieces {
+        for l in lens {
+            offsets.push(offsets[offsets.len() - 1] + l);
+        }
+        items.extend(chunk);
+    }
+    Csr { offsets, items }
 }
 
 #[inline]
@@ -465,4 +549,120 @@ pub(crate) fn uv_ellipsoid(
         }
     }
     (p, t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An ellipsoid whose vertex 5 is split into a copy (as files split vertices for UVs),
+    /// with a second part (one triangle far away), a degenerate face and an isolated vertex.
+    fn awkward() -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+        let (mut p, mut t) = uv_ellipsoid([1.0, 0.8, 0.6], 8, 12);
+        let copy = p.len() as u32;
+        p.push(p[5]);
+        for tri in t.iter_mut().filter(|tri| tri.contains(&5)).take(2) {
+            tri.iter_mut().filter(|i| **i == 5).for_each(|i| *i = copy);
+        }
+        let base = p.len() as u32;
+        p.extend([
+            [5.0, 0.0, 0.0],
+            [6.0, 0.0, 0.0],
+            [5.0, 1.0, 0.0],
+            [9.0, 9.0, 9.0],
+        ]);
+        t.push([base, base + 1, base + 2]);
+        t.push([3, 3, 4]);
+        (p, t)
+    }
+
+    fn same(a: &Mesh, b: &Mesh) -> bool {
+        let edges = |m: &Mesh| -> Vec<(u32, u32, u32, u32)> {
+            m.boundary
+                .iter()
+                .map(|e| (e.a, e.b, e.part, e.lp))
+                .collect()
+        };
+        a.rep == b.rep
+            && a.welded == b.welded
+            && a.in_use == b.in_use
+            && a.face_part == b.face_part
+            && edges(a) == edges(b)
+            && a.vertex_faces.offsets == b.vertex_faces.offsets
+            && a.vertex_faces.items == b.vertex_faces.items
+            && a.neighbours.offsets == b.neighbours.offsets
+            && a.neighbours.items == b.neighbours.items
+            && a.topology == b.topology
+    }
+
+    #[test]
+    fn the_adjacency_is_its_definition() {
+        let (p, t) = awkward();
+        let m = Mesh::new(&p, &t).unwrap();
+        let topo = m.topology();
+        assert_eq!((topo.parts, topo.welded_duplicates), (2, 1));
+        assert_eq!((topo.isolated_vertices, topo.degenerate_faces), (1, 1));
+        for v in 0..p.len() {
+            // The faces of v in face order, each once; the vertices sharing a face, sorted.
+            let faces: Vec<u32> = (0..t.len() as u32)
+                .filter(|&f| m.welded[f as usize].contains(&(v as u32)))
+                .collect();
+            assert_eq!(m.vertex_faces.row(v), &faces[..], "faces of {v}");
+            let mut near: Vec<u32> = faces
+                .iter()
+                .flat_map(|&f| m.welded[f as usize])
+                .filter(|&u| u as usize != v)
+                .collect();
+            near.sort_unstable();
+            near.dedup();
+            assert_eq!(m.neighbours.row(v), &near[..], "neighbours of {v}");
+        }
+        // The degenerate face [3, 3, 4] lists vertex 3 once and links 3 with 4.
+        let f = t.len() as u32 - 1;
+        assert_eq!(m.vertex_faces.row(3).iter().filter(|&&g| g == f).count(), 1);
+        assert!(m.neighbours.row(3).contains(&4));
+    }
+
+    #[test]
+    fn a_moved_mesh_is_the_mesh_built_anew_and_shares_the_adjacency_when_the_weld_holds() {
+        let (p, t) = awkward();
+        let m = Mesh::new(&p, &t).unwrap();
+        // Every vertex moved, the copy with its representative: the weld holds.
+        let mut q: Vec<[f64; 3]> = p
+            .iter()
+            .map(|x| [x[0] + 0.01 * x[1], x[1] - 0.02 * x[2] * x[0], x[2] * 1.001])
+            .collect();
+        m.sync_welded(&mut q);
+        let moved = m.moved(&q).unwrap();
+        assert!(same(&moved, &Mesh::new(&q, &t).unwrap()));
+        assert!(Arc::ptr_eq(&moved.welded, &m.welded));
+        assert_eq!(moved.positions().as_ptr(), q.as_ptr());
+
+        // The copy torn from its representative, two vertices brought together, a face
+        // made degenerate: each is built anew (or counted anew) as `Mesh::new` would.
+        let copy = p.len() - 5;
+        let mut torn = q.clone();
+        torn[copy][0] += 1e-3;
+        let mut merged = q.clone();
+        merged[20] = merged[21];
+        let mut flat = q.clone();
+        let tri = t[30];
+        flat[tri[2] as usize] = flat[tri[0] as usize];
+        for (what, x) in [("torn", &torn), ("merged", &merged), ("flat", &flat)] {
+            let moved = m.moved(x).unwrap();
+            let new = Mesh::new(x, &t).unwrap();
+            assert!(same(&moved, &new), "{what}");
+        }
+        assert_eq!(m.moved(&torn).unwrap().topology().welded_duplicates, 0);
+        assert_eq!(m.moved(&merged).unwrap().topology().welded_duplicates, 2);
+        assert!(!Arc::ptr_eq(&m.moved(&merged).unwrap().welded, &m.welded));
+
+        // Bad positions are refused as `Mesh::new` refuses them.
+        let mut bad = q.clone();
+        bad[7][1] = f64::NAN;
+        assert_eq!(m.moved(&bad).unwrap_err(), Error::NonFinite { vertex: 7 });
+        // Fewer vertices than the triangles use (the last is the isolated one).
+        let short = m.moved(&q[..q.len() - 2]).unwrap_err();
+        assert!(matches!(short, Error::IndexOutOfRange { .. }), "{short:?}");
+    }
 }

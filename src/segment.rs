@@ -160,7 +160,7 @@ pub(crate) fn segment(
 
     // Eq. 5: the trimming planes along w1.
     let (mut xmin, mut xmax) = (f64::INFINITY, f64::NEG_INFINITY);
-    for (p, _) in local.iter().zip(&mesh.in_use).filter(|(_, u)| **u) {
+    for (p, _) in local.iter().zip(mesh.in_use.iter()).filter(|(_, u)| **u) {
         xmin = xmin.min(p[0]);
         xmax = xmax.max(p[0]);
     }
@@ -170,7 +170,7 @@ pub(crate) fn segment(
     // Eq. 6: the trimmed object O_T; welded copies and vertices no face uses take no part.
     let trimmed: Vec<bool> = local
         .iter()
-        .zip(&mesh.in_use)
+        .zip(mesh.in_use.iter())
         .map(|(p, &used)| used && p[0] >= b_min && p[0] < b_max)
         .collect();
     let trimmed_area = ordered_sum(tris.len(), |f| {

@@ -260,7 +260,7 @@ fn embed_verified(
     ctl: &Control,
 ) -> Result<Embedding> {
     embed_with(mesh, key, payload, params, ctl).and_then(|embedding| {
-        let marked = Mesh::new(&embedding.positions, mesh.triangles())?;
+        let marked = mesh.moved(&embedding.positions)?;
         let d = detect_with(&marked, key, params, ctl)?;
         if d.verdict == verdict::Verdict::Found && d.payload() == payload {
             Ok(embedding)

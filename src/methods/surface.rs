@@ -233,7 +233,7 @@ impl Geometry {
         // as a per-row list sorted stably by column would give.
         let opposite = |t: &[u32; 3], k: usize| (t[(k + 1) % 3], t[(k + 2) % 3]);
         let mut offsets = vec![0usize; n + 1];
-        for t in &mesh.welded {
+        for t in mesh.welded.iter() {
             for k in 0..3 {
                 let (a, b) = opposite(t, k);
                 offsets[a as usize + 1] += 1;
@@ -245,7 +245,7 @@ impl Geometry {
         }
         let mut fill = offsets.clone();
         let mut columns = vec![0u32; offsets[n]];
-        for t in &mesh.welded {
+        for t in mesh.welded.iter() {
             for k in 0..3 {
                 let (a, b) = opposite(t, k);
                 columns[fill[a as usize]] = b;
@@ -279,7 +279,7 @@ impl Geometry {
         let mut values = vec![-0.0; columns.len()];
         let mut mass = vec![0.0; n];
         let mut area = 0.0;
-        for t in &mesh.welded {
+        for t in mesh.welded.iter() {
             let q = t.map(|i| p[i as usize]);
             let a2 = norm(cross(sub(q[1], q[0]), sub(q[2], q[0])));
             area += a2 / 2.0;
@@ -468,7 +468,7 @@ fn roughness_of(
 ) -> Vec<f64> {
     let n = p.len();
     let mut normal = vec![[0.0; 3]; n];
-    for t in &mesh.welded {
+    for t in mesh.welded.iter() {
         let q = t.map(|i| p[i as usize]);
         let a = cross(sub(q[1], q[0]), sub(q[2], q[0]));
         for &v in t {
@@ -658,7 +658,7 @@ pub(crate) struct Measure {
 /// The mesh's mean edge length (each interior edge counted from both sides).
 fn mean_edge(mesh: &Mesh, p: &[[f64; 3]]) -> f64 {
     let (mut sum, mut count) = (0.0, 0usize);
-    for t in &mesh.welded {
+    for t in mesh.welded.iter() {
         for k in 0..3 {
             sum += norm(sub(p[t[k] as usize], p[t[(k + 1) % 3] as usize]));
             count += 1;
@@ -778,7 +778,7 @@ impl Analysis {
         let proxy = Proxy::new(mesh, p, &grid.frame, grid.cell);
         let pm = Mesh::new(&proxy.positions, &proxy.triangles)?;
         let filtered = filtered_in(&pm, &proxy.positions, sp, Some(grid))?;
-        let in_use = pm.in_use.clone();
+        let in_use = pm.in_use.to_vec();
         drop(pm);
         Ok(Analysis {
             proxy: Some((proxy.positions, in_use)),
@@ -849,7 +849,7 @@ fn filtered_in(
     // Outward: each part's orientation sign from the moments (an inside-out part, such as
     // horse wound inward, reads the same as wound outward).
     let mut normal = vec![[0.0; 3]; p.len()];
-    for (t, &part) in mesh.welded.iter().zip(&mesh.face_part) {
+    for (t, &part) in mesh.welded.iter().zip(mesh.face_part.iter()) {
         let sign = part_signs[part as usize];
         let q = t.map(|i| filtered[i as usize]);
         let a = cross(sub(q[1], q[0]), sub(q[2], q[0]));
@@ -1109,13 +1109,19 @@ fn embed(
     // candidates, issue 27) reads the unattacked output.
     for round in 0..=sp.max_iterations {
         ctl.begin(Stage::Patches, round, 1)?;
+        // Round 0 reads the mesh's own positions, whose frame the mesh keeps once computed.
+        let at: &[[f64; 3]] = if round == 0 {
+            mesh.positions()
+        } else {
+            &current
+        };
         let grid = match proxied {
-            true => proxy_grid(mesh, &current, sp)?,
+            true => proxy_grid(mesh, at, sp)?,
             false => None,
         };
         let (m, edge, on_proxy) = match grid {
             Some(grid) => {
-                let px = Proxy::new(mesh, &current, &grid.frame, grid.cell);
+                let px = Proxy::new(mesh, at, &grid.frame, grid.cell);
                 let pm = Mesh::new(&px.positions, &px.triangles)?;
                 let f = filtered_in(&pm, &px.positions, sp, Some(&grid))?;
                 let m = correlate(&pm, &px.positions, &f, &f.frame, ks, sp, bits)?;
@@ -1126,11 +1132,11 @@ fn embed(
                 (m, edge, Some((px, f)))
             }
             None => {
-                let m = measure(mesh, &current, ks, sp, bits, None)?;
+                let m = measure(mesh, at, ks, sp, bits, None)?;
                 if round == 0 && sp.masking != 0.0 {
-                    mask = Some(masking_gain(mesh, &current, m.size, sp));
+                    mask = Some(masking_gain(mesh, at, m.size, sp));
                 }
-                (m, mean_edge(mesh, &current), None)
+                (m, mean_edge(mesh, at), None)
             }
         };
         ctl.step()?;
