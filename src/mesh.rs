@@ -357,6 +357,13 @@ impl<'a> Mesh<'a> {
         })
     }
 
+    /// Whether `other` is this mesh's triangles on this mesh's very adjacency (`moved`).
+    pub(crate) fn shares_adjacency(&self, other: &Mesh) -> bool {
+        std::ptr::eq(self.triangles, other.triangles)
+            && Arc::ptr_eq(&self.rep, &other.rep)
+            && Arc::ptr_eq(&self.welded, &other.welded)
+    }
+
     /// This mesh with its adjacency shared (the frame's cache empty).
     fn clone_adjacency(&self) -> Mesh<'a> {
         Mesh {

@@ -50,6 +50,19 @@ pub fn embed_with(
     params: &Params,
     ctl: &Control,
 ) -> Result<Embedding> {
+    embed_shared(mesh, key, payload, params, ctl, &mut Shared::default())
+}
+
+/// [`embed_with`], leaving in `shared` what the method's detection of the output on this
+/// mesh's adjacency need not compute again (`WatermarkMethod::embed_shared`).
+fn embed_shared(
+    mesh: &Mesh,
+    key: &[u8],
+    payload: &[bool],
+    params: &Params,
+    ctl: &Control,
+    shared: &mut Shared,
+) -> Result<Embedding> {
     params.validate()?;
     // With check bits a shorter payload is carried with zero padding (`verdict::seal`), which
     // detection finds without being told its length; raw mode carries exactly M bits.
@@ -68,7 +81,7 @@ pub fn embed_with(
     params
         .method
         .imp()
-        .embed(&params.common(), mesh, key, &full, ctl)
+        .embed_shared(&params.common(), mesh, key, &full, ctl, shared)
 }
 
 /// Blind detection (section 5.2): reads `params.bits` bits with `key`, without the original,
@@ -259,9 +272,16 @@ fn embed_verified(
     params: &Params,
     ctl: &Control,
 ) -> Result<Embedding> {
-    embed_with(mesh, key, payload, params, ctl).and_then(|embedding| {
+    let mut shared = Shared::default();
+    embed_shared(mesh, key, payload, params, ctl, &mut shared).and_then(|embedding| {
         let marked = mesh.moved(&embedding.positions)?;
-        let d = detect_with(&marked, key, params, ctl)?;
+        // What the embedding left of its output's analysis is the marked mesh's only if the
+        // two share the adjacency it was computed on (they do unless the moves changed
+        // the weld).
+        if !marked.shares_adjacency(mesh) {
+            shared = Shared::default();
+        }
+        let d = detect_shared(&marked, key, params, ctl, &mut shared)?;
         if d.verdict == verdict::Verdict::Found && d.payload() == payload {
             Ok(embedding)
         } else {

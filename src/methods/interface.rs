@@ -81,6 +81,23 @@ pub(crate) trait WatermarkMethod {
         ctl: &Control,
     ) -> Result<Embedding>;
 
+    /// `embed`, leaving in `shared` what `detect_shared` would compute again from the output
+    /// (the surface method's analysis of a proxied mesh: its last round analysed the output
+    /// itself), for the read-back check that follows. The caller passes `shared` on only to
+    /// a detection of the output on this mesh's adjacency (`Mesh::moved` sharing it). The
+    /// same embedding as `embed`.
+    fn embed_shared(
+        &self,
+        common: &Common,
+        mesh: &Mesh,
+        key: &[u8],
+        bits: &[bool],
+        ctl: &Control,
+        _shared: &mut Shared,
+    ) -> Result<Embedding> {
+        self.embed(common, mesh, key, bits, ctl)
+    }
+
     /// Blind detection of M bits with `key`, judged (`Detection::judged`) with the method's
     /// score.
     fn detect(&self, common: &Common, mesh: &Mesh, key: &[u8], ctl: &Control) -> Result<Detection>;

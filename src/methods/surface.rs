@@ -1084,6 +1084,7 @@ fn embed(
     carried: &[bool],
     sp: &SurfaceParams,
     ctl: &Control,
+    shared: &mut Shared,
 ) -> Result<Embedding> {
     let bits = carried.len();
     let mut current = mesh.positions().to_vec();
@@ -1119,6 +1120,7 @@ fn embed(
             true => proxy_grid(mesh, at, sp)?,
             false => None,
         };
+        let mut px_in_use = None;
         let (m, edge, on_proxy) = match grid {
             Some(grid) => {
                 let px = Proxy::new(mesh, at, &grid.frame, grid.cell);
@@ -1129,6 +1131,7 @@ fn embed(
                     mask = Some(masking_gain(&pm, &px.positions, m.size, sp));
                 }
                 let edge = mean_edge(&pm, &px.positions);
+                px_in_use = Some(pm.in_use.to_vec());
                 (m, edge, Some((px, f)))
             }
             None => {
@@ -1178,6 +1181,20 @@ fn embed(
                 }
                 if !positions.iter().flatten().all(|x| x.is_finite()) {
                     return Err(Error::Degenerate);
+                }
+                // This round analysed the output: detection's analysis of it, to the bit
+                // (the grid's frame is the output's, the cells are cut from it), which the
+                // read-back check need not compute again (1.5 s at 2.2M vertices).
+                if let (true, Some((px, f))) = (iterations == round, on_proxy) {
+                    let in_use = px_in_use.expect("set with on_proxy");
+                    shared.keep(SharedFilter {
+                        wavelength: sp.wavelength,
+                        filter: sp.filter,
+                        analysis: Analysis {
+                            proxy: Some((px.positions, in_use)),
+                            filtered: f,
+                        },
+                    });
                 }
                 let min_margin = ratios
                     .iter()
@@ -1241,7 +1258,7 @@ fn embed(
                 let u = f
                     .frame
                     .to_local([0, 1, 2].map(|d| x[d] + f.positions[c][d] - pp[c][d]));
-                let g = pattern_at(&waves[r as usize], f.omega, u, f64::cos);
+                let g = pattern_at(&waves[r as usize], f.omega, u, fast_cos);
                 let mut e = step[r as usize] * g;
                 if let (Some(w), Some(cg)) = (&mask, &region_gain) {
                     e *= cg[r as usize] * w.gain[c];
@@ -1418,9 +1435,21 @@ impl WatermarkMethod for SurfaceParams {
         bits: &[bool],
         ctl: &Control,
     ) -> Result<Embedding> {
+        self.embed_shared(common, mesh, key, bits, ctl, &mut Shared::default())
+    }
+
+    fn embed_shared(
+        &self,
+        common: &Common,
+        mesh: &Mesh,
+        key: &[u8],
+        bits: &[bool],
+        ctl: &Control,
+        shared: &mut Shared,
+    ) -> Result<Embedding> {
         check_surface(mesh, key, common)?;
         let ks = KeySchedule::new(key);
-        embed(mesh, &ks, &ks.carried_bits(bits), self, ctl)
+        embed(mesh, &ks, &ks.carried_bits(bits), self, ctl, shared)
     }
 
     fn detect(&self, common: &Common, mesh: &Mesh, key: &[u8], ctl: &Control) -> Result<Detection> {
