@@ -176,20 +176,38 @@ impl<'a> Mesh<'a> {
         // Welding by sorting (issue 24: a hash map of every vertex cost ~100 MB and a
         // hash per vertex at 2M vertices): the vertices ordered by their coordinates' bits,
         // ties by index, so that the first of each run is the lowest index at that point.
-        // +0.0 folds -0.0 into 0.0: the same point either way.
-        // The keys sit beside the indices while sorting: looked up per comparison, they were
-        // a random read of the positions each time (0.36 s of 1.6 s at 2.2M vertices).
+        // +0.0 folds -0.0 into 0.0: the same point either way. They are sorted by a 64-bit
+        // hash of the bits kept beside the index (16 bytes an entry; the bits themselves, 32
+        // bytes, made the sort a third of `Mesh::new` at 2.2M vertices, and looked up per
+        // comparison a random read each time); a run of one hash, the copies of one point
+        // unless two points collide, is sorted again by the bits, so the welds are exact.
         let key = |v: u32| positions[v as usize].map(|c| (c + 0.0).to_bits());
-        let mut order: Vec<([u64; 3], u32)> =
-            (0..n as u32).into_par_iter().map(|v| (key(v), v)).collect();
+        let hash = |k: [u64; 3]| {
+            let h = k[0].wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                ^ k[1].wrapping_mul(0xC2B2_AE3D_27D4_EB4F).rotate_left(21)
+                ^ k[2].wrapping_mul(0x1656_67B1_9E37_79F9).rotate_left(42);
+            h ^ (h >> 29)
+        };
+        let mut order: Vec<(u64, u32)> = (0..n as u32)
+            .into_par_iter()
+            .map(|v| (hash(key(v)), v))
+            .collect();
         order.par_sort_unstable();
         let mut rep = vec![0u32; n];
-        let mut run = 0;
-        for k in 0..n {
-            if k == 0 || order[k].0 != order[k - 1].0 {
-                run = order[k].1;
+        let mut same: Vec<([u64; 3], u32)> = Vec::new();
+        for run in order.chunk_by(|a, b| a.0 == b.0) {
+            if let [(_, v)] = *run {
+                rep[v as usize] = v;
+                continue;
             }
-            rep[order[k].1 as usize] = run;
+            same.clear();
+            same.extend(run.iter().map(|&(_, v)| (key(v), v)));
+            same.sort_unstable();
+            for point in same.chunk_by(|a, b| a.0 == b.0) {
+                for &(_, v) in point {
+                    rep[v as usize] = point[0].1;
+                }
+            }
         }
         drop(order);
         let welded_duplicates = rep
@@ -227,46 +245,45 @@ impl<'a> Mesh<'a> {
         // face order (rows of `vertex_faces` are), each face's edges in winding order: the
         // uses and the first use are those of one pass over the faces, without a map of
         // every edge (issue 24: hundreds of MB at 2M vertices).
-        type Found = (Vec<(u32, u32, u32)>, usize);
-        let per_vertex = |(mut open, mut non_manifold): Found, lo: usize| -> Found {
-            for &hi in neighbours.row(lo) {
-                let (lo, hi) = (lo as u32, hi);
-                if hi <= lo {
-                    continue;
-                }
-                let (mut uses, mut first) = (0u32, (0u32, 0u32));
-                for &f in vertex_faces.row(lo as usize) {
-                    let t = welded[f as usize];
-                    for k in 0..3 {
-                        let (a, b) = (t[k], t[(k + 1) % 3]);
-                        if a != b && a.min(b) == lo && a.max(b) == hi {
-                            uses += 1;
-                            if uses == 1 {
-                                first = (a, f);
-                            }
-                        }
+        // (open edges (a, b, face), non-manifold edges, scratch).
+        type Found = (Vec<(u32, u32, u32)>, usize, Vec<(u32, u32, u32, u32)>);
+        let per_vertex = |(mut open, mut non_manifold, mut uses): Found, lo: usize| -> Found {
+            // The uses of the edges {lo, hi > lo} of lo's faces as (hi, order, start, face),
+            // sorted: a run of one hi is that edge's uses in face order (the faces' order,
+            // then the winding's), its first use the run's first. One pass over lo's faces
+            // instead of one per neighbour (0.25 s of `Mesh::new` at 2.2M vertices).
+            uses.clear();
+            for &f in vertex_faces.row(lo) {
+                let t = welded[f as usize];
+                for k in 0..3 {
+                    let (a, b) = (t[k], t[(k + 1) % 3]);
+                    if a != b && a.min(b) as usize == lo {
+                        uses.push((a.max(b), uses.len() as u32, a, f));
                     }
                 }
-                if uses > 2 {
+            }
+            uses.sort_unstable();
+            let lo = lo as u32;
+            for run in uses.chunk_by(|x, y| x.0 == y.0) {
+                if run.len() > 2 {
                     non_manifold += 1;
                 }
-                if uses == 1 {
-                    let (a, f) = first;
+                if let [(hi, _, a, f)] = *run {
                     open.push(if a == lo { (lo, hi, f) } else { (hi, lo, f) });
                 }
             }
-            (open, non_manifold)
+            (open, non_manifold, uses)
         };
         // Any order of the vertices: `open` is sorted next, the count is a sum.
-        let (mut open, non_manifold_edges) = (0..n)
+        let (mut open, non_manifold_edges, _) = (0..n)
             .into_par_iter()
             .with_min_len(4096)
-            .fold(|| (Vec::new(), 0), per_vertex)
+            .fold(|| (Vec::new(), 0, Vec::new()), per_vertex)
             .reduce(
-                || (Vec::new(), 0),
-                |(mut a, i), (b, j)| {
+                || (Vec::new(), 0, Vec::new()),
+                |(mut a, i, s), (b, j, _)| {
                     a.extend(b);
-                    (a, i + j)
+                    (a, i + j, s)
                 },
             );
         open.sort_unstable();

@@ -51,19 +51,23 @@ impl Proxy {
     /// whatever the thread count.
     pub fn new(mesh: &Mesh, p: &[[f64; 3]], frame: &Frame, cell: f64) -> Proxy {
         let inv = 1.0 / cell;
+        // Unused vertices are keyed past every cell (a packed key has 63 bits) rather than
+        // filtered out: an indexed collect writes in place, a filtered one gathers pieces.
         let mut keyed: Vec<(u64, u32)> = (0..p.len())
             .into_par_iter()
-            .filter(|&v| mesh.in_use[v])
-            .map(|v| {
-                let u = frame.to_local(p[v]);
-                (pack(u.map(|x| (x * inv).floor() as i64)), v as u32)
+            .map(|v| match mesh.in_use[v] {
+                true => {
+                    let u = frame.to_local(p[v]);
+                    (pack(u.map(|x| (x * inv).floor() as i64)), v as u32)
+                }
+                false => (u64::MAX, v as u32),
             })
             .collect();
         keyed.par_sort_unstable();
         let mut cell_of = vec![u32::MAX; p.len()];
         let mut count: Vec<u32> = Vec::new();
         let mut last = None;
-        for &(key, v) in &keyed {
+        for &(key, v) in keyed.iter().take_while(|k| k.0 != u64::MAX) {
             if last != Some(key) {
                 last = Some(key);
                 count.push(0);

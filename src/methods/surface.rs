@@ -950,8 +950,11 @@ const COS_TAYLOR: [f64; 13] = {
 /// cos x to 2e-13 for |x| up to 1000 (the patterns' phases reach a few hundred radians),
 /// branch- and call-free so that it vectorises: the decoys' 16 patterns per reading with the
 /// library's cosine more than doubled the CPU time of a detection (bunny, 35k vertices, 16
-/// check bits: 0.13 s to 0.33 s). Only the decoys use it: they need the law of the key's
-/// patterns, not their values, and the key's own pattern stays the one embedding moves along.
+/// check bits: 0.13 s to 0.33 s). The decoys use it (they need the law of the key's patterns,
+/// not their values), and so do the moves of a proxied mesh's vertices (2.2M vertices, 8
+/// waves each: half of a moving round's 0.4-0.7 s was the library's cosine), which estimate
+/// the pattern off the proxy anyway; the key's pattern on the surface read keeps the
+/// library's.
 fn fast_cos(x: f64) -> f64 {
     use std::f64::consts::TAU;
     // x - 2π k to [-π, π] (k rounded by the 1.5 · 2^52 trick: `round` is a library call on
@@ -1651,7 +1654,15 @@ mod tests {
             masking: 0.0,
         };
         let carried: Vec<bool> = (0..16).map(|i| i % 3 == 0).collect();
-        let out = embed(&mesh, &ks, &carried, &sp, &Control::default()).unwrap();
+        let out = embed(
+            &mesh,
+            &ks,
+            &carried,
+            &sp,
+            &Control::default(),
+            &mut Shared::default(),
+        )
+        .unwrap();
         let marked = Mesh::new(&out.positions, &t).unwrap();
         let f = filtered(&marked, marked.positions(), &sp).unwrap();
         let d = detect(&marked, &ks, 16, &sp, &f, &f.frame).unwrap();
