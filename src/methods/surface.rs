@@ -334,57 +334,86 @@ impl Geometry {
     /// took twice as long on a 557k-vertex mesh). Every value and every sum is formed in the
     /// same order as in those seven passes, so the result is the same to the bit.
     fn filter(&self, t: f64, x: &[f64]) -> Vec<f64> {
-        let n = x.len();
+        let [x] = self.filter_many(t, [x]);
+        x
+    }
+
+    /// [`Geometry::filter`] of K coordinates at once, each to the bit what `filter` gives it
+    /// alone (its own scalars, its sums in the same order, its own stopping test): the
+    /// matrix is read once per iteration for all K. The surface's three coordinates were
+    /// three tasks on two cores, one core idle for the third solve (issue 24).
+    fn filter_many<const K: usize>(&self, t: f64, x: [&[f64]; K]) -> [Vec<f64>; K] {
+        let n = self.mass.len();
         let diag: Vec<f64> = (0..n)
             .map(|i| self.mass[i] + t * self.diagonal[i])
             .collect();
-        let b: Vec<f64> = (0..n).map(|i| self.mass[i] * x[i]).collect();
-        let mut xs = x.to_vec();
-        let mut r = vec![0.0; n];
-        self.apply(t, &xs, &mut r);
-        for i in 0..n {
-            r[i] = b[i] - r[i];
-        }
+        let b: [Vec<f64>; K] = x.map(|x| (0..n).map(|i| self.mass[i] * x[i]).collect());
+        let mut xs: [Vec<f64>; K] = x.map(|x| x.to_vec());
+        let mut r: [Vec<f64>; K] = std::array::from_fn(|k| {
+            let mut r = vec![0.0; n];
+            self.apply(t, &xs[k], &mut r);
+            for i in 0..n {
+                r[i] = b[k][i] - r[i];
+            }
+            r
+        });
         // Unused vertices have an empty row: they keep their position.
         let precondition = |i: usize, r: f64| if diag[i] > 0.0 { r / diag[i] } else { 0.0 };
-        let mut z: Vec<f64> = (0..n).map(|i| precondition(i, r[i])).collect();
-        let mut p = z.clone();
-        let mut rz: f64 = (0..n).map(|i| r[i] * z[i]).sum();
-        let mut rr: f64 = r.iter().map(|v| v * v).sum();
-        let goal = 1e-12 * b.iter().map(|v| v * v).sum::<f64>();
+        let mut z: [Vec<f64>; K] =
+            std::array::from_fn(|k| (0..n).map(|i| precondition(i, r[k][i])).collect());
+        let mut p: [Vec<f64>; K] = z.clone();
+        let mut rz: [f64; K] = std::array::from_fn(|k| (0..n).map(|i| r[k][i] * z[k][i]).sum());
+        let mut rr: [f64; K] = std::array::from_fn(|k| r[k].iter().map(|v| v * v).sum());
+        let goal: [f64; K] =
+            std::array::from_fn(|k| 1e-12 * b[k].iter().map(|v| v * v).sum::<f64>());
         drop(b);
-        let mut ap = vec![0.0; n];
+        let mut ap: [Vec<f64>; K] = std::array::from_fn(|_| vec![0.0; n]);
+        let mut active = [true; K];
         for _ in 0..MAX_CG {
-            if rz <= 0.0 || rr <= goal {
+            for k in 0..K {
+                active[k] &= !(rz[k] <= 0.0 || rr[k] <= goal[k]);
+            }
+            if !active.iter().any(|&a| a) {
                 break;
             }
-            let mut pap = 0.0;
-            for (i, o) in ap.iter_mut().enumerate() {
-                let mut s = diag[i] * p[i];
-                for k in self.offsets[i]..self.offsets[i + 1] {
-                    s += t * self.values[k] * p[self.columns[k] as usize];
+            let mut pap = [0.0; K];
+            for i in 0..n {
+                let (lo, hi) = (self.offsets[i], self.offsets[i + 1]);
+                for k in (0..K).filter(|&k| active[k]) {
+                    let (p, ap) = (&p[k], &mut ap[k]);
+                    let mut s = diag[i] * p[i];
+                    for e in lo..hi {
+                        s += t * self.values[e] * p[self.columns[e] as usize];
+                    }
+                    ap[i] = s;
+                    pap[k] += p[i] * s;
                 }
-                *o = s;
-                pap += p[i] * s;
             }
-            if pap <= 0.0 {
-                break;
+            for k in 0..K {
+                if !active[k] {
+                    continue;
+                }
+                if pap[k] <= 0.0 {
+                    active[k] = false;
+                    continue;
+                }
+                let (xs, r, z, p, ap) = (&mut xs[k], &mut r[k], &mut z[k], &mut p[k], &ap[k]);
+                let alpha = rz[k] / pap[k];
+                let (mut rz2, mut rr2) = (0.0, 0.0);
+                for i in 0..n {
+                    xs[i] += alpha * p[i];
+                    r[i] -= alpha * ap[i];
+                    z[i] = precondition(i, r[i]);
+                    rz2 += r[i] * z[i];
+                    rr2 += r[i] * r[i];
+                }
+                let beta = rz2 / rz[k];
+                for i in 0..n {
+                    p[i] = z[i] + beta * p[i];
+                }
+                rz[k] = rz2;
+                rr[k] = rr2;
             }
-            let alpha = rz / pap;
-            let (mut rz2, mut rr2) = (0.0, 0.0);
-            for i in 0..n {
-                xs[i] += alpha * p[i];
-                r[i] -= alpha * ap[i];
-                z[i] = precondition(i, r[i]);
-                rz2 += r[i] * z[i];
-                rr2 += r[i] * r[i];
-            }
-            let beta = rz2 / rz;
-            for i in 0..n {
-                p[i] = z[i] + beta * p[i];
-            }
-            rz = rz2;
-            rr = rr2;
         }
         xs
     }
@@ -836,13 +865,13 @@ fn filtered_in(
     // tolerance is relative to the right-hand side, and a mesh far from the origin would
     // otherwise get an absolute error of the order of its offset times that tolerance.
     let c = frame.centre;
-    let coords: Vec<Vec<f64>> = (0..3)
-        .into_par_iter()
-        .map(|d| {
-            let x: Vec<f64> = p.iter().map(|q| q[d] - c[d]).collect();
-            geo.filter(t, &x)
-        })
-        .collect();
+    let x: [Vec<f64>; 3] = std::array::from_fn(|d| p.iter().map(|q| q[d] - c[d]).collect());
+    let ([x0, x1], x2) = rayon::join(
+        || geo.filter_many(t, [&x[0], &x[1]]),
+        || geo.filter(t, &x[2]),
+    );
+    drop(x);
+    let coords = [x0, x1, x2];
     let filtered: Vec<[f64; 3]> = (0..p.len())
         .map(|i| [0, 1, 2].map(|d| coords[d][i] + c[d]))
         .collect();
