@@ -165,51 +165,12 @@ impl<'a> Mesh<'a> {
                 }
             }
         }
-        let degenerate_faces = triangles
-            .iter()
-            .filter(|t| !(triangle_area(positions, t) > 0.0))
-            .count();
+        let degenerate_faces = degenerate_faces(positions, triangles);
         if degenerate_faces == triangles.len() {
             return Err(Error::Degenerate);
         }
 
-        // Welding by sorting (issue 24: a hash map of every vertex cost ~100 MB and a
-        // hash per vertex at 2M vertices): the vertices ordered by their coordinates' bits,
-        // ties by index, so that the first of each run is the lowest index at that point.
-        // +0.0 folds -0.0 into 0.0: the same point either way. They are sorted by a 64-bit
-        // hash of the bits kept beside the index (16 bytes an entry; the bits themselves, 32
-        // bytes, made the sort a third of `Mesh::new` at 2.2M vertices, and looked up per
-        // comparison a random read each time); a run of one hash, the copies of one point
-        // unless two points collide, is sorted again by the bits, so the welds are exact.
-        let key = |v: u32| positions[v as usize].map(|c| (c + 0.0).to_bits());
-        let hash = |k: [u64; 3]| {
-            let h = k[0].wrapping_mul(0x9E37_79B9_7F4A_7C15)
-                ^ k[1].wrapping_mul(0xC2B2_AE3D_27D4_EB4F).rotate_left(21)
-                ^ k[2].wrapping_mul(0x1656_67B1_9E37_79F9).rotate_left(42);
-            h ^ (h >> 29)
-        };
-        let mut order: Vec<(u64, u32)> = (0..n as u32)
-            .into_par_iter()
-            .map(|v| (hash(key(v)), v))
-            .collect();
-        order.par_sort_unstable();
-        let mut rep = vec![0u32; n];
-        let mut same: Vec<([u64; 3], u32)> = Vec::new();
-        for run in order.chunk_by(|a, b| a.0 == b.0) {
-            if let [(_, v)] = *run {
-                rep[v as usize] = v;
-                continue;
-            }
-            same.clear();
-            same.extend(run.iter().map(|&(_, v)| (key(v), v)));
-            same.sort_unstable();
-            for point in same.chunk_by(|a, b| a.0 == b.0) {
-                for &(_, v) in point {
-                    rep[v as usize] = point[0].1;
-                }
-            }
-        }
-        drop(order);
+        let rep = weld(positions);
         let welded_duplicates = rep
             .iter()
             .enumerate()
@@ -241,10 +202,10 @@ impl<'a> Mesh<'a> {
         let (face_part, parts) = compact(&mut parent, welded.iter().map(|t| t[0]));
 
         // Boundary: undirected edges used by exactly one face, kept in that face's winding.
-        // Each edge {lo, hi} (lo < hi, a row of `neighbours`) counted over the faces of lo, in
-        // face order (rows of `vertex_faces` are), each face's edges in winding order: the
-        // uses and the first use are those of one pass over the faces, without a map of
-        // every edge (issue 24: hundreds of MB at 2M vertices).
+        // Each edge {lo, hi} (lo < hi) counted over the faces of lo, in face order (rows of
+        // `vertex_faces` are), each face's edges in winding order: the uses and the first use
+        // are those of one pass over the faces, without a map of every edge (issue 24:
+        // hundreds of MB at 2M vertices).
         // (open edges (a, b, face), non-manifold edges, scratch).
         type Found = (Vec<(u32, u32, u32)>, usize, Vec<(u32, u32, u32, u32)>);
         let per_vertex = |(mut open, mut non_manifold, mut uses): Found, lo: usize| -> Found {
@@ -330,8 +291,7 @@ impl<'a> Mesh<'a> {
     /// `Mesh::new(positions, self.triangles())`, and sharing this mesh's adjacency when the
     /// moves kept the weld (every welded copy still at its representative's point, no two
     /// representatives at one point), as a watermark's moves do; otherwise built anew. For a
-    /// 2.2M-vertex mesh this is the weld's check (0.3 s) instead of all of `Mesh::new`
-    /// (2.0 s).
+    /// 2.2M-vertex mesh this is the weld (0.3 s) instead of all of `Mesh::new` (1.1 s).
     pub fn moved<'b>(&self, positions: &'b [[f64; 3]]) -> Result<Mesh<'b>>
     where
         'a: 'b,
@@ -340,37 +300,22 @@ impl<'a> Mesh<'a> {
             return Mesh::new(positions, self.triangles);
         }
         validate_positions(positions)?;
-        let key = |v: usize| positions[v].map(|c| (c + 0.0).to_bits());
-        let copies_kept = (0..positions.len())
-            .into_par_iter()
-            .all(|v| self.rep[v] as usize == v || key(v) == key(self.rep[v] as usize));
-        let mut reps: Vec<[u64; 3]> = (0..positions.len())
-            .into_par_iter()
-            .filter(|&v| self.rep[v] as usize == v)
-            .map(key)
-            .collect();
-        reps.par_sort_unstable();
-        if !copies_kept || reps.windows(2).any(|w| w[0] == w[1]) {
+        if weld(positions) != *self.rep {
             return Mesh::new(positions, self.triangles);
         }
-        drop(reps);
-        let degenerate_faces = self
-            .triangles
-            .par_iter()
-            .filter(|t| !(triangle_area(positions, t) > 0.0))
-            .count();
+        let degenerate_faces = degenerate_faces(positions, self.triangles);
         if degenerate_faces == self.triangles.len() {
             return Err(Error::Degenerate);
         }
+        // Every heavy field is an `Arc`: the clone shares them.
         Ok(Mesh {
             positions,
-            triangles: self.triangles,
             topology: Topology {
                 degenerate_faces,
                 ..self.topology
             },
             frame: OnceLock::new(),
-            ..self.clone_adjacency()
+            ..self.clone()
         })
     }
 
@@ -379,23 +324,6 @@ impl<'a> Mesh<'a> {
         std::ptr::eq(self.triangles, other.triangles)
             && Arc::ptr_eq(&self.rep, &other.rep)
             && Arc::ptr_eq(&self.welded, &other.welded)
-    }
-
-    /// This mesh with its adjacency shared (the frame's cache empty).
-    fn clone_adjacency(&self) -> Mesh<'a> {
-        Mesh {
-            positions: self.positions,
-            triangles: self.triangles,
-            rep: self.rep.clone(),
-            welded: self.welded.clone(),
-            in_use: self.in_use.clone(),
-            face_part: self.face_part.clone(),
-            boundary: self.boundary.clone(),
-            vertex_faces: self.vertex_faces.clone(),
-            neighbours: self.neighbours.clone(),
-            topology: self.topology,
-            frame: OnceLock::new(),
-        }
     }
 
     pub fn positions(&self) -> &'a [[f64; 3]] {
@@ -427,6 +355,56 @@ impl<'a> Mesh<'a> {
             }
         }
     }
+}
+
+/// The representative of each vertex: the lowest index at the same point.
+fn weld(positions: &[[f64; 3]]) -> Vec<u32> {
+    let n = positions.len();
+    // Welding by sorting (issue 24: a hash map of every vertex cost ~100 MB and a
+    // hash per vertex at 2M vertices): the vertices ordered by their coordinates' bits,
+    // ties by index, so that the first of each run is the lowest index at that point.
+    // +0.0 folds -0.0 into 0.0: the same point either way. They are sorted by a 64-bit
+    // hash of the bits kept beside the index (16 bytes an entry; the bits themselves, 32
+    // bytes, made the sort a third of `Mesh::new` at 2.2M vertices, and looked up per
+    // comparison a random read each time); a run of one hash, the copies of one point
+    // unless two points collide, is sorted again by the bits, so the welds are exact.
+    let key = |v: u32| positions[v as usize].map(|c| (c + 0.0).to_bits());
+    let hash = |k: [u64; 3]| {
+        let h = k[0].wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ k[1].wrapping_mul(0xC2B2_AE3D_27D4_EB4F).rotate_left(21)
+            ^ k[2].wrapping_mul(0x1656_67B1_9E37_79F9).rotate_left(42);
+        h ^ (h >> 29)
+    };
+    let mut order: Vec<(u64, u32)> = (0..n as u32)
+        .into_par_iter()
+        .map(|v| (hash(key(v)), v))
+        .collect();
+    order.par_sort_unstable();
+    let mut rep = vec![0u32; n];
+    let mut same: Vec<([u64; 3], u32)> = Vec::new();
+    for run in order.chunk_by(|a, b| a.0 == b.0) {
+        if let [(_, v)] = *run {
+            rep[v as usize] = v;
+            continue;
+        }
+        same.clear();
+        same.extend(run.iter().map(|&(_, v)| (key(v), v)));
+        same.sort_unstable();
+        for point in same.chunk_by(|a, b| a.0 == b.0) {
+            for &(_, v) in point {
+                rep[v as usize] = point[0].1;
+            }
+        }
+    }
+    rep
+}
+
+/// Faces with a repeated vertex or zero area.
+fn degenerate_faces(positions: &[[f64; 3]], triangles: &[[u32; 3]]) -> usize {
+    triangles
+        .par_iter()
+        .filter(|t| !(triangle_area(positions, t) > 0.0))
+        .count()
 }
 
 pub(crate) fn validate_positions(positions: &[[f64; 3]]) -> Result<()> {

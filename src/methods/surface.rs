@@ -1152,7 +1152,6 @@ fn embed(
             true => proxy_grid(mesh, at, sp)?,
             false => None,
         };
-        let mut px_in_use = None;
         let (m, edge, on_proxy) = match grid {
             Some(grid) => {
                 let px = Proxy::new(mesh, at, &grid.frame, grid.cell);
@@ -1163,8 +1162,9 @@ fn embed(
                     mask = Some(masking_gain(&pm, &px.positions, m.size, sp));
                 }
                 let edge = mean_edge(&pm, &px.positions);
-                px_in_use = Some(pm.in_use.to_vec());
-                (m, edge, Some((px, f)))
+                let in_use = pm.in_use.to_vec();
+                drop(pm);
+                (m, edge, Some((px, f, in_use)))
             }
             None => {
                 let m = measure(mesh, at, ks, sp, bits, None)?;
@@ -1217,8 +1217,7 @@ fn embed(
                 // This round analysed the output: detection's analysis of it, to the bit
                 // (the grid's frame is the output's, the cells are cut from it), which the
                 // read-back check need not compute again (1.5 s at 2.2M vertices).
-                if let (true, Some((px, f))) = (iterations == round, on_proxy) {
-                    let in_use = px_in_use.expect("set with on_proxy");
+                if let (true, Some((px, f, in_use))) = (iterations == round, on_proxy) {
                     shared.keep(SharedFilter {
                         wavelength: sp.wavelength,
                         filter: sp.filter,
@@ -1271,7 +1270,7 @@ fn embed(
             .collect();
         last = Some((m.value.clone(), intended));
         let region_gain = mask.as_ref().map(|w| region_gain(&m, w, bits));
-        if let Some((px, f)) = &on_proxy {
+        if let Some((px, f, _)) = &on_proxy {
             let pp = &px.positions;
             // Vertex v of cell c: the pattern at v's filtered position estimated by v's
             // offset from its cell's mean carried to the cell's filtered position (the
