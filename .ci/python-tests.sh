@@ -15,7 +15,7 @@ lib="$target_dir/release/libspectralmark.so"
 venv="$target_dir/py-venv"
 py="$venv/bin/python"
 
-step() { printf '\n==> %s\n' "$*"; }
+step() { printf '\n==> %s [%s s]\n' "$*" "$SECONDS"; }
 
 step "C library ($lib)"
 if [ ! -f "$lib" ]; then

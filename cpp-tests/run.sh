@@ -18,7 +18,7 @@ target_dir="${CARGO_TARGET_DIR:-$root/target}"
 jobs="${SM_JOBS:-2}"
 export CARGO_TARGET_DIR="$target_dir"
 
-step() { printf '\n==> %s\n' "$*"; }
+step() { printf '\n==> %s [%s s]\n' "$*" "$SECONDS"; }
 
 step "tools"
 need_pkgs=()

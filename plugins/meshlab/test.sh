@@ -25,7 +25,7 @@ arch="$(dpkg-architecture -qDEB_HOST_MULTIARCH 2>/dev/null || gcc -print-multiar
 key="meshlab test key"
 payload="5a17c0ffee20"
 
-step() { printf '\n==> %s\n' "$*"; }
+step() { printf '\n==> %s [%s s]\n' "$*" "$SECONDS"; }
 
 meshlab_version="$(dpkg-query -W -f='${source:Version}' meshlab)"
 meshlab_src="$target_dir/meshlab-src/$meshlab_version"
