@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Fails if the C library's ABI changed incompatibly since the committed baseline
 # abi/libspectralmark.abi (abidw's description of the exported functions and every type they
-# reach, taken from the debug info of `cargo build --profile release-debug`).
+# reach, taken from the debug info of abi/debug-build.sh's copy of the release library).
 #
 #   bash abi/check.sh            # from anywhere; CARGO_TARGET_DIR is honoured
 #
@@ -16,8 +16,7 @@ target_dir="${CARGO_TARGET_DIR:-$root/target}"
 case "$target_dir" in /*) ;; *) target_dir="$root/$target_dir" ;; esac
 command -v abidiff >/dev/null || { echo "abi/check.sh: abidiff missing (Debian abigail-tools)" >&2; exit 1; }
 
-(cd "$root" && CARGO_TARGET_DIR="$target_dir" cargo build --quiet --profile release-debug --lib --no-default-features)
-lib="$target_dir/release-debug/libspectralmark.so"
+lib="$(CARGO_TARGET_DIR="$target_dir" bash "$root/abi/debug-build.sh")"
 baseline="$root/abi/libspectralmark.abi"
 
 # abidiff's exit status is a bit field: 1 error, 2 usage, 4 ABI change, 8 incompatible change.
@@ -34,4 +33,15 @@ if [ "$status" -ne 0 ]; then
   exit 1
 fi
 printf '%s\n' "$report" | sed -n '1,3p'
+# The suppression above lets any change of SmParams through (libabigail matches the struct by
+# its name: two fields swapped pass it), so its layout is checked on its own: the baseline's
+# fields, at their offsets and with their types, then only appended ones.
+build_abi="$(mktemp)"
+trap 'rm -f "$build_abi"' EXIT
+abidw --no-corpus-path --no-comp-dir-path --no-show-locs --type-id-style hash "$lib" >"$build_abi"
+python3 "$root/abi/layout_prefix.py" --self-test "$baseline" SmParams >/dev/null
+if ! python3 "$root/abi/layout_prefix.py" "$baseline" "$build_abi" SmParams; then
+  echo "abi/check.sh: SmParams changed other than by appended fields (an incompatible change)" >&2
+  exit 1
+fi
 echo "ABI compatible with abi/libspectralmark.abi ($(grep -c '<elf-symbol ' "$baseline") exported functions)"

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Regenerates abi/libspectralmark.abi, the ABI baseline abi/check.sh compares builds with,
-# from `cargo build --profile release-debug` (abidw reads its debug info). Run it after an
+# from abi/debug-build.sh's copy of the release library (abidw reads its debug info). Run it after an
 # intended ABI change (for instance once SmParams lost or gained fields before a release),
 # review `git diff abi/`, and commit the baseline with the change.
 #
@@ -9,11 +9,11 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 target_dir="${CARGO_TARGET_DIR:-$root/target}"
 case "$target_dir" in /*) ;; *) target_dir="$root/$target_dir" ;; esac
-(cd "$root" && CARGO_TARGET_DIR="$target_dir" cargo build --quiet --profile release-debug --lib --no-default-features)
+lib="$(CARGO_TARGET_DIR="$target_dir" bash "$root/abi/debug-build.sh")"
 # No line numbers, no build directories, and translation units named relative to the cargo
 # registry (abidw needs their names unique, not meaningful): the baseline does not depend on
 # the machine or the user that made it.
 abidw --no-corpus-path --no-comp-dir-path --no-show-locs --type-id-style hash \
-  "$target_dir/release-debug/libspectralmark.so" \
+  "$lib" \
   | sed -E "s#(<abi-instr [^>]* path=')[^']*/registry/src/[^/']*/#\1#" > "$root/abi/libspectralmark.abi"
 echo "abi/libspectralmark.abi: $(grep -c '<elf-symbol ' "$root/abi/libspectralmark.abi") exported functions"

@@ -70,11 +70,13 @@ grep -hE '^soak: (VmRSS|[0-9]+ iterations)' "$build/release/Testing/Temporary/La
 
 step "grown struct: this header's program against a build whose SmParams has one more field"
 # The next release, simulated: the same library with one field appended to its SmParams
-# (Cargo feature abi-grown-test), in its own target directory.
-grown_target="$target_dir/abi-grown"
-(cd "$root" && cargo build --release --lib --no-default-features --features abi-grown-test --target-dir "$grown_target")
+# (Cargo feature abi-grown-test). Built in the same target directory, on the same dependencies
+# (a feature of this crate only: nothing else is built again); then the release library
+# is put back, which cargo keeps beside it under its own features.
+(cd "$root" && cargo build --release --lib --no-default-features --features abi-grown-test)
 mkdir -p "$build/grown-lib"
-cp "$grown_target/release/libspectralmark.so" "$build/grown-lib/libspectralmark.so.$soversion"
+cp "$lib" "$build/grown-lib/libspectralmark.so.$soversion"
+(cd "$root" && cargo build --release --lib --no-default-features)
 LD_LIBRARY_PATH="$build/grown-lib" "$build/release/abi_grown" "$mesh_dir/spot.obj" grown
 
 step "C/C++ tests under AddressSanitizer + UndefinedBehaviorSanitizer (quick subset)"
