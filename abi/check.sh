@@ -12,11 +12,10 @@
 # abi/SOVERSION in the same commit (abi/README.md).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-target_dir="${CARGO_TARGET_DIR:-$root/target}"
-case "$target_dir" in /*) ;; *) target_dir="$root/$target_dir" ;; esac
 command -v abidiff >/dev/null || { echo "abi/check.sh: abidiff missing (Debian abigail-tools)" >&2; exit 1; }
 
-lib="$(CARGO_TARGET_DIR="$target_dir" bash "$root/abi/debug-build.sh")"
+# CARGO_TARGET_DIR, if set, is honoured there.
+lib="$(bash "$root/abi/debug-build.sh")"
 baseline="$root/abi/libspectralmark.abi"
 
 # abidiff's exit status is a bit field: 1 error, 2 usage, 4 ABI change, 8 incompatible change.

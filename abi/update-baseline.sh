@@ -7,9 +7,8 @@
 #   bash abi/update-baseline.sh
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-target_dir="${CARGO_TARGET_DIR:-$root/target}"
-case "$target_dir" in /*) ;; *) target_dir="$root/$target_dir" ;; esac
-lib="$(CARGO_TARGET_DIR="$target_dir" bash "$root/abi/debug-build.sh")"
+# CARGO_TARGET_DIR, if set, is honoured there.
+lib="$(bash "$root/abi/debug-build.sh")"
 # No line numbers, no build directories, and translation units named relative to the cargo
 # registry (abidw needs their names unique, not meaningful): the baseline does not depend on
 # the machine or the user that made it.
