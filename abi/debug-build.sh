@@ -15,8 +15,17 @@ export CARGO_TARGET_DIR="$target_dir"
 out="$target_dir/abi-debug"
 mkdir -p "$out"
 cd "$root"
+release="$target_dir/release/libspectralmark.so"
+cargo build --quiet --release --lib --no-default-features # up to date first (usually a no-op)
+before="$(sha256sum <"$release")"
 cargo rustc --quiet --release --lib --no-default-features --crate-type cdylib -- \
   -C debuginfo=2 -C strip=none
-cp "$target_dir/release/libspectralmark.so" "$out/libspectralmark.so"
+cp "$release" "$out/libspectralmark.so"
 cargo build --quiet --release --lib --no-default-features
+# Callers install and test target/release's library after this: it must be the one it was.
+after="$(sha256sum <"$release")"
+if [ "$after" != "$before" ]; then
+  echo "abi/debug-build.sh: $release changed (the release build was not put back)" >&2
+  exit 1
+fi
 echo "$out/libspectralmark.so"
