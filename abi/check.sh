@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Fails if the C library's ABI changed incompatibly since the committed baseline
 # abi/libspectralmark.abi (abidw's description of the exported functions and every type they
-# reach, taken from the debug info of abi/debug-build.sh's copy of the release library).
+# reach, from the debug info of a build of it: abi/describe.sh).
 #
 #   bash abi/check.sh            # from anywhere; CARGO_TARGET_DIR is honoured
 #
@@ -15,12 +15,12 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 command -v abidiff >/dev/null || { echo "abi/check.sh: abidiff missing (Debian abigail-tools)" >&2; exit 1; }
 
 # CARGO_TARGET_DIR, if set, is honoured there.
-lib="$(bash "$root/abi/debug-build.sh")"
+build_abi="$(bash "$root/abi/describe.sh")"
 baseline="$root/abi/libspectralmark.abi"
 
 # abidiff's exit status is a bit field: 1 error, 2 usage, 4 ABI change, 8 incompatible change.
 status=0
-report="$(abidiff --no-added-syms --suppressions "$root/abi/suppressions.abignore" "$baseline" "$lib")" || status=$?
+report="$(abidiff --no-added-syms --suppressions "$root/abi/suppressions.abignore" "$baseline" "$build_abi")" || status=$?
 if [ "$status" -ne 0 ]; then
   printf '%s\n' "$report"
   if (( status & 3 )); then
@@ -35,9 +35,6 @@ printf '%s\n' "$report" | sed -n '1,3p'
 # The suppression above lets any change of SmParams through (libabigail matches the struct by
 # its name: two fields swapped pass it), so its layout is checked on its own: the baseline's
 # fields, at their offsets and with their types, then only appended ones.
-build_abi="$(mktemp)"
-trap 'rm -f "$build_abi"' EXIT
-abidw --no-corpus-path --no-comp-dir-path --no-show-locs --type-id-style hash "$lib" >"$build_abi"
 python3 "$root/abi/layout_prefix.py" --self-test "$baseline" SmParams >/dev/null
 if ! python3 "$root/abi/layout_prefix.py" "$baseline" "$build_abi" SmParams; then
   echo "abi/check.sh: SmParams changed other than by appended fields (an incompatible change)" >&2

@@ -70,23 +70,10 @@ grep -hE '^soak: (VmRSS|[0-9]+ iterations)' "$build/release/Testing/Temporary/La
 
 step "grown struct: this header's program against a build whose SmParams has one more field"
 # The next release, simulated: the same library with one field appended to its SmParams
-# (Cargo feature abi-grown-test). Built in the same target directory, on the same dependencies
-# (a feature of this crate only: nothing else is built again); then the release library
-# is put back, which cargo keeps beside it under its own features.
-release_sum="$(sha256sum <"$lib")"
-(cd "$root" && cargo build --release --lib --no-default-features --features abi-grown-test)
-mkdir -p "$build/grown-lib"
-cp "$lib" "$build/grown-lib/libspectralmark.so.$soversion"
-(cd "$root" && cargo build --release --lib --no-default-features)
-# The steps below install and test target/release's library: it must be the release one again.
-if [ "$(sha256sum <"$lib")" != "$release_sum" ]; then
-  echo "cpp-tests/run.sh: $lib is not the release library after the grown build" >&2
-  exit 1
-fi
-if cmp -s "$lib" "$build/grown-lib/libspectralmark.so.$soversion"; then
-  echo "cpp-tests/run.sh: the grown build is the release library (the feature did not apply)" >&2
-  exit 1
-fi
+# (Cargo feature abi-grown-test), built on the release build's dependencies and copied out,
+# the release library put back (abi/variant-build.sh).
+bash "$root/abi/variant-build.sh" "$build/grown-lib/libspectralmark.so.$soversion" \
+  build --features abi-grown-test
 LD_LIBRARY_PATH="$build/grown-lib" "$build/release/abi_grown" "$mesh_dir/spot.obj" grown
 
 step "C/C++ tests under AddressSanitizer + UndefinedBehaviorSanitizer (quick subset)"
