@@ -1,5 +1,12 @@
 //! Issue 23 probe: how much of the surface method's mark a crop leaves when detection is given
 //! the original's frame, size and region boundaries (the oracle), against blind detection.
+//! Needs `session14_experiments.patch` and `session15_experiments.patch` applied to src (see
+//! research/README.md, sessions 14 and 15); run as `crop_oracle KEYS MESH...`. Environment:
+//! CROPS=0,0.1 (the fractions removed), MARGIN (the surface margin), CHECK=c (64 payload + c
+//! check bits), SM_SPREAD=1 and SM_WAVES=n (spread bits, waves per pattern), SYNC=1 (the
+//! "oracle" reading uses `surface::search_sync`'s blind frame instead of the saved one, and with
+//! CHECK the check value picks among its hypotheses); SYNC_ROT, SYNC_BOX and the other SYNC_*
+//! variables tune the search (`search_sync`).
 use spectralmark::eval::attacks::Attack;
 use spectralmark::methods::surface::ORACLE_MODE;
 use spectralmark::{Mesh, Params, detect, embed};
@@ -19,12 +26,23 @@ fn main() {
         let m = spectralmark::formats::read(path).unwrap();
         let (p, t) = (m.positions, m.triangles);
         let mesh = Mesh::new(&p, &t).unwrap();
-        let params = Params::surface();
-        for frac in [0.0, 0.1, 0.3, 0.5] {
+        let mut params = Params::surface();
+        if let Some(m) = std::env::var("MARGIN").ok().and_then(|x| x.parse::<f64>().ok()) {
+            params.as_surface_mut().unwrap().margin = m;
+        }
+        if let Some(c) = std::env::var("CHECK").ok().and_then(|x| x.parse::<usize>().ok()) {
+            params.check_bits = c;
+            params.bits = 64 + c;
+        }
+        let payload_bits = params.bits - params.check_bits;
+        let fracs: Vec<f64> = std::env::var("CROPS")
+            .map(|x| x.split(',').map(|f| f.parse().unwrap()).collect())
+            .unwrap_or(vec![0.0, 0.1, 0.3, 0.5]);
+        for frac in fracs {
             let (mut blind, mut oracle, mut lost_regions) = (0usize, 0usize, 0usize);
             for seed in 0..keys {
                 let key = format!("crop oracle {seed}");
-                let payload: Vec<bool> = (0..params.bits)
+                let payload: Vec<bool> = (0..payload_bits)
                     .map(|i| splitmix(seed * 1000 + i as u64) & 1 == 1)
                     .collect();
                 ORACLE_MODE.store(1, Ordering::SeqCst);
@@ -37,18 +55,41 @@ fn main() {
                 };
                 let count = |b: &[bool]| b.iter().zip(&payload).filter(|(x, y)| x != y).count();
                 let cm = Mesh::new(&q, &u).unwrap();
-                let b = detect(&cm, key.as_bytes(), &params).map_or(params.bits / 2, |d| count(&d.bits));
+                let b = detect(&cm, key.as_bytes(), &params).map_or(payload_bits / 2, |d| count(&d.bits));
+                if std::env::var("SYNC").is_ok() {
+                    let sp = params.as_surface().unwrap();
+                    let line = spectralmark::methods::surface::search_sync(&cm, key.as_bytes(), sp, params.bits).unwrap();
+                    eprintln!("{path} crop {frac} key {seed}: {line}");
+                }
                 ORACLE_MODE.store(2, Ordering::SeqCst);
-                let d = detect(&cm, key.as_bytes(), &params);
+                let mut d = detect(&cm, key.as_bytes(), &params);
+                if std::env::var("SYNC").is_ok() && params.check_bits > 0 {
+                    // The check value picks among the hypotheses, best F first.
+                    let mut i = 0;
+                    let mut tried = 0;
+                    while spectralmark::methods::surface::use_hypothesis(i) {
+                        tried += 1;
+                        let di = detect(&cm, key.as_bytes(), &params);
+                        let found = di.as_ref().is_ok_and(|x| x.verdict == spectralmark::Verdict::Found);
+                        if i == 0 || found {
+                            d = di;
+                        }
+                        if found {
+                            break;
+                        }
+                        i += 1;
+                    }
+                    eprintln!("  check value: hypothesis {i} of {tried} tried, found {:?}", d.as_ref().map(|x| x.verdict == spectralmark::Verdict::Found).ok());
+                }
                 ORACLE_MODE.store(0, Ordering::SeqCst);
-                let o = d.as_ref().map_or(params.bits / 2, |d| count(&d.bits));
+                let o = d.as_ref().map_or(payload_bits / 2, |d| count(&d.bits));
                 // Regions of the original with (almost) nothing left: their bits are erasures.
                 let _ = &mut lost_regions;
                 blind += b;
                 oracle += o;
                 eprintln!("{path} crop {frac} key {seed}: blind {b} oracle {o} of {} (detected {:?})", params.bits, d.map(|d| d.bits.len()).ok());
             }
-            let total = (keys as usize * params.bits) as f64;
+            let total = (keys as usize * payload_bits) as f64;
             println!(
                 "{path} crop {frac}: BER blind {:.3} oracle {:.3}",
                 blind as f64 / total,

@@ -19,7 +19,9 @@
 //! - SM_QMARGIN=α: region j's margin × (q_j / median q)^(α/2), clamped to [0.6, 2.5] and
 //!   normalised to mean 1, q_j the region's decoy power on the original (its own correlation
 //!   with patterns of the wavelength);
-//! - SM_GAINFILE=path: the masking statistic read from a file (`oracle_probe.rs`).
+//! - SM_GAINFILE=path: the masking statistic read from a file (`oracle_probe.rs`);
+//! - SM_SUBDIV_DETECT=c: a suspect whose mean edge exceeds c times the original's is
+//!   midpoint-subdivided until it does not, before detection (session 15).
 //!
 //! Prints per mesh: MSDM2 (mean and per key), MRMS (1e-4), the local MSDM2 (cube mean) at the
 //! 10 % of vertices where the displacement jumps most between neighbours against the rest,
@@ -120,7 +122,26 @@ fn main() {
             let count = |b: &[bool]| b.iter().zip(&payload).filter(|(x, y)| x != y).count();
             errs[0] += count(&detect(&marked, key.as_bytes(), &params).unwrap().bits);
             for (i, a) in attacks.iter().enumerate() {
-                let (q, u) = a.apply(&out.positions, &t, splitmix(seed ^ (i as u64) << 32));
+                let (mut q, mut u) = a.apply(&out.positions, &t, splitmix(seed ^ (i as u64) << 32));
+                // Detector-side midpoint subdivision of a suspect much coarser than the original.
+                if let Some(c) = std::env::var("SM_SUBDIV_DETECT").ok().and_then(|x| x.parse::<f64>().ok()) {
+                    let edge = |q: &[[f64; 3]], u: &[[u32; 3]]| {
+                        let mut s = 0.0;
+                        for f in u {
+                            for k in 0..3 {
+                                let (a, b) = (q[f[k] as usize], q[f[(k + 1) % 3] as usize]);
+                                s += ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+                            }
+                        }
+                        s / (3 * u.len()) as f64
+                    };
+                    let e0 = edge(&p, &t);
+                    while edge(&q, &u) > c * e0 {
+                        let (q2, u2) = spectralmark::eval::attacks::subdivide(&q, &u);
+                        q = q2;
+                        u = u2;
+                    }
+                }
                 let e = Mesh::new(&q, &u)
                     .ok()
                     .and_then(|m| detect(&m, key.as_bytes(), &params).ok())
