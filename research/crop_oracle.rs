@@ -39,7 +39,7 @@ fn main() {
             .map(|x| x.split(',').map(|f| f.parse().unwrap()).collect())
             .unwrap_or(vec![0.0, 0.1, 0.3, 0.5]);
         for frac in fracs {
-            let (mut blind, mut oracle, mut lost_regions) = (0usize, 0usize, 0usize);
+            let (mut blind, mut oracle) = (0usize, 0usize);
             for seed in 0..keys {
                 let key = format!("crop oracle {seed}");
                 let payload: Vec<bool> = (0..payload_bits)
@@ -83,8 +83,6 @@ fn main() {
                 }
                 ORACLE_MODE.store(0, Ordering::SeqCst);
                 let o = d.as_ref().map_or(payload_bits / 2, |d| count(&d.bits));
-                // Regions of the original with (almost) nothing left: their bits are erasures.
-                let _ = &mut lost_regions;
                 blind += b;
                 oracle += o;
                 eprintln!("{path} crop {frac} key {seed}: blind {b} oracle {o} of {} (detected {:?})", params.bits, d.map(|d| d.bits.len()).ok());
