@@ -6,7 +6,13 @@
 //! check bits), SM_SPREAD=1 and SM_WAVES=n (spread bits, waves per pattern), SYNC=1 (the
 //! "oracle" reading uses `surface::search_sync`'s blind frame instead of the saved one, and with
 //! CHECK the check value picks among its hypotheses); SYNC_ROT, SYNC_BOX and the other SYNC_*
-//! variables tune the search (`search_sync`).
+//! variables tune the search (`search_sync`). Needs `session16_experiments.patch` on top for:
+//! SYNC_ROT=full (every rotation), SYNC_CHECK_BITS=32 with SYNC_CLOUD=half,step (the check
+//! value reads a cloud of rotations about a failing hypothesis), SYNC_TIMING=1 (stage times),
+//! SYNC_PLAIN=1 (no oversampling), SYNC_WAVE_WHITEN=1 (each wave over its own background in F
+//! instead of the shell mean), SYNC_CELLS (grid cells per wavelength); and in this probe CHASE=k
+//! (flip the k least reliable bits against the check) and WRONG=n (n wrong keys through the
+//! same search and check; any found is a false alarm).
 use spectralmark::eval::attacks::Attack;
 use spectralmark::methods::surface::ORACLE_MODE;
 use spectralmark::{Mesh, Params, detect, embed};
@@ -19,6 +25,41 @@ fn splitmix(x: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// Chase decoding (CHASE=k): when the check fails, every flip of the k least reliable carried
+/// bits is tried against the check value (2^k more trials per reading); the first that
+/// passes is taken as found.
+fn chase(d: &mut spectralmark::Detection, payload_bits: usize) {
+    let k: usize = std::env::var("CHASE")
+        .ok()
+        .and_then(|x| x.parse().ok())
+        .unwrap_or(0);
+    if k == 0 || d.verdict == spectralmark::Verdict::Found || d.bits.len() <= payload_bits {
+        return;
+    }
+    let c = d.bits.len() - payload_bits;
+    let mut order: Vec<usize> = (0..d.bits.len()).collect();
+    order.sort_by(|&a, &b| {
+        (d.ratios[a] / d.threshold)
+            .ln()
+            .abs()
+            .total_cmp(&(d.ratios[b] / d.threshold).ln().abs())
+    });
+    for pattern in 1u32..(1 << k) {
+        let mut b = d.bits.clone();
+        for (i, &pos) in order.iter().take(k).enumerate() {
+            if (pattern >> i) & 1 == 1 {
+                b[pos] = !b[pos];
+            }
+        }
+        if spectralmark::verdict::check_value(&b[..payload_bits], c) == b[payload_bits..] {
+            eprintln!("  chase: pattern {pattern:#x} passes");
+            d.bits = b;
+            d.verdict = spectralmark::Verdict::Found;
+            return;
+        }
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let keys: u64 = args[1].parse().unwrap();
@@ -27,10 +68,16 @@ fn main() {
         let (p, t) = (m.positions, m.triangles);
         let mesh = Mesh::new(&p, &t).unwrap();
         let mut params = Params::surface();
-        if let Some(m) = std::env::var("MARGIN").ok().and_then(|x| x.parse::<f64>().ok()) {
+        if let Some(m) = std::env::var("MARGIN")
+            .ok()
+            .and_then(|x| x.parse::<f64>().ok())
+        {
             params.as_surface_mut().unwrap().margin = m;
         }
-        if let Some(c) = std::env::var("CHECK").ok().and_then(|x| x.parse::<usize>().ok()) {
+        if let Some(c) = std::env::var("CHECK")
+            .ok()
+            .and_then(|x| x.parse::<usize>().ok())
+        {
             params.check_bits = c;
             params.bits = 64 + c;
         }
@@ -46,7 +93,9 @@ fn main() {
                     .map(|i| splitmix(seed * 1000 + i as u64) & 1 == 1)
                     .collect();
                 ORACLE_MODE.store(1, Ordering::SeqCst);
+                let te = std::time::Instant::now();
                 let out = embed(&mesh, key.as_bytes(), &payload, &params).unwrap();
+                let te = te.elapsed().as_secs_f64();
                 ORACLE_MODE.store(0, Ordering::SeqCst);
                 let (q, u) = if frac > 0.0 {
                     Attack::Crop(frac).apply(&out.positions, &t, splitmix(seed + 77))
@@ -55,10 +104,23 @@ fn main() {
                 };
                 let count = |b: &[bool]| b.iter().zip(&payload).filter(|(x, y)| x != y).count();
                 let cm = Mesh::new(&q, &u).unwrap();
-                let b = detect(&cm, key.as_bytes(), &params).map_or(payload_bits / 2, |d| count(&d.bits));
+                let td = std::time::Instant::now();
+                let b = detect(&cm, key.as_bytes(), &params)
+                    .map_or(payload_bits / 2, |d| count(&d.bits));
+                eprintln!(
+                    "  times: embed {te:.2} s, blind detect {:.2} s",
+                    td.elapsed().as_secs_f64()
+                );
+                let ts = std::time::Instant::now();
                 if std::env::var("SYNC").is_ok() {
                     let sp = params.as_surface().unwrap();
-                    let line = spectralmark::methods::surface::search_sync(&cm, key.as_bytes(), sp, params.bits).unwrap();
+                    let line = spectralmark::methods::surface::search_sync(
+                        &cm,
+                        key.as_bytes(),
+                        sp,
+                        params.bits,
+                    )
+                    .unwrap();
                     eprintln!("{path} crop {frac} key {seed}: {line}");
                 }
                 ORACLE_MODE.store(2, Ordering::SeqCst);
@@ -69,8 +131,33 @@ fn main() {
                     let mut tried = 0;
                     while spectralmark::methods::surface::use_hypothesis(i) {
                         tried += 1;
-                        let di = detect(&cm, key.as_bytes(), &params);
-                        let found = di.as_ref().is_ok_and(|x| x.verdict == spectralmark::Verdict::Found);
+                        let mut di = detect(&cm, key.as_bytes(), &params);
+                        if let Ok(x) = di.as_ref() {
+                            let mut truth = payload.clone();
+                            truth.extend(spectralmark::verdict::check_value(
+                                &payload,
+                                params.check_bits,
+                            ));
+                            let mut order: Vec<usize> = (0..x.bits.len()).collect();
+                            order.sort_by(|&a, &b| {
+                                (x.ratios[a] / x.threshold)
+                                    .ln()
+                                    .abs()
+                                    .total_cmp(&(x.ratios[b] / x.threshold).ln().abs())
+                            });
+                            let ranks: Vec<usize> = (0..x.bits.len())
+                                .filter(|&r| x.bits[order[r]] != truth[order[r]])
+                                .collect();
+                            eprintln!(
+                                "  hypothesis {i}: wrong carried bits at reliability ranks {ranks:?}"
+                            );
+                        }
+                        if let Ok(x) = di.as_mut() {
+                            chase(x, payload_bits);
+                        }
+                        let found = di
+                            .as_ref()
+                            .is_ok_and(|x| x.verdict == spectralmark::Verdict::Found);
                         if i == 0 || found {
                             d = di;
                         }
@@ -79,13 +166,57 @@ fn main() {
                         }
                         i += 1;
                     }
-                    eprintln!("  check value: hypothesis {i} of {tried} tried, found {:?}", d.as_ref().map(|x| x.verdict == spectralmark::Verdict::Found).ok());
+                    eprintln!("  sync and reading: {:.2} s", ts.elapsed().as_secs_f64());
+                    eprintln!(
+                        "  check value: hypothesis {i} of {tried} tried, found {:?}",
+                        d.as_ref()
+                            .map(|x| x.verdict == spectralmark::Verdict::Found)
+                            .ok()
+                    );
+                }
+                // Wrong keys (WRONG=n): the same search and check with n other keys; any found
+                // is a false alarm.
+                let wrong: usize = std::env::var("WRONG")
+                    .ok()
+                    .and_then(|x| x.parse().ok())
+                    .unwrap_or(0);
+                if wrong > 0 {
+                    let sp = params.as_surface().unwrap();
+                    let mut alarms = 0;
+                    for w in 0..wrong {
+                        let wk = format!("wrong key {seed} {w}");
+                        spectralmark::methods::surface::search_sync(
+                            &cm,
+                            wk.as_bytes(),
+                            sp,
+                            params.bits,
+                        )
+                        .unwrap();
+                        let mut i = 0;
+                        while spectralmark::methods::surface::use_hypothesis(i) {
+                            let mut dw = detect(&cm, wk.as_bytes(), &params);
+                            if let Ok(x) = dw.as_mut() {
+                                chase(x, payload_bits);
+                            }
+                            if dw.is_ok_and(|x| x.verdict == spectralmark::Verdict::Found) {
+                                alarms += 1;
+                                eprintln!("  FALSE ALARM: wrong key {w}, hypothesis {i}");
+                                break;
+                            }
+                            i += 1;
+                        }
+                    }
+                    println!("{path} crop {frac} key {seed}: wrong keys found {alarms} of {wrong}");
                 }
                 ORACLE_MODE.store(0, Ordering::SeqCst);
                 let o = d.as_ref().map_or(payload_bits / 2, |d| count(&d.bits));
                 blind += b;
                 oracle += o;
-                eprintln!("{path} crop {frac} key {seed}: blind {b} oracle {o} of {} (detected {:?})", params.bits, d.map(|d| d.bits.len()).ok());
+                eprintln!(
+                    "{path} crop {frac} key {seed}: blind {b} oracle {o} of {} (detected {:?})",
+                    params.bits,
+                    d.map(|d| d.bits.len()).ok()
+                );
             }
             let total = (keys as usize * payload_bits) as f64;
             println!(
