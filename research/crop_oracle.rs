@@ -25,6 +25,14 @@ fn splitmix(x: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// The carried bits, least reliable first (by |ln(ratio / threshold)|).
+fn reliability_order(d: &spectralmark::Detection) -> Vec<usize> {
+    let r = |i: usize| (d.ratios[i] / d.threshold).ln().abs();
+    let mut order: Vec<usize> = (0..d.bits.len()).collect();
+    order.sort_by(|&a, &b| r(a).total_cmp(&r(b)));
+    order
+}
+
 /// Chase decoding (CHASE=k): when the check fails, every flip of the k least reliable carried
 /// bits is tried against the check value (2^k more trials per reading); the first that
 /// passes is taken as found.
@@ -37,13 +45,7 @@ fn chase(d: &mut spectralmark::Detection, payload_bits: usize) {
         return;
     }
     let c = d.bits.len() - payload_bits;
-    let mut order: Vec<usize> = (0..d.bits.len()).collect();
-    order.sort_by(|&a, &b| {
-        (d.ratios[a] / d.threshold)
-            .ln()
-            .abs()
-            .total_cmp(&(d.ratios[b] / d.threshold).ln().abs())
-    });
+    let order = reliability_order(d);
     for pattern in 1u32..(1 << k) {
         let mut b = d.bits.clone();
         for (i, &pos) in order.iter().take(k).enumerate() {
@@ -138,13 +140,7 @@ fn main() {
                                 &payload,
                                 params.check_bits,
                             ));
-                            let mut order: Vec<usize> = (0..x.bits.len()).collect();
-                            order.sort_by(|&a, &b| {
-                                (x.ratios[a] / x.threshold)
-                                    .ln()
-                                    .abs()
-                                    .total_cmp(&(x.ratios[b] / x.threshold).ln().abs())
-                            });
+                            let order = reliability_order(x);
                             let ranks: Vec<usize> = (0..x.bits.len())
                                 .filter(|&r| x.bits[order[r]] != truth[order[r]])
                                 .collect();
