@@ -62,6 +62,49 @@ fn chase(d: &mut spectralmark::Detection, payload_bits: usize) {
     }
 }
 
+/// Reads `search_sync`'s hypotheses in turn (best F first) until one passes the check (after
+/// `chase`): the reading (the passing one, else the first; none without hypotheses), the
+/// index it stopped at and how many it read. With `truth` (the carried bits) it prints where
+/// each reading's wrong bits rank by reliability.
+fn read_hypotheses(
+    cm: &Mesh,
+    key: &[u8],
+    params: &Params,
+    payload_bits: usize,
+    truth: Option<&[bool]>,
+) -> (
+    Option<spectralmark::Result<spectralmark::Detection>>,
+    usize,
+    usize,
+) {
+    let (mut out, mut i, mut tried) = (None, 0, 0);
+    while spectralmark::methods::surface::use_hypothesis(i) {
+        tried += 1;
+        let mut di = detect(cm, key, params);
+        if let (Ok(x), Some(t)) = (di.as_ref(), truth) {
+            let order = reliability_order(x);
+            let ranks: Vec<usize> = (0..x.bits.len())
+                .filter(|&r| x.bits[order[r]] != t[order[r]])
+                .collect();
+            eprintln!("  hypothesis {i}: wrong carried bits at reliability ranks {ranks:?}");
+        }
+        if let Ok(x) = di.as_mut() {
+            chase(x, payload_bits);
+        }
+        let found = di
+            .as_ref()
+            .is_ok_and(|x| x.verdict == spectralmark::Verdict::Found);
+        if i == 0 || found {
+            out = Some(di);
+        }
+        if found {
+            break;
+        }
+        i += 1;
+    }
+    (out, i, tried)
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let keys: u64 = args[1].parse().unwrap();
@@ -129,38 +172,15 @@ fn main() {
                 let mut d = detect(&cm, key.as_bytes(), &params);
                 if std::env::var("SYNC").is_ok() && params.check_bits > 0 {
                     // The check value picks among the hypotheses, best F first.
-                    let mut i = 0;
-                    let mut tried = 0;
-                    while spectralmark::methods::surface::use_hypothesis(i) {
-                        tried += 1;
-                        let mut di = detect(&cm, key.as_bytes(), &params);
-                        if let Ok(x) = di.as_ref() {
-                            let mut truth = payload.clone();
-                            truth.extend(spectralmark::verdict::check_value(
-                                &payload,
-                                params.check_bits,
-                            ));
-                            let order = reliability_order(x);
-                            let ranks: Vec<usize> = (0..x.bits.len())
-                                .filter(|&r| x.bits[order[r]] != truth[order[r]])
-                                .collect();
-                            eprintln!(
-                                "  hypothesis {i}: wrong carried bits at reliability ranks {ranks:?}"
-                            );
-                        }
-                        if let Ok(x) = di.as_mut() {
-                            chase(x, payload_bits);
-                        }
-                        let found = di
-                            .as_ref()
-                            .is_ok_and(|x| x.verdict == spectralmark::Verdict::Found);
-                        if i == 0 || found {
-                            d = di;
-                        }
-                        if found {
-                            break;
-                        }
-                        i += 1;
+                    let mut truth = payload.clone();
+                    truth.extend(spectralmark::verdict::check_value(
+                        &payload,
+                        params.check_bits,
+                    ));
+                    let (first, i, tried) =
+                        read_hypotheses(&cm, key.as_bytes(), &params, payload_bits, Some(&truth));
+                    if let Some(r) = first {
+                        d = r;
                     }
                     eprintln!("  sync and reading: {:.2} s", ts.elapsed().as_secs_f64());
                     eprintln!(
@@ -188,18 +208,13 @@ fn main() {
                             params.bits,
                         )
                         .unwrap();
-                        let mut i = 0;
-                        while spectralmark::methods::surface::use_hypothesis(i) {
-                            let mut dw = detect(&cm, wk.as_bytes(), &params);
-                            if let Ok(x) = dw.as_mut() {
-                                chase(x, payload_bits);
-                            }
-                            if dw.is_ok_and(|x| x.verdict == spectralmark::Verdict::Found) {
-                                alarms += 1;
-                                eprintln!("  FALSE ALARM: wrong key {w}, hypothesis {i}");
-                                break;
-                            }
-                            i += 1;
+                        let (r, i, _) =
+                            read_hypotheses(&cm, wk.as_bytes(), &params, payload_bits, None);
+                        if r.is_some_and(|r| {
+                            r.is_ok_and(|x| x.verdict == spectralmark::Verdict::Found)
+                        }) {
+                            alarms += 1;
+                            eprintln!("  FALSE ALARM: wrong key {w}, hypothesis {i}");
                         }
                     }
                     println!("{path} crop {frac} key {seed}: wrong keys found {alarms} of {wrong}");
