@@ -12,7 +12,14 @@
 //! SYNC_PLAIN=1 (no oversampling), SYNC_WAVE_WHITEN=1 (each wave over its own background in F
 //! instead of the shell mean), SYNC_CELLS (grid cells per wavelength); and in this probe CHASE=k
 //! (flip the k least reliable bits against the check) and WRONG=n (n wrong keys through the
-//! same search and check; any found is a false alarm).
+//! same search and check; any found is a false alarm). Needs `session17_experiments.patch` on
+//! top for: SYNC_C2F=step1 with SYNC_BLUR1 and SYNC_C2F_KEEP (every rotation coarse to fine),
+//! SYNC_CLOUD_HYPS=n and SYNC_CLOUD_MIN=g (the cloud only for the first n hypotheses, or those
+//! of spectral contrast >= g), SYNC_SEEDS=k (F's k best centres read by the check),
+//! SYNC_PRIOR_ONLY=1 (print where the original's centre lies against the boundary, no search);
+//! and in this probe KEY_FROM=s (keys s..s+KEYS), FILTER (the surface filter, for SM_ORDER2),
+//! BEST_F=1 (with none passing, report the reading at the best refined F) and WRONG_FAST=1
+//! (wrong keys judged by the synchronisation's own reading, no detection per hypothesis).
 use spectralmark::eval::attacks::Attack;
 use spectralmark::methods::surface::ORACLE_MODE;
 use spectralmark::{Mesh, Params, detect, embed};
@@ -78,6 +85,10 @@ fn read_hypotheses(
     usize,
 ) {
     let (mut out, mut i, mut tried) = (None, 0, 0);
+    // With none passing, the reading reported is the one at the best refined F
+    // (BEST_F=1; else the first hypothesis's).
+    let best_f = std::env::var("BEST_F").is_ok();
+    let mut fbest = f64::NEG_INFINITY;
     while spectralmark::methods::surface::use_hypothesis(i) {
         tried += 1;
         let mut di = detect(cm, key, params);
@@ -94,9 +105,11 @@ fn read_hypotheses(
         let found = di
             .as_ref()
             .is_ok_and(|x| x.verdict == spectralmark::Verdict::Found);
-        if i == 0 || found {
+        let fi = spectralmark::methods::surface::hypothesis_f(i).unwrap_or(0.0);
+        if i == 0 || found || (best_f && fi > fbest) {
             out = Some(di);
         }
+        fbest = fbest.max(fi);
         if found {
             break;
         }
@@ -119,6 +132,12 @@ fn main() {
         {
             params.as_surface_mut().unwrap().margin = m;
         }
+        if let Some(w) = std::env::var("FILTER")
+            .ok()
+            .and_then(|x| x.parse::<f64>().ok())
+        {
+            params.as_surface_mut().unwrap().filter = w;
+        }
         if let Some(c) = std::env::var("CHECK")
             .ok()
             .and_then(|x| x.parse::<usize>().ok())
@@ -132,7 +151,11 @@ fn main() {
             .unwrap_or(vec![0.0, 0.1, 0.3, 0.5]);
         for frac in fracs {
             let (mut blind, mut oracle) = (0usize, 0usize);
-            for seed in 0..keys {
+            let from: u64 = std::env::var("KEY_FROM")
+                .ok()
+                .and_then(|x| x.parse().ok())
+                .unwrap_or(0);
+            for seed in from..from + keys {
                 let key = format!("crop oracle {seed}");
                 let payload: Vec<bool> = (0..payload_bits)
                     .map(|i| splitmix(seed * 1000 + i as u64) & 1 == 1)
@@ -184,6 +207,10 @@ fn main() {
                     }
                     eprintln!("  sync and reading: {:.2} s", ts.elapsed().as_secs_f64());
                     eprintln!(
+                        "  the synchronisation's own reading at hypothesis {i} passes: {}",
+                        spectralmark::methods::surface::hypothesis_passes(i)
+                    );
+                    eprintln!(
                         "  check value: hypothesis {i} of {tried} tried, found {:?}",
                         d.as_ref()
                             .map(|x| x.verdict == spectralmark::Verdict::Found)
@@ -200,6 +227,7 @@ fn main() {
                     let sp = params.as_surface().unwrap();
                     let mut alarms = 0;
                     for w in 0..wrong {
+                        let tw = std::time::Instant::now();
                         let wk = format!("wrong key {seed} {w}");
                         spectralmark::methods::surface::search_sync(
                             &cm,
@@ -208,11 +236,35 @@ fn main() {
                             params.bits,
                         )
                         .unwrap();
-                        let (r, i, _) =
-                            read_hypotheses(&cm, wk.as_bytes(), &params, payload_bits, None);
-                        if r.is_some_and(|r| {
-                            r.is_ok_and(|x| x.verdict == spectralmark::Verdict::Found)
-                        }) {
+                        // WRONG_FAST=1: each hypothesis judged by the synchronisation's own
+                        // reading (its check value at the refined frame and in the cloud)
+                        // instead of a full detection at that frame.
+                        let (hit, i) = if std::env::var("WRONG_FAST").is_ok() {
+                            let mut i = 0;
+                            let mut hit = false;
+                            while spectralmark::methods::surface::use_hypothesis(i) {
+                                if spectralmark::methods::surface::hypothesis_passes(i) {
+                                    hit = true;
+                                    break;
+                                }
+                                i += 1;
+                            }
+                            (hit, i)
+                        } else {
+                            let (r, i, _) =
+                                read_hypotheses(&cm, wk.as_bytes(), &params, payload_bits, None);
+                            (
+                                r.is_some_and(|r| {
+                                    r.is_ok_and(|x| x.verdict == spectralmark::Verdict::Found)
+                                }),
+                                i,
+                            )
+                        };
+                        eprintln!(
+                            "  wrong key {w}: {:.2} s, {i} hypotheses",
+                            tw.elapsed().as_secs_f64()
+                        );
+                        if hit {
                             alarms += 1;
                             eprintln!("  FALSE ALARM: wrong key {w}, hypothesis {i}");
                         }

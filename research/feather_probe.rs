@@ -21,7 +21,8 @@
 //!   with patterns of the wavelength);
 //! - SM_GAINFILE=path: the masking statistic read from a file (`oracle_probe.rs`);
 //! - SM_SUBDIV_DETECT=c: a suspect whose mean edge exceeds c times the original's is
-//!   midpoint-subdivided until it does not, before detection (session 15).
+//!   midpoint-subdivided until it does not, before detection (session 15);
+//! - CHECK=c: 64 payload bits plus c check bits carried (session 17).
 //!
 //! Prints per mesh: MSDM2 (mean and per key), MRMS (1e-4), the local MSDM2 (cube mean) at the
 //! 10 % of vertices where the displacement jumps most between neighbours against the rest,
@@ -78,12 +79,21 @@ fn main() {
                 sp.margin = w;
             }
         }
+        // CHECK=c: 64 payload bits plus c check bits carried (the crop probe's setting).
+        if let Some(c) = std::env::var("CHECK")
+            .ok()
+            .and_then(|x| x.parse::<usize>().ok())
+        {
+            params.check_bits = c;
+            params.bits = 64 + c;
+        }
+        let payload_bits = params.bits - params.check_bits;
         let (mut msd, mut mrms, mut jump_hi, mut jump_lo) = (0.0, 0.0, 0.0, 0.0);
         let mut errs = vec![0usize; attacks.len() + 1];
         let mut per_key = Vec::new();
         for seed in 0..keys {
             let key = format!("masking probe {seed}");
-            let payload: Vec<bool> = (0..params.bits)
+            let payload: Vec<bool> = (0..payload_bits)
                 .map(|i| splitmix(seed * 1000 + i as u64) & 1 == 1)
                 .collect();
             let out = embed(&mesh, key.as_bytes(), &payload, &params).unwrap();
@@ -124,13 +134,19 @@ fn main() {
             for (i, a) in attacks.iter().enumerate() {
                 let (mut q, mut u) = a.apply(&out.positions, &t, splitmix(seed ^ (i as u64) << 32));
                 // Detector-side midpoint subdivision of a suspect much coarser than the original.
-                if let Some(c) = std::env::var("SM_SUBDIV_DETECT").ok().and_then(|x| x.parse::<f64>().ok()) {
+                if let Some(c) = std::env::var("SM_SUBDIV_DETECT")
+                    .ok()
+                    .and_then(|x| x.parse::<f64>().ok())
+                {
                     let edge = |q: &[[f64; 3]], u: &[[u32; 3]]| {
                         let mut s = 0.0;
                         for f in u {
                             for k in 0..3 {
                                 let (a, b) = (q[f[k] as usize], q[f[(k + 1) % 3] as usize]);
-                                s += ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+                                s += ((a[0] - b[0]).powi(2)
+                                    + (a[1] - b[1]).powi(2)
+                                    + (a[2] - b[2]).powi(2))
+                                .sqrt();
                             }
                         }
                         s / (3 * u.len()) as f64
@@ -145,12 +161,12 @@ fn main() {
                 let e = Mesh::new(&q, &u)
                     .ok()
                     .and_then(|m| detect(&m, key.as_bytes(), &params).ok())
-                    .map_or(params.bits / 2, |d| count(&d.bits));
+                    .map_or(payload_bits / 2, |d| count(&d.bits));
                 errs[i + 1] += e;
             }
         }
         let n = keys as f64;
-        let total = (keys as usize * params.bits) as f64;
+        let total = (keys as usize * payload_bits) as f64;
         let ber: Vec<String> = errs
             .iter()
             .map(|&e| format!("{:.3}", e as f64 / total))
