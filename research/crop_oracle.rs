@@ -20,6 +20,16 @@
 //! and in this probe KEY_FROM=s (keys s..s+KEYS), FILTER (the surface filter, for SM_ORDER2),
 //! BEST_F=1 (with none passing, report the reading at the best refined F) and WRONG_FAST=1
 //! (wrong keys judged by the synchronisation's own reading, no detection per hypothesis).
+//! Needs `session18_experiments.patch` on top for: SM_POOLED_DECOYS=k (spread mode: k public
+//! waves in all for the null variance instead of 16 per bit), SM_VEC_COS=1 (the spread
+//! patterns' cosines over a row, vectorised), SM_WARM=1 (the embedding's rounds warm-start
+//! the heat filter), SYNC_CACHE=1 (the key-independent spectrum kept between searches of one
+//! suspect), SYNC_CONE=h with SYNC_BALL=r (translations within r S of the own centre or the
+//! half-angle h of the ray towards the boundary's centroid), SYNC_LOG_CHECK=1 (every trial's
+//! distance from the check value); and in this probe WRONG_OWN=1 (each wrong key first read
+//! by the library's detection in the suspect's own frame). Wrong keys now search from the
+//! suspect's own frame and size (sessions 16 and 17 started them from the last hypothesis's
+//! frame and the original's size).
 use spectralmark::eval::attacks::Attack;
 use spectralmark::methods::surface::ORACLE_MODE;
 use spectralmark::{Mesh, Params, detect, embed};
@@ -226,9 +236,41 @@ fn main() {
                 if wrong > 0 {
                     let sp = params.as_surface().unwrap();
                     let mut alarms = 0;
-                    for w in 0..wrong {
+                    // The wrong keys search from the suspect's own frame and size, as a
+                    // detector does (ORACLE_MODE 2 would start from the last hypothesis's frame
+                    // and the original's size, which sessions 16 and 17 did).
+                    let mode = ORACLE_MODE.swap(0, Ordering::SeqCst);
+                    // WRONG_FROM=s: wrong keys s..s+n (a run continued).
+                    let first: usize = std::env::var("WRONG_FROM")
+                        .ok()
+                        .and_then(|x| x.parse().ok())
+                        .unwrap_or(0);
+                    for w in first..first + wrong {
                         let tw = std::time::Instant::now();
                         let wk = format!("wrong key {seed} {w}");
+                        // WRONG_OWN=1: first the library's detection in the suspect's own frame
+                        // (what a detector tries before any search); found there is an alarm.
+                        let own = std::env::var("WRONG_OWN").is_ok()
+                            && detect(&cm, wk.as_bytes(), &params).is_ok_and(|x| {
+                                // The own frame's distance from the check, as the sync logs.
+                                let l = x.bits.len() - params.check_bits;
+                                let e = spectralmark::verdict::check_value(
+                                    &x.bits[..l],
+                                    params.check_bits,
+                                );
+                                let dist = e.iter().zip(&x.bits[l..]).filter(|(a, b)| a != b);
+                                // Of the best-scoring of `orientations` frames tried.
+                                eprintln!(
+                                    "  own check distance {} ({} orientations)",
+                                    dist.count(),
+                                    x.orientations
+                                );
+                                x.verdict == spectralmark::Verdict::Found
+                            });
+                        if own {
+                            alarms += 1;
+                            eprintln!("  FALSE ALARM: wrong key {w}, own frame");
+                        }
                         spectralmark::methods::surface::search_sync(
                             &cm,
                             wk.as_bytes(),
@@ -269,6 +311,7 @@ fn main() {
                             eprintln!("  FALSE ALARM: wrong key {w}, hypothesis {i}");
                         }
                     }
+                    ORACLE_MODE.store(mode, Ordering::SeqCst);
                     println!("{path} crop {frac} key {seed}: wrong keys found {alarms} of {wrong}");
                 }
                 ORACLE_MODE.store(0, Ordering::SeqCst);
