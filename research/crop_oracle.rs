@@ -2,7 +2,8 @@
 //! the original's frame, size and region boundaries (the oracle), against blind detection.
 //! Needs `session14_experiments.patch` and `session15_experiments.patch` applied to src (see
 //! research/README.md, sessions 14 and 15); run as `crop_oracle KEYS MESH...`. Environment:
-//! CROPS=0,0.1 (the fractions removed), MARGIN (the surface margin), CHECK=c (64 payload + c
+//! CROPS=0,0.1 (the fractions removed; "part" keeps the largest piece after a random cut
+//! through the centroid, "c0.3s" crops 0.3 then simplifies to 50 %), MARGIN (the surface margin), CHECK=c (64 payload + c
 //! check bits), SM_SPREAD=1 and SM_WAVES=n (spread bits, waves per pattern), SYNC=1 (the
 //! "oracle" reading uses `surface::search_sync`'s blind frame instead of the saved one, and with
 //! CHECK the check value picks among its hypotheses); SYNC_ROT, SYNC_BOX and the other SYNC_*
@@ -29,11 +30,108 @@
 //! distance from the check value); and in this probe WRONG_OWN=1 (each wrong key first read
 //! by the library's detection in the suspect's own frame). Wrong keys now search from the
 //! suspect's own frame and size (sessions 16 and 17 started them from the last hypothesis's
-//! frame and the original's size).
+//! frame and the original's size). Needs `session19_experiments.patch` on top for:
+//! SYNC_GEMM=1 (the translation grid as matrix products, the prior's cells cached per
+//! suspect), SYNC_FAST_SCORE=1 (the first stage's cells first, then its rows, in 16-bit sums),
+//! SYNC_HALF_Z=1 (the spectrum and its blurs for kz >= 0 only, the rest by reflection); and in
+//! this probe the CROPS entries "part" and "cXs", and with SYNC_TIMING each wrong key's time
+//! split into own frame, search and hypotheses.
 use spectralmark::eval::attacks::Attack;
 use spectralmark::methods::surface::ORACLE_MODE;
 use spectralmark::{Mesh, Params, detect, embed};
 use std::sync::atomic::Ordering;
+
+/// The edit a CROPS entry names: a number removes that fraction of the area (0 leaves the
+/// copy whole); "part" keeps the largest connected piece (by area) after cutting the mesh in
+/// two by a random plane through its centroid; "cXs" crops X, then simplifies to 50 %.
+fn edit(
+    label: &str,
+    pos: &[[f64; 3]],
+    tris: &[[u32; 3]],
+    seed: u64,
+) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+    use spectralmark::eval::attacks;
+    if let Some(x) = label.strip_prefix('c').and_then(|x| x.strip_suffix('s')) {
+        let (p, t) = Attack::Crop(x.parse().unwrap()).apply(pos, tris, seed);
+        return Attack::Simplify(0.5).apply(&p, &t, seed);
+    }
+    if label != "part" {
+        let f: f64 = label.parse().unwrap();
+        return if f > 0.0 {
+            Attack::Crop(f).apply(pos, tris, seed)
+        } else {
+            (pos.to_vec(), tris.to_vec())
+        };
+    }
+    let n = attacks::crop_direction(seed);
+    let c = spectralmark::eval::edits::centroid(pos);
+    let side = |t: &[u32; 3]| {
+        t.iter()
+            .map(|&i| {
+                (0..3)
+                    .map(|d| (pos[i as usize][d] - c[d]) * n[d])
+                    .sum::<f64>()
+            })
+            .sum::<f64>()
+            > 0.0
+    };
+    // Pieces: faces of one side joined through shared vertices (a vertex on the cut belongs
+    // to a piece per side, so each side is joined separately).
+    let mut parent: Vec<usize> = (0..2 * pos.len()).collect();
+    fn find(p: &mut [usize], mut x: usize) -> usize {
+        while p[x] != x {
+            p[x] = p[p[x]];
+            x = p[x];
+        }
+        x
+    }
+    let node = |t: &[u32; 3], k: usize| t[k] as usize * 2 + side(t) as usize;
+    for t in tris {
+        for k in 1..3 {
+            let (a, b) = (find(&mut parent, node(t, 0)), find(&mut parent, node(t, k)));
+            parent[a] = b;
+        }
+    }
+    let mut area = std::collections::HashMap::<usize, f64>::new();
+    let roots: Vec<usize> = tris.iter().map(|t| find(&mut parent, node(t, 0))).collect();
+    for (t, &r) in tris.iter().zip(&roots) {
+        *area.entry(r).or_default() += area_of(pos, t);
+    }
+    let best = area
+        .iter()
+        .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(a.0)))
+        .map(|x| *x.0)
+        .unwrap();
+    let kept: Vec<[u32; 3]> = tris
+        .iter()
+        .zip(&roots)
+        .filter(|(_, r)| **r == best)
+        .map(|(t, _)| *t)
+        .collect();
+    let total: f64 = area.values().sum();
+    eprintln!(
+        "  part: kept {:.3} of the area, {} of {} faces, {} pieces",
+        area[&best] / total,
+        kept.len(),
+        tris.len(),
+        area.len()
+    );
+    attacks::compact(pos, &kept)
+}
+
+fn area_of(pos: &[[f64; 3]], t: &[u32; 3]) -> f64 {
+    let [a, b, c] = t.map(|i| pos[i as usize]);
+    let (u, v) = (
+        [0, 1, 2].map(|d| b[d] - a[d]),
+        [0, 1, 2].map(|d| c[d] - a[d]),
+    );
+    let w = [
+        u[1] * v[2] - u[2] * v[1],
+        u[2] * v[0] - u[0] * v[2],
+        u[0] * v[1] - u[1] * v[0],
+    ];
+    0.5 * (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt()
+}
 
 fn splitmix(x: u64) -> u64 {
     let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -156,9 +254,9 @@ fn main() {
             params.bits = 64 + c;
         }
         let payload_bits = params.bits - params.check_bits;
-        let fracs: Vec<f64> = std::env::var("CROPS")
-            .map(|x| x.split(',').map(|f| f.parse().unwrap()).collect())
-            .unwrap_or(vec![0.0, 0.1, 0.3, 0.5]);
+        let fracs: Vec<String> = std::env::var("CROPS")
+            .map(|x| x.split(',').map(str::to_string).collect())
+            .unwrap_or(["0", "0.1", "0.3", "0.5"].map(str::to_string).to_vec());
         for frac in fracs {
             let (mut blind, mut oracle) = (0usize, 0usize);
             let from: u64 = std::env::var("KEY_FROM")
@@ -175,11 +273,7 @@ fn main() {
                 let out = embed(&mesh, key.as_bytes(), &payload, &params).unwrap();
                 let te = te.elapsed().as_secs_f64();
                 ORACLE_MODE.store(0, Ordering::SeqCst);
-                let (q, u) = if frac > 0.0 {
-                    Attack::Crop(frac).apply(&out.positions, &t, splitmix(seed + 77))
-                } else {
-                    (out.positions.clone(), t.clone())
-                };
+                let (q, u) = edit(&frac, &out.positions, &t, splitmix(seed + 77));
                 let count = |b: &[bool]| b.iter().zip(&payload).filter(|(x, y)| x != y).count();
                 let cm = Mesh::new(&q, &u).unwrap();
                 let td = std::time::Instant::now();
@@ -271,6 +365,7 @@ fn main() {
                             alarms += 1;
                             eprintln!("  FALSE ALARM: wrong key {w}, own frame");
                         }
+                        let t_own = tw.elapsed().as_secs_f64();
                         spectralmark::methods::surface::search_sync(
                             &cm,
                             wk.as_bytes(),
@@ -278,6 +373,7 @@ fn main() {
                             params.bits,
                         )
                         .unwrap();
+                        let t_search = tw.elapsed().as_secs_f64();
                         // WRONG_FAST=1: each hypothesis judged by the synchronisation's own
                         // reading (its check value at the refined frame and in the cloud)
                         // instead of a full detection at that frame.
@@ -302,10 +398,15 @@ fn main() {
                                 i,
                             )
                         };
-                        eprintln!(
-                            "  wrong key {w}: {:.2} s, {i} hypotheses",
-                            tw.elapsed().as_secs_f64()
-                        );
+                        let t = tw.elapsed().as_secs_f64();
+                        eprintln!("  wrong key {w}: {t:.2} s, {i} hypotheses");
+                        if std::env::var("SYNC_TIMING").is_ok() {
+                            eprintln!(
+                                "    own frame {t_own:.2} s, search {:.2} s, hypotheses {:.2} s",
+                                t_search - t_own,
+                                t - t_search
+                            );
+                        }
                         if hit {
                             alarms += 1;
                             eprintln!("  FALSE ALARM: wrong key {w}, hypothesis {i}");
