@@ -3,8 +3,8 @@
 //! Needs `session14_experiments.patch` and `session15_experiments.patch` applied to src (see
 //! research/README.md, sessions 14 and 15); run as `crop_oracle KEYS MESH...`. Environment:
 //! CROPS=0,0.1 (the fractions removed; "part" keeps the largest piece after a random cut
-//! through the centroid, "c0.3s" crops 0.3 then simplifies to 50 %), MARGIN (the surface margin), CHECK=c (64 payload + c
-//! check bits), SM_SPREAD=1 and SM_WAVES=n (spread bits, waves per pattern), SYNC=1 (the
+//! through the centroid, "c0.3s" crops 0.3 then simplifies to 50 %), MARGIN (the surface
+//! margin), CHECK=c (64 payload + c check bits), SM_SPREAD=1 and SM_WAVES=n (spread bits, waves per pattern), SYNC=1 (the
 //! "oracle" reading uses `surface::search_sync`'s blind frame instead of the saved one, and with
 //! CHECK the check value picks among its hypotheses); SYNC_ROT, SYNC_BOX and the other SYNC_*
 //! variables tune the search (`search_sync`). Needs `session16_experiments.patch` on top for:
@@ -95,7 +95,7 @@ fn edit(
     let mut area = std::collections::HashMap::<usize, f64>::new();
     let roots: Vec<usize> = tris.iter().map(|t| find(&mut parent, node(t, 0))).collect();
     for (t, &r) in tris.iter().zip(&roots) {
-        *area.entry(r).or_default() += area_of(pos, t);
+        *area.entry(r).or_default() += attacks::surface_area(pos, std::slice::from_ref(t));
     }
     let best = area
         .iter()
@@ -117,20 +117,6 @@ fn edit(
         area.len()
     );
     attacks::compact(pos, &kept)
-}
-
-fn area_of(pos: &[[f64; 3]], t: &[u32; 3]) -> f64 {
-    let [a, b, c] = t.map(|i| pos[i as usize]);
-    let (u, v) = (
-        [0, 1, 2].map(|d| b[d] - a[d]),
-        [0, 1, 2].map(|d| c[d] - a[d]),
-    );
-    let w = [
-        u[1] * v[2] - u[2] * v[1],
-        u[2] * v[0] - u[0] * v[2],
-        u[0] * v[1] - u[1] * v[0],
-    ];
-    0.5 * (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt()
 }
 
 fn splitmix(x: u64) -> u64 {
