@@ -194,6 +194,57 @@ const SIZE_OF_GYRATION: f64 = 4.74;
 /// enough to evaluate cheaply.
 const WAVES: usize = 8;
 
+/// How a surface mark is laid out and read: one region per bit (`Flavor::REGIONS`, the
+/// `surface` method) or every bit over the whole surface (`Flavor::SPREAD`, the
+/// `surface-sync` method, `super::surface_sync`). Embedding, detection and the analysis
+/// shared by a plan's readings all take it, so that one method's marks and readings never
+/// depend on the other's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Flavor {
+    /// Every bit's pattern over the whole surface instead of over its region: a part of the
+    /// surface then carries every bit (issue 23), at the price of M patterns per vertex.
+    pub spread: bool,
+    /// Plane waves per pattern.
+    pub waves: usize,
+    /// Second-order heights: h = ((I - F)² x) · n̄ with F the heat filter, instead of
+    /// ((I - F) x) · n̄, so that the shape's own curvature, which a crop's changed filter
+    /// does not cancel, falls off as (t ω²)⁻² above the filter's scale instead of (t ω²)⁻¹.
+    /// `Some(e)`: second order unless the mesh's mean edge exceeds `e` wavelengths, where the
+    /// second pass keeps too little of the mark and the first order at t ω² = 1 is read.
+    pub second_order_below: Option<f64>,
+    /// With `spread`, the null variance of every C_j from this many public waves in all
+    /// (every bit's pattern is one plane wave over the same surface, so their null
+    /// variances are one), instead of `DECOYS` per bit. 0: `DECOYS` per bit.
+    pub pooled_decoys: usize,
+    /// Whether each embedding round's heat filter starts from the last round's solution
+    /// (the change between rounds is the mark's): fewer conjugate-gradient iterations for
+    /// the spread flavour's two filter passes, and the same result to the solver's tolerance.
+    pub warm: bool,
+}
+
+impl Flavor {
+    /// The `surface` method's: a region per bit, `WAVES` waves each, first-order heights.
+    pub const REGIONS: Flavor = Flavor {
+        spread: false,
+        waves: WAVES,
+        second_order_below: None,
+        pooled_decoys: 0,
+        warm: false,
+    };
+
+    /// The `surface-sync` method's (research/README.md, sessions 15-19): every bit one plane
+    /// wave over the whole surface, whose wavevector the synchronisation finds again in the
+    /// heights' spectrum; second-order heights (first order where the mean edge exceeds 0.7
+    /// wavelengths); 128 pooled decoys; warm-started rounds.
+    pub const SPREAD: Flavor = Flavor {
+        spread: true,
+        waves: 1,
+        second_order_below: Some(0.7),
+        pooled_decoys: 128,
+        warm: true,
+    };
+}
+
 /// Shortest wavelength, in mean edge lengths of the mesh, that embedding accepts (the
 /// defaults give 2.4 on the bunny, 3.6 horse, 1.7 rocker-arm, 1.3 homer and 1.09 fandisk,
 /// which embed (fandisk 4 keys of 4 with M = 80, 32 check bits); 0.85 on spot and 0.83 on
@@ -343,12 +394,23 @@ impl Geometry {
     /// matrix is read once per iteration for all K. The surface's three coordinates were
     /// three tasks on two cores, one core idle for the third solve (issue 24).
     fn filter_many<const K: usize>(&self, t: f64, x: [&[f64]; K]) -> [Vec<f64>; K] {
+        self.filter_many_from(t, x, x)
+    }
+
+    /// [`Geometry::filter_many`] with the conjugate gradients started from `x0` instead of
+    /// `x` (`Flavor::warm`: an embedding round from the last round's solution).
+    fn filter_many_from<const K: usize>(
+        &self,
+        t: f64,
+        x: [&[f64]; K],
+        x0: [&[f64]; K],
+    ) -> [Vec<f64>; K] {
         let n = self.mass.len();
         let diag: Vec<f64> = (0..n)
             .map(|i| self.mass[i] + t * self.diagonal[i])
             .collect();
         let b: [Vec<f64>; K] = x.map(|x| (0..n).map(|i| self.mass[i] * x[i]).collect());
-        let mut xs: [Vec<f64>; K] = x.map(|x| x.to_vec());
+        let mut xs: [Vec<f64>; K] = x0.map(|x| x.to_vec());
         let mut r: [Vec<f64>; K] = std::array::from_fn(|k| {
             let mut r = vec![0.0; n];
             self.apply(t, &xs[k], &mut r);
@@ -680,6 +742,9 @@ pub(crate) struct Measure {
     pattern: Vec<f64>,
     /// Outward unit normal of the filtered surface at each vertex.
     normal: Vec<[f64; 3]>,
+    /// `Flavor::spread`: every bit's pattern at every vertex, vertex-major (`pattern` is
+    /// then empty).
+    spread: Option<Vec<f64>>,
     /// The object's size S (`SIZE_OF_GYRATION` × radius of gyration).
     size: f64,
 }
@@ -696,16 +761,18 @@ fn mean_edge(mesh: &Mesh, p: &[[f64; 3]]) -> f64 {
     sum / count.max(1) as f64
 }
 
-/// Section 2's frame, the heat filter, the regions and the correlations.
+/// Section 2's frame, the heat filter, the regions and the correlations; `warm` carries an
+/// embedding's last round to the next (`Flavor::warm`).
 fn measure(
     mesh: &Mesh,
     p: &[[f64; 3]],
     ks: &KeySchedule,
-    sp: &SurfaceParams,
+    (sp, fl): (&SurfaceParams, &Flavor),
     bits: usize,
     orient: Option<&Frame>,
+    warm: Option<&mut Option<Warm>>,
 ) -> Result<Measure> {
-    let f = filtered(mesh, p, sp)?;
+    let f = filtered_in(mesh, p, (sp, fl), None, warm)?;
     let frame = orient.map_or(f.frame, |r| f.frame.oriented_like(r));
     correlate(mesh, p, &f, &frame, ks, sp, bits)
 }
@@ -714,6 +781,7 @@ fn measure(
 struct SharedFilter {
     wavelength: f64,
     filter: f64,
+    flavor: Flavor,
     analysis: Analysis,
 }
 
@@ -769,9 +837,9 @@ struct Grid {
 
 /// The positions and used vertices a reading works on: the mesh's own or its proxy's.
 #[derive(Clone, Copy)]
-struct Surface<'s> {
-    positions: &'s [[f64; 3]],
-    in_use: &'s [bool],
+pub(crate) struct Surface<'s> {
+    pub(crate) positions: &'s [[f64; 3]],
+    pub(crate) in_use: &'s [bool],
 }
 
 impl<'s> Surface<'s> {
@@ -785,28 +853,55 @@ impl<'s> Surface<'s> {
 
 /// What detection reads a mesh by: the filtered surface of the mesh, or of its proxy (with
 /// the proxy's positions and used vertices) when the mesh is scan-sized.
-struct Analysis {
+pub(crate) struct Analysis {
     proxy: Option<(Vec<[f64; 3]>, Vec<bool>)>,
-    filtered: Filtered,
+    pub(crate) filtered: Filtered,
 }
 
 impl Analysis {
-    fn new(mesh: &Mesh, sp: &SurfaceParams) -> Result<Analysis> {
+    pub(crate) fn new(mesh: &Mesh, sp: &SurfaceParams, fl: &Flavor) -> Result<Analysis> {
         let p = mesh.positions();
         match proxy_grid(mesh, p, sp)? {
             None => Ok(Analysis {
                 proxy: None,
-                filtered: filtered(mesh, p, sp)?,
+                filtered: filtered_in(mesh, p, (sp, fl), None, None)?,
             }),
-            Some(grid) => Analysis::proxied(mesh, p, &grid, sp),
+            Some(grid) => Analysis::proxied(mesh, p, &grid, (sp, fl)),
         }
     }
 
+    /// The analysis in a given frame and size S instead of the mesh's own: where the
+    /// synchronisation (`super::surface_sync`) puts the original's frame and size on a
+    /// cropped copy, whose own moments moved with the cut.
+    pub(crate) fn in_frame(
+        mesh: &Mesh,
+        sp: &SurfaceParams,
+        fl: &Flavor,
+        frame: Frame,
+        size: f64,
+    ) -> Result<Analysis> {
+        let p = mesh.positions();
+        let cell = PROXY_CELL_WAVELENGTHS * sp.wavelength * size;
+        let grid = Grid { frame, size, cell };
+        if proxied(mesh) {
+            return Analysis::proxied(mesh, p, &grid, (sp, fl));
+        }
+        Ok(Analysis {
+            proxy: None,
+            filtered: filtered_in(mesh, p, (sp, fl), Some(&grid), None)?,
+        })
+    }
+
     /// The analysis of the proxy of `mesh` with its vertices at `p` on `grid`.
-    fn proxied(mesh: &Mesh, p: &[[f64; 3]], grid: &Grid, sp: &SurfaceParams) -> Result<Analysis> {
+    fn proxied(
+        mesh: &Mesh,
+        p: &[[f64; 3]],
+        grid: &Grid,
+        (sp, fl): (&SurfaceParams, &Flavor),
+    ) -> Result<Analysis> {
         let proxy = Proxy::new(mesh, p, &grid.frame, grid.cell);
         let pm = Mesh::new(&proxy.positions, &proxy.triangles)?;
-        let filtered = filtered_in(&pm, &proxy.positions, sp, Some(grid))?;
+        let filtered = filtered_in(&pm, &proxy.positions, (sp, fl), Some(grid), None)?;
         let in_use = pm.in_use.to_vec();
         drop(pm);
         Ok(Analysis {
@@ -816,7 +911,7 @@ impl Analysis {
     }
 
     /// The surface read: `mesh`'s own (at the positions analysed) or the proxy's.
-    fn surface<'s>(&'s self, mesh: &'s Mesh) -> Surface<'s> {
+    pub(crate) fn surface<'s>(&'s self, mesh: &'s Mesh) -> Surface<'s> {
         match &self.proxy {
             None => Surface::of(mesh),
             Some((positions, in_use)) => Surface { positions, in_use },
@@ -827,26 +922,46 @@ impl Analysis {
 /// What `measure` computes before the frame's orientation matters: the frame by the sign
 /// rule, the size S, the patterns' frequency, the heat-filtered positions, their outward
 /// normals and the lumped mass. Detection reuses it for every orientation it tries.
-struct Filtered {
-    frame: Frame,
-    size: f64,
-    omega: f64,
-    positions: Vec<[f64; 3]>,
-    normal: Vec<[f64; 3]>,
-    mass: Vec<f64>,
+pub(crate) struct Filtered {
+    pub(crate) frame: Frame,
+    pub(crate) size: f64,
+    pub(crate) omega: f64,
+    pub(crate) positions: Vec<[f64; 3]>,
+    pub(crate) normal: Vec<[f64; 3]>,
+    pub(crate) mass: Vec<f64>,
+    /// `Flavor::second_order_below`: the second pass's reference x̄ + F(x - x̄) that the
+    /// heights are taken over instead of x̄; `None` for first-order heights.
+    reference: Option<Vec<[f64; 3]>>,
+    /// The flavour analysed for, which the readings of this analysis follow.
+    pub(crate) flavor: Flavor,
 }
 
+/// The mesh's own analysis (its frame and size S).
+#[cfg(test)]
 fn filtered(mesh: &Mesh, p: &[[f64; 3]], sp: &SurfaceParams) -> Result<Filtered> {
-    filtered_in(mesh, p, sp, None)
+    filtered_in(mesh, p, (sp, &Flavor::REGIONS), None, None)
 }
 
-/// [`filtered`] in a given frame and size S (a proxy's analysis, in its mesh's: [`Grid`]),
-/// else the mesh's own.
+/// An embedding round's heat filter, kept for the next round's to start from
+/// (`Flavor::warm`): the positions, the first pass's input and result, the second pass's
+/// input and result (uncentred), at filter parameter `t`.
+pub(crate) struct Warm {
+    t: f64,
+    x: [Vec<f64>; 3],
+    fx: [Vec<f64>; 3],
+    r: [Vec<f64>; 3],
+    fr: [Vec<f64>; 3],
+}
+
+/// [`filtered`] in a given frame and size S (a proxy's analysis, in its mesh's: [`Grid`]; a
+/// synchronised reading, in the original's), else the mesh's own. `warm`: the last round's
+/// filter to start from, replaced by this one's (`Flavor::warm`; `None` starts cold).
 fn filtered_in(
     mesh: &Mesh,
     p: &[[f64; 3]],
-    sp: &SurfaceParams,
+    (sp, fl): (&SurfaceParams, &Flavor),
     given: Option<&Grid>,
+    warm: Option<&mut Option<Warm>>,
 ) -> Result<Filtered> {
     let (own, moments, part_signs) = crate::align::frame_and_moments(mesh, p)?;
     let geo = Geometry::new(mesh, p);
@@ -860,16 +975,95 @@ fn filtered_in(
         None => (own, size_of(&moments)?),
     };
     let omega = 2.0 * std::f64::consts::PI / (sp.wavelength * scale);
-    let t = sp.filter / (omega * omega);
+    // Second order, unless the mesh is too coarse for it (then first order at t ω² = 1, the
+    // `surface` method's filter): on a coarse mesh the second pass keeps too little of the
+    // mark for the embedding to settle.
+    let second = fl
+        .second_order_below
+        .is_some_and(|e| mean_edge(mesh, p) <= e * sp.wavelength * scale);
+    let t = if fl.second_order_below.is_some() && !second {
+        1.0
+    } else {
+        sp.filter
+    } / (omega * omega);
     // Filtered about the frame's centre (the filter keeps constants exactly): the solver's
     // tolerance is relative to the right-hand side, and a mesh far from the origin would
     // otherwise get an absolute error of the order of its offset times that tolerance.
     let c = frame.centre;
     let x: [Vec<f64>; 3] = std::array::from_fn(|d| p.iter().map(|q| q[d] - c[d]).collect());
-    let ([x0, x1], x2) = rayon::join(
-        || geo.filter_many(t, [&x[0], &x[1]]),
-        || geo.filter(t, &x[2]),
-    );
+    // The last round's solutions, moved by what the filter keeps of the change since: the
+    // change is mostly the mark's, at ω, of which the filter keeps 1 / (1 + t ω²).
+    let last = match &warm {
+        Some(w) => w
+            .as_ref()
+            .filter(|w| (w.t / t - 1.0).abs() < 1e-2 && w.x[0].len() == p.len()),
+        None => None,
+    };
+    let kappa = 1.0 / (1.0 + t * omega * omega);
+    let guess =
+        |prev: &[Vec<f64>; 3], fprev: &[Vec<f64>; 3], now: &[Vec<f64>; 3], shift: [f64; 3]| {
+            std::array::from_fn::<Vec<f64>, 3, _>(|d| {
+                (0..p.len())
+                    .map(|i| fprev[d][i] - shift[d] + kappa * (now[d][i] - prev[d][i]))
+                    .collect()
+            })
+        };
+    let xu: Option<[Vec<f64>; 3]> = warm
+        .is_some()
+        .then(|| std::array::from_fn(|d| p.iter().map(|q| q[d]).collect()));
+    let ([x0, x1], x2) = match (last, &xu) {
+        (Some(w), Some(xu)) => {
+            let g = guess(&w.x, &w.fx, xu, c);
+            let ([x0, x1], [x2]) = rayon::join(
+                || geo.filter_many_from(t, [&x[0], &x[1]], [&g[0], &g[1]]),
+                || geo.filter_many_from(t, [&x[2]], [&g[2]]),
+            );
+            ([x0, x1], x2)
+        }
+        _ => rayon::join(
+            || geo.filter_many(t, [&x[0], &x[1]]),
+            || geo.filter(t, &x[2]),
+        ),
+    };
+    // The second pass: the filter of what the first removed, x - x̄, added back to x̄.
+    let reference = if second {
+        let r: [Vec<f64>; 3] = [
+            x[0].iter().zip(&x0).map(|(a, b)| a - b).collect(),
+            x[1].iter().zip(&x1).map(|(a, b)| a - b).collect(),
+            x[2].iter().zip(&x2).map(|(a, b)| a - b).collect(),
+        ];
+        let ([r0, r1], [r2]) = match last {
+            Some(w) => {
+                let g = guess(&w.r, &w.fr, &r, [0.0; 3]);
+                rayon::join(
+                    || geo.filter_many_from(t, [&r[0], &r[1]], [&g[0], &g[1]]),
+                    || geo.filter_many_from(t, [&r[2]], [&g[2]]),
+                )
+            }
+            None => rayon::join(
+                || geo.filter_many(t, [&r[0], &r[1]]),
+                || geo.filter_many(t, [&r[2]]),
+            ),
+        };
+        let rc = [r0, r1, r2];
+        if let (Some(w), Some(xu)) = (warm, xu) {
+            let fx = std::array::from_fn(|d| [&x0, &x1, &x2][d].iter().map(|v| v + c[d]).collect());
+            *w = Some(Warm {
+                t,
+                x: xu,
+                fx,
+                r,
+                fr: rc.clone(),
+            });
+        }
+        Some(
+            (0..p.len())
+                .map(|i| [0, 1, 2].map(|d| [&x0, &x1, &x2][d][i] + rc[d][i] + c[d]))
+                .collect::<Vec<[f64; 3]>>(),
+        )
+    } else {
+        None
+    };
     drop(x);
     let coords = [x0, x1, x2];
     let filtered: Vec<[f64; 3]> = (0..p.len())
@@ -899,32 +1093,53 @@ fn filtered_in(
         positions: filtered,
         normal,
         mass: geo.mass,
+        reference,
+        flavor: *fl,
     })
 }
 
 /// What a reading in one frame has before any pattern, and so before any key: the region,
 /// the filtered position in the frame and the height of every vertex.
-struct Setting {
-    region: Vec<u32>,
-    local: Vec<[f64; 3]>,
-    height: Vec<f64>,
+/// With `Flavor::spread`, `region` is 0 at every used vertex (every bit is read over the
+/// whole surface) and `u32::MAX` elsewhere.
+pub(crate) struct Setting {
+    pub(crate) region: Vec<u32>,
+    pub(crate) local: Vec<[f64; 3]>,
+    pub(crate) height: Vec<f64>,
+    spread: bool,
 }
 
-fn setting(in_use: &[bool], p: &[[f64; 3]], f: &Filtered, frame: &Frame, bits: usize) -> Setting {
+pub(crate) fn setting(
+    in_use: &[bool],
+    p: &[[f64; 3]],
+    f: &Filtered,
+    frame: &Frame,
+    bits: usize,
+) -> Setting {
     let (filtered, normal) = (&f.positions, &f.normal);
     // Regions and patterns are placed by the filtered positions: noise or quantisation of
     // the order of the pattern's wavelength would otherwise scramble the pattern's value at
     // each vertex (measured on horse: noise 0.3 % and 8-bit quantisation took 59 % and 96 %
     // of the correlation with it), and the filtered surface hardly moves under them.
-    let region = regions(in_use, frame, filtered, &f.mass, bits);
+    let spread = f.flavor.spread;
+    let region = if spread {
+        in_use
+            .iter()
+            .map(|&u| if u { 0 } else { u32::MAX })
+            .collect()
+    } else {
+        regions(in_use, frame, filtered, &f.mass, bits)
+    };
     let local = filtered.iter().map(|&x| frame.to_local(x)).collect();
+    let reference = f.reference.as_deref().unwrap_or(filtered);
     let height = (0..p.len())
-        .map(|v| dot(sub(p[v], filtered[v]), normal[v]))
+        .map(|v| dot(sub(p[v], reference[v]), normal[v]))
         .collect();
     Setting {
         region,
         local,
         height,
+        spread,
     }
 }
 
@@ -952,9 +1167,9 @@ fn pattern_with(
         .collect()
 }
 
-/// g(u) = √(2 / WAVES) Σ cos(ω d · u + φ) over one region's waves, at a point u of the frame.
+/// g(u) = √(2 / W) Σ cos(ω d · u + φ) over one pattern's W waves, at a point u of the frame.
 fn pattern_at(waves: &[([f64; 3], f64)], omega: f64, u: [f64; 3], cos: impl Fn(f64) -> f64) -> f64 {
-    let amp = (2.0 / WAVES as f64).sqrt();
+    let amp = (2.0 / waves.len() as f64).sqrt();
     amp * waves
         .iter()
         .map(|(d, phase)| cos(omega * dot(*d, u) + phase))
@@ -996,6 +1211,82 @@ fn fast_cos(x: f64) -> f64 {
     COS_TAYLOR.iter().rev().fold(0.0, |acc, &c| acc * z + c)
 }
 
+/// `Flavor::spread`: every bit's pattern g_j at every used vertex, vertex-major (0 at the
+/// others). With one wave per pattern the phases of a vertex's row come first and then the
+/// cosines over the row, a loop the compiler vectorises, with `fast_cos` (2e-13, far below
+/// any reading's margin) whatever `cos` is: M library cosines per vertex were most of a
+/// reading's time.
+fn spread_patterns(
+    s: &Setting,
+    waves: &[Vec<([f64; 3], f64)>],
+    omega: f64,
+    cos: impl Fn(f64) -> f64 + Sync,
+) -> Vec<f64> {
+    let bits = waves.len();
+    let mut g = vec![0.0; s.region.len() * bits];
+    let single = waves.iter().all(|w| w.len() == 1);
+    g.par_chunks_mut(bits.max(1))
+        .enumerate()
+        .for_each(|(v, row)| {
+            if s.region[v] == u32::MAX {
+                return;
+            }
+            let u = s.local[v];
+            if single {
+                for (x, w) in row.iter_mut().zip(waves) {
+                    let (d, phase) = w[0];
+                    *x = omega * dot(d, u) + phase;
+                }
+                for x in row.iter_mut() {
+                    *x = std::f64::consts::SQRT_2 * fast_cos(*x);
+                }
+                return;
+            }
+            for (x, w) in row.iter_mut().zip(waves) {
+                *x = pattern_at(w, omega, u, &cos);
+            }
+        });
+    g
+}
+
+/// `Flavor::spread`: C_j = ⟨g_j, h⟩_M / ⟨g_j, g_j⟩_M over the whole surface, from
+/// `spread_patterns`.
+fn spread_correlations(s: &Setting, g: &[f64], mass: &[f64], bits: usize) -> Vec<f64> {
+    let mut num = vec![0.0; bits];
+    let mut den = vec![0.0; bits];
+    for v in 0..s.region.len() {
+        if s.region[v] == u32::MAX {
+            continue;
+        }
+        let (m, h) = (mass[v], s.height[v]);
+        let row = &g[v * bits..(v + 1) * bits];
+        for j in 0..bits {
+            num[j] += m * row[j] * h;
+            den[j] += m * row[j] * row[j];
+        }
+    }
+    num.iter()
+        .zip(&den)
+        .map(|(&a, &b)| if b > 0.0 { a / b } else { 0.0 })
+        .collect()
+}
+
+/// C_j of the patterns `waves` in the setting's flavour: per region, or each over the
+/// whole surface.
+fn correlations_of(
+    s: &Setting,
+    waves: &[Vec<([f64; 3], f64)>],
+    omega: f64,
+    mass: &[f64],
+    cos: impl Fn(f64) -> f64 + Sync,
+) -> Vec<f64> {
+    let bits = waves.len();
+    if s.spread {
+        return spread_correlations(s, &spread_patterns(s, waves, omega, cos), mass, bits);
+    }
+    correlations(s, &pattern_with(s, waves, omega, cos), mass, bits)
+}
+
 /// C_j = ⟨g_j, h⟩_M / ⟨g_j, g_j⟩_M per region (0 for a region without pattern).
 fn correlations(s: &Setting, pattern: &[f64], mass: &[f64], bits: usize) -> Vec<f64> {
     let mut num = vec![0.0; bits];
@@ -1026,15 +1317,22 @@ fn correlate(
     bits: usize,
 ) -> Result<Measure> {
     let s = setting(&mesh.in_use, p, f, frame, bits);
-    let waves: Vec<Vec<([f64; 3], f64)>> = (0..bits).map(|j| ks.surface_waves(j, WAVES)).collect();
-    let pattern = pattern(&s, &waves, f.omega);
+    let waves = key_waves(ks, bits, &f.flavor);
+    let (pattern, spread) = if s.spread {
+        (vec![], Some(spread_patterns(&s, &waves, f.omega, f64::cos)))
+    } else {
+        (pattern(&s, &waves, f.omega), None)
+    };
     // The margin is a distance in units of the object's size S, like the MRMS that measures
     // the distortion.
     let unit = sp.margin * f.size;
-    let value: Vec<f64> = correlations(&s, &pattern, &f.mass, bits)
-        .iter()
-        .map(|&c| c / unit)
-        .collect();
+    let value: Vec<f64> = match &spread {
+        Some(g) => spread_correlations(&s, g, &f.mass, bits),
+        None => correlations(&s, &pattern, &f.mass, bits),
+    }
+    .iter()
+    .map(|&c| c / unit)
+    .collect();
     // Finite coordinates can still overflow in the products above (a mesh spanning 1e300):
     // no value may reach embedding's moves or a caller as NaN.
     if !value.iter().all(|v| v.is_finite()) {
@@ -1045,8 +1343,14 @@ fn correlate(
         region: s.region,
         pattern,
         normal: f.normal.clone(),
+        spread,
         size: f.size,
     })
+}
+
+/// The key's patterns: bit j's `Flavor::waves` waves.
+pub(crate) fn key_waves(ks: &KeySchedule, bits: usize, fl: &Flavor) -> Vec<Vec<([f64; 3], f64)>> {
+    (0..bits).map(|j| ks.surface_waves(j, fl.waves)).collect()
 }
 
 /// Decoy patterns per region, for the detection score: D = 16 puts each region's z² under
@@ -1057,29 +1361,46 @@ pub const DECOYS: usize = 16;
 
 /// The waves of decoy `d`: one public pattern per region, from a fixed seed instead of the
 /// key, of the same law (wavelength, amplitude, random directions and phases) as a key's.
-fn decoy_waves(d: usize, bits: usize) -> Vec<Vec<([f64; 3], f64)>> {
+fn decoy_waves(d: usize, bits: usize, fl: &Flavor) -> Vec<Vec<([f64; 3], f64)>> {
     let mut seed = b"spectralmark surface decoy ".to_vec();
     seed.extend((d as u64).to_le_bytes());
-    let ks = KeySchedule::new(&seed);
-    (0..bits).map(|j| ks.surface_waves(j, WAVES)).collect()
+    key_waves(&KeySchedule::new(&seed), bits, fl)
 }
 
 /// The key-independent part of a detection in one frame: the setting and each region's mean
 /// square correlation with the decoys, mean_d C_{j,d}², the null variance of C_j.
-struct Reading {
+pub(crate) struct Reading {
     setting: Setting,
     decoy_power: Vec<f64>,
 }
 
-fn reading(surface: Surface, f: &Filtered, frame: &Frame, bits: usize) -> Reading {
+pub(crate) fn reading(surface: Surface, f: &Filtered, frame: &Frame, bits: usize) -> Reading {
     let setting = setting(surface.in_use, surface.positions, f, frame, bits);
+    let fl = &f.flavor;
+    if fl.spread && fl.pooled_decoys > 0 {
+        // Every bit's pattern is one plane wave over the same surface, so the null variance
+        // is the same for all bits: k public waves in all estimate it, instead of `DECOYS`
+        // per bit (M × 16 patterns per reading).
+        let k = fl.pooled_decoys;
+        let c = correlations_of(&setting, &decoy_waves(0, k, fl), f.omega, &f.mass, fast_cos);
+        let q = c.iter().map(|c| c * c).sum::<f64>() / k as f64;
+        return Reading {
+            setting,
+            decoy_power: vec![q; bits],
+        };
+    }
     // Decoys in parallel (each pattern is itself parallel over the vertices); summed in decoy
     // order, so the score does not depend on the thread count.
     let decoys: Vec<Vec<f64>> = (0..DECOYS)
         .into_par_iter()
         .map(|d| {
-            let g = pattern_with(&setting, &decoy_waves(d, bits), f.omega, fast_cos);
-            correlations(&setting, &g, &f.mass, bits)
+            correlations_of(
+                &setting,
+                &decoy_waves(d, bits, fl),
+                f.omega,
+                &f.mass,
+                fast_cos,
+            )
         })
         .collect();
     let decoy_power = (0..bits)
@@ -1110,21 +1431,27 @@ fn ratio(value: f64) -> f64 {
 }
 
 /// Embeds the (scrambled) `carried` bits.
-fn embed(
+pub(crate) fn embed(
     mesh: &Mesh,
     ks: &KeySchedule,
     carried: &[bool],
-    sp: &SurfaceParams,
+    (sp, fl): (&SurfaceParams, &Flavor),
     ctl: &Control,
     shared: &mut Shared,
 ) -> Result<Embedding> {
     let bits = carried.len();
     let mut current = mesh.positions().to_vec();
-    // The filter keeps t ω² / (1 + t ω²) of a wave at the patterns' frequency: moving by the
-    // inverse reaches the target in one round on a flat surface.
+    // The filter keeps t ω² / (1 + t ω²) of a wave at the patterns' frequency (the second
+    // order its square): moving by the inverse reaches the target in one round on a flat
+    // surface.
     // Per bit, the gain is then corrected by what the last step achieved (a secant step): on
     // creased or thin parts the heights respond less than on a flat surface.
-    let mut gain = vec![1.0 + 1.0 / sp.filter; bits];
+    let mut gain = if fl.second_order_below.is_some() {
+        vec![((1.0 + sp.filter) / sp.filter).powi(2); bits]
+    } else {
+        vec![1.0 + 1.0 / sp.filter; bits]
+    };
+    let mut warm: Option<Warm> = None;
     let mut last: Option<(Vec<f64>, Vec<f64>)> = None; // (values, intended changes)
     let mut best: Option<(f64, Vec<[f64; 3]>, Vec<f64>, usize, bool)> = None;
     // The perceptual masking gain, from the original surface (issue 22); None when off, so
@@ -1135,7 +1462,7 @@ fn embed(
     // as on a mesh read as it is), and moved vertex by vertex along the pattern of its cell's
     // region at the vertex's own position.
     let proxied = proxied(mesh);
-    let waves: Vec<Vec<([f64; 3], f64)>> = (0..bits).map(|j| ks.surface_waves(j, WAVES)).collect();
+    let waves = key_waves(ks, bits, fl);
     // Every round reads in the frame the sign rule gives the current positions, as blind
     // detection will: where the mark itself tips a nearly symmetric object's weak third
     // moment, the loop settles in the tipped orientation, so that even raw mode (no
@@ -1152,11 +1479,23 @@ fn embed(
             true => proxy_grid(mesh, at, sp)?,
             false => None,
         };
+        let edge_at = |m: &Measure, edge: f64| {
+            // Where the analysis fell back to the first order (a coarse mesh), its gain.
+            if round == 0
+                && fl
+                    .second_order_below
+                    .is_some_and(|e| edge > e * sp.wavelength * m.size)
+            {
+                Some(vec![2.0; bits])
+            } else {
+                None
+            }
+        };
         let (m, edge, on_proxy) = match grid {
             Some(grid) => {
                 let px = Proxy::new(mesh, at, &grid.frame, grid.cell);
                 let pm = Mesh::new(&px.positions, &px.triangles)?;
-                let f = filtered_in(&pm, &px.positions, sp, Some(&grid))?;
+                let f = filtered_in(&pm, &px.positions, (sp, fl), Some(&grid), None)?;
                 let m = correlate(&pm, &px.positions, &f, &f.frame, ks, sp, bits)?;
                 if round == 0 && sp.masking != 0.0 {
                     mask = Some(masking_gain(&pm, &px.positions, m.size, sp));
@@ -1167,7 +1506,15 @@ fn embed(
                 (m, edge, Some((px, f, in_use)))
             }
             None => {
-                let m = measure(mesh, at, ks, sp, bits, None)?;
+                let m = measure(
+                    mesh,
+                    at,
+                    ks,
+                    (sp, fl),
+                    bits,
+                    None,
+                    fl.warm.then_some(&mut warm),
+                )?;
                 if round == 0 && sp.masking != 0.0 {
                     mask = Some(masking_gain(mesh, at, m.size, sp));
                 }
@@ -1175,6 +1522,9 @@ fn embed(
             }
         };
         ctl.step()?;
+        if let Some(g) = edge_at(&m, edge) {
+            gain = g;
+        }
         if round == 0 && too_coarse(sp.wavelength, m.size, edge) {
             // The heat filter passes next to nothing of a wave shorter than the edges, so the
             // moves that would carry it grow without bound and the loop cannot converge
@@ -1221,6 +1571,7 @@ fn embed(
                     shared.keep(SharedFilter {
                         wavelength: sp.wavelength,
                         filter: sp.filter,
+                        flavor: *fl,
                         analysis: Analysis {
                             proxy: Some((px.positions, in_use)),
                             filtered: f,
@@ -1283,12 +1634,23 @@ fn embed(
                 }
                 let c = c as usize;
                 let r = m.region[c];
-                if r == u32::MAX || step[r as usize] == 0.0 {
+                if r == u32::MAX || (!fl.spread && step[r as usize] == 0.0) {
                     return;
                 }
                 let u = f
                     .frame
                     .to_local([0, 1, 2].map(|d| x[d] + f.positions[c][d] - pp[c][d]));
+                if fl.spread {
+                    // Every bit's pattern at the vertex, each by its bit's step.
+                    let e: f64 = (0..bits)
+                        .filter(|&j| step[j] != 0.0)
+                        .map(|j| step[j] * pattern_at(&waves[j], f.omega, u, fast_cos))
+                        .sum();
+                    for d in 0..3 {
+                        x[d] += e * m.normal[c][d];
+                    }
+                    return;
+                }
                 let g = pattern_at(&waves[r as usize], f.omega, u, fast_cos);
                 let mut e = step[r as usize] * g;
                 if let (Some(w), Some(cg)) = (&mask, &region_gain) {
@@ -1296,6 +1658,23 @@ fn embed(
                 }
                 for d in 0..3 {
                     x[d] += e * m.normal[c][d];
+                }
+            });
+            mesh.sync_welded(&mut current);
+            continue;
+        }
+        if let Some(g) = &m.spread {
+            // Every bit's pattern at every vertex, each by its bit's step.
+            current.par_iter_mut().enumerate().for_each(|(v, x)| {
+                if m.region[v] == u32::MAX {
+                    return;
+                }
+                let row = &g[v * bits..(v + 1) * bits];
+                let e: f64 = (0..bits).map(|j| step[j] * row[j]).sum();
+                if e != 0.0 {
+                    for d in 0..3 {
+                        x[d] += e * m.normal[v][d];
+                    }
                 }
             });
             mesh.sync_welded(&mut current);
@@ -1341,9 +1720,8 @@ fn read(
     f: &Filtered,
     r: &Reading,
 ) -> Result<(Detection, f64)> {
-    let waves: Vec<Vec<([f64; 3], f64)>> = (0..bits).map(|j| ks.surface_waves(j, WAVES)).collect();
-    let g = pattern(&r.setting, &waves, f.omega);
-    let c = correlations(&r.setting, &g, &f.mass, bits);
+    let waves = key_waves(ks, bits, &f.flavor);
+    let c = correlations_of(&r.setting, &waves, f.omega, &f.mass, f64::cos);
     // As `correlate`: C_j in units of the margin.
     let unit = sp.margin * f.size;
     let value: Vec<f64> = c.iter().map(|&c| c / unit).collect();
@@ -1480,7 +1858,14 @@ impl WatermarkMethod for SurfaceParams {
     ) -> Result<Embedding> {
         check_surface(mesh, key, common)?;
         let ks = KeySchedule::new(key);
-        embed(mesh, &ks, &ks.carried_bits(bits), self, ctl, shared)
+        embed(
+            mesh,
+            &ks,
+            &ks.carried_bits(bits),
+            (self, &Flavor::REGIONS),
+            ctl,
+            shared,
+        )
     }
 
     fn detect(&self, common: &Common, mesh: &Mesh, key: &[u8], ctl: &Control) -> Result<Detection> {
@@ -1501,15 +1886,20 @@ impl WatermarkMethod for SurfaceParams {
         check_surface(mesh, key, common)?;
         let ks = KeySchedule::new(key);
         ctl.begin(Stage::Patches, 0, 1)?;
-        let same = |s: &SharedFilter| s.wavelength == self.wavelength && s.filter == self.filter;
+        let same = |s: &SharedFilter| {
+            s.wavelength == self.wavelength
+                && s.filter == self.filter
+                && s.flavor == Flavor::REGIONS
+        };
         let a = match shared.get(same) {
             Some(s) => &s.analysis,
             None => {
-                let analysis = Analysis::new(mesh, self)?;
+                let analysis = Analysis::new(mesh, self, &Flavor::REGIONS)?;
                 &shared
                     .keep(SharedFilter {
                         wavelength: self.wavelength,
                         filter: self.filter,
+                        flavor: Flavor::REGIONS,
                         analysis,
                     })
                     .analysis
@@ -1544,7 +1934,7 @@ impl WatermarkMethod for SurfaceParams {
             if keys.is_empty() {
                 return Ok(Vec::new());
             }
-            let a = Analysis::new(mesh, self)?;
+            let a = Analysis::new(mesh, self, &Flavor::REGIONS)?;
             let f = &a.filtered;
             let mut shared: Vec<(Frame, std::rc::Rc<Reading>)> = Vec::new();
             keys.iter()
