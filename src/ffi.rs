@@ -18,7 +18,7 @@
 
 use crate::{
     AutoPreset, ChoParams, Control, Error, METHODS, Mesh, Method, MethodParams, MomentBasis,
-    Params, Progress, SpectralParams, Stage, SurfaceParams, Verdict,
+    Params, Progress, SpectralParams, Stage, SurfaceParams, SurfaceSyncParams, Verdict,
 };
 use std::ffi::{c_char, c_int, c_void};
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -211,6 +211,16 @@ pub struct SmParams {
     pub progress: SmProgressFn,
     /// Passed unchanged as the first argument of `progress`.
     pub progress_user_data: *mut c_void,
+    /// Wavelength of SM_METHOD_SURFACE_SYNC's waves over the object's size S, in
+    /// [0.001, 1] (default 0.015). Appended in release 0.2.
+    pub sync_wavelength: f64,
+    /// t ω² of SM_METHOD_SURFACE_SYNC's heat filter, applied twice, in [0.01, 100]
+    /// (default 3): the heights keep (t ω² / (1 + t ω²))² of the mark. Appended in 0.2.
+    pub sync_filter: f64,
+    /// SM_METHOD_SURFACE_SYNC's margin, how far beyond 0 embedding puts each bit's
+    /// correlation over the whole surface, over the size S, in (0, 0.01] (default 3.85e-6:
+    /// MRMS 0.8-1.0e-4 of the bounding box diagonal on the bunny and horse). Appended in 0.2.
+    pub sync_margin: f64,
     // New fields go here, after every existing one; never reorder, remove or retype one
     // (abi/README.md); the size of each released layout stays in PARAMS_SIZES.
 }
@@ -398,6 +408,14 @@ pub enum SmMethod {
     /// SM_ERR_INVALID_PARAMETER a mesh whose mean edge is longer than the patterns'
     /// wavelength (about 3,000 vertices or fewer at the default): raise `surface_wavelength`.
     SM_METHOD_SURFACE = 4,
+    /// Beyond the paper, the one that survives cropping (issue 23): every bit one plane wave
+    /// of the heights over the whole surface, so that a part of it carries them all, and
+    /// detection that finds the original's frame again from the mark's own spectrum when the
+    /// suspect's own frame does not read (a crop, a part kept). Uses the `sync_*` fields,
+    /// `bits` (1..=256), `max_iterations` and `check_bits` (without them only the suspect's
+    /// own frame is read). A detection that finds nothing costs the whole search: a few
+    /// seconds on a 35k-vertex mesh.
+    SM_METHOD_SURFACE_SYNC = 5,
 }
 
 /// The flat `SmParams` and the Rust `Params` (common fields plus the method's own), converted
@@ -431,6 +449,9 @@ impl From<&Params> for SmParams {
             repeats: 0,
             progress: None,
             progress_user_data: std::ptr::null_mut(),
+            sync_wavelength: 0.0,
+            sync_filter: 0.0,
+            sync_margin: 0.0,
         };
         // Every method's defaults first, so that a caller who switches `method` finds that
         // method's defaults in its fields.
@@ -477,6 +498,12 @@ impl SmParams {
                 self.surface_margin = s.margin;
                 self.max_iterations = s.max_iterations;
             }
+            MethodParams::SurfaceSync(s) => {
+                self.sync_wavelength = s.wavelength;
+                self.sync_filter = s.filter;
+                self.sync_margin = s.margin;
+                self.max_iterations = s.max_iterations;
+            }
         }
     }
 
@@ -509,6 +536,12 @@ impl SmParams {
                 margin: self.surface_margin,
                 max_iterations: self.max_iterations,
                 ..s
+            }),
+            MethodParams::SurfaceSync(_) => MethodParams::SurfaceSync(SurfaceSyncParams {
+                wavelength: self.sync_wavelength,
+                filter: self.sync_filter,
+                margin: self.sync_margin,
+                max_iterations: self.max_iterations,
             }),
         };
         Ok(Params {
@@ -2130,6 +2163,7 @@ mod tests {
             (SmMethod::SM_METHOD_CHO_MEAN, Method::ChoMean),
             (SmMethod::SM_METHOD_CHO_VAR, Method::ChoVar),
             (SmMethod::SM_METHOD_SURFACE, Method::Surface),
+            (SmMethod::SM_METHOD_SURFACE_SYNC, Method::SurfaceSync),
         ] {
             assert_eq!(name as i32, method.info().c_value);
         }

@@ -99,6 +99,10 @@ impl Params {
                 s.margin *= factor;
                 MethodParams::Surface(s)
             }
+            MethodParams::SurfaceSync(mut s) => {
+                s.margin *= factor;
+                MethodParams::SurfaceSync(s)
+            }
             MethodParams::Cho(mut c) => {
                 c.strength *= factor;
                 MethodParams::Cho(c)

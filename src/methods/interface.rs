@@ -166,6 +166,14 @@ impl Shared {
             .filter(|t| same(t))
     }
 
+    /// `get`, to change the analysis kept.
+    pub(crate) fn get_mut<T: 'static>(&mut self, same: impl Fn(&T) -> bool) -> Option<&mut T> {
+        self.slot
+            .as_mut()
+            .and_then(|b| b.downcast_mut::<T>())
+            .filter(|t| same(t))
+    }
+
     /// Keeps `value` in place of what was kept (which is dropped first, so that two analyses
     /// are never held at once).
     pub(crate) fn keep<T: 'static>(&mut self, value: T) -> &T {

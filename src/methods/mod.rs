@@ -8,7 +8,9 @@
 //! - `spectral`, the paper's (Luo, Wang, Bors, Lavoué 2009): the reproduction;
 //! - `cho-mean` and `cho-var` (Cho, Prost, Jung 2007): the paper's baselines;
 //! - `surface` (beyond the paper): the robust one, which survives simplification and
-//!   subdivision best.
+//!   subdivision best;
+//! - `surface-sync` (beyond the paper, issue 23): the surface mark spread over the whole
+//!   surface and synchronised by its own spectrum, which survives cropping.
 //!
 //! A new method is a module here that implements `WatermarkMethod` for its own parameters,
 //! plus, in this file, its `Method` and `MethodParams` variants, its row of `METHODS` and its
@@ -25,6 +27,7 @@ pub(crate) mod patches;
 pub(crate) mod proxy;
 pub mod spectral;
 pub mod surface;
+pub mod surface_sync;
 
 use crate::verdict;
 use cho::{ChoParams, ChoVariant};
@@ -32,6 +35,7 @@ use interface::WatermarkMethod;
 use spectral::SpectralParams;
 use std::ffi::CStr;
 use surface::SurfaceParams;
+use surface_sync::SurfaceSyncParams;
 
 /// The watermarking method.
 #[non_exhaustive]
@@ -51,6 +55,11 @@ pub enum Method {
     /// as far as that sign's margin needs (see `surface`). Its own parameters are
     /// `SurfaceParams`; no patches, layers or repeats.
     Surface,
+    /// Beyond the paper (issue 23): every bit one plane wave of the heights over the whole
+    /// surface, so that a part of it carries them all, and detection that finds the
+    /// original's frame again on a cropped copy from the mark's own spectrum (see
+    /// `surface_sync`). Its own parameters are `SurfaceSyncParams`.
+    SurfaceSync,
 }
 
 /// What `crate::detect_auto` does with a method.
@@ -150,6 +159,17 @@ pub const METHODS: &[MethodInfo] = &[
         shared_detection: true,
         default_params: || MethodParams::Surface(SurfaceParams::default()),
     },
+    MethodInfo {
+        method: Method::SurfaceSync,
+        c_name: c"surface-sync",
+        c_value: 5,
+        c_description: c"Beyond the paper, the one that survives cropping: every bit over the whole surface, the frame found again from the mark's own spectrum on a part of the mesh",
+        auto_preset: AutoPreset::Unneeded,
+        repeats: false,
+        check_bits: true,
+        shared_detection: true,
+        default_params: || MethodParams::SurfaceSync(SurfaceSyncParams::default()),
+    },
 ];
 
 /// The order in which embedding without a named method tries the methods
@@ -160,11 +180,12 @@ pub const METHODS: &[MethodInfo] = &[
 /// of the faces); `cho-mean` is next (0.099, 0.167, 0.411; MRMS 2.5e-4), then the paper's
 /// `spectral` (0.188, 0.349, 0.453; 1.95e-4), then `cho-var` (0.250, 0.396, 0.464). The first
 /// is `Method::RECOMMENDED`.
-pub const PREFERENCE: [Method; 4] = [
+pub const PREFERENCE: [Method; 5] = [
     Method::Surface,
     Method::ChoMean,
     Method::Spectral,
     Method::ChoVar,
+    Method::SurfaceSync,
 ];
 
 // Every method of the table has its place in the preference.
@@ -230,6 +251,8 @@ pub enum MethodParams {
     Cho(ChoParams),
     /// `Method::Surface`.
     Surface(SurfaceParams),
+    /// `Method::SurfaceSync`.
+    SurfaceSync(SurfaceSyncParams),
 }
 
 impl MethodParams {
@@ -242,6 +265,7 @@ impl MethodParams {
                 ChoVariant::Var => Method::ChoVar,
             },
             MethodParams::Surface(_) => Method::Surface,
+            MethodParams::SurfaceSync(_) => Method::SurfaceSync,
         }
     }
 
@@ -256,6 +280,7 @@ impl MethodParams {
             MethodParams::Spectral(p) => p,
             MethodParams::Cho(p) => p,
             MethodParams::Surface(p) => p,
+            MethodParams::SurfaceSync(p) => p,
         }
     }
 
@@ -292,6 +317,12 @@ impl From<SurfaceParams> for MethodParams {
     }
 }
 
+impl From<SurfaceSyncParams> for MethodParams {
+    fn from(p: SurfaceSyncParams) -> Self {
+        MethodParams::SurfaceSync(p)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -303,10 +334,15 @@ mod tests {
             Method::ChoMean,
             Method::ChoVar,
             Method::Surface,
+            Method::SurfaceSync,
         ];
         for m in all {
             match m {
-                Method::Spectral | Method::ChoMean | Method::ChoVar | Method::Surface => {}
+                Method::Spectral
+                | Method::ChoMean
+                | Method::ChoVar
+                | Method::Surface
+                | Method::SurfaceSync => {}
             }
         }
         all.to_vec()

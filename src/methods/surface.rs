@@ -1754,24 +1754,34 @@ impl SurfaceParams {
         f: &Filtered,
         mut reading: impl FnMut(&Frame) -> Result<std::rc::Rc<Reading>>,
     ) -> Result<Detection> {
-        let bits = common.bits;
         super::interface::first_found(&f.frame, common, |frame| {
-            let (mut d, s) = read(ks, bits, self, f, &*reading(frame)?)?;
-            d.bits = ks.carried_bits(&d.bits);
-            // The decoy score, S / M in the report, judged by its modelled tail; only the
-            // check value decides (`Model::Tail`). Measured (bench/calibration/surface):
-            // 1.0-1.35 on average without this key's mark; 4.8-27 with it at the default
-            // wavelength, 1.5-7.2 after noise 0.5 %; but 0.9-1.4 on spot and cow at
-            // wavelength 0.03, where the embedding's margin is small next to the surface's
-            // own correlation with any pattern of that wavelength.
-            let model = Model::Tail {
-                score: s / bits as f64,
-                p: crate::verdict::decoy_tail(s, bits, crate::verdict::SURFACE_NULL_DF),
-            };
-            let score = Score::of(&d.ratios, |r| self.embedded_like(r), model);
-            Ok(d.judged(&score, common.check_bits))
+            judged(self, common, ks, f, &*reading(frame)?)
         })
     }
+}
+
+/// One reading of `ks`'s mark, unscrambled and judged: the decoy score, S / M in the report,
+/// by its modelled tail; only the check value decides (`Model::Tail`). Measured
+/// (bench/calibration/surface): 1.0-1.35 on average without this key's mark; 4.8-27 with it
+/// at the default wavelength, 1.5-7.2 after noise 0.5 %; but 0.9-1.4 on spot and cow at
+/// wavelength 0.03, where the embedding's margin is small next to the surface's own
+/// correlation with any pattern of that wavelength.
+pub(crate) fn judged(
+    sp: &SurfaceParams,
+    common: &Common,
+    ks: &KeySchedule,
+    f: &Filtered,
+    r: &Reading,
+) -> Result<Detection> {
+    let bits = common.bits;
+    let (mut d, s) = read(ks, bits, sp, f, r)?;
+    d.bits = ks.carried_bits(&d.bits);
+    let model = Model::Tail {
+        score: s / bits as f64,
+        p: crate::verdict::decoy_tail(s, bits, crate::verdict::SURFACE_NULL_DF),
+    };
+    let score = Score::of(&d.ratios, |r| sp.embedded_like(r), model);
+    Ok(d.judged(&score, common.check_bits))
 }
 
 /// Vertices `bits` regions need (`MIN_REGION_VERTICES` each).
@@ -1781,7 +1791,7 @@ fn required_vertices(bits: usize) -> usize {
 
 /// The key, enough vertices for one region per bit, and the memory of the O(n) analysis
 /// (`SURFACE_BYTES_PER_VERTEX`).
-fn check_surface(mesh: &Mesh, key: &[u8], common: &Common) -> Result<()> {
+pub(crate) fn check_surface(mesh: &Mesh, key: &[u8], common: &Common) -> Result<()> {
     if key.is_empty() {
         return Err(Error::EmptyKey);
     }

@@ -1,0 +1,307 @@
+//! Beyond the paper (issue 23): the surface mark that survives cropping. Every method before
+//! it synchronises the whole mark by one global frame, the volume moments' centre and axes,
+//! which move with what a cut removes: after cropping 10, 30 or 50 % of the area they read
+//! at chance (bench/results.md). This method carries every bit over the whole surface and
+//! finds the original's frame again from the mark itself.
+//!
+//! - **Embedding** is the `surface` method's loop (`surface::embed`) in its spread flavour
+//!   (`Flavor::SPREAD`): bit j is the sign of the correlation C_j of the heights with one
+//!   key-chosen plane wave cos(ω d_j · u + φ_j) over the whole surface, so that any large
+//!   enough part of the surface carries every bit; the heights are of the second order
+//!   (the shape's own curvature, which a crop's changed filter no longer cancels, falls off
+//!   faster); the margin is the correlation of one wave over the whole surface.
+//! - **Detection** first reads the suspect in its own frame, as `surface` does (a whole copy,
+//!   rotated, re-ordered, noised, smoothed, simplified). If the check value fails there, the
+//!   synchronisation (`search`) finds the key's wavevectors in the heights' power spectrum
+//!   (which a translation does not change) over every rotation and size, then the
+//!   translation from their phases, and gives up to four hypotheses of the original's frame
+//!   and size. Each is read by the synchronisation's own check, by a cloud of nearby
+//!   rotations where the spectrum's contrast allows, and by the `surface` reading in the frame
+//!   found (the last finds copies the first two miss: research/README.md, session 19). The
+//!   first reading whose check passes decides.
+//! - **p_false** counts every reading a wrong key's detection makes (`p_false_of`).
+//!
+//! Measured on the research probe with these constants (research/README.md, sessions 15-19):
+//! bunny, horse, rocker-arm and bunny-open, 3 keys, 64 payload and 32 check bits: whole and
+//! cropped by 10, 30 and 50 %, 48 of 48 found with 0 payload errors; keep one part and crop
+//! then simplify 50 %, 36 of 36; 1,000 wrong keys on the whole bunny and 1,000 on its 30 %
+//! crop, none found.
+
+mod search;
+
+use super::interface::{Common, Shared, WatermarkMethod, first_found};
+use super::surface::{self, Analysis, Flavor, SurfaceParams};
+use crate::error::{Error, Result};
+use crate::key::KeySchedule;
+use crate::mesh::Mesh;
+use crate::progress::{Control, Stage};
+use crate::report::{Detection, Embedding};
+use crate::verdict::Verdict;
+use search::{CLOUD_READINGS, HYPOTHESES, MAX_BITS, Search, Spectrum};
+
+/// The `surface-sync` method's own parameters; it reads `Params::bits` (at most 256),
+/// `check_bits` (the synchronisation needs them: raw mode reads the suspect's own frame
+/// only) and `memory_budget`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurfaceSyncParams {
+    /// Wavelength of the waves over the object's size S, as `SurfaceParams::wavelength`.
+    pub wavelength: f64,
+    /// t ω² of the heat filter, as `SurfaceParams::filter` (applied twice: second-order
+    /// heights keep (t ω² / (1 + t ω²))² of the mark).
+    pub filter: f64,
+    /// How far beyond 0 embedding puts each bit's correlation over the whole surface, over
+    /// the size S.
+    pub margin: f64,
+    /// Most measure-and-move rounds of the embedding loop.
+    pub max_iterations: usize,
+}
+
+/// The defaults of the research probe (research/README.md, sessions 15-18): filter 3 (the
+/// second order keeps 56 % of the mark), margin 3.85e-6 (MRMS 0.8-1.0e-4 of the bounding
+/// box diagonal on bunny and horse, at the issue's 1.0e-4 budget), the `surface` method's
+/// wavelength and rounds.
+impl Default for SurfaceSyncParams {
+    fn default() -> Self {
+        SurfaceSyncParams {
+            wavelength: 0.015,
+            filter: 3.0,
+            margin: 3.85e-6,
+            max_iterations: 8,
+        }
+    }
+}
+
+impl SurfaceSyncParams {
+    /// The `surface` method's parameters these read the surface with.
+    fn surface(&self) -> SurfaceParams {
+        SurfaceParams {
+            wavelength: self.wavelength,
+            filter: self.filter,
+            margin: self.margin,
+            max_iterations: self.max_iterations,
+            masking: 0.0,
+        }
+    }
+
+    /// The reading of `ks` in the frame the analysis `a` was made in, judged.
+    fn read_in(
+        &self,
+        common: &Common,
+        ks: &KeySchedule,
+        a: &Analysis,
+        mesh: &Mesh,
+    ) -> Result<Detection> {
+        let f = &a.filtered;
+        let r = surface::reading(a.surface(mesh), f, &f.frame, common.bits);
+        surface::judged(&self.surface(), common, ks, f, &r)
+    }
+
+    /// One key's detection on the mesh's own analysis `own` (its frame's orientations, then
+    /// the synchronisation on `spectrum`, made once for all keys on first need).
+    fn detect_key(
+        &self,
+        common: &Common,
+        mesh: &Mesh,
+        ks: &KeySchedule,
+        own: &Analysis,
+        spectrum: &mut Option<Spectrum>,
+        ctl: &Control,
+    ) -> Result<Detection> {
+        let sp = self.surface();
+        let f = &own.filtered;
+        let first = first_found(&f.frame, common, |frame| {
+            let r = surface::reading(own.surface(mesh), f, frame, common.bits);
+            surface::judged(&sp, common, ks, f, &r)
+        })?;
+        let own_frames = first.orientations;
+        if first.verdict == Verdict::Found || common.check_bits == 0 {
+            return Ok(finish(first, own_frames, common));
+        }
+        ctl.begin(
+            Stage::Patches,
+            0,
+            Spectrum::STEPS + Search::STEPS + HYPOTHESES,
+        )?;
+        if spectrum.is_none() {
+            *spectrum = Some(Spectrum::new(
+                mesh,
+                own.surface(mesh),
+                f,
+                self.wavelength,
+                ctl,
+            )?);
+        }
+        let spec = spectrum.as_ref().expect("just made");
+        let search = Search::new(spec, ks, common.bits, common.check_bits, ctl)?;
+        let mut best = first;
+        for i in 0..search.len() {
+            let h = search.refine(i);
+            let a = Analysis::in_frame(mesh, &sp, &Flavor::SPREAD, h.frame, h.size)?;
+            let d = self.read_in(common, ks, &a, mesh)?;
+            ctl.step()?;
+            if d.verdict == Verdict::Found {
+                return Ok(finish(d, own_frames, common));
+            }
+            if d.score > best.score {
+                best = d;
+            }
+        }
+        Ok(finish(best, own_frames, common))
+    }
+}
+
+/// The false-alarm probability of a found detection: every reading a wrong key's detection
+/// makes is one more chance to pass, so it is the union over all of them, whichever reading
+/// passed. The surface readings (the own frame's `own_frames` orientations and one per
+/// hypothesis) each pass the check of some payload length after some error pattern with
+/// `verdict::p_unseal` × `verdict::patterns_tried` (as `verdict::judge_soft` counts one);
+/// every synchronisation reading of a cloud (one length, as read) with 2^-c. Calibration:
+/// the check distances of 5,688 and 5,000 wrong-key readings on the bunny and its 30 % crop
+/// are Binomial(32, 1/2) (research/README.md, session 19, item 6).
+pub fn p_false_of(own_frames: usize, bits: usize, check_bits: usize) -> f64 {
+    let p_read = crate::verdict::patterns_tried(bits, check_bits) as f64
+        * crate::verdict::p_unseal(bits, check_bits);
+    let surface_readings = (own_frames + HYPOTHESES) as f64;
+    let cloud = (search::CLOUD_HYPOTHESES * CLOUD_READINGS) as f64;
+    (surface_readings * p_read + cloud * 0.5f64.powi(check_bits as i32)).min(1.0)
+}
+
+/// The detection as reported: p_false over every reading (`p_false_of`) when found, and the
+/// frames read.
+fn finish(mut d: Detection, own_frames: usize, common: &Common) -> Detection {
+    if d.verdict == Verdict::Found {
+        d.p_false = p_false_of(own_frames, common.bits, common.check_bits);
+    }
+    d.orientations = own_frames;
+    d
+}
+
+/// What a plan's readings share: the mesh's own analysis at one (wavelength, filter), and
+/// the synchronisation's spectrum once made.
+struct SyncShared {
+    wavelength: f64,
+    filter: f64,
+    analysis: Analysis,
+    spectrum: Option<Spectrum>,
+}
+
+impl WatermarkMethod for SurfaceSyncParams {
+    fn validate(&self, common: &Common) -> Result<()> {
+        let bad = Error::InvalidParameter;
+        if common.bits == 0 || common.bits > MAX_BITS {
+            return Err(bad(
+                "bits must be between 1 and 256 for the surface-sync method",
+            ));
+        }
+        if !(self.max_iterations >= 1 && self.max_iterations <= 100) {
+            return Err(bad("max_iterations must be between 1 and 100"));
+        }
+        if !(self.wavelength >= 1e-3 && self.wavelength <= 1.0) {
+            return Err(bad("surface_wavelength must lie in [0.001, 1]"));
+        }
+        if !(self.filter >= 0.01 && self.filter <= 100.0) {
+            return Err(bad("surface_filter must lie in [0.01, 100]"));
+        }
+        if !(self.margin > 0.0 && self.margin <= 0.01) {
+            return Err(bad("surface_margin must lie in (0, 0.01]"));
+        }
+        Ok(())
+    }
+
+    fn embed(
+        &self,
+        common: &Common,
+        mesh: &Mesh,
+        key: &[u8],
+        bits: &[bool],
+        ctl: &Control,
+    ) -> Result<Embedding> {
+        self.embed_shared(common, mesh, key, bits, ctl, &mut Shared::default())
+    }
+
+    fn embed_shared(
+        &self,
+        common: &Common,
+        mesh: &Mesh,
+        key: &[u8],
+        bits: &[bool],
+        ctl: &Control,
+        _shared: &mut Shared,
+    ) -> Result<Embedding> {
+        surface::check_surface(mesh, key, common)?;
+        let ks = KeySchedule::new(key);
+        // The surface method's slot holds its own flavour's analysis: nothing to share.
+        surface::embed(
+            mesh,
+            &ks,
+            &ks.carried_bits(bits),
+            (&self.surface(), &Flavor::SPREAD),
+            ctl,
+            &mut Shared::default(),
+        )
+    }
+
+    fn detect(&self, common: &Common, mesh: &Mesh, key: &[u8], ctl: &Control) -> Result<Detection> {
+        self.detect_shared(common, mesh, key, ctl, &mut Shared::default())
+    }
+
+    /// The own analysis and the spectrum depend on the wavelength and the filter only: kept
+    /// for the plan's next reading at the same two (key-only detection reads each carrier
+    /// count in turn).
+    fn detect_shared(
+        &self,
+        common: &Common,
+        mesh: &Mesh,
+        key: &[u8],
+        ctl: &Control,
+        shared: &mut Shared,
+    ) -> Result<Detection> {
+        surface::check_surface(mesh, key, common)?;
+        let ks = KeySchedule::new(key);
+        ctl.begin(Stage::Patches, 0, 1)?;
+        let same = |s: &SyncShared| s.wavelength == self.wavelength && s.filter == self.filter;
+        if shared.get(same).is_none() {
+            let analysis = Analysis::new(mesh, &self.surface(), &Flavor::SPREAD)?;
+            shared.keep(SyncShared {
+                wavelength: self.wavelength,
+                filter: self.filter,
+                analysis,
+                spectrum: None,
+            });
+        }
+        ctl.step()?;
+        let s = shared.get_mut(same).expect("kept above");
+        self.detect_key(common, mesh, &ks, &s.analysis, &mut s.spectrum, ctl)
+    }
+
+    /// The own analysis, its readings' key-independent part and the spectrum are shared by
+    /// the keys: result i is `detect(mesh, keys[i])`.
+    fn detect_many(
+        &self,
+        common: &Common,
+        mesh: &Mesh,
+        keys: &[&[u8]],
+    ) -> Option<Result<Vec<Detection>>> {
+        Some((|| {
+            for key in keys {
+                surface::check_surface(mesh, key, common)?;
+            }
+            if keys.is_empty() {
+                return Ok(Vec::new());
+            }
+            let own = Analysis::new(mesh, &self.surface(), &Flavor::SPREAD)?;
+            let mut spectrum = None;
+            keys.iter()
+                .map(|key| {
+                    let ks = KeySchedule::new(key);
+                    self.detect_key(common, mesh, &ks, &own, &mut spectrum, &Control::default())
+                })
+                .collect()
+        })())
+    }
+
+    /// Half the margin, on either side, as `surface`.
+    fn embedded_like(&self, ratio: f64) -> Option<bool> {
+        (ratio.ln().abs() >= 0.5).then_some(ratio > 1.0)
+    }
+}
