@@ -9,6 +9,7 @@ use crate::methods::interface::Shared;
 use crate::methods::patches::{self, Analysis};
 use crate::methods::spectral::SpectralParams;
 use crate::methods::surface::{SurfaceParams, WAVELENGTH_LADDER};
+use crate::methods::surface_sync::SurfaceSyncParams;
 use crate::methods::{AutoPreset, Method, MethodParams, PREFERENCE};
 use crate::params::CARRIER_COUNTS;
 use crate::params::Params;
@@ -346,6 +347,13 @@ fn variants(method: Method, payload_bits: usize) -> Vec<Params> {
                 ..base
             })
             .collect(),
+        // Key-only detection reads its marks in the suspect's own frame; the search for a
+        // cropped copy's frame costs seconds per carrier count on every mesh without the
+        // mark, so it is the named method's (`SurfaceSyncParams::search`).
+        MethodParams::SurfaceSync(s) => vec![Params {
+            method: MethodParams::SurfaceSync(SurfaceSyncParams { search: false, ..s }),
+            ..base
+        }],
         _ => vec![base],
     }
 }

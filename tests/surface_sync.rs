@@ -1,54 +1,169 @@
-//! The surface-sync method (issue 23) end to end: a whole copy and cropped copies read back
-//! blindly with their payload, wrong keys and unmarked meshes not found, bad parameters
-//! refused.
+//! The surface-sync method (issue 23) end to end: a whole copy and copies cropped by 10 and
+//! 30 % read back blindly with every payload bit, the distortion within the issue's budget,
+//! wrong keys and an unmarked mesh not found on a crop (the search's negative answer),
+//! thread-count determinism of the search, key-only detection of a whole copy, and bad
+//! parameters refused.
 mod common;
-use common::load;
+use common::{Rng, load, similarity_and_shuffle};
 use spectralmark::eval::attacks::Attack;
-use spectralmark::{Mesh, Method, Params, Verdict, detect, embed};
+use spectralmark::eval::metrics;
+use spectralmark::{
+    Error, Mesh, Method, Params, SurfaceSyncParams, Verdict, detect, detect_any, detect_many, embed,
+};
 
 fn errors(a: &[bool], b: &[bool]) -> usize {
     a.iter().zip(b).filter(|(x, y)| x != y).count()
 }
 
+/// The method's defaults for a 64-bit payload: 96 carriers, 32 of them check bits.
 fn sync() -> Params {
     Params::for_payload(Method::SurfaceSync, 64)
 }
 
-#[test]
-fn probe() {
+fn sync_with(change: fn(&mut SurfaceSyncParams)) -> Params {
+    let mut p = sync();
+    match &mut p.method {
+        spectralmark::MethodParams::SurfaceSync(s) => change(s),
+        _ => unreachable!(),
+    }
+    p
+}
+
+/// The bunny marked with `key` and a payload of `seed`.
+fn marked_bunny(key: &[u8], seed: u64) -> (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<[u32; 3]>, Vec<bool>) {
     let (p, t) = load("bunny.obj");
     let mesh = Mesh::new(&p, &t).unwrap();
-    let params = sync();
-    let payload: Vec<bool> = (0..64).map(|i| (i * 7 + 3) % 5 < 2).collect();
-    let t0 = std::time::Instant::now();
-    let out = embed(&mesh, b"sync key 0", &payload, &params).unwrap();
-    eprintln!(
-        "embed {:.2} s {:?}",
-        t0.elapsed().as_secs_f64(),
-        out.report.iterations
-    );
-    for (i, f) in [0.0, 0.1, 0.3, 0.5].into_iter().enumerate() {
-        let (q, u) = if f > 0.0 {
-            Attack::Crop(f).apply(&out.positions, &t, 77 + i as u64)
-        } else {
-            (out.positions.clone(), t.clone())
-        };
-        let cm = Mesh::new(&q, &u).unwrap();
-        let t1 = std::time::Instant::now();
-        let d = detect(&cm, b"sync key 0", &params).unwrap();
-        eprintln!(
-            "crop {f}: {:?} errors {} p_false {:.2e} {:.2} s",
-            d.verdict,
-            errors(d.payload(), &payload),
-            d.p_false,
-            t1.elapsed().as_secs_f64()
+    let payload = Rng(seed).bits(64);
+    let out = embed(&mesh, key, &payload, &sync()).unwrap();
+    (p, out.positions, t, payload)
+}
+
+#[test]
+fn whole_and_cropped_copies_read_back_every_bit() {
+    let (p, marked, t, payload) = marked_bunny(b"sync owner", 1);
+    assert_eq!(sync().bits, 96);
+    // The issue's distortion budget: MRMS <= 1.0e-4 of the bounding-box diagonal.
+    let mrms = metrics::mrms(&p, &t, &marked, &t);
+    assert!(mrms > 1e-6 && mrms <= 1.0e-4, "MRMS {mrms:.3e}");
+    // A whole copy, rotated, scaled, moved and re-ordered: read in its own frame.
+    let (q, u) = similarity_and_shuffle(&mut Rng(3), &marked, &t);
+    let d = detect(&Mesh::new(&q, &u).unwrap(), b"sync owner", &sync()).unwrap();
+    assert_eq!(d.verdict, Verdict::Found);
+    assert_eq!(errors(d.payload(), &payload), 0);
+    // Crops, whose own frame reads at chance: the search finds the original's.
+    for (f, seed) in [(0.1, 11), (0.3, 12)] {
+        let (q, u) = Attack::Crop(f).apply(&marked, &t, seed);
+        let removed = 1.0
+            - spectralmark::eval::attacks::surface_area(&q, &u)
+                / spectralmark::eval::attacks::surface_area(&marked, &t);
+        assert!((removed - f).abs() < 0.05, "crop {f}: removed {removed:.3}");
+        let d = detect(&Mesh::new(&q, &u).unwrap(), b"sync owner", &sync()).unwrap();
+        assert_eq!(d.verdict, Verdict::Found, "crop {f}");
+        assert_eq!(errors(d.payload(), &payload), 0, "crop {f}");
+        // Every reading the search may make is counted: more than one reading's 2^-31.
+        assert!(
+            d.p_false > 4.0 * 0.5f64.powi(31) && d.p_false < 1e-5,
+            "{}",
+            d.p_false
         );
-        let w = detect(&cm, b"wrong key", &params).unwrap();
-        eprintln!(
-            "  wrong: {:?} {:.2} s",
-            w.verdict,
-            t1.elapsed().as_secs_f64()
+        // The surface method's own-frame reading of the same copy does not find it.
+        let own = detect(
+            &Mesh::new(&q, &u).unwrap(),
+            b"sync owner",
+            &sync_with(|s| s.search = false),
+        )
+        .unwrap();
+        assert_eq!(
+            own.verdict,
+            Verdict::NotFound,
+            "crop {f} without the search"
         );
-        assert_eq!(w.verdict, Verdict::NotFound);
     }
+}
+
+#[test]
+fn wrong_keys_and_an_unmarked_mesh_are_not_found_on_a_crop() {
+    let (p, marked, t, _) = marked_bunny(b"sync owner", 2);
+    let (q, u) = Attack::Crop(0.3).apply(&marked, &t, 21);
+    let crop = Mesh::new(&q, &u).unwrap();
+    let keys: Vec<Vec<u8>> = (0..3)
+        .map(|i| format!("not the owner {i}").into_bytes())
+        .collect();
+    let refs: Vec<&[u8]> = keys.iter().map(|k| k.as_slice()).collect();
+    for d in detect_many(&crop, &refs, &sync()).unwrap() {
+        assert_eq!(d.verdict, Verdict::NotFound);
+        assert_eq!(d.p_false, 1.0);
+    }
+    // The original, never marked, cropped alike: the owner's key finds nothing.
+    let (q, u) = Attack::Crop(0.3).apply(&p, &t, 21);
+    let d = detect(&Mesh::new(&q, &u).unwrap(), b"sync owner", &sync()).unwrap();
+    assert_eq!(d.verdict, Verdict::NotFound);
+}
+
+#[test]
+fn the_search_is_bit_identical_with_one_thread_and_with_all() {
+    let (_, marked, t, payload) = marked_bunny(b"determinism", 3);
+    let (q, u) = Attack::Crop(0.3).apply(&marked, &t, 31);
+    let crop = Mesh::new(&q, &u).unwrap();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let a = one.install(|| detect(&crop, b"determinism", &sync()).unwrap());
+    let b = detect(&crop, b"determinism", &sync()).unwrap();
+    assert_eq!(a, b);
+    assert_eq!(a.verdict, Verdict::Found);
+    assert_eq!(errors(a.payload(), &payload), 0);
+    // Embedding too.
+    let (p, _) = load("bunny.obj");
+    let mesh = Mesh::new(&p, &t).unwrap();
+    let e1 = one.install(|| embed(&mesh, b"determinism", &payload, &sync()).unwrap());
+    assert_eq!(e1.positions, marked);
+}
+
+#[test]
+fn key_only_detection_reads_a_whole_copy() {
+    let (_, marked, t, payload) = marked_bunny(b"key only", 4);
+    let k = detect_any(
+        &Mesh::new(&marked, &t).unwrap(),
+        b"key only",
+        &Default::default(),
+    )
+    .unwrap();
+    assert_eq!(k.detection.verdict, Verdict::Found);
+    assert_eq!(k.params.method.method(), Method::SurfaceSync);
+    assert_eq!(errors(k.detection.payload(), &payload), 0);
+}
+
+#[test]
+fn bad_parameters_are_refused() {
+    let (p, t) = load("bunny.obj");
+    let mesh = Mesh::new(&p, &t).unwrap();
+    let bad = |params: Params| {
+        let payload = vec![true; params.payload_bits()];
+        matches!(
+            embed(&mesh, b"k", &payload, &params),
+            Err(Error::InvalidParameter(_))
+        )
+    };
+    assert!(bad(Params {
+        bits: 300,
+        ..sync()
+    }));
+    assert!(bad(sync_with(|s| s.margin = 0.0)));
+    assert!(bad(sync_with(|s| s.margin = f64::NAN)));
+    assert!(bad(sync_with(|s| s.filter = 1e3)));
+    assert!(bad(sync_with(|s| s.wavelength = 0.0)));
+    assert!(bad(sync_with(|s| s.max_iterations = 0)));
+    // Raw mode embeds, but nothing tells this key's bits from another's: never found.
+    let raw = Params {
+        check_bits: 0,
+        bits: 64,
+        ..sync()
+    };
+    let payload = Rng(5).bits(64);
+    let out = embed(&mesh, b"raw", &payload, &raw).unwrap();
+    let d = detect(&Mesh::new(&out.positions, &t).unwrap(), b"raw", &raw).unwrap();
+    assert_eq!(d.verdict, Verdict::NotFound);
+    assert_eq!(errors(&d.bits, &payload), 0);
 }

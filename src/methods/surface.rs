@@ -1348,10 +1348,51 @@ fn correlate(
     })
 }
 
-/// The key's patterns: bit j's `Flavor::waves` waves.
+/// The key's patterns: bit j's `Flavor::waves` waves. Spread over the whole surface with one
+/// wave each, two bits whose wavevectors nearly coincide (or are nearly opposite: the same
+/// wave up to its phase) are one pattern, so that a payload giving them opposite signs cannot
+/// be embedded (the bunny with the key "key only": 4 payloads of 8 refused, a bit short after
+/// 16 rounds). So bit j's wave is the first of its key stream's candidates at least
+/// `MIN_SEPARATION` from every earlier bit's direction and its opposite (0.06 % of the
+/// sphere each way; with 96 bits, a redraw for about one bit in sixteen). With it, the same
+/// key embeds all 8 payloads, in 3-4 rounds.
 pub(crate) fn key_waves(ks: &KeySchedule, bits: usize, fl: &Flavor) -> Vec<Vec<([f64; 3], f64)>> {
-    (0..bits).map(|j| ks.surface_waves(j, fl.waves)).collect()
+    if !(fl.spread && fl.waves == 1) {
+        return (0..bits).map(|j| ks.surface_waves(j, fl.waves)).collect();
+    }
+    let cos_min = MIN_SEPARATION.cos();
+    let mut out: Vec<Vec<([f64; 3], f64)>> = Vec::with_capacity(bits);
+    for j in 0..bits {
+        let candidates = ks.surface_waves(j, SEPARATION_CANDIDATES);
+        // The closest earlier direction's |cos|, for each candidate.
+        let nearest = |d: [f64; 3]| {
+            out.iter()
+                .map(|w| dot(w[0].0, d).abs())
+                .fold(0.0f64, f64::max)
+        };
+        let pick = candidates
+            .iter()
+            .find(|w| nearest(w.0) < cos_min)
+            .copied()
+            .unwrap_or_else(|| {
+                *candidates
+                    .iter()
+                    .min_by(|a, b| nearest(a.0).total_cmp(&nearest(b.0)))
+                    .expect("candidates")
+            });
+        out.push(vec![pick]);
+    }
+    out
 }
+
+/// Smallest angle (rad) between two spread bits' wave directions (`key_waves`): twice the
+/// wavelength over the object's size (0.015 S), so that two waves decorrelate across half of
+/// the object, as a 50 % crop leaves it.
+const MIN_SEPARATION: f64 = 0.05;
+
+/// Candidates of a bit's key stream `key_waves` draws from: all of them fail with
+/// probability below 1e-15 at 256 bits.
+const SEPARATION_CANDIDATES: usize = 32;
 
 /// Decoy patterns per region, for the detection score: D = 16 puts each region's z² under
 /// F(1, 16) on a mesh without this key's mark, whose tail (P(F ≥ 10) = 0.006) is close enough

@@ -54,6 +54,12 @@ pub struct SurfaceSyncParams {
     pub margin: f64,
     /// Most measure-and-move rounds of the embedding loop.
     pub max_iterations: usize,
+    /// Whether detection searches for the original's frame when the suspect's own frame does
+    /// not read (a cropped copy, a part kept): a few seconds on a 35k-vertex mesh, the whole
+    /// search whenever the answer is "not found". Key-only detection (`crate::detect_any`)
+    /// reads the own frame only (`false`), so that a mesh without the key's mark is not
+    /// searched once per carrier count; naming the method searches (the default, `true`).
+    pub search: bool,
 }
 
 /// The defaults of the research probe (research/README.md, sessions 15-18): filter 3 (the
@@ -67,6 +73,7 @@ impl Default for SurfaceSyncParams {
             filter: 3.0,
             margin: 3.85e-6,
             max_iterations: 8,
+            search: true,
         }
     }
 }
@@ -114,8 +121,8 @@ impl SurfaceSyncParams {
             surface::judged(&sp, common, ks, f, &r)
         })?;
         let own_frames = first.orientations;
-        if first.verdict == Verdict::Found || common.check_bits == 0 {
-            return Ok(finish(first, own_frames, common));
+        if first.verdict == Verdict::Found || common.check_bits == 0 || !self.search {
+            return Ok(finish(first, own_frames, common, self.search));
         }
         ctl.begin(
             Stage::Patches,
@@ -140,13 +147,13 @@ impl SurfaceSyncParams {
             let d = self.read_in(common, ks, &a, mesh)?;
             ctl.step()?;
             if d.verdict == Verdict::Found {
-                return Ok(finish(d, own_frames, common));
+                return Ok(finish(d, own_frames, common, self.search));
             }
             if d.score > best.score {
                 best = d;
             }
         }
-        Ok(finish(best, own_frames, common))
+        Ok(finish(best, own_frames, common, self.search))
     }
 }
 
@@ -158,19 +165,25 @@ impl SurfaceSyncParams {
 /// every synchronisation reading of a cloud (one length, as read) with 2^-c. Calibration:
 /// the check distances of 5,688 and 5,000 wrong-key readings on the bunny and its 30 % crop
 /// are Binomial(32, 1/2) (research/README.md, session 19, item 6).
-pub fn p_false_of(own_frames: usize, bits: usize, check_bits: usize) -> f64 {
+/// Without the search (`SurfaceSyncParams::search` off) only the own frame's readings count.
+pub fn p_false_of(own_frames: usize, bits: usize, check_bits: usize, search: bool) -> f64 {
     let p_read = crate::verdict::patterns_tried(bits, check_bits) as f64
         * crate::verdict::p_unseal(bits, check_bits);
-    let surface_readings = (own_frames + HYPOTHESES) as f64;
-    let cloud = (search::CLOUD_HYPOTHESES * CLOUD_READINGS) as f64;
+    let (hypotheses, clouds) = if search {
+        (HYPOTHESES, search::CLOUD_HYPOTHESES)
+    } else {
+        (0, 0)
+    };
+    let surface_readings = (own_frames + hypotheses) as f64;
+    let cloud = (clouds * CLOUD_READINGS) as f64;
     (surface_readings * p_read + cloud * 0.5f64.powi(check_bits as i32)).min(1.0)
 }
 
 /// The detection as reported: p_false over every reading (`p_false_of`) when found, and the
 /// frames read.
-fn finish(mut d: Detection, own_frames: usize, common: &Common) -> Detection {
+fn finish(mut d: Detection, own_frames: usize, common: &Common, search: bool) -> Detection {
     if d.verdict == Verdict::Found {
-        d.p_false = p_false_of(own_frames, common.bits, common.check_bits);
+        d.p_false = p_false_of(own_frames, common.bits, common.check_bits, search);
     }
     d.orientations = own_frames;
     d

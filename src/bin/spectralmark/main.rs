@@ -350,6 +350,7 @@ impl MethodArgs {
             }
             // The surface method's sign has no threshold: `--threshold` does not apply.
             MethodParams::Surface(s) => s.margin = self.strength.unwrap_or(s.margin),
+            MethodParams::SurfaceSync(s) => s.margin = self.strength.unwrap_or(s.margin),
             // Cho's α stays the paper's comparison preset.
             _ => {}
         }
@@ -1487,6 +1488,13 @@ fn explain(params: &Params, d: &spectralmark::Detection, k0: usize, k1: usize) -
             } else {
                 ""
             },
+            n - k0 - k1
+        ),
+        // The decoy score's tail is calibrated for the surface method's regions, not for
+        // bits spread over the whole surface: only the check value is stated.
+        Method::SurfaceSync => format!(
+            "score {:.2}: the {n} bits' correlations with this key's waves over the whole surface, each over 128 public waves' (near 1 without this key's mark); {k1} beyond half the margin positively (bit 1), {k0} negatively (bit 0), {} nearer 0; the check value decides",
+            d.score,
             n - k0 - k1
         ),
         _ => format!(

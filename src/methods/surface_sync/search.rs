@@ -36,7 +36,7 @@ use crate::align::Frame;
 use crate::error::Result;
 use crate::key::KeySchedule;
 use crate::mesh::{Mesh, cross, dot, norm, sub};
-use crate::methods::surface::{Filtered, Setting, Surface, setting};
+use crate::methods::surface::{Filtered, Flavor, Setting, Surface, key_waves, setting};
 use crate::progress::Control;
 use rayon::prelude::*;
 use rustfft::{FftPlanner, num_complex::Complex};
@@ -424,13 +424,10 @@ struct Hyp {
     contrast: f64,
 }
 
-/// A hypothesis refined: the original's frame and size it implies, whether the
-/// synchronisation's own reading passes the check there, and the cloud readings made.
+/// A hypothesis refined: the original's frame and size it implies.
 pub(crate) struct Refined {
     pub frame: Frame,
     pub size: f64,
-    pub passes: bool,
-    pub cloud_readings: usize,
 }
 
 /// One key's search on a `Spectrum`: its hypotheses, best F first.
@@ -455,12 +452,10 @@ impl<'s> Search<'s> {
         check_bits: usize,
         ctl: &Control,
     ) -> Result<Search<'s>> {
-        let waves: Vec<([f64; 3], f64, usize)> = (0..bits)
-            .flat_map(|j| {
-                ks.surface_waves(j, 1)
-                    .into_iter()
-                    .map(move |(d, ph)| (d, ph, j))
-            })
+        let waves: Vec<([f64; 3], f64, usize)> = key_waves(ks, bits, &Flavor::SPREAD)
+            .into_iter()
+            .enumerate()
+            .flat_map(|(j, w)| w.into_iter().map(move |(d, ph)| (d, ph, j)))
             .collect();
         assert!(waves.len() <= MAX_BITS, "validated by the method");
         let orients = orientations();
@@ -938,9 +933,7 @@ impl<'s> Search<'s> {
         }
         let ks0 = self.wavevectors(o, th, rho);
         let z0 = self.sums(&ks0);
-        let mut passes = self.passes(&ks0, &z0, dl);
-        let mut cloud_readings = 0;
-        if !passes && self.cloud_budget(i) > 0 {
+        if !self.passes(&ks0, &z0, dl) && self.cloud_budget(i) > 0 {
             let mut pts = cube([0.0; 3], CLOUD_HALF, CLOUD_STEP);
             pts.sort_by(|a, b| norm(*a).total_cmp(&norm(*b)));
             for off in &pts {
@@ -948,9 +941,8 @@ impl<'s> Search<'s> {
                 let ks2 = self.wavevectors(o, t2, rho);
                 let z2 = self.sums(&ks2);
                 let (_, d2) = self.climb(&ks2, &z2, dl, &[(wl / 16.0, wl / 80.0)]);
-                cloud_readings += 1;
                 if self.passes(&ks2, &z2, d2) {
-                    (th, dl, passes) = (t2, d2, true);
+                    (th, dl) = (t2, d2);
                     break;
                 }
             }
@@ -968,8 +960,6 @@ impl<'s> Search<'s> {
         Refined {
             frame,
             size: spec.size / rho,
-            passes,
-            cloud_readings,
         }
     }
 }
