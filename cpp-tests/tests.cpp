@@ -1091,9 +1091,10 @@ void test_bad_inputs() {
             CHECK(info.name != nullptr && info.description != nullptr && std::strlen(info.description) > 0);
             CHECK(methods.emplace(info.method, info.name).second);
         }
-        CHECK(methods.size() == 4 && methods[SM_METHOD_SPECTRAL] == "spectral" &&
+        CHECK(methods.size() == 5 && methods[SM_METHOD_SPECTRAL] == "spectral" &&
               methods[SM_METHOD_CHO_MEAN] == "cho-mean" && methods[SM_METHOD_CHO_VAR] == "cho-var" &&
-              methods[SM_METHOD_SURFACE] == "surface" && methods.count(3) == 0);
+              methods[SM_METHOD_SURFACE] == "surface" &&
+              methods[SM_METHOD_SURFACE_SYNC] == "surface-sync" && methods.count(3) == 0);
         CHECK_STATUS(sm_method_info(sm_method_count(), &info), SM_ERR_BAD_COUNT);
         CHECK_STATUS(sm_method_info(0, nullptr), SM_ERR_NULL_POINTER);
         std::printf("  %zu methods listed\n", sm_method_count());

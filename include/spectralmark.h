@@ -219,7 +219,26 @@ typedef enum SmMethod {
      * wavelength (about 3,000 vertices or fewer at the default): raise `surface_wavelength`.
      */
     SM_METHOD_SURFACE = 4,
+    /**
+     * Beyond the paper, the one that survives cropping (issue 23): every bit one plane wave
+     * of the heights over the whole surface, so that a part of it carries them all, and
+     * detection that finds the original's frame again from the mark's own spectrum when the
+     * suspect's own frame does not read (a crop, a part kept). Uses the `sync_*` fields,
+     * `bits` (1..=256), `max_iterations` and `check_bits` (without them only the suspect's
+     * own frame is read). A detection that finds nothing costs the whole search: a few
+     * seconds on a 35k-vertex mesh.
+     */
+    SM_METHOD_SURFACE_SYNC = 5,
 } SmMethod;
+
+/**
+ * How a surface mark is laid out and read: one region per bit (`Flavor::REGIONS`, the
+ * `surface` method) or every bit over the whole surface (`Flavor::SPREAD`, the
+ * `surface-sync` method, `super::surface_sync`). Embedding, detection and the analysis
+ * shared by a plan's readings all take it, so that one method's marks and readings never
+ * depend on the other's.
+ */
+typedef struct Flavor Flavor;
 
 /**
  * The watermarking method.
@@ -421,6 +440,22 @@ typedef struct SmParams {
      * Passed unchanged as the first argument of `progress`.
      */
     void *progress_user_data;
+    /**
+     * Wavelength of SM_METHOD_SURFACE_SYNC's waves over the object's size S, in
+     * [0.001, 1] (default 0.015). Appended in release 0.2.
+     */
+    double sync_wavelength;
+    /**
+     * t ω² of SM_METHOD_SURFACE_SYNC's heat filter, applied twice, in [0.01, 100]
+     * (default 3): the heights keep (t ω² / (1 + t ω²))² of the mark. Appended in 0.2.
+     */
+    double sync_filter;
+    /**
+     * SM_METHOD_SURFACE_SYNC's margin, how far beyond 0 embedding puts each bit's
+     * correlation over the whole surface, over the size S, in (0, 0.01] (default 3.85e-6:
+     * MRMS 0.8-1.0e-4 of the bounding box diagonal on the bunny and horse). Appended in 0.2.
+     */
+    double sync_margin;
 } SmParams;
 
 /**

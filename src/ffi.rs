@@ -274,9 +274,15 @@ const PARAMS_SIZE_0_1: usize = (std::mem::offset_of!(SmParams, progress_user_dat
     + size_of::<*mut c_void>())
 .next_multiple_of(align_of::<SmParams>());
 
-/// Every `struct_size` accepted: the sizes of the released layouts, oldest first, and the
-/// current one. A release that appends fields adds its predecessor's size here.
-const PARAMS_SIZES: [usize; 2] = [PARAMS_SIZE_0_1, size_of::<LibParams>()];
+/// Every `struct_size` accepted: the sizes of the released layouts, oldest first (0.1; 0.2,
+/// this header's, which appended the `sync_*` fields), and the library's own (the same as
+/// the header's except in the grown-struct test build). A release that appends fields adds
+/// its header's size here.
+const PARAMS_SIZES: [usize; 3] = [
+    PARAMS_SIZE_0_1,
+    size_of::<SmParams>(),
+    size_of::<LibParams>(),
+];
 
 /// The struct size that `sm_params_default_sized` and friends accept, or the status.
 fn params_size(size: usize) -> Result<usize, SmStatus> {
@@ -2235,11 +2241,23 @@ mod tests {
     fn the_struct_size_is_checked_and_older_layouts_get_defaults() {
         let d = SmParams::from(&Params::default());
         assert_eq!(d.struct_size as usize, size_of::<SmParams>());
+        // 0.2 appended the surface-sync method's three fields to 0.1's layout.
         assert_eq!(
-            PARAMS_SIZE_0_1,
+            PARAMS_SIZE_0_1 + 3 * size_of::<f64>(),
             size_of::<SmParams>(),
-            "0.1 is the current layout"
+            "0.2 is the current layout"
         );
+        // A 0.1 caller's struct: its bytes read, the appended fields at their defaults.
+        let mut old = vec![0u8; PARAMS_SIZE_0_1];
+        let out = old.as_mut_ptr() as *mut SmParams;
+        assert_eq!(
+            unsafe { sm_params_default_sized(out, PARAMS_SIZE_0_1) },
+            SM_OK
+        );
+        let back = unsafe { read_sm_params(old.as_ptr() as *const SmParams) }.unwrap();
+        assert_eq!(back.sync_margin, SurfaceSyncParams::default().margin);
+        assert_eq!(back.sync_filter, SurfaceSyncParams::default().filter);
+        assert_eq!(back.bits, 64);
         // Written: exactly the size given, refused for a size no layout has.
         let mut raw = vec![0xA5u8; size_of::<SmParams>() + 32];
         let out = raw.as_mut_ptr() as *mut SmParams;

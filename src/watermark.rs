@@ -550,6 +550,15 @@ fn plan_p_false(mesh: &Mesh, plan: &[Params]) -> f64 {
         .map(|p| {
             let o = match p.method {
                 MethodParams::Cho(_) => 1,
+                // The search's readings too (`surface_sync::p_false_of`).
+                MethodParams::SurfaceSync(s) => {
+                    return crate::methods::surface_sync::p_false_of(
+                        orientations,
+                        p.bits,
+                        p.check_bits,
+                        s.search,
+                    );
+                }
                 _ => orientations,
             };
             // Every flip pattern of soft-decision decoding is a hypothesis too.

@@ -295,7 +295,7 @@ fn subdivision_counts() {
 #[test]
 fn standard_levels() {
     let all = Attack::standard();
-    assert_eq!(all.len(), 4 + 4 + 5 + 5 + 2 + 3 + 1);
+    assert_eq!(all.len(), 4 + 4 + 5 + 5 + 2 + 3 + 1 + 1 + 2);
     let labels: HashSet<String> = all.iter().map(|a| a.to_string()).collect();
     assert_eq!(labels.len(), all.len());
     assert!(labels.contains("noise 0.10 %"));
@@ -380,4 +380,51 @@ fn robustness_on_bunny() {
         }
         println!("{row}");
     }
+}
+
+/// Pieces of a mesh joined through shared edges.
+fn edge_pieces(t: &[[u32; 3]]) -> usize {
+    let mut parent: Vec<usize> = (0..t.len()).collect();
+    fn find(p: &mut [usize], mut x: usize) -> usize {
+        while p[x] != x {
+            x = p[x];
+        }
+        x
+    }
+    let mut by_edge = std::collections::HashMap::new();
+    for (f, tri) in t.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            if let Some(&g) = by_edge.get(&(a.min(b), a.max(b))) {
+                let (x, y) = (find(&mut parent, f), find(&mut parent, g));
+                parent[x] = y;
+            } else {
+                by_edge.insert((a.min(b), a.max(b)), f);
+            }
+        }
+    }
+    (0..t.len()).filter(|&f| find(&mut parent, f) == f).count()
+}
+
+#[test]
+fn keep_part_keeps_one_piece_of_about_half_and_crop_simplify_halves_the_crop() {
+    // A sphere cut through its centre: two hemispheres, one kept.
+    let (p, t) = common::icosphere(4);
+    let a0 = attacks::surface_area(&p, &t);
+    for seed in 0..4 {
+        let (q, u) = Attack::KeepPart.apply(&p, &t, seed);
+        let kept = attacks::surface_area(&q, &u) / a0;
+        assert!((0.45..0.55).contains(&kept), "seed {seed}: {kept}");
+        assert_eq!(edge_pieces(&u), 1);
+        assert!(u.iter().flatten().all(|&i| (i as usize) < q.len()));
+    }
+    // The bunny has separate pieces after a cut; the largest is kept, and it is one piece.
+    let (p, t) = load("bunny.obj");
+    let (q, u) = Attack::KeepPart.apply(&p, &t, 7);
+    assert_eq!(edge_pieces(&u), 1);
+    assert!(u.len() < t.len() && u.len() > t.len() / 4);
+    let (cq, cu) = Attack::Crop(0.3).apply(&p, &t, 9);
+    let (sq, su) = Attack::CropSimplify(0.3).apply(&p, &t, 9);
+    assert!((su.len() as f64 / cu.len() as f64 - 0.5).abs() < 0.02);
+    assert!(sq.len() < cq.len());
 }

@@ -28,7 +28,8 @@ fn bench_writes_tables_for_every_method() {
         "cho-mean",
         "cho-var",
         "surface",
-        "| none | 0.000 (1.00) | 0.000 (1.00) | 0.000 (1.00) | 0.000 (1.00) |",
+        "surface-sync",
+        "| none | 0.000 (1.00) | 0.000 (1.00) | 0.000 (1.00) | 0.000 (1.00) | 0.000 (1.00) |",
         "similarity",
     ] {
         assert!(md.contains(needle), "results.md lacks {needle:?}:\n{md}");
@@ -36,11 +37,11 @@ fn bench_writes_tables_for_every_method() {
     let json = std::fs::read_to_string(out.join("results.json")).unwrap();
     assert_eq!(
         json.matches("\"mesh\":\"rocker-arm\"").count(),
-        4,
+        5,
         "one run per method"
     );
     // Each run: no attack plus the six quick attacks.
-    assert_eq!(json.matches("\"attack\":").count(), 4 * 7);
+    assert_eq!(json.matches("\"attack\":").count(), 5 * 7);
     // Distortion is measured, positive and small.
     for mrms in json
         .split("\"mrms\":")

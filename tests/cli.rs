@@ -159,7 +159,11 @@ fn the_surface_method_round_trips_through_the_cli_and_refuses_the_auto_preset() 
         "auto",
     ]);
     assert_eq!(auto.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&auto.stderr).contains("surface method have no patches"));
+    let why = String::from_utf8_lossy(&auto.stderr);
+    assert!(
+        why.contains("the surface method") && why.contains("have no patches"),
+        "{why}"
+    );
     assert!(!auto_out.exists());
     std::fs::remove_dir_all(&dir).ok();
 }

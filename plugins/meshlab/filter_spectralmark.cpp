@@ -322,6 +322,8 @@ bool named_params(int32_t method, size_t bits, float strength, SmParams &p, QStr
 			p.strength = double(strength);
 		else if (method == SM_METHOD_SURFACE)
 			p.surface_margin = double(strength);
+		else if (method == SM_METHOD_SURFACE_SYNC)
+			p.sync_margin = double(strength);
 	}
 	if (p.cho_bins < bits)
 		p.cho_bins = bits;

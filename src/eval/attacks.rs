@@ -38,6 +38,12 @@ pub enum Attack {
     Crop(f64),
     /// One step of midpoint subdivision (each triangle into 4).
     Subdivide,
+    /// Keep one part (issue 23): the mesh cut in two by a random plane through its vertex
+    /// centroid, and only the largest connected piece by area kept (faces joined through
+    /// shared edges, each face on the side of its centroid).
+    KeepPart,
+    /// `Crop` of this fraction, then `Simplify(0.5)` of what is left.
+    CropSimplify(f64),
 }
 
 impl Attack {
@@ -54,6 +60,11 @@ impl Attack {
             Attack::Reorder => reorder(pos, tris, seed),
             Attack::Crop(fraction) => crop(pos, tris, fraction, seed),
             Attack::Subdivide => subdivide(pos, tris),
+            Attack::KeepPart => keep_part(pos, tris, seed),
+            Attack::CropSimplify(fraction) => {
+                let (p, t) = crop(pos, tris, fraction, seed);
+                simplify(&p, &t, 0.5)
+            }
         }
     }
 
@@ -68,6 +79,8 @@ impl Attack {
             Attack::Reorder => "reordering",
             Attack::Crop(_) => "cropping",
             Attack::Subdivide => "subdivision",
+            Attack::KeepPart => "one part kept",
+            Attack::CropSimplify(_) => "cropping + simplification",
         }
     }
 
@@ -80,8 +93,8 @@ impl Attack {
             Attack::Smooth { iterations, .. } => iterations as f64,
             Attack::Quantize(b) => b as f64,
             Attack::Simplify(keep) => 100.0 * (1.0 - keep),
-            Attack::Crop(f) => 100.0 * f,
-            Attack::Similarity | Attack::Reorder | Attack::Subdivide => 0.0,
+            Attack::Crop(f) | Attack::CropSimplify(f) => 100.0 * f,
+            Attack::Similarity | Attack::Reorder | Attack::Subdivide | Attack::KeepPart => 0.0,
         }
     }
 
@@ -96,6 +109,8 @@ impl Attack {
             Attack::Similarity => "random".into(),
             Attack::Reorder => "random".into(),
             Attack::Subdivide => "midpoint, 1 step".into(),
+            Attack::KeepPart => "largest piece of a random cut through the centre".into(),
+            Attack::CropSimplify(f) => format!("{:.0} % removed, then 50 % faces kept", 100.0 * f),
         }
     }
 
@@ -123,6 +138,10 @@ impl Attack {
             v.push(Attack::Crop(f));
         }
         v.push(Attack::Subdivide);
+        v.push(Attack::KeepPart);
+        for f in [0.1, 0.3] {
+            v.push(Attack::CropSimplify(f));
+        }
         v
     }
 }
@@ -311,6 +330,68 @@ pub fn crop_direction(seed: u64) -> [f64; 3] {
             return d.map(|x| x / n);
         }
     }
+}
+
+/// Keep one part: the faces on each side of a random plane through the vertex centroid (by
+/// their centroids), joined through shared edges into pieces on the same side; the largest
+/// piece by area is kept, its unused vertices dropped.
+pub fn keep_part(pos: &[[f64; 3]], tris: &[[u32; 3]], seed: u64) -> (Positions, Triangles) {
+    let n = crop_direction(seed);
+    let c = crate::eval::edits::centroid(pos);
+    let side: Vec<bool> = tris
+        .iter()
+        .map(|t| {
+            t.iter()
+                .map(|&i| {
+                    (0..3)
+                        .map(|d| (pos[i as usize][d] - c[d]) * n[d])
+                        .sum::<f64>()
+                })
+                .sum::<f64>()
+                > 0.0
+        })
+        .collect();
+    let mut parent: Vec<usize> = (0..tris.len()).collect();
+    fn find(p: &mut [usize], mut x: usize) -> usize {
+        while p[x] != x {
+            p[x] = p[p[x]];
+            x = p[x];
+        }
+        x
+    }
+    let mut edges: Vec<((u32, u32), usize)> = tris
+        .iter()
+        .enumerate()
+        .flat_map(|(f, t)| {
+            (0..3).map(move |k| {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                ((a.min(b), a.max(b)), f)
+            })
+        })
+        .collect();
+    edges.sort_unstable();
+    for w in edges.windows(2) {
+        let ((e0, f0), (e1, f1)) = (w[0], w[1]);
+        if e0 == e1 && side[f0] == side[f1] {
+            let (a, b) = (find(&mut parent, f0), find(&mut parent, f1));
+            parent[a.max(b)] = a.min(b);
+        }
+    }
+    let mut area = vec![0.0; tris.len()];
+    let roots: Vec<usize> = (0..tris.len()).map(|f| find(&mut parent, f)).collect();
+    for (f, &r) in roots.iter().enumerate() {
+        area[r] += triangle_area(pos, &tris[f]);
+    }
+    let best = (0..tris.len())
+        .max_by(|&a, &b| area[a].total_cmp(&area[b]).then(b.cmp(&a)))
+        .unwrap_or(0);
+    let kept: Vec<[u32; 3]> = tris
+        .iter()
+        .zip(&roots)
+        .filter(|(_, r)| **r == best)
+        .map(|(t, _)| *t)
+        .collect();
+    compact(pos, &kept)
 }
 
 /// Cropping: along a random direction d, drops the faces whose centroids lie furthest along d

@@ -2127,7 +2127,7 @@ mod tests {
             &mesh,
             &ks,
             &carried,
-            &sp,
+            (&sp, &Flavor::REGIONS),
             &Control::default(),
             &mut Shared::default(),
         )

@@ -43,6 +43,7 @@ _CARRIERS = (64, 80, 96)
 _CHECK_BITS = 32
 _METHOD_SURFACE = 4  # SM_METHOD_SURFACE, the CLI's Method::RECOMMENDED
 _METHOD_SPECTRAL = 0
+_METHOD_SURFACE_SYNC = 5
 _CANCELLED = 19  # SM_ERR_CANCELLED
 
 
@@ -171,6 +172,8 @@ class Job:
                 p.strength = strength
             elif method == _METHOD_SURFACE:
                 p.surface_margin = strength
+            elif method == _METHOD_SURFACE_SYNC:
+                p.sync_margin = strength
         p.cho_bins = max(p.cho_bins, bits)
         p.progress = C.cast(cb, C.c_void_p).value
         return p

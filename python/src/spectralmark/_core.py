@@ -61,7 +61,8 @@ _SIZE_FIELDS = ("patches", "layers", "bits", "max_iterations", "min_patch_vertic
                 "segment_smoothing", "cho_bins", "memory_budget", "check_bits",
                 "repeats")
 _FLOAT_FIELDS = ("strength", "threshold", "high_band", "alpha", "min_piece_fraction",
-                 "cho_strength", "surface_wavelength", "surface_filter", "surface_margin")
+                 "cho_strength", "surface_wavelength", "surface_filter", "surface_margin",
+                 "sync_wavelength", "sync_filter", "sync_margin")
 # The progress callback fields are not parameters of the method (left NULL from Python), nor
 # are the struct's own size and reserved word.
 PARAM_NAMES = tuple(name for name, _ in _lib.SmParams._fields_
@@ -509,7 +510,8 @@ def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
             check bits, the payload may be shorter: zero padding fills the carriers; in raw
             mode they must agree; else :class:`PayloadLengthError`).
         method: ``None`` (the library chooses, see above) or a name of :data:`METHODS`:
-            ``"spectral"`` (the paper's), ``"cho-mean"``, ``"cho-var"``, ``"surface"``.
+            ``"spectral"`` (the paper's), ``"cho-mean"``, ``"cho-var"``, ``"surface"``,
+            ``"surface-sync"`` (survives cropping).
         out: optional array to write the result into (e.g. ``vertices`` itself, for in-place
             embedding into an interleaved buffer: only the 3 coordinates are written).
         max_msdm2: a perceptual budget (``sm_embed_within_msdm2``; only without ``method``
@@ -521,7 +523,8 @@ def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
             ``patches``, ``layers``, ``bits``, ``strength``, ``threshold``, ``high_band``,
             ``alpha``, ``max_iterations``, ``min_patch_vertices``, ``min_piece_fraction``,
             ``segment_smoothing``, ``cho_strength``, ``cho_bins``, ``surface_wavelength``,
-            ``surface_filter``, ``surface_margin``, ``memory_budget`` (bytes),
+            ``surface_filter``, ``surface_margin``, ``sync_wavelength``, ``sync_filter``,
+            ``sync_margin``, ``memory_budget`` (bytes),
             ``check_bits`` (c check bits after the payload: detection then tells this key's
             mark from any other with false-alarm probability below 2^-(c-1)). Detection
             needs the same values (``memory_budget`` aside).

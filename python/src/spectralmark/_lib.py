@@ -54,6 +54,9 @@ class SmParams(C.Structure):
         ("repeats", C.c_size_t),
         ("progress", C.c_void_p),  # SmProgressFn, NULL here
         ("progress_user_data", C.c_void_p),
+        ("sync_wavelength", C.c_double),
+        ("sync_filter", C.c_double),
+        ("sync_margin", C.c_double),
     ]
 
 

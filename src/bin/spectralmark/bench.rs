@@ -165,7 +165,7 @@ pub fn run(
                     if seed == 0 {
                         // The picture needs the marked mesh: embed once more (deterministic).
                         let params = bench_params(method, &mesh);
-                        let payload = payload_of(seed, params.bits);
+                        let payload = payload_of(seed, params.payload_bits());
                         let out = spectralmark::embed(
                             &mesh,
                             key_bytes(seed).as_bytes(),
@@ -204,7 +204,7 @@ pub fn run(
                         }
                     };
                 let key = key_bytes(seed);
-                let payload = payload_of(seed, params.bits);
+                let payload = payload_of(seed, params.payload_bits());
                 if !opts.quiet {
                     eprintln!(
                         "bench: {name} {} seed {seed}: embedding",
@@ -263,7 +263,7 @@ pub fn run(
                     verdicts,
                     levels,
                     verdict_fields: true,
-                    bits: params.bits,
+                    bits: params.payload_bits(),
                 });
             }
         }
@@ -280,9 +280,14 @@ pub fn run(
     Ok(())
 }
 
-/// The parameters a bench method embeds with.
+/// The parameters a bench method embeds with: 64 bits, raw; the surface-sync method with 32
+/// check bits after them (96 carriers), which its search needs to tell the original's frame
+/// on a cropped copy (its BER is that of the 64 payload bits).
 fn bench_params(method: BenchMethod, mesh: &Mesh) -> Params {
     match method {
+        BenchMethod::Paper(Method::SurfaceSync) => {
+            Params::for_payload(Method::SurfaceSync, Params::default().bits)
+        }
         BenchMethod::Paper(method) => Params::for_method(method),
         BenchMethod::Auto => Params::auto(mesh.vertex_count(), Params::default().bits),
     }

@@ -1162,13 +1162,32 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         })
                         .collect::<Vec<Params>>()
                 };
-                let plan: Vec<Params> = if method.library_chooses() {
+                let mut plan: Vec<Params> = if method.library_chooses() {
                     defaults_of(None)
                 } else if method.only_names_the_method() {
                     defaults_of(method.method)
                 } else {
                     plan
                 };
+                // surface-sync named: every carrier count in the suspect's own frame first
+                // (a whole copy), then the search for a cropped copy's frame at each count,
+                // the default payload's 96 carriers first (a search costs seconds).
+                if method.method == Some(Method::SurfaceSync) {
+                    let searched: Vec<Params> = plan
+                        .iter()
+                        .rev()
+                        .filter_map(|p| match p.method {
+                            MethodParams::SurfaceSync(s) if !s.search => Some(Params {
+                                method: MethodParams::SurfaceSync(
+                                    spectralmark::SurfaceSyncParams { search: true, ..s },
+                                ),
+                                ..*p
+                            }),
+                            _ => None,
+                        })
+                        .collect();
+                    plan.extend(searched);
+                }
                 spectralmark::detect_plan(&mesh, key.as_bytes(), &plan, &ctl)
             };
             progress.done();
@@ -1264,6 +1283,11 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         "best guess (unreliable, {name}, {} carriers) {hex}",
                         params.bits
                     );
+                    if method.library_chooses() {
+                        println!(
+                            "surface-sync marks are read here in the mesh's own frame only: a cropped copy, or one part of the mesh, is searched for with --method surface-sync (seconds per carrier count)"
+                        );
+                    }
                     if bits.is_none()
                         && (method.library_chooses() || method.only_names_the_method())
                     {
