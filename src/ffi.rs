@@ -212,7 +212,7 @@ pub struct SmParams {
     /// Passed unchanged as the first argument of `progress`.
     pub progress_user_data: *mut c_void,
     /// Wavelength of SM_METHOD_SURFACE_SYNC's waves over the object's size S, in
-    /// [0.001, 1] (default 0.015). Appended in release 0.2.
+    /// [0.0075, 0.06] (default 0.015). Appended in release 0.2.
     pub sync_wavelength: f64,
     /// t ω² of SM_METHOD_SURFACE_SYNC's heat filter, applied twice, in [0.01, 100]
     /// (default 3): the heights keep (t ω² / (1 + t ω²))² of the mark. Appended in 0.2.

@@ -637,3 +637,64 @@ fn embed_says_whether_its_output_survives_mild_edits() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Issue 23 as a user meets it: a surface-sync mark, then a cropped copy of the file. Key-only
+/// detection reads the whole copy and says how to search for the cropped one; the named
+/// method finds the cropped one, with its payload.
+#[test]
+fn a_surface_sync_mark_is_read_from_a_cropped_file() {
+    let dir = std::env::temp_dir().join(format!("sm-cli-sync-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let input = common::mesh_path("bunny.obj");
+    let marked = dir.join("marked.obj");
+    let embed = bin()
+        .args([
+            "embed",
+            input.to_str().unwrap(),
+            marked.to_str().unwrap(),
+            "--key",
+            "crop key",
+            "--payload",
+            "0123456789abcdef",
+            "--method",
+            "surface-sync",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        embed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&embed.stderr)
+    );
+    let detect = |file: &std::path::Path, extra: &[&str]| {
+        let mut args = vec!["detect", file.to_str().unwrap(), "--key", "crop key"];
+        args.extend_from_slice(extra);
+        bin().args(&args).output().unwrap()
+    };
+    let whole = detect(&marked, &[]);
+    let text = String::from_utf8_lossy(&whole.stdout);
+    assert!(whole.status.success(), "{text}");
+    assert!(text.contains("method surface-sync") && text.contains("payload 0123456789abcdef"));
+    // 30 % of the area cut away, written as a new file.
+    let m = spectralmark::formats::read(marked.to_str().unwrap()).unwrap();
+    let (q, u) =
+        spectralmark::eval::attacks::Attack::Crop(0.3).apply(&m.positions, &m.triangles, 5);
+    let cropped = dir.join("cropped.obj");
+    let mut obj = String::new();
+    for p in &q {
+        obj += &format!("v {} {} {}\n", p[0], p[1], p[2]);
+    }
+    for t in &u {
+        obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+    }
+    std::fs::write(&cropped, obj).unwrap();
+    let key_only = detect(&cropped, &[]);
+    let text = String::from_utf8_lossy(&key_only.stdout);
+    assert_eq!(key_only.status.code(), Some(5), "{text}");
+    assert!(text.contains("--method surface-sync"), "{text}");
+    let named = detect(&cropped, &["--method", "surface-sync"]);
+    let text = String::from_utf8_lossy(&named.stdout);
+    assert!(named.status.success(), "{text}");
+    assert!(text.contains("payload 0123456789abcdef"), "{text}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -154,8 +154,9 @@ pub fn params(b: &mut Bytes) -> spectralmark::ffi::SmParams {
     p.min_patch_vertices = 8 + (b.u8() % 8) as usize;
     let flags = b.u8();
     if flags & 1 != 0 {
-        // 0, 1, 2 and 4 are the methods; 3 (the removed decoupled method's) and 5 are refused.
-        p.method = (b.u8() % 6) as i32;
+        // 0, 1, 2, 4 and 5 are the methods; 3 (the removed decoupled method's) and 6 are
+        // refused.
+        p.method = (b.u8() % 7) as i32;
     }
     if flags & 2 != 0 {
         p.alpha = b.coord();
@@ -193,6 +194,11 @@ pub fn params(b: &mut Bytes) -> spectralmark::ffi::SmParams {
     }
     if abi & 2 != 0 {
         p.reserved = b.u32();
+    }
+    if abi & 4 != 0 {
+        p.sync_wavelength = b.coord();
+        p.sync_filter = b.coord();
+        p.sync_margin = b.coord();
     }
     p
 }

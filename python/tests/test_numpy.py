@@ -158,7 +158,8 @@ def test_methods_are_the_librarys_table():
     """METHODS is read from the library (sm_method_info): its names and SmParams values."""
     lib = sm._lib.load()
     assert len(sm.METHODS) == lib.sm_method_count() > 0
-    assert dict(sm.METHODS) == {"spectral": 0, "cho-mean": 1, "cho-var": 2, "surface": 4}
+    assert dict(sm.METHODS) == {"spectral": 0, "cho-mean": 1, "cho-var": 2, "surface": 4,
+                                "surface-sync": 5}
     assert "decoupled" not in sm.METHODS
     info = sm._lib.SmMethodInfo()
     assert lib.sm_method_info(lib.sm_method_count(), ctypes.byref(info)) == 2  # BAD_COUNT

@@ -1570,9 +1570,11 @@ pub(crate) fn embed(
             // The heat filter passes next to nothing of a wave shorter than the edges, so the
             // moves that would carry it grow without bound and the loop cannot converge
             // (spot, cow: 0.85 edges at the default, 2-3 bits of 64 never settle).
-            return Err(Error::InvalidParameter(
-                "the mesh is too coarse for the surface method's wavelength (its mean edge is too long for the pattern); a longer wavelength (the defaults try the longer ones of their ladder in turn) or a finer mesh carries it",
-            ));
+            return Err(Error::InvalidParameter(if fl.spread {
+                "the mesh is too coarse for the surface-sync method's wavelength (its mean edge is too long for the waves); a finer (subdivided) mesh carries it, or the surface method, whose defaults try longer wavelengths"
+            } else {
+                "the mesh is too coarse for the surface method's wavelength (its mean edge is too long for the pattern); a longer wavelength (the defaults try the longer ones of their ladder in turn) or a finer mesh carries it"
+            }));
         }
         // A bit is done at 99 % of its margin (the next round's filter and frame move a
         // little with the vertices).

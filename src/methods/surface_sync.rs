@@ -135,12 +135,12 @@ impl SurfaceSyncParams {
                 own.surface(mesh),
                 f,
                 self.wavelength,
+                common,
                 ctl,
             )?);
         }
         let spec = spectrum.as_ref().expect("just made");
         let search = Search::new(spec, ks, common.bits, common.check_bits, ctl)?;
-        let mut best = first;
         for i in 0..search.len() {
             let h = search.refine(i);
             let a = Analysis::in_frame(mesh, &sp, &Flavor::SPREAD, h.frame, h.size)?;
@@ -149,11 +149,12 @@ impl SurfaceSyncParams {
             if d.verdict == Verdict::Found {
                 return Ok(finish(d, own_frames, common, self.search));
             }
-            if d.score > best.score {
-                best = d;
-            }
         }
-        Ok(finish(best, own_frames, common, self.search))
+        // Nothing found: the best guess is the own frame's reading. The hypotheses were
+        // chosen for the statistic the score measures, so theirs is no guide: after
+        // quantisation to 7 bits (the bench's bunny, seeds 0 and 1) the best-scoring
+        // hypothesis read 29 and 35 of the 64 payload bits wrong, the own frame 7 and 7.
+        Ok(finish(first, own_frames, common, self.search))
     }
 }
 
@@ -209,14 +210,16 @@ impl WatermarkMethod for SurfaceSyncParams {
         if !(self.max_iterations >= 1 && self.max_iterations <= 100) {
             return Err(bad("max_iterations must be between 1 and 100"));
         }
-        if !(self.wavelength >= 1e-3 && self.wavelength <= 1.0) {
-            return Err(bad("surface_wavelength must lie in [0.001, 1]"));
+        // The search's grids grow as the wavelength's inverse cubed: the translations' at
+        // half the default is 641³ cells (the prior's part of them listed, about 160 MB).
+        if !(self.wavelength >= 0.0075 && self.wavelength <= 0.06) {
+            return Err(bad("sync_wavelength must lie in [0.0075, 0.06]"));
         }
         if !(self.filter >= 0.01 && self.filter <= 100.0) {
-            return Err(bad("surface_filter must lie in [0.01, 100]"));
+            return Err(bad("sync_filter must lie in [0.01, 100]"));
         }
         if !(self.margin > 0.0 && self.margin <= 0.01) {
-            return Err(bad("surface_margin must lie in (0, 0.01]"));
+            return Err(bad("sync_margin must lie in (0, 0.01]"));
         }
         Ok(())
     }

@@ -36,6 +36,7 @@ use crate::align::Frame;
 use crate::error::Result;
 use crate::key::KeySchedule;
 use crate::mesh::{Mesh, cross, dot, norm, sub};
+use crate::methods::interface::Common;
 use crate::methods::surface::{Filtered, Flavor, Setting, Surface, key_waves, setting};
 use crate::progress::Control;
 use rayon::prelude::*;
@@ -121,6 +122,7 @@ impl Spectrum {
         surface: Surface,
         f: &Filtered,
         wavelength: f64,
+        common: &Common,
         ctl: &Control,
     ) -> Result<Spectrum> {
         let frame = f.frame;
@@ -161,6 +163,21 @@ impl Spectrum {
                 "the mesh is too large for the surface-sync method's synchronisation grid at this wavelength",
             ));
         }
+        // What the spectrum holds at its peak: the deposit grid and the z pass's two halves
+        // (complex), then the shifted transforms and the cube of whitened power, blurred
+        // copies and their tables; a call beyond the budget says so before allocating.
+        let grid_cells = dims.iter().product::<usize>() as u64;
+        let cube_cells = [0, 1, 2]
+            .map(|d| {
+                let h = (1.1 * f.omega * dims[d] as f64 * delta / (2.0 * PI)).ceil();
+                (4.0 * (h + 2.0) + 1.0) as u64
+            })
+            .iter()
+            .product::<u64>();
+        let z_cells = grid_cells / dims[2] as u64 * (cube_cells as f64).cbrt().ceil() as u64;
+        common.check_budget(
+            16 * grid_cells + 32 * z_cells + 48 * cube_cells + 32 * used.len() as u64 + (1 << 22),
+        )?;
         let idx = |x: usize, y: usize, z: usize| (x * dims[1] + y) * dims[2] + z;
         let mut grid = vec![Complex::new(0.0, 0.0); dims[0] * dims[1] * dims[2]];
         for &v in &used {
