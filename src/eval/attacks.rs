@@ -80,7 +80,7 @@ impl Attack {
             Attack::Crop(_) => "cropping",
             Attack::Subdivide => "subdivision",
             Attack::KeepPart => "one part kept",
-            Attack::CropSimplify(_) => "cropping + simplification",
+            Attack::CropSimplify(_) => "cropped and simplified",
         }
     }
 
@@ -110,7 +110,7 @@ impl Attack {
             Attack::Reorder => "random".into(),
             Attack::Subdivide => "midpoint, 1 step".into(),
             Attack::KeepPart => "largest piece of a random cut through the centre".into(),
-            Attack::CropSimplify(f) => format!("{:.0} % removed, then 50 % faces kept", 100.0 * f),
+            Attack::CropSimplify(f) => format!("{:.0} % removed, 50 % of faces kept", 100.0 * f),
         }
     }
 
