@@ -442,7 +442,7 @@ typedef struct SmParams {
     void *progress_user_data;
     /**
      * Wavelength of SM_METHOD_SURFACE_SYNC's waves over the object's size S, in
-     * [0.001, 1] (default 0.015). Appended in release 0.2.
+     * [0.0075, 0.06] (default 0.015). Appended in release 0.2.
      */
     double sync_wavelength;
     /**

@@ -224,6 +224,9 @@ impl WatermarkMethod for SurfaceSyncParams {
         Ok(())
     }
 
+    /// The surface method's loop in the spread flavour. Nothing is left for the read-back
+    /// check (`embed_shared`'s default): the surface method's slot holds its own flavour's
+    /// analysis of a proxied output.
     fn embed(
         &self,
         common: &Common,
@@ -232,21 +235,8 @@ impl WatermarkMethod for SurfaceSyncParams {
         bits: &[bool],
         ctl: &Control,
     ) -> Result<Embedding> {
-        self.embed_shared(common, mesh, key, bits, ctl, &mut Shared::default())
-    }
-
-    fn embed_shared(
-        &self,
-        common: &Common,
-        mesh: &Mesh,
-        key: &[u8],
-        bits: &[bool],
-        ctl: &Control,
-        _shared: &mut Shared,
-    ) -> Result<Embedding> {
         surface::check_surface(mesh, key, common)?;
         let ks = KeySchedule::new(key);
-        // The surface method's slot holds its own flavour's analysis: nothing to share.
         surface::embed(
             mesh,
             &ks,
