@@ -946,7 +946,11 @@ fn run(cli: Cli) -> Result<(), Fail> {
                             params.bits - params.check_bits - bits.len(),
                             params.bits,
                             detect_command(&method, bits.len())
-                        )
+                        ) + if params.method.method() == Method::SurfaceSync {
+                            "; a cropped copy, or one part of the mesh: add --method surface-sync (it then searches for the original's frame)"
+                        } else {
+                            ""
+                        }
                     } else {
                         " in raw mode (no check value: detection can only report the bits, unverified)".to_string()
                     }
@@ -1251,11 +1255,16 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     );
                     println!("payload {hex}");
                     println!(
-                        "p_false {:.1e}: the chance that a mesh without this key's mark is reported found ({} reading{} tried, each verified by a {}-bit check value)",
+                        "p_false {:.1e}: the chance that a mesh without this key's mark is reported found ({} reading{} tried, each verified by a {}-bit check value{})",
                         d.p_false,
                         ko.readings,
                         if ko.readings == 1 { "" } else { "s" },
-                        params.check_bits
+                        params.check_bits,
+                        if method.method == Some(Method::SurfaceSync) {
+                            "; each search reads up to 4 hypotheses of the original's frame and 686 rotations near them, all counted"
+                        } else {
+                            ""
+                        }
                     );
                 } else if raw {
                     println!(
@@ -1285,7 +1294,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     );
                     if method.library_chooses() {
                         println!(
-                            "surface-sync marks are read here in the mesh's own frame only: a cropped copy, or one part of the mesh, is searched for with --method surface-sync (seconds per carrier count)"
+                            "surface-sync marks are read here in the mesh's own frame only: a cropped copy, or one part of the mesh, is searched for with --method surface-sync (a search per carrier count, 5-20 s each on 35-50k vertices)"
                         );
                     }
                     if bits.is_none()
