@@ -179,7 +179,10 @@ pub const METHODS: &[MethodInfo] = &[
 /// MRMS 0.85e-4 (bunny: 0.010 after noise 0.5 %, 0.036 after smoothing 10 it, 0.016 at 10 %
 /// of the faces); `cho-mean` is next (0.099, 0.167, 0.411; MRMS 2.5e-4), then the paper's
 /// `spectral` (0.188, 0.349, 0.453; 1.95e-4), then `cho-var` (0.250, 0.396, 0.464). The first
-/// is `Method::RECOMMENDED`.
+/// is `Method::RECOMMENDED`. `surface-sync` (issue 23) comes last although it reads crops
+/// where the others read nothing and is as robust as `surface` elsewhere (within 0.02 on every
+/// other bench row): it is new, its embedding costs 1.7-1.9 × `surface`'s, and key-only
+/// detection reads its marks in the suspect's own frame only (`SurfaceSyncParams::search`).
 pub const PREFERENCE: [Method; 5] = [
     Method::Surface,
     Method::ChoMean,
