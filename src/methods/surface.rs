@@ -745,6 +745,8 @@ pub(crate) struct Measure {
     /// `Flavor::spread`: every bit's pattern at every vertex, vertex-major (`pattern` is
     /// then empty).
     spread: Option<Vec<f64>>,
+    /// Whether the heights were of the second order (`Filtered::reference`).
+    second_order: bool,
     /// The object's size S (`SIZE_OF_GYRATION` × radius of gyration).
     size: f64,
 }
@@ -1344,6 +1346,7 @@ fn correlate(
         pattern,
         normal: f.normal.clone(),
         spread,
+        second_order: f.reference.is_some(),
         size: f.size,
     })
 }
@@ -1520,18 +1523,6 @@ pub(crate) fn embed(
             true => proxy_grid(mesh, at, sp)?,
             false => None,
         };
-        let edge_at = |m: &Measure, edge: f64| {
-            // Where the analysis fell back to the first order (a coarse mesh), its gain.
-            if round == 0
-                && fl
-                    .second_order_below
-                    .is_some_and(|e| edge > e * sp.wavelength * m.size)
-            {
-                Some(vec![2.0; bits])
-            } else {
-                None
-            }
-        };
         let (m, edge, on_proxy) = match grid {
             Some(grid) => {
                 let px = Proxy::new(mesh, at, &grid.frame, grid.cell);
@@ -1563,8 +1554,9 @@ pub(crate) fn embed(
             }
         };
         ctl.step()?;
-        if let Some(g) = edge_at(&m, edge) {
-            gain = g;
+        if round == 0 && fl.second_order_below.is_some() && !m.second_order {
+            // The analysis fell back to the first order at t ω² = 1 (a coarse mesh): its gain.
+            gain = vec![2.0; bits];
         }
         if round == 0 && too_coarse(sp.wavelength, m.size, edge) {
             // The heat filter passes next to nothing of a wave shorter than the edges, so the

@@ -90,16 +90,18 @@ impl SurfaceSyncParams {
         }
     }
 
-    /// The reading of `ks` in the frame the analysis `a` was made in, judged.
+    /// The reading of `ks` on the analysis `a` in `frame` (its own, or an orientation of it),
+    /// judged.
     fn read_in(
         &self,
         common: &Common,
         ks: &KeySchedule,
         a: &Analysis,
         mesh: &Mesh,
+        frame: &crate::align::Frame,
     ) -> Result<Detection> {
         let f = &a.filtered;
-        let r = surface::reading(a.surface(mesh), f, &f.frame, common.bits);
+        let r = surface::reading(a.surface(mesh), f, frame, common.bits);
         surface::judged(&self.surface(), common, ks, f, &r)
     }
 
@@ -117,8 +119,7 @@ impl SurfaceSyncParams {
         let sp = self.surface();
         let f = &own.filtered;
         let first = first_found(&f.frame, common, |frame| {
-            let r = surface::reading(own.surface(mesh), f, frame, common.bits);
-            surface::judged(&sp, common, ks, f, &r)
+            self.read_in(common, ks, own, mesh, frame)
         })?;
         let own_frames = first.orientations;
         if first.verdict == Verdict::Found || common.check_bits == 0 || !self.search {
@@ -144,7 +145,7 @@ impl SurfaceSyncParams {
         for i in 0..search.len() {
             let h = search.refine(i);
             let a = Analysis::in_frame(mesh, &sp, &Flavor::SPREAD, h.frame, h.size)?;
-            let d = self.read_in(common, ks, &a, mesh)?;
+            let d = self.read_in(common, ks, &a, mesh, &a.filtered.frame)?;
             ctl.step()?;
             if d.verdict == Verdict::Found {
                 return Ok(finish(d, own_frames, common, self.search));
