@@ -21,7 +21,7 @@
 //! 3. the translation of the best four: the waves' complex correlations z_i with the heights
 //!    (direct sums over the vertices) give F(δ) = Σ_j Re(z_j e^{i k_j·δ})² over a box of
 //!    0.3 S about the suspect's centre, as matrix products (with one wave per bit F is
-//!    linear in the doubled phases), within a prior: 0.07 S of the own centre, or within
+//!    linear in the doubled phases), within a prior: 0.15 S of the own centre, or within
 //!    1.2 rad of the ray towards the cut's boundary, where a cut leaves the original's centre;
 //! 4. each hypothesis refined on F itself (rotation, size, translation), and read: the check
 //!    value of the signs of its C_j, and where the spectrum's contrast makes a mark likely a
@@ -64,9 +64,12 @@ const VERIFY: usize = 4;
 /// Translations kept per rotation, and hypotheses in all (best F first).
 const DELTAS: usize = 4;
 pub(crate) const HYPOTHESES: usize = 4;
-/// The translation box's half-width, the prior's ball and cone (in S, S and rad).
+/// The translation box's half-width, the prior's ball and cone (in S, S and rad). The ball
+/// was 0.07 S until the bench's horse cropped by 50 % (seed 1) left the original's centre
+/// outside it and outside the cone: 0.12 S finds that copy, 0.15 S leaves room; it adds
+/// about a tenth to a wrong key's search on the whole bunny (session 21).
 const BOX: f64 = 0.3;
-const BALL: f64 = 0.07;
+const BALL: f64 = 0.15;
 const CONE: f64 = 1.2;
 /// The cloud: rotations within `CLOUD_HALF` rad of a hypothesis's (per component, on a grid
 /// of `CLOUD_STEP`), read where the first reading fails, for the first `CLOUD_HYPOTHESES`
@@ -92,9 +95,9 @@ pub(crate) struct Spectrum {
     size: f64,
     omega: f64,
     wl: f64,
-    /// The used vertices' filtered positions in the frame, and mass × height.
-    pts: Vec<[f64; 3]>,
-    wts: Vec<f64>,
+    /// The used vertices' filtered positions in the frame and their mass × height, by
+    /// coordinate in blocks of `LANES`: the direct sums' layout.
+    soa: Lanes,
     /// The whitened power (oversampled units: index o along axis d is frequency o / 2 bins),
     /// and the raw power's local mean, which weighs each wave in F.
     power: Vec<f32>,
@@ -351,8 +354,13 @@ impl Spectrum {
             size: f.size,
             omega: f.omega,
             wl,
-            pts: used.iter().map(|&v| s.local[v]).collect(),
-            wts: used.iter().map(|&v| f.mass[v] * s.height[v]).collect(),
+            soa: Lanes::new(
+                &used.iter().map(|&v| s.local[v]).collect::<Vec<_>>(),
+                &used
+                    .iter()
+                    .map(|&v| f.mass[v] * s.height[v])
+                    .collect::<Vec<_>>(),
+            ),
             power,
             wide,
             side,
@@ -696,12 +704,7 @@ impl<'s> Search<'s> {
         ks.par_iter()
             .zip(&self.waves)
             .map(|(k, (_, ph, _))| {
-                let (mut re, mut im) = (0.0, 0.0);
-                for (x, w) in spec.pts.iter().zip(&spec.wts) {
-                    let (sn, cs) = sincos_fast(dot(*k, *x) + ph);
-                    re += w * cs;
-                    im -= w * sn;
-                }
+                let (re, im) = spec.soa.correlation(*k, *ph);
                 let p = spec.lookup(&spec.wide, *k);
                 let w = if p > 0.0 { 1.0 / p.sqrt() } else { 0.0 };
                 (re * w, im * w)
@@ -981,6 +984,121 @@ impl<'s> Search<'s> {
     }
 }
 
+/// Vertices per block of the direct sums: each lane sums its own vertices, and the lanes are
+/// added in a fixed order, so the sums are the same with or without AVX (which runs a block
+/// as one instruction; there is no FMA, whose single rounding would change them) and on every
+/// thread count.
+const LANES: usize = 4;
+
+/// Positions and weights by coordinate, zero-padded to whole blocks (a zero weight adds 0).
+struct Lanes {
+    x: Vec<[f64; LANES]>,
+    y: Vec<[f64; LANES]>,
+    z: Vec<[f64; LANES]>,
+    w: Vec<[f64; LANES]>,
+}
+
+impl Lanes {
+    fn new(pts: &[[f64; 3]], wts: &[f64]) -> Lanes {
+        let n = pts.len().div_ceil(LANES);
+        let block = |f: &dyn Fn(usize) -> f64| -> Vec<[f64; LANES]> {
+            (0..n)
+                .map(|b| {
+                    std::array::from_fn(|l| {
+                        let i = b * LANES + l;
+                        if i < pts.len() { f(i) } else { 0.0 }
+                    })
+                })
+                .collect()
+        };
+        Lanes {
+            x: block(&|i| pts[i][0]),
+            y: block(&|i| pts[i][1]),
+            z: block(&|i| pts[i][2]),
+            w: block(&|i| wts[i]),
+        }
+    }
+
+    /// Σ_v w_v e^{-i(k·x_v + φ)} as (re, im).
+    fn correlation(&self, k: [f64; 3], ph: f64) -> (f64, f64) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the feature is present on this CPU.
+            return unsafe { self.correlation_avx(k, ph) };
+        }
+        self.correlation_lanes(k, ph)
+    }
+
+    /// `correlation_lanes` with the four lanes in one register: the same operations in the
+    /// same order (`sincos_fast`'s, term by term), so the same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn correlation_avx(&self, k: [f64; 3], ph: f64) -> (f64, f64) {
+        use std::arch::x86_64::*;
+        const MAGIC: f64 = 6_755_399_441_055_744.0;
+        let c = _mm256_set1_pd;
+        let (k0, k1, k2, vph) = (c(k[0]), c(k[1]), c(k[2]), c(ph));
+        let (mut re, mut im) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+        // SAFETY: each block is LANES contiguous f64.
+        let ld = |v: &[f64; LANES]| unsafe { _mm256_loadu_pd(v.as_ptr()) };
+        for b in 0..self.w.len() {
+            let x = _mm256_add_pd(
+                _mm256_add_pd(
+                    _mm256_add_pd(
+                        _mm256_mul_pd(k0, ld(&self.x[b])),
+                        _mm256_mul_pd(k1, ld(&self.y[b])),
+                    ),
+                    _mm256_mul_pd(k2, ld(&self.z[b])),
+                ),
+                vph,
+            );
+            let t = _mm256_mul_pd(x, c(0.5 / PI));
+            let t = _mm256_sub_pd(t, _mm256_sub_pd(_mm256_add_pd(t, c(MAGIC)), c(MAGIC)));
+            let a = _mm256_mul_pd(t, c(PI));
+            let a2 = _mm256_mul_pd(a, a);
+            // Horner from the innermost term out, as `sincos_fast` writes it.
+            let horner = |coef: &[f64]| {
+                let mut acc = c(coef[coef.len() - 1]);
+                for &q in coef[..coef.len() - 1].iter().rev() {
+                    acc = _mm256_add_pd(c(q), _mm256_mul_pd(a2, acc));
+                }
+                acc
+            };
+            let sn = _mm256_mul_pd(a, horner(&SIN_TERMS));
+            let cs = horner(&COS_TERMS);
+            let sin2 = _mm256_mul_pd(_mm256_mul_pd(c(2.0), sn), cs);
+            let cos2 = _mm256_sub_pd(_mm256_mul_pd(cs, cs), _mm256_mul_pd(sn, sn));
+            let w = ld(&self.w[b]);
+            re = _mm256_add_pd(re, _mm256_mul_pd(w, cos2));
+            im = _mm256_sub_pd(im, _mm256_mul_pd(w, sin2));
+        }
+        let (mut r, mut i) = ([0.0; LANES], [0.0; LANES]);
+        // SAFETY: r and i are LANES f64 each.
+        unsafe {
+            _mm256_storeu_pd(r.as_mut_ptr(), re);
+            _mm256_storeu_pd(i.as_mut_ptr(), im);
+        }
+        ((r[0] + r[1]) + (r[2] + r[3]), (i[0] + i[1]) + (i[2] + i[3]))
+    }
+
+    #[inline(always)]
+    fn correlation_lanes(&self, k: [f64; 3], ph: f64) -> (f64, f64) {
+        let (mut re, mut im) = ([0.0; LANES], [0.0; LANES]);
+        for b in 0..self.w.len() {
+            let (x, y, z, w) = (&self.x[b], &self.y[b], &self.z[b], &self.w[b]);
+            for l in 0..LANES {
+                let (sn, cs) = sincos_fast(k[0] * x[l] + k[1] * y[l] + k[2] * z[l] + ph);
+                re[l] += w[l] * cs;
+                im[l] -= w[l] * sn;
+            }
+        }
+        (
+            (re[0] + re[1]) + (re[2] + re[3]),
+            (im[0] + im[1]) + (im[2] + im[3]),
+        )
+    }
+}
+
 /// sin x and cos x without a library call: x reduced to a turn by rounding (the magic-number
 /// add, exact under IEEE round-to-nearest), the half angle's Taylor series to degree 12, then the
 /// double-angle formulas: error at most 1.2e-7 (the sine's a^13 / 13! term, doubled; far below
@@ -989,23 +1107,39 @@ impl<'s> Search<'s> {
 #[inline(always)]
 fn sincos_fast(x: f64) -> (f64, f64) {
     const MAGIC: f64 = 6_755_399_441_055_744.0;
-    let t = x * (0.5 / std::f64::consts::PI);
+    let t = x * (0.5 / PI);
     let t = t - ((t + MAGIC) - MAGIC);
-    let a = t * std::f64::consts::PI;
+    let a = t * PI;
     let a2 = a * a;
-    let s = a
-        * (1.0
-            + a2 * (-1.0 / 6.0
-                + a2 * (1.0 / 120.0
-                    + a2 * (-1.0 / 5040.0 + a2 * (1.0 / 362_880.0 + a2 * (-1.0 / 39_916_800.0))))));
-    let c = 1.0
-        + a2 * (-0.5
-            + a2 * (1.0 / 24.0
-                + a2 * (-1.0 / 720.0
-                    + a2 * (1.0 / 40320.0
-                        + a2 * (-1.0 / 3_628_800.0 + a2 * (1.0 / 479_001_600.0))))));
+    let horner = |coef: &[f64]| {
+        let mut acc = coef[coef.len() - 1];
+        for &q in coef[..coef.len() - 1].iter().rev() {
+            acc = q + a2 * acc;
+        }
+        acc
+    };
+    let (s, c) = (a * horner(&SIN_TERMS), horner(&COS_TERMS));
     (2.0 * s * c, c * c - s * s)
 }
+
+/// The Taylor coefficients of sin(a)/a and cos(a) in a², lowest first.
+const SIN_TERMS: [f64; 6] = [
+    1.0,
+    -1.0 / 6.0,
+    1.0 / 120.0,
+    -1.0 / 5040.0,
+    1.0 / 362_880.0,
+    -1.0 / 39_916_800.0,
+];
+const COS_TERMS: [f64; 7] = [
+    1.0,
+    -0.5,
+    1.0 / 24.0,
+    -1.0 / 720.0,
+    1.0 / 40320.0,
+    -1.0 / 3_628_800.0,
+    1.0 / 479_001_600.0,
+];
 
 /// The FFT along `axis` of a box of values (row-major, `dims`), each line first multiplied by
 /// the half-cell ramp e^{-iπ t/n} when `shift` (its odd frequencies), and only the frequencies
@@ -1257,4 +1391,43 @@ fn orientations() -> Vec<M3> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The AVX path and the portable one give the same bits (the determinism promise across
+    /// machines), and both are the direct sum Σ w e^{-i(k·x+φ)} to the polynomial's accuracy.
+    #[test]
+    fn direct_sums_are_the_same_with_and_without_avx() {
+        let mut s = 0x9e37_79b9_7f4a_7c15u64;
+        let mut r = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let pts: Vec<[f64; 3]> = (0..1001).map(|_| [r(), r(), r()]).collect();
+        let wts: Vec<f64> = (0..1001).map(|_| r()).collect();
+        let lanes = Lanes::new(&pts, &wts);
+        for _ in 0..20 {
+            let k = [r() * 300.0, r() * 300.0, r() * 300.0];
+            let ph = r() * 7.0;
+            let portable = lanes.correlation_lanes(k, ph);
+            let (mut re, mut im) = (0.0, 0.0);
+            for (x, w) in pts.iter().zip(&wts) {
+                let (sn, cs) = (dot(k, *x) + ph).sin_cos();
+                re += w * cs;
+                im -= w * sn;
+            }
+            assert!((portable.0 - re).abs() < 1e-5 && (portable.1 - im).abs() < 1e-5);
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx") {
+                let avx = unsafe { lanes.correlation_avx(k, ph) };
+                assert_eq!(avx.0.to_bits(), portable.0.to_bits());
+                assert_eq!(avx.1.to_bits(), portable.1.to_bits());
+            }
+        }
+    }
 }
