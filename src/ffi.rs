@@ -548,7 +548,7 @@ impl SmParams {
                 filter: self.sync_filter,
                 margin: self.sync_margin,
                 max_iterations: self.max_iterations,
-                search: true,
+                search: crate::SyncSearch::Always,
             }),
         };
         Ok(Params {

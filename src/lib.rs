@@ -49,7 +49,7 @@ pub use methods::cho::{ChoParams, ChoVariant};
 pub use methods::patches::Analysis;
 pub use methods::spectral::SpectralParams;
 pub use methods::surface::SurfaceParams;
-pub use methods::surface_sync::SurfaceSyncParams;
+pub use methods::surface_sync::{SurfaceSyncParams, SyncSearch};
 pub use methods::{AutoPreset, METHODS, Method, MethodInfo, MethodParams, PREFERENCE};
 pub use params::{
     CARRIER_COUNTS, DEFAULT_MEMORY_BUDGET, MAX_KEY_ONLY_PAYLOAD_BITS, Params, carriers_for,

@@ -9,7 +9,7 @@ use crate::methods::interface::Shared;
 use crate::methods::patches::{self, Analysis};
 use crate::methods::spectral::SpectralParams;
 use crate::methods::surface::{SurfaceParams, WAVELENGTH_LADDER};
-use crate::methods::surface_sync::SurfaceSyncParams;
+use crate::methods::surface_sync::{SurfaceSyncParams, SyncSearch};
 use crate::methods::{AutoPreset, Method, MethodParams, PREFERENCE};
 use crate::params::CARRIER_COUNTS;
 use crate::params::Params;
@@ -347,11 +347,13 @@ fn variants(method: Method, payload_bits: usize) -> Vec<Params> {
                 ..base
             })
             .collect(),
-        // Key-only detection reads its marks in the suspect's own frame; the search for a
-        // cropped copy's frame costs seconds per carrier count on every mesh without the
-        // mark, so it is the named method's (`SurfaceSyncParams::search`).
+        // Key-only detection reads its marks in the suspect's own frame at each carrier
+        // count, and searches once at the end (`key_only_plan`): a search costs seconds.
         MethodParams::SurfaceSync(s) => vec![Params {
-            method: MethodParams::SurfaceSync(SurfaceSyncParams { search: false, ..s }),
+            method: MethodParams::SurfaceSync(SurfaceSyncParams {
+                search: SyncSearch::Never,
+                ..s
+            }),
             ..base
         }],
         _ => vec![base],
@@ -494,7 +496,8 @@ pub struct KeyOnly {
 /// at each of its `variants` (the surface method's levels), each at every carrier count of
 /// `params::CARRIER_COUNTS`, with
 /// `verdict::DEFAULT_CHECK_BITS` check bits: everything [`embed_recommended`] and a named
-/// method at its defaults (`Params::for_payload`) produce for payloads of up to 64 bits.
+/// method at its defaults (`Params::for_payload`) produce for payloads of up to 64 bits; then
+/// on open meshes surface-sync's search for a cropped copy of a 64-bit payload's mark.
 pub fn key_only_plan() -> Vec<Params> {
     let mut plan = Vec::new();
     for &method in &PREFERENCE {
@@ -518,6 +521,21 @@ pub fn key_only_plan() -> Vec<Params> {
                 }
             }
         }
+    }
+    // Last, the search for a cropped copy's frame, at the carriers of the default 64-bit
+    // payload and only on open meshes (a cut leaves boundary edges): one search (about 5 s
+    // on a 35k-vertex crop, the spectrum included) where nothing else was found, instead of
+    // one per carrier count on every mesh without the mark (`SyncSearch::WhenOpen`).
+    let m = *CARRIER_COUNTS.last().expect("three counts");
+    let searched = Params::for_payload(Method::SurfaceSync, m - verdict::DEFAULT_CHECK_BITS);
+    if let MethodParams::SurfaceSync(s) = searched.method {
+        plan.push(Params {
+            method: MethodParams::SurfaceSync(SurfaceSyncParams {
+                search: SyncSearch::WhenOpen,
+                ..s
+            }),
+            ..searched
+        });
     }
     plan
 }
@@ -556,7 +574,7 @@ fn plan_p_false(mesh: &Mesh, plan: &[Params]) -> f64 {
                         orientations,
                         p.bits,
                         p.check_bits,
-                        s.search,
+                        s.search.runs_on(mesh),
                     );
                 }
                 _ => orientations,

@@ -639,8 +639,8 @@ fn embed_says_whether_its_output_survives_mild_edits() {
 }
 
 /// Issue 23 as a user meets it: a surface-sync mark, then a cropped copy of the file. Key-only
-/// detection reads the whole copy and says how to search for the cropped one; the named
-/// method finds the cropped one, with its payload.
+/// detection reads the whole copy in its own frame and the cropped one by the plan's search of
+/// an open mesh; the named method finds the cropped one too, with its payload.
 #[test]
 fn a_surface_sync_mark_is_read_from_a_cropped_file() {
     let dir = std::env::temp_dir().join(format!("sm-cli-sync-{}", std::process::id()));
@@ -688,10 +688,15 @@ fn a_surface_sync_mark_is_read_from_a_cropped_file() {
         obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
     }
     std::fs::write(&cropped, obj).unwrap();
+    // Key only: the plan's search of an open mesh finds the 64-bit payload's mark.
     let key_only = detect(&cropped, &[]);
     let text = String::from_utf8_lossy(&key_only.stdout);
-    assert_eq!(key_only.status.code(), Some(5), "{text}");
-    assert!(text.contains("--method surface-sync"), "{text}");
+    assert!(key_only.status.success(), "{text}");
+    assert!(text.contains("method surface-sync") && text.contains("payload 0123456789abcdef"));
+    assert!(
+        text.contains("each search reads up to 4 hypotheses"),
+        "{text}"
+    );
     let named = detect(&cropped, &["--method", "surface-sync"]);
     let text = String::from_utf8_lossy(&named.stdout);
     assert!(named.status.success(), "{text}");

@@ -1,14 +1,16 @@
 //! The surface-sync method (issue 23) end to end: a whole copy and copies cropped by 10 and
 //! 30 % read back blindly with every payload bit, the distortion within the issue's budget,
 //! wrong keys and an unmarked mesh not found on a crop (the search's negative answer),
-//! thread-count determinism of the search, key-only detection of a whole copy, and bad
+//! thread-count determinism of the search, key-only detection of a whole copy and of a crop,
+//! and bad
 //! parameters refused.
 mod common;
 use common::{Rng, load, similarity_and_shuffle};
 use spectralmark::eval::attacks::Attack;
 use spectralmark::eval::metrics;
 use spectralmark::{
-    Error, Mesh, Method, Params, SurfaceSyncParams, Verdict, detect, detect_any, detect_many, embed,
+    Error, Mesh, Method, Params, SurfaceSyncParams, SyncSearch, Verdict, detect, detect_any,
+    detect_many, embed, key_only_plan,
 };
 
 fn errors(a: &[bool], b: &[bool]) -> usize {
@@ -70,7 +72,7 @@ fn whole_and_cropped_copies_read_back_every_bit() {
         let own = detect(
             &Mesh::new(&q, &u).unwrap(),
             b"sync owner",
-            &sync_with(|s| s.search = false),
+            &sync_with(|s| s.search = SyncSearch::Never),
         )
         .unwrap();
         assert_eq!(
@@ -122,17 +124,38 @@ fn the_search_is_bit_identical_with_one_thread_and_with_all() {
 }
 
 #[test]
-fn key_only_detection_reads_a_whole_copy() {
+fn key_only_detection_reads_a_whole_copy_and_searches_a_crop() {
     let (_, marked, t, payload) = marked_bunny(b"key only", 4);
-    let k = detect_any(
-        &Mesh::new(&marked, &t).unwrap(),
-        b"key only",
-        &Default::default(),
-    )
-    .unwrap();
+    let whole = Mesh::new(&marked, &t).unwrap();
+    let k = detect_any(&whole, b"key only", &Default::default()).unwrap();
     assert_eq!(k.detection.verdict, Verdict::Found);
     assert_eq!(k.params.method.method(), Method::SurfaceSync);
     assert_eq!(errors(k.detection.payload(), &payload), 0);
+    // The closed bunny is not searched.
+    let plan = key_only_plan();
+    assert!(matches!(
+        plan.last().unwrap().method,
+        spectralmark::MethodParams::SurfaceSync(s) if s.search == SyncSearch::WhenOpen
+    ));
+    assert!(!SyncSearch::WhenOpen.runs_on(&whole));
+    // A crop is open: the plan's last reading searches it, and counts the search.
+    let (q, u) = Attack::Crop(0.3).apply(&marked, &t, 41);
+    let crop = Mesh::new(&q, &u).unwrap();
+    assert!(SyncSearch::WhenOpen.runs_on(&crop));
+    let c = detect_any(&crop, b"key only", &Default::default()).unwrap();
+    assert_eq!(c.detection.verdict, Verdict::Found);
+    assert_eq!(c.params, *plan.last().unwrap());
+    assert_eq!(errors(c.detection.payload(), &payload), 0);
+    // Every reading of the plan (each with at least its 1,024 error patterns at 2^-32), the
+    // search's four hypotheses among them, and its 686 cloud readings.
+    let readings = (plan.len() + 4) as f64 * 1024.0 * 0.5f64.powi(32);
+    let cloud = 686.0 * 0.5f64.powi(32);
+    assert_eq!(c.readings, plan.len());
+    assert!(
+        c.detection.p_false > readings + cloud && c.detection.p_false < 1e-4,
+        "{}",
+        c.detection.p_false
+    );
 }
 
 #[test]

@@ -54,12 +54,35 @@ pub struct SurfaceSyncParams {
     pub margin: f64,
     /// Most measure-and-move rounds of the embedding loop.
     pub max_iterations: usize,
-    /// Whether detection searches for the original's frame when the suspect's own frame does
+    /// When detection searches for the original's frame after the suspect's own frame does
     /// not read (a cropped copy, a part kept): a few seconds on a 35k-vertex mesh, the whole
-    /// search whenever the answer is "not found". Key-only detection (`crate::detect_any`)
-    /// reads the own frame only (`false`), so that a mesh without the key's mark is not
-    /// searched once per carrier count; naming the method searches (the default, `true`).
-    pub search: bool,
+    /// search whenever the answer is "not found". Naming the method searches always (the
+    /// default); key-only detection (`crate::detect_any`) reads the own frame at every
+    /// carrier count, then searches open meshes at the default payload's count.
+    pub search: SyncSearch,
+}
+
+/// When surface-sync's detection searches for the original's frame (`SurfaceSyncParams::search`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SyncSearch {
+    /// The suspect's own frame only.
+    Never,
+    /// Only on a suspect with boundary edges (edges of one face): a cut leaves them, and a
+    /// closed mesh without the mark is not searched. Key-only detection's choice.
+    WhenOpen,
+    /// On every suspect whose own frame does not read.
+    Always,
+}
+
+impl SyncSearch {
+    /// Whether detection on `mesh` searches (when its own frame does not read).
+    pub fn runs_on(self, mesh: &Mesh) -> bool {
+        match self {
+            SyncSearch::Never => false,
+            SyncSearch::WhenOpen => search::has_boundary(mesh),
+            SyncSearch::Always => true,
+        }
+    }
 }
 
 /// The defaults of the research probe (research/README.md, sessions 15-18): filter 3 (the
@@ -73,7 +96,7 @@ impl Default for SurfaceSyncParams {
             filter: 3.0,
             margin: 3.85e-6,
             max_iterations: 8,
-            search: true,
+            search: SyncSearch::Always,
         }
     }
 }
@@ -122,8 +145,9 @@ impl SurfaceSyncParams {
             self.read_in(common, ks, own, mesh, frame)
         })?;
         let own_frames = first.orientations;
-        if first.verdict == Verdict::Found || common.check_bits == 0 || !self.search {
-            return Ok(finish(first, own_frames, common, self.search));
+        let searches = self.search.runs_on(mesh);
+        if first.verdict == Verdict::Found || common.check_bits == 0 || !searches {
+            return Ok(finish(first, own_frames, common, searches));
         }
         ctl.begin(
             Stage::Patches,
@@ -148,14 +172,14 @@ impl SurfaceSyncParams {
             let d = self.read_in(common, ks, &a, mesh, &a.filtered.frame)?;
             ctl.step()?;
             if d.verdict == Verdict::Found {
-                return Ok(finish(d, own_frames, common, self.search));
+                return Ok(finish(d, own_frames, common, searches));
             }
         }
         // Nothing found: the best guess is the own frame's reading. The hypotheses were
         // chosen for the statistic the score measures, so theirs is no guide: after
         // quantisation to 7 bits (the bench's bunny, seeds 0 and 1) the best-scoring
         // hypothesis read 29 and 35 of the 64 payload bits wrong, the own frame 7 and 7.
-        Ok(finish(first, own_frames, common, self.search))
+        Ok(finish(first, own_frames, common, searches))
     }
 }
 
@@ -167,7 +191,7 @@ impl SurfaceSyncParams {
 /// every synchronisation reading of a cloud (one length, as read) with 2^-c. Calibration:
 /// the check distances of 5,688 and 5,000 wrong-key readings on the bunny and its 30 % crop
 /// are Binomial(32, 1/2) (research/README.md, session 19, item 6).
-/// Without the search (`SurfaceSyncParams::search` off) only the own frame's readings count.
+/// Without the search (`SyncSearch::runs_on` false) only the own frame's readings count.
 pub fn p_false_of(own_frames: usize, bits: usize, check_bits: usize, search: bool) -> f64 {
     let p_read = crate::verdict::patterns_tried(bits, check_bits) as f64
         * crate::verdict::p_unseal(bits, check_bits);

@@ -946,10 +946,14 @@ fn run(cli: Cli) -> Result<(), Fail> {
                             params.bits - params.check_bits - bits.len(),
                             params.bits,
                             detect_command(&method, bits.len())
-                        ) + if params.method.method() == Method::SurfaceSync {
-                            "; a cropped copy, or one part of the mesh: add --method surface-sync (it then searches for the original's frame)"
-                        } else {
+                        ) + if params.method.method() != Method::SurfaceSync {
                             ""
+                        } else if params.bits == *spectralmark::CARRIER_COUNTS.last().unwrap()
+                            || !(method.library_chooses() || method.only_names_the_method())
+                        {
+                            "; it also searches a cropped copy, or one part of the mesh, for the original's frame (seconds)"
+                        } else {
+                            "; a cropped copy, or one part of the mesh: add --method surface-sync (it then searches for the original's frame)"
                         }
                     } else {
                         " in raw mode (no check value: detection can only report the bits, unverified)".to_string()
@@ -1177,13 +1181,23 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 // (a whole copy), then the search for a cropped copy's frame at each count,
                 // the default payload's 96 carriers first (a search costs seconds).
                 if method.method == Some(Method::SurfaceSync) {
+                    use spectralmark::SyncSearch;
+                    let own = |p: &Params| matches!(p.method, MethodParams::SurfaceSync(s) if s.search == SyncSearch::Never);
+                    // The key-only plan's one search on open meshes is replaced by these.
+                    plan.retain(|p| {
+                        own(p) || !matches!(p.method, MethodParams::SurfaceSync(s) if s.search == SyncSearch::WhenOpen)
+                    });
                     let searched: Vec<Params> = plan
                         .iter()
                         .rev()
+                        .filter(|p| own(p))
                         .filter_map(|p| match p.method {
-                            MethodParams::SurfaceSync(s) if !s.search => Some(Params {
+                            MethodParams::SurfaceSync(s) => Some(Params {
                                 method: MethodParams::SurfaceSync(
-                                    spectralmark::SurfaceSyncParams { search: true, ..s },
+                                    spectralmark::SurfaceSyncParams {
+                                        search: SyncSearch::Always,
+                                        ..s
+                                    },
                                 ),
                                 ..*p
                             }),
@@ -1260,7 +1274,10 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         ko.readings,
                         if ko.readings == 1 { "" } else { "s" },
                         params.check_bits,
-                        if method.method == Some(Method::SurfaceSync) {
+                        if method.method == Some(Method::SurfaceSync)
+                            || (method.library_chooses()
+                                && spectralmark::SyncSearch::WhenOpen.runs_on(&mesh))
+                        {
                             "; each search reads up to 4 hypotheses of the original's frame and 686 rotations near them, all counted"
                         } else {
                             ""
@@ -1294,7 +1311,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     );
                     if method.library_chooses() {
                         println!(
-                            "surface-sync marks are read here in the mesh's own frame only: a cropped copy, or one part of the mesh, is searched for with --method surface-sync (a search per carrier count, 5-20 s each on 35-50k vertices)"
+                            "surface-sync marks: an open mesh (a cropped copy, one part) was searched for a 64-bit payload's mark; a closed one, or a shorter payload's, is searched for with --method surface-sync (a search per carrier count, 5-20 s each on 35-50k vertices)"
                         );
                     }
                     if bits.is_none()

@@ -420,6 +420,28 @@ fn boundary_centroid(mesh: &Mesh, local: &dyn Fn([f64; 3]) -> [f64; 3]) -> Optio
     (len > 0.0).then(|| acc.map(|x| x / len))
 }
 
+/// Whether the mesh has an edge of one face (a cut leaves them).
+pub(crate) fn has_boundary(mesh: &Mesh) -> bool {
+    let mut edges: Vec<(u32, u32)> = mesh
+        .triangles()
+        .iter()
+        .flat_map(|t| (0..3).map(move |k| (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]))))
+        .collect();
+    edges.par_sort_unstable();
+    let mut i = 0;
+    while i < edges.len() {
+        let mut j = i + 1;
+        while j < edges.len() && edges[j] == edges[i] {
+            j += 1;
+        }
+        if j - i == 1 {
+            return true;
+        }
+        i = j;
+    }
+    false
+}
+
 /// The cube-map cell of a unit direction (three faces: the power of real heights is even).
 fn cell_of(u: [f64; 3]) -> usize {
     let hn = 0.5 * FACES as f64;
