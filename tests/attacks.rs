@@ -423,6 +423,7 @@ fn keep_part_keeps_one_piece_of_about_half_and_crop_simplify_halves_the_crop() {
     let (q, u) = Attack::KeepPart.apply(&p, &t, 7);
     assert_eq!(edge_pieces(&u), 1);
     assert!(u.len() < t.len() && u.len() > t.len() / 4);
+    assert!(u.iter().flatten().all(|&i| (i as usize) < q.len()));
     let (cq, cu) = Attack::Crop(0.3).apply(&p, &t, 9);
     let (sq, su) = Attack::CropSimplify(0.3).apply(&p, &t, 9);
     assert!((su.len() as f64 / cu.len() as f64 - 0.5).abs() < 0.02);
