@@ -1876,9 +1876,11 @@ unsafe fn detect_any_impl<T: Coord>(
 /// Blind detection with only the key, the way to read a mark of `sm_embed_recommended` (and
 /// of `sm_embed` with a method at its defaults, `SM_DEFAULT_CHECK_BITS` check bits and 64, 80
 /// or 96 carriers): every method at each of those carrier counts is read, and the first
-/// reading whose 32-bit check value matches some payload length is this key's mark.
+/// reading whose 32-bit check value matches some payload length is this key's mark; on an
+/// open mesh (a cropped copy, one part) the last reading is surface-sync's search for the
+/// original's frame at 96 carriers (a 64-bit payload's), a few seconds on 35k vertices.
 /// Several readings are several chances for a wrong key, so `p_false` counts them all
-/// (about 1e-8; `out_readings`).
+/// (1e-8 to 2e-5; `out_readings`).
 ///
 /// - mesh arguments and `key` as in `sm_embed`;
 /// - `payload_capacity`: the length of `out_payload` in bytes, at least
@@ -1902,8 +1904,8 @@ unsafe fn detect_any_impl<T: Coord>(
 /// SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME, SM_ERR_TOO_FEW_VERTICES (no reading applies),
 /// SM_ERR_EMPTY_KEY, SM_ERR_EIGEN_FAILURE, SM_ERR_BUFFER_TOO_SMALL, SM_ERR_MESH_TOO_LARGE,
 /// SM_ERR_MEMORY_BUDGET, SM_ERR_PANIC; on failure nothing is written. Takes a dozen
-/// detections' time at most (it stops at the first match). Thread safe; no memory is
-/// retained after return.
+/// detections' time at most, and the search's on an open mesh without the mark (it stops
+/// at the first match). Thread safe; no memory is retained after return.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn sm_detect_any(
     vertex_positions: *const f64,

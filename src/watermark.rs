@@ -587,6 +587,15 @@ fn plan_p_false(mesh: &Mesh, plan: &[Params]) -> f64 {
         .min(1.0)
 }
 
+/// Whether a reading of a plan applies to `mesh`: surface-sync's search of open meshes
+/// (`SyncSearch::WhenOpen`) is not made, nor counted, on a closed one.
+fn applies(p: &Params, mesh: &Mesh) -> bool {
+    match p.method {
+        MethodParams::SurfaceSync(s) if s.search == SyncSearch::WhenOpen => s.search.runs_on(mesh),
+        _ => true,
+    }
+}
+
 /// Blind detection with only the key (issue 21): reads `key_only_plan` in order and keeps the
 /// first reading that is this key's mark (check value matched, `verdict::unseal`), whose
 /// method, parameters and payload length it reports. Several readings are several chances for
@@ -635,11 +644,18 @@ fn detect_any_plan(
         return Err(Error::EmptyKey);
     }
     plan[0].check_mesh_budget(mesh.vertex_count(), mesh.triangle_count())?;
-    let p_false = plan_p_false(mesh, plan);
+    // The readings that apply (all of them if none would: a caller's plan of one search).
+    let applying: Vec<Params> = plan.iter().filter(|p| applies(p, mesh)).copied().collect();
+    let plan = if applying.is_empty() {
+        plan.to_vec()
+    } else {
+        applying
+    };
+    let p_false = plan_p_false(mesh, &plan);
     let mut out: Vec<Option<KeyOnly>> = vec![None; keys.len()];
     let mut guess: Vec<Option<KeyOnly>> = vec![None; keys.len()];
     let mut shared = Shared::default();
-    for params in plan {
+    for params in &plan {
         let open: Vec<usize> = (0..keys.len()).filter(|&i| out[i].is_none()).collect();
         if open.is_empty() {
             break;

@@ -111,7 +111,8 @@ fn the_defaults_embed_with_the_surface_method_and_detection_needs_only_the_key()
     assert_eq!(k.detection.verdict, Verdict::Found);
     assert_eq!(k.detection.payload(), &payload[..]);
     assert_eq!(k.params, r.params);
-    assert_eq!(k.readings, key_only_plan().len());
+    // Every reading of the plan but surface-sync's search of open meshes (the bunny is closed).
+    assert_eq!(k.readings, key_only_plan().len() - 1);
     // p_false counts every reading of the plan, each with its orientations, lengths and the
     // 1024 error patterns of soft decoding: between n × 1024 × 2^-32 and 4 × n × 1024 × 2^-31.
     let n = k.readings as f64;

@@ -1299,7 +1299,15 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         ko.readings,
                         if ko.readings == 1 { "" } else { "s" },
                         if method.library_chooses() {
-                            describe_plan(&spectralmark::key_only_plan())
+                            // The readings that applied: the search of open meshes on an open one.
+                            let open = spectralmark::SyncSearch::WhenOpen.runs_on(&mesh);
+                            let plan: Vec<Params> = spectralmark::key_only_plan()
+                                .into_iter()
+                                .filter(|p| {
+                                    open || !matches!(p.method, MethodParams::SurfaceSync(s) if s.search == spectralmark::SyncSearch::WhenOpen)
+                                })
+                                .collect();
+                            describe_plan(&plan)
                         } else {
                             format!("method {name}")
                         },
@@ -1310,9 +1318,15 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         params.bits
                     );
                     if method.library_chooses() {
-                        println!(
-                            "surface-sync marks: an open mesh (a cropped copy, one part) was searched for a 64-bit payload's mark; a closed one, or a shorter payload's, is searched for with --method surface-sync (a search per carrier count, 5-20 s each on 35-50k vertices)"
-                        );
+                        if spectralmark::SyncSearch::WhenOpen.runs_on(&mesh) {
+                            println!(
+                                "this open mesh (a cropped copy, one part of a mesh) was searched for a surface-sync mark of a 64-bit payload; a shorter payload's is searched for with --method surface-sync (a search per carrier count, 5-20 s each on 35-50k vertices)"
+                            );
+                        } else {
+                            println!(
+                                "this mesh is closed, so it was not searched for a cropped copy's frame: a closed part of a mesh marked by surface-sync (or a cut copy whose holes were filled) is searched for with --method surface-sync (a search per carrier count, 5-20 s each on 35-50k vertices)"
+                            );
+                        }
                     }
                     if bits.is_none()
                         && (method.library_chooses() || method.only_names_the_method())
@@ -1590,9 +1604,14 @@ fn topology_notes(mesh: &Mesh) -> Vec<String> {
 /// The readings of a key-only plan in words: each method with its carrier counts and, where
 /// it reads several variants at one count (the surface method's wavelengths), how many.
 fn describe_plan(plan: &[spectralmark::Params]) -> String {
-    let mut parts: Vec<(spectralmark::Method, Vec<usize>, usize)> = Vec::new();
+    let mut parts: Vec<(String, Vec<usize>, usize)> = Vec::new();
     for p in plan {
-        let m = p.method.method();
+        let m = match p.method {
+            MethodParams::SurfaceSync(s) if s.search != spectralmark::SyncSearch::Never => {
+                "surface-sync's search for a cropped copy's frame".to_string()
+            }
+            _ => p.method.method().name().to_string(),
+        };
         match parts.iter_mut().find(|(q, _, _)| *q == m) {
             Some((_, counts, n)) => {
                 *n += 1;
