@@ -392,42 +392,33 @@ const MAX_GRID_CELLS: usize = 1 << 27;
 /// `local` maps to; `None` for a closed mesh.
 fn boundary_centroid(mesh: &Mesh, local: &dyn Fn([f64; 3]) -> [f64; 3]) -> Option<[f64; 3]> {
     let p = mesh.positions();
-    let mut edges: Vec<(u32, u32)> = mesh
-        .triangles()
-        .iter()
-        .flat_map(|t| (0..3).map(move |k| (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]))))
-        .collect();
-    edges.par_sort_unstable();
     let (mut acc, mut len) = ([0.0; 3], 0.0);
-    let mut i = 0;
-    while i < edges.len() {
-        let mut j = i + 1;
-        while j < edges.len() && edges[j] == edges[i] {
-            j += 1;
+    for (a, b) in boundary_edges(mesh) {
+        let (pa, pb) = (p[a as usize], p[b as usize]);
+        let l = norm(sub(pa, pb));
+        let mid = local([0, 1, 2].map(|d| 0.5 * (pa[d] + pb[d])));
+        for d in 0..3 {
+            acc[d] += l * mid[d];
         }
-        if j - i == 1 {
-            let (a, b) = edges[i];
-            let (pa, pb) = (p[a as usize], p[b as usize]);
-            let l = norm(sub(pa, pb));
-            let mid = local([0, 1, 2].map(|d| 0.5 * (pa[d] + pb[d])));
-            for d in 0..3 {
-                acc[d] += l * mid[d];
-            }
-            len += l;
-        }
-        i = j;
+        len += l;
     }
     (len > 0.0).then(|| acc.map(|x| x / len))
 }
 
 /// Whether the mesh has an edge of one face (a cut leaves them).
 pub(crate) fn has_boundary(mesh: &Mesh) -> bool {
+    !boundary_edges(mesh).is_empty()
+}
+
+/// The edges of one face, sorted (so that sums over them do not depend on the thread count).
+fn boundary_edges(mesh: &Mesh) -> Vec<(u32, u32)> {
     let mut edges: Vec<(u32, u32)> = mesh
         .triangles()
         .iter()
         .flat_map(|t| (0..3).map(move |k| (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]))))
         .collect();
     edges.par_sort_unstable();
+    let mut out = vec![];
     let mut i = 0;
     while i < edges.len() {
         let mut j = i + 1;
@@ -435,11 +426,11 @@ pub(crate) fn has_boundary(mesh: &Mesh) -> bool {
             j += 1;
         }
         if j - i == 1 {
-            return true;
+            out.push(edges[i]);
         }
         i = j;
     }
-    false
+    out
 }
 
 /// The cube-map cell of a unit direction (three faces: the power of real heights is even).
