@@ -62,7 +62,7 @@ pub use watermark::{
     KeyOnly, MILD_EDITS, MildRead, ROBUST_STRENGTHS, ROBUSTNESS_CHECK_MAX_VERTICES, Recommended,
     SPLIT_MIN_BITS, analyse, bit_threshold, detect, detect_any, detect_any_many, detect_auto,
     detect_auto_with, detect_many, detect_plan, detect_with, embed, embed_choosing,
-    embed_recommended, embed_with, key_only_plan, mild_reads,
+    embed_recommended, embed_with, key_only_plan, key_only_plan_for, mild_reads,
 };
 
 /// Not part of the API: hooks for the benchmarks (benches/eigensolver.rs).

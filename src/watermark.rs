@@ -562,7 +562,9 @@ fn detect_shared(
 /// (`verdict::p_unseal`) after each error pattern soft decoding tries (`verdict::patterns_tried`)
 /// in some orientation the suspect's frame allows (`Frame::candidates`;
 /// the methods that read in the frame try them all, issue 27).
-fn plan_p_false(mesh: &Mesh, plan: &[Params]) -> f64 {
+/// `open`: whether the mesh has boundary edges (`SyncSearch::WhenOpen`), found once by
+/// `applying`.
+fn plan_p_false(mesh: &Mesh, plan: &[Params], open: bool) -> f64 {
     let orientations = crate::align::frame(mesh).map_or(1, |f| f.candidates().len());
     plan.iter()
         .map(|p| {
@@ -574,7 +576,10 @@ fn plan_p_false(mesh: &Mesh, plan: &[Params]) -> f64 {
                         orientations,
                         p.bits,
                         p.check_bits,
-                        s.search.runs_on(mesh),
+                        match s.search {
+                            SyncSearch::WhenOpen => open,
+                            always_or_never => always_or_never.runs_on(mesh),
+                        },
                     );
                 }
                 _ => orientations,
@@ -587,13 +592,30 @@ fn plan_p_false(mesh: &Mesh, plan: &[Params]) -> f64 {
         .min(1.0)
 }
 
-/// Whether a reading of a plan applies to `mesh`: surface-sync's search of open meshes
-/// (`SyncSearch::WhenOpen`) is not made, nor counted, on a closed one.
-fn applies(p: &Params, mesh: &Mesh) -> bool {
-    match p.method {
-        MethodParams::SurfaceSync(s) if s.search == SyncSearch::WhenOpen => s.search.runs_on(mesh),
-        _ => true,
+/// The readings of `plan` that apply to `mesh`, in order: surface-sync's search of open meshes
+/// (`SyncSearch::WhenOpen`) is neither made nor counted on a closed one (all of them if none
+/// would apply: a caller's plan of that one search). The mesh's boundary is looked for once,
+/// and only when the plan has such a reading.
+/// Also whether the mesh is open (false, without looking, when the plan has no such reading).
+fn applying(mesh: &Mesh, plan: &[Params]) -> (Vec<Params>, bool) {
+    let when_open = |p: &Params| matches!(p.method, MethodParams::SurfaceSync(s) if s.search == SyncSearch::WhenOpen);
+    if !plan.iter().any(when_open) {
+        return (plan.to_vec(), false);
     }
+    if SyncSearch::WhenOpen.runs_on(mesh) {
+        return (plan.to_vec(), true);
+    }
+    let applying: Vec<Params> = plan.iter().filter(|p| !when_open(p)).copied().collect();
+    if applying.is_empty() {
+        (plan.to_vec(), false)
+    } else {
+        (applying, false)
+    }
+}
+
+/// The readings [`detect_any`] makes on `mesh`: [`key_only_plan`]'s that apply to it.
+pub fn key_only_plan_for(mesh: &Mesh) -> Vec<Params> {
+    applying(mesh, &key_only_plan()).0
 }
 
 /// Blind detection with only the key (issue 21): reads `key_only_plan` in order and keeps the
@@ -644,14 +666,8 @@ fn detect_any_plan(
         return Err(Error::EmptyKey);
     }
     plan[0].check_mesh_budget(mesh.vertex_count(), mesh.triangle_count())?;
-    // The readings that apply (all of them if none would: a caller's plan of one search).
-    let applying: Vec<Params> = plan.iter().filter(|p| applies(p, mesh)).copied().collect();
-    let plan = if applying.is_empty() {
-        plan.to_vec()
-    } else {
-        applying
-    };
-    let p_false = plan_p_false(mesh, &plan);
+    let (plan, open) = applying(mesh, plan);
+    let p_false = plan_p_false(mesh, &plan, open);
     let mut out: Vec<Option<KeyOnly>> = vec![None; keys.len()];
     let mut guess: Vec<Option<KeyOnly>> = vec![None; keys.len()];
     let mut shared = Shared::default();

@@ -181,8 +181,8 @@ pub const METHODS: &[MethodInfo] = &[
 /// `spectral` (0.188, 0.349, 0.453; 1.95e-4), then `cho-var` (0.250, 0.396, 0.464). The first
 /// is `Method::RECOMMENDED`. `surface-sync` (issue 23) comes last although it reads crops
 /// where the others read nothing and is as robust as `surface` elsewhere (within 0.02 on every
-/// other bench row): it is new, its embedding costs 1.7-1.9 × `surface`'s, and key-only
-/// detection reads its marks in the suspect's own frame only (`SurfaceSyncParams::search`).
+/// other bench row): it is new, its embedding costs 1.7-2.3 × `surface`'s, and key-only
+/// detection searches only open meshes, at one carrier count (`SyncSearch::WhenOpen`).
 pub const PREFERENCE: [Method; 5] = [
     Method::Surface,
     Method::ChoMean,

@@ -1182,25 +1182,25 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 // the default payload's 96 carriers first (a search costs seconds).
                 if method.method == Some(Method::SurfaceSync) {
                     use spectralmark::SyncSearch;
-                    let own = |p: &Params| matches!(p.method, MethodParams::SurfaceSync(s) if s.search == SyncSearch::Never);
                     // The key-only plan's one search on open meshes is replaced by these.
                     plan.retain(|p| {
-                        own(p) || !matches!(p.method, MethodParams::SurfaceSync(s) if s.search == SyncSearch::WhenOpen)
+                        !matches!(p.method, MethodParams::SurfaceSync(s) if s.search == SyncSearch::WhenOpen)
                     });
                     let searched: Vec<Params> = plan
                         .iter()
                         .rev()
-                        .filter(|p| own(p))
                         .filter_map(|p| match p.method {
-                            MethodParams::SurfaceSync(s) => Some(Params {
-                                method: MethodParams::SurfaceSync(
-                                    spectralmark::SurfaceSyncParams {
-                                        search: SyncSearch::Always,
-                                        ..s
-                                    },
-                                ),
-                                ..*p
-                            }),
+                            MethodParams::SurfaceSync(s) if s.search == SyncSearch::Never => {
+                                Some(Params {
+                                    method: MethodParams::SurfaceSync(
+                                        spectralmark::SurfaceSyncParams {
+                                            search: SyncSearch::Always,
+                                            ..s
+                                        },
+                                    ),
+                                    ..*p
+                                })
+                            }
                             _ => None,
                         })
                         .collect();
@@ -1294,20 +1294,22 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     );
                 } else {
                     println!("no watermark of this key found");
+                    // The key-only readings this mesh got: the search of open meshes among them
+                    // when it is open.
+                    let applied = if method.library_chooses() {
+                        spectralmark::key_only_plan_for(&mesh)
+                    } else {
+                        vec![]
+                    };
+                    let searched_open = applied.iter().any(|p| {
+                        matches!(p.method, MethodParams::SurfaceSync(s) if s.search == spectralmark::SyncSearch::WhenOpen)
+                    });
                     println!(
                         "tried {} reading{} ({}), none passed its {}-bit check value",
                         ko.readings,
                         if ko.readings == 1 { "" } else { "s" },
                         if method.library_chooses() {
-                            // The readings that applied: the search of open meshes on an open one.
-                            let open = spectralmark::SyncSearch::WhenOpen.runs_on(&mesh);
-                            let plan: Vec<Params> = spectralmark::key_only_plan()
-                                .into_iter()
-                                .filter(|p| {
-                                    open || !matches!(p.method, MethodParams::SurfaceSync(s) if s.search == spectralmark::SyncSearch::WhenOpen)
-                                })
-                                .collect();
-                            describe_plan(&plan)
+                            describe_plan(&applied)
                         } else {
                             format!("method {name}")
                         },
@@ -1318,7 +1320,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         params.bits
                     );
                     if method.library_chooses() {
-                        if spectralmark::SyncSearch::WhenOpen.runs_on(&mesh) {
+                        if searched_open {
                             println!(
                                 "this open mesh (a cropped copy, one part of a mesh) was searched for a surface-sync mark of a 64-bit payload; a shorter payload's is searched for with --method surface-sync (a search per carrier count, 5-20 s each on 35-50k vertices)"
                             );
