@@ -947,7 +947,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                             params.bits,
                             detect_command(&method, bits.len())
                         ) + if params.method.method() != Method::SurfaceSync {
-                            ""
+                            "; a cropped copy, or one part of the mesh, is not read: for a file that may be cut, embed with --method surface-sync"
                         } else if params.bits == *spectralmark::CARRIER_COUNTS.last().unwrap()
                             || !(method.library_chooses() || method.only_names_the_method())
                         {
@@ -1322,7 +1322,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     if method.library_chooses() {
                         if searched_open {
                             println!(
-                                "this open mesh (a cropped copy, one part of a mesh) was searched for a surface-sync mark of a 64-bit payload; a shorter payload's is searched for with --method surface-sync (a search per carrier count, 5-20 s each on 35-50k vertices)"
+                                "this open mesh (a cropped copy, one part of a mesh) was searched for a surface-sync mark of a 64-bit payload; a shorter payload's is searched for with --method surface-sync (a search per carrier count, 5-20 s each on 35-50k vertices). The other methods' marks, the default's (surface) among them, are not read from a cropped copy: if this file was cut from a mesh marked with the defaults, this answer says nothing about it"
                             );
                         } else {
                             println!(
