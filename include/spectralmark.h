@@ -909,7 +909,9 @@ enum SmStatus sm_embed_recommended_f32(const float *vertex_positions,
  * 1 at most) and still reads back blindly with exactly the payload. The strength is the
  * method's amplitude (SM_METHOD_SURFACE's margin, Cho's α, the part of the paper method's K
  * above T), turned down from its default to at least 1/64 of it; each candidate is embedded
- * and measured in full (at most 8).
+ * and measured in full (at most 8, after the default's choice). With SM_METHOD_SURFACE the
+ * moves are masked by the roughness of the surface (smooth regions move least), which at
+ * the same MSDM2 leaves a stronger mark; detection does not depend on it.
  *
  * - mesh arguments, `key`, `payload`, `payload_bits` and `out_positions` as in
  *   `sm_embed_recommended`;
@@ -923,7 +925,7 @@ enum SmStatus sm_embed_recommended_f32(const float *vertex_positions,
  *
  * Returns SM_OK; SM_ERR_PERCEPTUAL_BUDGET when no strength carries the payload within the
  * budget; or the statuses of `sm_embed_recommended`. On failure nothing is written.
- * Deterministic; takes up to 8 embeddings, detections and MSDM2 measures. The default
+ * Deterministic; takes up to 9 embeddings, detections and MSDM2 measures. The default
  * memory budget applies; there is no progress callback. Thread safe; no memory is retained
  * after return.
  */

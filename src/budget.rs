@@ -3,7 +3,11 @@
 //! still reads back.
 //!
 //! The method and its parameters are those of [`crate::embed_recommended`] (the first method of
-//! `PREFERENCE` that carries the payload on this mesh, at its level); only its strength is
+//! `PREFERENCE` that carries the payload on this mesh, at its level), with the surface
+//! method's moves masked by the surface's roughness (`SurfaceParams::masking` at
+//! `MASKING_EXPONENT`: at the same MSDM2 the masked mark is 1.25-2.6 times as strong on
+//! bunny, horse and rocker-arm, and reads better after the bench's mild attacks,
+//! docs/methods.md "Perceptual masking and the budget"); only its strength is
 //! turned down, by a factor s in [`MIN_STRENGTH`, 1] of the default (`with_strength`): the
 //! surface method's margin, Cho's α, or the part of the paper method's K above its threshold
 //! T. Every candidate is embedded in full and kept only if both hold: its MSDM2 against the
@@ -16,11 +20,14 @@
 use crate::error::{Error, Result};
 use crate::eval::msdm2::msdm2;
 use crate::mesh::Mesh;
+use crate::methods::surface::MASKING_EXPONENT;
 use crate::params::Params;
 use crate::progress::Control;
 use crate::report::Embedding;
 use crate::verdict::Verdict;
-use crate::watermark::{detect_with, embed_recommended_default_strength, embed_with};
+use crate::watermark::{
+    detect_with, embed_recommended_default_strength, embed_verified, embed_with,
+};
 
 /// The weakest strength tried, as a fraction of the default.
 pub const MIN_STRENGTH: f64 = 1.0 / 64.0;
@@ -105,7 +112,23 @@ pub fn embed_within_msdm2(
         ));
     }
     // From the default strength down (not the robustness check's stronger one).
-    let rec = embed_recommended_default_strength(mesh, key, payload, ctl)?;
+    let mut rec = embed_recommended_default_strength(mesh, key, payload, ctl)?;
+    // The surface method's moves masked by the roughness of the surface
+    // (`SurfaceParams::masking`): at the same MSDM2 the masked mark is the stronger one, so
+    // the budget keeps more of the strength (module comment). Detection does not depend on
+    // it. Where the masked loop does not settle, the unmasked mark is searched.
+    let mut masked = rec.params;
+    if let Some(sp) = masked.as_surface_mut() {
+        sp.masking = MASKING_EXPONENT;
+        match embed_verified(mesh, key, payload, &masked, ctl) {
+            Ok(e) => {
+                rec.embedding = e;
+                rec.params = masked;
+            }
+            Err(Error::Unstable { .. } | Error::Capacity { .. }) => {}
+            Err(e) => return Err(e),
+        }
+    }
     let base = rec.params;
     let measure = |e: &Embedding| -> Result<f64> {
         let marked = mesh.moved(&e.positions)?;

@@ -266,7 +266,7 @@ pub fn mild_reads(
 }
 
 /// Embedding at `params` that reads back blindly with exactly the payload, else why not.
-fn embed_verified(
+pub(crate) fn embed_verified(
     mesh: &Mesh,
     key: &[u8],
     payload: &[bool],

@@ -5,7 +5,8 @@ mod common;
 use common::load;
 use spectralmark::budget::{MIN_STRENGTH, embed_within_msdm2, with_strength};
 use spectralmark::eval::msdm2::msdm2;
-use spectralmark::{Control, Error, Mesh, MethodParams, Params, detect_any};
+use spectralmark::methods::surface::MASKING_EXPONENT;
+use spectralmark::{Control, Error, Mesh, MethodParams, Params, detect_any, embed};
 
 #[test]
 fn the_budget_is_held_and_the_payload_reads_back() {
@@ -14,10 +15,11 @@ fn the_budget_is_held_and_the_payload_reads_back() {
     let payload: Vec<bool> = (0..64).map(|i| (i * 5 + 1) % 3 == 0).collect();
     let key = b"budget test";
     let ctl = Control::default();
-    // A budget below the default strength's MSDM2, so that the search turns it down.
+    // A budget below the default strength's MSDM2 (masked or not), so that the search turns
+    // it down.
     let full = spectralmark::embed_recommended(&mesh, key, &payload, &ctl).unwrap();
     let m_full = msdm2(&mesh, &Mesh::new(&full.embedding.positions, &t).unwrap()).value;
-    let budget = 0.9 * m_full;
+    let budget = 0.8 * m_full;
     let r = embed_within_msdm2(&mesh, key, &payload, budget, &ctl).unwrap();
     println!(
         "default MSDM2 {m_full:.4}; budget {budget:.4}: reached {:.4} at strength {:.3}; {:?}",
@@ -32,16 +34,26 @@ fn the_budget_is_held_and_the_payload_reads_back() {
     // Read back blindly with only the key: every payload bit right.
     let found = detect_any(&out, key, &ctl).unwrap();
     assert_eq!(found.detection.payload(), &payload[..]);
-    // The parameters reported are the method's with the strength used.
-    assert_eq!(r.params, with_strength(&full.params, r.strength));
+    // The parameters reported are the method's, its moves masked (issue 22), with the
+    // strength used.
+    let mut masked = full.params;
+    masked.as_surface_mut().unwrap().masking = MASKING_EXPONENT;
+    assert_eq!(r.params, with_strength(&masked, r.strength));
     // Deterministic: the same call gives the same output.
     let again = embed_within_msdm2(&mesh, key, &payload, budget, &ctl).unwrap();
     assert_eq!(again.embedding.positions, r.embedding.positions);
 
-    // A budget above the default's MSDM2 keeps the default strength and its output.
+    // A budget above the default's MSDM2 keeps the default strength, masked: the same
+    // strength moves the smooth regions less, and the MSDM2 is lower than unmasked.
     let loose = embed_within_msdm2(&mesh, key, &payload, 1.5 * m_full, &ctl).unwrap();
     assert_eq!(loose.strength, 1.0);
-    assert_eq!(loose.embedding.positions, full.embedding.positions);
+    let at_default = embed(&mesh, key, &payload, &masked).unwrap();
+    assert_eq!(loose.embedding.positions, at_default.positions);
+    assert!(
+        loose.msdm2 < 0.97 * m_full,
+        "{} against {m_full}",
+        loose.msdm2
+    );
 }
 
 #[test]
@@ -150,11 +162,11 @@ fn budget_table() {
                     let sus = Mesh::new(&q, &qt).unwrap();
                     // A copy too small for the carriers reads at chance, and is not found.
                     let Ok(d) = spectralmark::detect(&sus, key.as_bytes(), &r.params) else {
-                        rows[i].0 += 0.25;
+                        rows[i].0 += 0.5;
                         continue;
                     };
                     let wrong = d.bits.iter().zip(&carried).filter(|(a, b)| a != b).count();
-                    rows[i].0 += wrong as f64 / carried.len() as f64 / 2.0;
+                    rows[i].0 += wrong as f64 / carried.len() as f64;
                     let any = detect_any(&sus, key.as_bytes(), &ctl).unwrap();
                     rows[i].1 += (any.detection.verdict == spectralmark::Verdict::Found
                         && any.detection.payload() == &payload[..])
@@ -164,9 +176,11 @@ fn budget_table() {
             if reached.is_empty() {
                 continue;
             }
+            // Means over the keys that embedded within the budget.
+            let n = reached.len();
             let cells: Vec<String> = rows
                 .iter()
-                .map(|(ber, found)| format!("{ber:.3} ({found}/2)"))
+                .map(|(ber, found)| format!("{:.3} ({found}/{n})", ber / n as f64))
                 .collect();
             println!(
                 "| {name} | {budget} | {:?} | {:?} | {:?} | {} |",

@@ -521,7 +521,9 @@ fn masking_window(mesh: &Mesh, p: &[[f64; 3]], size: f64, sp: &SurfaceParams) ->
 /// 10 / 30 it, quantisation 8 bits and simplification to 10 % within 0.02 of the unmasked
 /// (most equal; smoothing 10 it on fandisk 0.152 against 0.137). Not the default: the MRMS
 /// grows by 10-16 % on bunny, horse and fandisk, above issue 6's budget of half the paper
-/// method's on horse (0.95 against 0.885e-4), and homer's MSDM2 does not fall.
+/// method's on horse (0.95 against 0.885e-4), and homer's MSDM2 does not fall. The
+/// perceptual budget (`crate::budget`) uses it: at a fixed MSDM2 the masked mark keeps more
+/// of the strength.
 pub const MASKING_EXPONENT: f64 = 1.5;
 
 /// The masking gain is clamped to [1 / MASKING_CLAMP, MASKING_CLAMP] times the median's

@@ -517,7 +517,8 @@ def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
         max_msdm2: a perceptual budget (``sm_embed_within_msdm2``; only without ``method``
             and parameters): the library's choice of method at the strongest strength, at most
             its default, whose output is within this MSDM2 of the input (Lavoué 2011: 0 for
-            no change, towards 1 very visible) and reads back; else
+            no change, towards 1 very visible) and reads back, the surface method's moves
+            masked by the surface's roughness (smooth regions move least); else
             :class:`PerceptualBudgetError` and nothing is written.
         **params: ``SmParams`` fields for the explicit path (see :func:`default_params`):
             ``patches``, ``layers``, ``bits``, ``strength``, ``threshold``, ``high_band``,

@@ -960,9 +960,15 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     }
                 );
                 if let (Some((m, s)), Some(x)) = (reached, max_msdm2) {
+                    let masked = params.as_surface().is_some_and(|sp| sp.masking > 0.0);
                     eprintln!(
-                        "MSDM2 {m:.4} (budget {x}) at {:.1} % of the method's default strength",
-                        100.0 * s
+                        "MSDM2 {m:.4} (budget {x}) at {:.1} % of the method's default strength{}",
+                        100.0 * s,
+                        if masked {
+                            ", its moves masked by the surface's roughness (smooth regions move least)"
+                        } else {
+                            ""
+                        }
                     );
                 }
                 if method.preset() == Preset::Auto {
