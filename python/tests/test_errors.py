@@ -186,7 +186,8 @@ def test_status_messages_and_unknown_status():
 def test_perceptual_budget(rocker):
     # The library's choice within an MSDM2 budget (sm_embed_within_msdm2): an impossible
     # budget is PerceptualBudgetError with nothing written; a loose one keeps the default
-    # strength and reads back with only the key.
+    # strength, with the surface method's moves masked by the surface's roughness (so not
+    # the unmasked default's output), deterministically, and reads back with only the key.
     v, f = rocker
     out = np.full_like(v, 3.0)
     with pytest.raises(sm.PerceptualBudgetError):
@@ -198,6 +199,8 @@ def test_perceptual_budget(rocker):
         sm.embed(v, f, KEY, PAYLOAD, max_msdm2=-1.0)
     r = sm.embed_with_report(v, f, KEY, PAYLOAD, max_msdm2=0.9)
     assert r.msdm2 is not None and 0 < r.msdm2 <= 0.9 and r.strength == 1.0
-    assert np.array_equal(r.vertices, sm.embed(v, f, KEY, PAYLOAD))
+    assert not np.array_equal(r.vertices, sm.embed(v, f, KEY, PAYLOAD))
+    again = sm.embed_with_report(v, f, KEY, PAYLOAD, max_msdm2=0.9)
+    assert np.array_equal(r.vertices, again.vertices) and again.msdm2 == r.msdm2
     d = sm.detect(r.vertices, f, KEY)
     assert d.verdict == "found" and d.payload == PAYLOAD
