@@ -268,6 +268,7 @@ impl Params {
             bits: self.bits,
             check_bits: self.check_bits,
             memory_budget: self.memory_budget,
+            score_negatives: true,
         }
     }
 

@@ -156,20 +156,43 @@ pub fn detect_auto_with(
 /// correlates each key's patterns; Cho's histogram (cheap and key-independent anyway) is read
 /// key by key.
 pub fn detect_many(mesh: &Mesh, keys: &[&[u8]], params: &Params) -> Result<Vec<Detection>> {
+    detect_many_scoring(mesh, keys, params, true)
+}
+
+/// [`detect_many`], scoring the readings that are not found only if `score_negatives`
+/// (`Common::score_negatives`).
+fn detect_many_scoring(
+    mesh: &Mesh,
+    keys: &[&[u8]],
+    params: &Params,
+    score_negatives: bool,
+) -> Result<Vec<Detection>> {
     params.validate()?;
     if keys.iter().any(|k| k.is_empty()) {
         return Err(Error::EmptyKey);
     }
+    let common = crate::methods::interface::Common {
+        score_negatives,
+        ..params.common()
+    };
     if params.method.info().shared_detection {
-        if let Some(shared) = params
-            .method
-            .imp()
-            .detect_many(&params.common(), mesh, keys)
-        {
+        if let Some(shared) = params.method.imp().detect_many(&common, mesh, keys) {
             return shared;
         }
     }
-    keys.iter().map(|k| detect(mesh, k, params)).collect()
+    let ctl = Control::default();
+    keys.iter()
+        .map(|k| {
+            detect_shared(
+                mesh,
+                k,
+                params,
+                &ctl,
+                &mut Shared::default(),
+                score_negatives,
+            )
+        })
+        .collect()
 }
 
 /// What [`embed_recommended`] did: the embedding, the parameters it used (what detection
@@ -282,7 +305,14 @@ pub(crate) fn embed_verified(
         if !marked.shares_adjacency(mesh) {
             shared = Shared::default();
         }
-        let d = detect_shared(&marked, key, params, ctl, &mut shared)?;
+        let d = detect_shared(
+            &marked,
+            key,
+            params,
+            ctl,
+            &mut shared,
+            !scored_lazily(params),
+        )?;
         if d.verdict == verdict::Verdict::Found && d.payload() == payload {
             Ok(embedding)
         } else {
@@ -541,20 +571,35 @@ pub fn key_only_plan() -> Vec<Params> {
 }
 
 /// [`detect_with`] as one reading of a plan, with what the readings before it left in
-/// `shared` (`WatermarkMethod::detect_shared`): the same result.
+/// `shared` (`WatermarkMethod::detect_shared`): the same result, but for the score of a
+/// reading that is not found when `score_negatives` is false (`Common::score_negatives`).
 fn detect_shared(
     mesh: &Mesh,
     key: &[u8],
     params: &Params,
     ctl: &Control,
     shared: &mut Shared,
+    score_negatives: bool,
 ) -> Result<Detection> {
     params.check_mesh_budget(mesh.vertex_count(), mesh.triangle_count())?;
     params.validate()?;
+    let common = crate::methods::interface::Common {
+        score_negatives,
+        ..params.common()
+    };
     params
         .method
         .imp()
-        .detect_shared(&params.common(), mesh, key, ctl, shared)
+        .detect_shared(&common, mesh, key, ctl, shared)
+}
+
+/// Whether a reading's method scores a reading whose check fails only when asked to
+/// (`Common::score_negatives`): the surface methods, whose decoys cost most of a negative.
+fn scored_lazily(params: &Params) -> bool {
+    matches!(
+        params.method,
+        MethodParams::Surface(_) | MethodParams::SurfaceSync(_)
+    )
 }
 
 /// The false-alarm probability of key-only detection on `mesh`: the union over the readings
@@ -669,18 +714,22 @@ fn detect_any_plan(
     let (plan, open) = applying(mesh, plan);
     let p_false = plan_p_false(mesh, &plan, open);
     let mut out: Vec<Option<KeyOnly>> = vec![None; keys.len()];
-    let mut guess: Vec<Option<KeyOnly>> = vec![None; keys.len()];
+    let mut guess: Vec<Option<(usize, KeyOnly)>> = vec![None; keys.len()];
+    // The best unscored reading of each key (of the methods scored lazily): by the fraction of
+    // carriers where embedding puts them, scored at the end if nothing is found.
+    let mut unscored: Vec<Option<(usize, KeyOnly)>> = vec![None; keys.len()];
     let mut shared = Shared::default();
-    for params in &plan {
+    for (index, params) in plan.iter().enumerate() {
         let open: Vec<usize> = (0..keys.len()).filter(|&i| out[i].is_none()).collect();
         if open.is_empty() {
             break;
         }
         let these: Vec<&[u8]> = open.iter().map(|&i| keys[i]).collect();
+        let lazy = scored_lazily(params);
         let read = if these.len() == 1 {
-            detect_shared(mesh, these[0], params, ctl, &mut shared).map(|d| vec![d])
+            detect_shared(mesh, these[0], params, ctl, &mut shared, !lazy).map(|d| vec![d])
         } else {
-            detect_many(mesh, &these, params)
+            detect_many_scoring(mesh, &these, params, !lazy)
         };
         let read = match read {
             Ok(r) => r,
@@ -699,17 +748,44 @@ fn detect_any_plan(
             };
             if found {
                 out[i] = Some(k);
+            } else if lazy {
+                if unscored[i]
+                    .as_ref()
+                    .is_none_or(|(_, g)| k.detection.score > g.detection.score)
+                {
+                    unscored[i] = Some((index, k));
+                }
             } else if guess[i]
                 .as_ref()
-                .is_none_or(|g| k.detection.p_score < g.detection.p_score)
+                .is_none_or(|(_, g)| k.detection.p_score < g.detection.p_score)
             {
                 // The best guess: the reading that looks most like a mark by its method's
                 // calibrated score (the surface method's decoy score tells its own layout
                 // from the others: bench/calibration/surface), the first one on a tie.
-                guess[i] = Some(k);
+                guess[i] = Some((index, k));
             }
         }
     }
+    // Nothing found: the best unscored reading is read again with its score, and competes
+    // with the scored ones by it (the earlier in the plan on a tie).
+    for i in 0..keys.len() {
+        if out[i].is_some() {
+            continue;
+        }
+        let Some((index, k)) = unscored[i].take() else {
+            continue;
+        };
+        let d = detect_shared(mesh, keys[i], &k.params, ctl, &mut shared, true)?;
+        let k = KeyOnly { detection: d, ..k };
+        let better = guess[i].as_ref().is_none_or(|(gi, g)| {
+            k.detection.p_score < g.detection.p_score
+                || (k.detection.p_score == g.detection.p_score && index < *gi)
+        });
+        if better {
+            guess[i] = Some((index, k));
+        }
+    }
+    let guess: Vec<Option<KeyOnly>> = guess.into_iter().map(|g| g.map(|(_, k)| k)).collect();
     out.into_iter()
         .zip(guess)
         .map(|(o, g)| {

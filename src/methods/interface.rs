@@ -24,6 +24,11 @@ pub(crate) struct Common {
     pub check_bits: usize,
     /// Most bytes of memory a call may need (`Params::memory_budget`).
     pub memory_budget: usize,
+    /// Whether a reading whose check fails still gets its calibrated score (the surface
+    /// methods' decoy score, 16 more pattern evaluations per region). Key-only detection turns
+    /// it off while it goes through its plan (no verdict depends on it: only the check value
+    /// decides) and scores its best guess alone at the end; a found reading is always scored.
+    pub score_negatives: bool,
 }
 
 impl Common {

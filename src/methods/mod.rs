@@ -387,6 +387,7 @@ mod tests {
             bits: 64,
             check_bits: 0,
             memory_budget: interface::DEFAULT_MEMORY_BUDGET,
+            score_negatives: true,
         };
         for m in every_method() {
             let own = m.default_params();

@@ -1171,6 +1171,7 @@ mod tests {
             bits: 8,
             check_bits: 0,
             memory_budget: DEFAULT_MEMORY_BUDGET,
+            score_negatives: true,
         };
         let ks = KeySchedule::new(b"identity");
         let an = analyse_with(
@@ -1182,6 +1183,7 @@ mod tests {
                 bits: 8,
                 check_bits: 0,
                 memory_budget: DEFAULT_MEMORY_BUDGET,
+                score_negatives: true,
             },
             &Control::default(),
             0,

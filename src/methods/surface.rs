@@ -1413,27 +1413,44 @@ fn decoy_waves(d: usize, bits: usize, fl: &Flavor) -> Vec<Vec<([f64; 3], f64)>> 
     key_waves(&KeySchedule::new(&seed), bits, fl)
 }
 
-/// The key-independent part of a detection in one frame: the setting and each region's mean
-/// square correlation with the decoys, mean_d C_{j,d}², the null variance of C_j.
+/// The key-independent part of a detection in one frame: the setting and, computed on first
+/// need (`Reading::decoy_power`), each region's mean square correlation with the decoys,
+/// mean_d C_{j,d}², the null variance of C_j. No verdict depends on the decoys (only the check
+/// value decides), so a reading whose check fails while key-only detection goes through its
+/// plan never evaluates them (`Common::score_negatives`): they were 60-70 % of a negative's
+/// time.
 pub(crate) struct Reading {
     setting: Setting,
-    decoy_power: Vec<f64>,
+    bits: usize,
+    decoy_power: std::cell::OnceCell<Vec<f64>>,
 }
 
 pub(crate) fn reading(surface: Surface, f: &Filtered, frame: &Frame, bits: usize) -> Reading {
-    let setting = setting(surface.in_use, surface.positions, f, frame, bits);
+    Reading {
+        setting: setting(surface.in_use, surface.positions, f, frame, bits),
+        bits,
+        decoy_power: std::cell::OnceCell::new(),
+    }
+}
+
+impl Reading {
+    /// mean_d C_{j,d}² of each region, on `f` (the analysis the setting was made on).
+    fn decoy_power(&self, f: &Filtered) -> &[f64] {
+        self.decoy_power
+            .get_or_init(|| decoy_power_of(&self.setting, f, self.bits))
+    }
+}
+
+fn decoy_power_of(setting: &Setting, f: &Filtered, bits: usize) -> Vec<f64> {
     let fl = &f.flavor;
     if fl.spread && fl.pooled_decoys > 0 {
         // Every bit's pattern is one plane wave over the same surface, so the null variance
         // is the same for all bits: k public waves in all estimate it, instead of `DECOYS`
         // per bit (M × 16 patterns per reading).
         let k = fl.pooled_decoys;
-        let c = correlations_of(&setting, &decoy_waves(0, k, fl), f.omega, &f.mass, fast_cos);
+        let c = correlations_of(setting, &decoy_waves(0, k, fl), f.omega, &f.mass, fast_cos);
         let q = c.iter().map(|c| c * c).sum::<f64>() / k as f64;
-        return Reading {
-            setting,
-            decoy_power: vec![q; bits],
-        };
+        return vec![q; bits];
     }
     // Decoys in parallel (each pattern is itself parallel over the vertices); summed in decoy
     // order, so the score does not depend on the thread count.
@@ -1441,7 +1458,7 @@ pub(crate) fn reading(surface: Surface, f: &Filtered, frame: &Frame, bits: usize
         .into_par_iter()
         .map(|d| {
             correlations_of(
-                &setting,
+                setting,
                 &decoy_waves(d, bits, fl),
                 f.omega,
                 &f.mass,
@@ -1449,13 +1466,9 @@ pub(crate) fn reading(surface: Surface, f: &Filtered, frame: &Frame, bits: usize
             )
         })
         .collect();
-    let decoy_power = (0..bits)
+    (0..bits)
         .map(|j| decoys.iter().map(|c| c[j] * c[j]).sum::<f64>() / DECOYS as f64)
-        .collect();
-    Reading {
-        setting,
-        decoy_power,
-    }
+        .collect()
 }
 
 /// S = Σ_j z_j², z_j = C_j / √(mean_d C_{j,d}²): each region's correlation with the key's
@@ -1749,21 +1762,20 @@ fn detect(
 }
 
 /// Blind detection in a reading's frame: the raw (scrambled) bits, soft ratios and margin,
-/// and the decoy score S; judged by the caller.
+/// and the key's correlations C_j (for the decoy score); judged by the caller.
 fn read(
     ks: &KeySchedule,
     bits: usize,
     sp: &SurfaceParams,
     f: &Filtered,
     r: &Reading,
-) -> Result<(Detection, f64)> {
+) -> Result<(Detection, Vec<f64>)> {
     let waves = key_waves(ks, bits, &f.flavor);
     let c = correlations_of(&r.setting, &waves, f.omega, &f.mass, f64::cos);
     // As `correlate`: C_j in units of the margin.
     let unit = sp.margin * f.size;
     let value: Vec<f64> = c.iter().map(|&c| c / unit).collect();
-    let score = decoy_score(&c, &r.decoy_power);
-    if !(value.iter().all(|v| v.is_finite()) && score.is_finite()) {
+    if !value.iter().all(|v| v.is_finite()) {
         return Err(Error::Degenerate);
     }
     let ratios: Vec<f64> = value.iter().map(|&v| ratio(v)).collect();
@@ -1778,7 +1790,7 @@ fn read(
         min_margin,
         bits,
     );
-    Ok((d, score))
+    Ok((d, c))
 }
 
 impl SurfaceParams {
@@ -1811,13 +1823,29 @@ pub(crate) fn judged(
     r: &Reading,
 ) -> Result<Detection> {
     let bits = common.bits;
-    let (mut d, s) = read(ks, bits, sp, f, r)?;
+    let (mut d, c) = read(ks, bits, sp, f, r)?;
     d.bits = ks.carried_bits(&d.bits);
+    let like = |r: f64| sp.embedded_like(r);
+    if !common.score_negatives {
+        // The check alone first (the verdict is the same under either model: only the check
+        // value decides). A reading it fails keeps the fraction of carriers where embedding
+        // puts them as its score, p_score 1: not scored.
+        let unscored = d
+            .clone()
+            .judged(&Score::of(&d.ratios, like, Model::None), common.check_bits);
+        if unscored.verdict != crate::verdict::Verdict::Found {
+            return Ok(unscored);
+        }
+    }
+    let s = decoy_score(&c, r.decoy_power(f));
+    if !s.is_finite() {
+        return Err(Error::Degenerate);
+    }
     let model = Model::Tail {
         score: s / bits as f64,
         p: crate::verdict::decoy_tail(s, bits, crate::verdict::SURFACE_NULL_DF),
     };
-    let score = Score::of(&d.ratios, |r| sp.embedded_like(r), model);
+    let score = Score::of(&d.ratios, like, model);
     Ok(d.judged(&score, common.check_bits))
 }
 
