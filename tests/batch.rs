@@ -310,6 +310,12 @@ fn detect_batch_with_keys_finds_each_files_key() {
         assert_eq!(field(l, "verdict"), "found", "{l}");
         assert!(l.contains(&format!("\"keys_found\":[\"{key}\"]")), "{l}");
         assert_eq!(field(l, "payload"), payload);
+        // Three keys read: the family's p_false is three times the one key's (the union
+        // bound), in each match and in the row.
+        let family: f64 = field(l, "p_false").parse().unwrap();
+        let per_key: f64 = field(l, "p_false_per_key").parse().unwrap();
+        assert!(per_key > 0.0 && per_key < 1e-3, "{l}");
+        assert!((family - 3.0 * per_key).abs() <= 1e-12 * family, "{l}");
     }
     assert_eq!(field(lines[4], "verdict"), "not found");
     assert!(lines[4].contains("\"keys_found\":[]"));

@@ -13,8 +13,11 @@
 //! `status` ("ok", "error" or "skipped"), then the results (embed: `method`, `carriers`,
 //! `payload_bits`, `check_bits`, `digest`, `output_digest`; detect: `verdict`, `method`,
 //! `payload`, `p_false`, `readings`, with `--keys` also `keys_found` and `matches`, and
-//! `digest`), or for an error its exit `code` and `error` message. No timings: the report is
-//! the same for any run of the same inputs.
+//! `digest`), or for an error its exit `code` and `error` message. With several keys a row's
+//! `p_false` (and each match's) is the family's: the chance that any of the keys tried is
+//! reported found on a file without its mark (the union bound, each key's own times the
+//! keys), and each match also has `p_false_per_key`. No timings: the report is the same for
+//! any run of the same inputs (the rate, files per second and per thread, goes to stderr).
 //!
 //! Resuming: `digest` is the SHA-256 of the input file's bytes, the key(s), the payload, the
 //! output path and the tool's version. A run with `--report FILE` reads FILE first, and a row
@@ -827,8 +830,13 @@ fn detect_row(row: &Row, ctx: &Ctx) -> Result<(bool, Vec<(String, Json)>), Outco
         .filter(|(_, ko)| ko.detection.verdict == Verdict::Found)
         .map(|(k, ko)| (*k, ko))
         .collect();
+    // Every key read is one more chance that some key passes on a file without its mark: with
+    // several keys, p_false is the family's, the union bound over all of them (each key's
+    // own, the same plan on the same mesh, times the keys), and `p_false_per_key` the one
+    // key's.
+    let n_keys = keys.len() as f64;
     let describe = |ko: &spectralmark::KeyOnly| {
-        vec![
+        let mut v = vec![
             (
                 "method".to_string(),
                 Json::str(ko.params.method.method().name()),
@@ -837,8 +845,18 @@ fn detect_row(row: &Row, ctx: &Ctx) -> Result<(bool, Vec<(String, Json)>), Outco
                 "payload".to_string(),
                 Json::str(bits_to_hex(ko.detection.payload())),
             ),
-            ("p_false".to_string(), Json::num(ko.detection.p_false)),
-        ]
+            (
+                "p_false".to_string(),
+                Json::num((ko.detection.p_false * n_keys).min(1.0)),
+            ),
+        ];
+        if keys.len() > 1 {
+            v.push((
+                "p_false_per_key".to_string(),
+                Json::num(ko.detection.p_false),
+            ));
+        }
+        v
     };
     let mut fields = vec![(
         "verdict".to_string(),
@@ -1026,6 +1044,7 @@ pub(crate) fn run(
         }
     };
     super::catch_sigint();
+    let started = std::time::Instant::now();
     let ctx = Ctx {
         refused: if embed {
             refusals(&rows, &base)
@@ -1080,9 +1099,16 @@ pub(crate) fn run(
         }
     }
     if !quiet {
+        // The rate goes to the terminal only: the report is the same for every run.
+        let seconds = started.elapsed().as_secs_f64().max(1e-9);
+        let threads = rayon::current_num_threads();
+        let rate = (ok + failed) as f64 / seconds;
         eprintln!(
-            "batch: {} rows: {ok} done, {skipped} skipped (done earlier), {failed} failed",
-            rows.len()
+            "batch: {} rows: {ok} done, {skipped} skipped (done earlier), {failed} failed; {:.1} s, {rate:.2} files/s on {threads} thread{}, {:.2} files/s per thread",
+            rows.len(),
+            seconds,
+            if threads == 1 { "" } else { "s" },
+            rate / threads as f64
         );
     }
     if was_interrupted {
