@@ -30,8 +30,14 @@ if [ ${#targets[@]} -eq 0 ]; then
   targets=(detect_perturbed ffi_embed ffi_detect parse_ply parse_stl parse_obj parse_off parse_gltf)
 fi
 cd fuzz
-# One build directory per sanitizer: switching does not rebuild the other.
-tdir="target/san-$san"
+# One build directory per sanitizer: switching does not rebuild the other. Kept outside the
+# clone, once per machine (SM_FUZZ_TARGET_DIR; beside the tools of .ci/setup), so that a fresh
+# clone builds only the project's own crates again, not faer and the rest under ASan (about
+# 250 s cold on 2 cores).
+cache="${SM_TOOLS_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/spectralmark/tools}"
+tdir="${SM_FUZZ_TARGET_DIR:-$cache/../fuzz-target}/san-$san"
+mkdir -p "$tdir"
+tdir="$(cd "$tdir" && pwd)"
 start=$(date +%s)
 cargo fuzz build -s "$san" -a --target-dir "$tdir"
 echo "fuzz: built ($san) in $(($(date +%s) - start)) s"

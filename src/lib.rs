@@ -60,9 +60,10 @@ pub use segment::{Patch, Segmentation};
 pub use verdict::Verdict;
 pub use watermark::{
     KeyOnly, MILD_EDITS, MildRead, ROBUST_STRENGTHS, ROBUSTNESS_CHECK_MAX_VERTICES, Recommended,
-    SPLIT_MIN_BITS, analyse, bit_threshold, detect, detect_any, detect_any_many, detect_auto,
-    detect_auto_with, detect_many, detect_plan, detect_with, embed, embed_choosing,
-    embed_recommended, embed_with, key_only_plan, key_only_plan_for, mild_reads,
+    SPLIT_MIN_BITS, USER_EDITS, USER_LEVEL_BELOW_VERTICES, analyse, bit_threshold, detect,
+    detect_any, detect_any_many, detect_auto, detect_auto_with, detect_many, detect_plan,
+    detect_with, embed, embed_choosing, embed_recommended, embed_with, key_only_plan,
+    key_only_plan_for, key_only_plan_of, mild_reads, robustness_reads,
 };
 
 /// Not part of the API: hooks for the benchmarks (benches/eigensolver.rs).

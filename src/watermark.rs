@@ -226,19 +226,42 @@ pub struct MildRead {
     pub found: bool,
 }
 
-/// The mild edits of the robustness check, those issue 27 measures nearly symmetric objects
-/// by (`eval::edits`): uniform noise of 0.1 % of the mean distance to the centroid (seed 1),
+/// The mild edits of the robustness check, those nearly symmetric objects are measured by
+/// (`eval::edits`): uniform noise of 0.1 % of the mean distance to the centroid (seed 1),
 /// 9-bit quantisation, 5 umbrella smoothing iterations with λ = 0.1.
 pub const MILD_EDITS: [&str; 3] = ["noise 0.1 %", "quantisation 9 bits", "smoothing 5 it"];
 
-/// The largest mesh whose output [`embed_recommended`] checks (three more detections, and
+/// The edits at the levels users meet, which the robustness check reads after the mild ones:
+/// noise of 0.3 %, 8-bit quantisation, 10 smoothing iterations (λ = 0.1) and simplification
+/// to half the faces (meshoptimizer). A mark that survives the mild edits only is kept when
+/// no strength survives these, and said so.
+pub const USER_EDITS: [&str; 4] = [
+    "noise 0.3 %",
+    "quantisation 8 bits",
+    "smoothing 10 it",
+    "simplification 50 %",
+];
+
+/// Below this many vertices the defaults strengthen a mark until it survives the edits users
+/// meet ([`USER_EDITS`]) as well as the mild ones; from it up only until it survives the mild
+/// ones, and the check says which of the others it does not survive. Measured (2 keys each,
+/// 48-bit payloads): at the default strength bunny, horse and rocker-arm (10,044 vertices)
+/// each lose at least one key's mark to one of them, and surviving them all took 1.5-2 times
+/// the strength, so scans keep the default's distortion; a 5k-vertex copy of the bunny loses
+/// the mark to every one of them at 1 to 2 times.
+pub const USER_LEVEL_BELOW_VERTICES: usize = 10_000;
+
+/// The largest mesh whose output [`embed_recommended`] checks (seven more detections, and
 /// more embeddings when the default strength does not survive).
 pub const ROBUSTNESS_CHECK_MAX_VERTICES: usize = 300_000;
 
-/// The strengths [`embed_recommended`] tries, in order, until the output survives every mild
-/// edit. Measured on homer mirrored (6,051 vertices, 10 keys, 32-bit payloads in 64 carriers,
-/// smoothing 5 it): found 7 / 10 at the default margin, 10 / 10 at 1.5 and at 2 times it.
-pub const ROBUST_STRENGTHS: [f64; 3] = [1.0, 1.5, 2.0];
+/// The strengths [`embed_recommended`] tries, in order, until the output survives every
+/// edit of the check. Measured on homer mirrored (6,051 vertices, 10 keys, 32-bit payloads
+/// in 64 carriers, smoothing 5 it): found 7 / 10 at the default margin, 10 / 10 at 1.5 and
+/// at 2 times it. 3 only for the edits users meet on a small mesh
+/// ([`USER_LEVEL_BELOW_VERTICES`]), where the margin is small next to what an edit changes
+/// in a region of few vertices.
+pub const ROBUST_STRENGTHS: [f64; 4] = [1.0, 1.5, 2.0, 3.0];
 
 /// Reads the mark in `positions` (an output of embedding into `mesh`, same connectivity)
 /// after each of [`MILD_EDITS`], with `params`, against `payload`.
@@ -250,6 +273,31 @@ pub fn mild_reads(
     payload: &[bool],
     ctl: &Control,
 ) -> Result<Vec<MildRead>> {
+    edit_reads(mesh, positions, key, params, payload, ctl, &MILD_EDITS)
+}
+
+/// [`mild_reads`] after [`MILD_EDITS`] and then [`USER_EDITS`]: the whole robustness check.
+pub fn robustness_reads(
+    mesh: &Mesh,
+    positions: &[[f64; 3]],
+    key: &[u8],
+    params: &Params,
+    payload: &[bool],
+    ctl: &Control,
+) -> Result<Vec<MildRead>> {
+    let all: Vec<&'static str> = MILD_EDITS.iter().chain(&USER_EDITS).copied().collect();
+    edit_reads(mesh, positions, key, params, payload, ctl, &all)
+}
+
+fn edit_reads(
+    mesh: &Mesh,
+    positions: &[[f64; 3]],
+    key: &[u8],
+    params: &Params,
+    payload: &[bool],
+    ctl: &Control,
+    which: &[&'static str],
+) -> Result<Vec<MildRead>> {
     use crate::eval::edits;
     let triangles = mesh.triangles();
     let carried = if params.check_bits > 0 {
@@ -258,13 +306,23 @@ pub fn mild_reads(
         payload.to_vec()
     };
     let mut reads = Vec::new();
-    for edit in MILD_EDITS {
-        let q = match edit {
-            "noise 0.1 %" => edits::noise(positions, 0.001, 1),
-            "quantisation 9 bits" => edits::quantize(positions, 9),
-            _ => edits::smooth(positions, triangles, edits::SMOOTH_LAMBDA, 5),
+    for &edit in which {
+        let (q, t) = match edit {
+            "noise 0.1 %" => (edits::noise(positions, 0.001, 1), triangles.to_vec()),
+            "noise 0.3 %" => (edits::noise(positions, 0.003, 1), triangles.to_vec()),
+            "quantisation 9 bits" => (edits::quantize(positions, 9), triangles.to_vec()),
+            "quantisation 8 bits" => (edits::quantize(positions, 8), triangles.to_vec()),
+            "smoothing 5 it" => (
+                edits::smooth(positions, triangles, edits::SMOOTH_LAMBDA, 5),
+                triangles.to_vec(),
+            ),
+            "smoothing 10 it" => (
+                edits::smooth(positions, triangles, edits::SMOOTH_LAMBDA, 10),
+                triangles.to_vec(),
+            ),
+            _ => edits::simplify(positions, triangles, 0.5),
         };
-        let read = Mesh::new(&q, triangles).and_then(|m| detect_with(&m, key, params, ctl));
+        let read = Mesh::new(&q, &t).and_then(|m| detect_with(&m, key, params, ctl));
         let d = match read {
             Ok(d) => d,
             Err(Error::Cancelled) => return Err(Error::Cancelled),
@@ -331,9 +389,23 @@ pub(crate) fn embed_verified(
     })
 }
 
-/// The robustness check of a choice's output, and the stronger embeddings of
-/// [`ROBUST_STRENGTHS`] when it does not survive every mild edit: the first that reads back
-/// and survives them all, else the default's (the least distortion, its fragility reported).
+/// Whether the check's reads say the output survives what it must: on a mesh of fewer than
+/// [`USER_LEVEL_BELOW_VERTICES`] vertices every edit of the check, else every mild one (an
+/// unchecked output, of a mesh too large for the check, passes).
+fn survives_required(mesh: &Mesh, reads: &[MildRead]) -> bool {
+    let user_level = mesh.vertex_count() < USER_LEVEL_BELOW_VERTICES;
+    reads
+        .iter()
+        .filter(|r| user_level || MILD_EDITS.contains(&r.edit))
+        .all(|r| r.found)
+}
+
+/// The robustness check of a choice's output ([`robustness_reads`]), and the stronger
+/// embeddings of [`ROBUST_STRENGTHS`] when it does not survive what it must: on a mesh of
+/// fewer than [`USER_LEVEL_BELOW_VERTICES`] vertices every edit of the check, else every mild
+/// one ([`MILD_EDITS`]). The first strength that does is kept; else the first that survives
+/// every mild edit; else the default's (the least distortion). Its reads say what it
+/// survives.
 fn strengthened(
     mesh: &Mesh,
     key: &[u8],
@@ -345,23 +417,46 @@ fn strengthened(
     if mesh.vertex_count() > ROBUSTNESS_CHECK_MAX_VERTICES {
         return Ok((embedding, params, Vec::new(), 1.0));
     }
-    let first = mild_reads(mesh, &embedding.positions, key, &params, payload, ctl)?;
-    if first.iter().all(|r| r.found) {
+    // What a strength must survive: every edit of the check on a small mesh, the mild ones on
+    // a larger one (whose distortion stays the default's); the others are read and reported.
+    let user_level = mesh.vertex_count() < USER_LEVEL_BELOW_VERTICES;
+    let mild = |reads: &[MildRead]| {
+        reads
+            .iter()
+            .filter(|r| MILD_EDITS.contains(&r.edit))
+            .all(|r| r.found)
+    };
+    let all = |reads: &[MildRead]| reads.iter().all(|r| r.found);
+    let first = robustness_reads(mesh, &embedding.positions, key, &params, payload, ctl)?;
+    if all(&first) || (!user_level && mild(&first)) {
         return Ok((embedding, params, first, 1.0));
     }
+    let mut fallback: Option<(Embedding, Params, Vec<MildRead>, f64)> = None;
+    let first_mild = mild(&first);
+    let default = (embedding, params, first, 1.0);
+    if first_mild {
+        fallback = Some(default.clone());
+    }
     for &s in &ROBUST_STRENGTHS[1..] {
+        // Above twice the default only for the edits users meet on a small mesh.
+        if !user_level && s > 2.0 {
+            break;
+        }
         let p = params.with_strength(s);
         let e = match embed_verified(mesh, key, payload, &p, ctl) {
             Ok(e) => e,
             Err(Error::Cancelled) => return Err(Error::Cancelled),
             Err(_) => continue,
         };
-        let reads = mild_reads(mesh, &e.positions, key, &p, payload, ctl)?;
-        if reads.iter().all(|r| r.found) {
+        let reads = robustness_reads(mesh, &e.positions, key, &p, payload, ctl)?;
+        if all(&reads) || (!user_level && mild(&reads)) {
             return Ok((e, p, reads, s));
         }
+        if fallback.is_none() && mild(&reads) {
+            fallback = Some((e, p, reads, s));
+        }
     }
-    Ok((embedding, params, first, 1.0))
+    Ok(fallback.unwrap_or(default))
 }
 
 /// The parameters a method is tried with when none is named, in order: its defaults with the
@@ -467,6 +562,10 @@ fn choose(
     }
     let mut passed_over: Vec<(Params, Error)> = Vec::new();
     for &method in methods {
+        // The first level whose output the check finds too fragile at every strength is kept
+        // while the longer wavelengths after it are tried; if none of them survives either, it
+        // is the answer (with the passed-over list of its own time).
+        let mut fragile: Option<Recommended> = None;
         for params in variants(method, payload.len()) {
             match embed_verified(mesh, key, payload, &params, ctl) {
                 Ok(embedding) => {
@@ -475,17 +574,39 @@ fn choose(
                     } else {
                         (embedding, params, Vec::new(), 1.0)
                     };
-                    return Ok(Recommended {
+                    let chosen = Recommended {
                         embedding,
                         params,
-                        passed_over,
+                        passed_over: passed_over.clone(),
                         robustness,
                         strength,
-                    });
+                    };
+                    if !check || survives_required(mesh, &chosen.robustness) {
+                        return Ok(chosen);
+                    }
+                    let wrong = chosen
+                        .robustness
+                        .iter()
+                        .filter(|r| !r.found)
+                        .map(|r| r.wrong)
+                        .max()
+                        .unwrap_or(1)
+                        .max(1);
+                    passed_over.push((
+                        chosen.params,
+                        Error::Unstable {
+                            wrong,
+                            bits: chosen.params.bits,
+                        },
+                    ));
+                    fragile.get_or_insert(chosen);
                 }
                 Err(e) if cannot_carry(&e) => passed_over.push((params, e)),
                 Err(e) => return Err(e),
             }
+        }
+        if let Some(f) = fragile {
+            return Ok(f);
         }
     }
     // The error that says most about what the mesh can do: the largest capacity a method
@@ -568,6 +689,28 @@ pub fn key_only_plan() -> Vec<Params> {
         });
     }
     plan
+}
+
+/// The readings of [`key_only_plan`] that can hold a payload of `payload_bits` bits: those
+/// at its carrier count (`params::carriers_for`) when the defaults' counts hold it; a longer
+/// payload (in L + 32 carriers, which only a reading told its length finds) at each reading
+/// of the smallest count, at that M. `None`: the whole plan (every length up to 64 bits).
+pub fn key_only_plan_of(payload_bits: Option<usize>) -> Vec<Params> {
+    let plan = key_only_plan();
+    let Some(b) = payload_bits else {
+        return plan;
+    };
+    plan.into_iter()
+        .filter_map(|p| {
+            let m = crate::params::carriers_for(b, p.check_bits);
+            let smallest = CARRIER_COUNTS[0];
+            if CARRIER_COUNTS.contains(&m) {
+                (p.bits == m).then_some(p)
+            } else {
+                (p.bits == smallest).then_some(Params { bits: m, ..p })
+            }
+        })
+        .collect()
 }
 
 /// [`detect_with`] as one reading of a plan, with what the readings before it left in
@@ -715,8 +858,9 @@ fn detect_any_plan(
     let p_false = plan_p_false(mesh, &plan, open);
     let mut out: Vec<Option<KeyOnly>> = vec![None; keys.len()];
     let mut guess: Vec<Option<(usize, KeyOnly)>> = vec![None; keys.len()];
-    // The best unscored reading of each key (of the methods scored lazily): by the fraction of
-    // carriers where embedding puts them, scored at the end if nothing is found.
+    // The best unscored reading of each key (of the methods scored lazily): by their quick
+    // score (the key's correlations over a few public patterns'), scored at the end if
+    // nothing is found.
     let mut unscored: Vec<Option<(usize, KeyOnly)>> = vec![None; keys.len()];
     let mut shared = Shared::default();
     for (index, params) in plan.iter().enumerate() {

@@ -570,17 +570,25 @@ fn expected_robustness(input: &std::path::Path, output: &std::path::Path, key: &
         params.check_bits,
     ));
     carried.resize(params.bits, false);
+    let same = |q: Vec<[f64; 3]>| (q, t.to_vec());
     let cells: Vec<String> = [
-        ("noise 0.1 %", attacks::noise(p, 0.001, 1)),
-        ("quantisation 9 bits", attacks::quantize(p, 9)),
+        ("noise 0.1 %", same(attacks::noise(p, 0.001, 1))),
+        ("quantisation 9 bits", same(attacks::quantize(p, 9))),
         (
             "smoothing 5 it",
-            attacks::smooth(p, t, attacks::SMOOTH_LAMBDA, 5),
+            same(attacks::smooth(p, t, attacks::SMOOTH_LAMBDA, 5)),
         ),
+        ("noise 0.3 %", same(attacks::noise(p, 0.003, 1))),
+        ("quantisation 8 bits", same(attacks::quantize(p, 8))),
+        (
+            "smoothing 10 it",
+            same(attacks::smooth(p, t, attacks::SMOOTH_LAMBDA, 10)),
+        ),
+        ("simplification 50 %", attacks::simplify(p, t, 0.5)),
     ]
     .into_iter()
-    .map(|(what, q)| {
-        let m = spectralmark::Mesh::new(&q, t).unwrap();
+    .map(|(what, (q, t))| {
+        let m = spectralmark::Mesh::new(&q, &t).unwrap();
         let d = spectralmark::detect(&m, key.as_bytes(), params).unwrap();
         let wrong = d.bits.iter().zip(&carried).filter(|(a, b)| a != b).count();
         let found = d.verdict == spectralmark::Verdict::Found && d.payload() == &payload[..];
@@ -591,7 +599,11 @@ fn expected_robustness(input: &std::path::Path, output: &std::path::Path, key: &
         )
     })
     .collect();
-    cells.join(", ")
+    format!(
+        "mild: {}; at the levels users meet: {}",
+        cells[..3].join(", "),
+        cells[3..].join(", ")
+    )
 }
 
 #[test]
@@ -621,12 +633,27 @@ fn embed_says_whether_its_output_survives_mild_edits() {
             said.contains(&format!("read with the key): {line}\n")),
             "{said}\n{line}"
         );
-        let fails = line.contains("(not found)");
+        let (mild, user) = line.split_once("; at the levels users meet: ").unwrap();
+        let fails = mild.contains("(not found)");
         assert_eq!(
             said.contains("warning: the mark may not survive mild edits of this mesh"),
             fails,
             "{said}"
         );
+        // An edit users meet that the mark does not survive is named, when the mild ones pass.
+        for cell in user.split(", ").filter(|c| c.ends_with("(not found)")) {
+            // "EDIT N/M bits wrong (not found)"
+            let (edit, _) = cell
+                .rsplit_once(" bits wrong")
+                .unwrap()
+                .0
+                .rsplit_once(' ')
+                .unwrap();
+            let named = said
+                .lines()
+                .any(|l| l.starts_with("warning: ") && l.contains("but not ") && l.contains(edit));
+            assert!(fails || named, "{edit}: {said}");
+        }
         if let Some(w) = warned {
             assert_eq!(fails, w, "{said}");
             assert!(

@@ -272,11 +272,15 @@ fn a_surface_of_revolution_is_named_ill_defined_and_reads_back_unattacked() {
 
 /// The robustness check of `embed_recommended`: on homer mirrored (6,051 vertices) the
 /// default strength's mark is lost to one of the mild edits for this key, so the output is
-/// the surface method's at 1.5 times its margin, which survives all three; on the bunny the
-/// default's output survives them and is kept as it is.
+/// the surface method's at the first stronger margin that survives every edit of the check
+/// (or the mild ones); on the bunny the default's output survives the mild ones and is kept
+/// as it is.
 #[test]
 fn the_defaults_strengthen_a_mark_that_a_mild_edit_would_erase() {
-    use spectralmark::{MILD_EDITS, Params, ROBUST_STRENGTHS, budget, embed, embed_recommended};
+    use spectralmark::{
+        MILD_EDITS, Params, ROBUST_STRENGTHS, USER_EDITS, USER_LEVEL_BELOW_VERTICES, budget, embed,
+        embed_recommended,
+    };
     let hex = |h: u64, n: usize| {
         (0..n)
             .map(|i| (h >> (n - 1 - i)) & 1 == 1)
@@ -294,16 +298,31 @@ fn the_defaults_strengthen_a_mark_that_a_mild_edit_would_erase() {
         spectralmark::mild_reads(&mesh, &weak.positions, b"hk0", &default, &payload, &ctl).unwrap();
     assert_eq!(reads.len(), MILD_EDITS.len());
     assert!(reads.iter().any(|r| !r.found), "{reads:?}");
-    // So the output is the first stronger one that survives every edit.
-    assert_eq!(rec.strength, ROBUST_STRENGTHS[1]);
-    assert_eq!(rec.params, budget::with_strength(&default, 1.5));
+    // So the output is the first stronger one that survives every edit of the check (homer
+    // has fewer than USER_LEVEL_BELOW_VERTICES vertices: the edits users meet as well), or
+    // failing that the first that survives the mild ones; each strength's reads are the
+    // check's own.
+    assert!(mesh.vertex_count() < USER_LEVEL_BELOW_VERTICES);
+    let reads_at = |s: f64| {
+        let p = budget::with_strength(&default, s);
+        let e = embed(&mesh, b"hk0", &payload, &p).unwrap();
+        spectralmark::robustness_reads(&mesh, &e.positions, b"hk0", &p, &payload, &ctl).unwrap()
+    };
+    let at: Vec<(f64, Vec<spectralmark::MildRead>)> =
+        ROBUST_STRENGTHS.iter().map(|&s| (s, reads_at(s))).collect();
+    assert_eq!(at[0].1.len(), MILD_EDITS.len() + USER_EDITS.len());
+    let mild_ok = |r: &[spectralmark::MildRead]| r[..MILD_EDITS.len()].iter().all(|r| r.found);
+    let expected = at
+        .iter()
+        .find(|(_, r)| r.iter().all(|r| r.found))
+        .or_else(|| at.iter().find(|(_, r)| mild_ok(r)))
+        .map_or(1.0, |(s, _)| *s);
+    assert!(expected > 1.0);
+    assert_eq!(rec.strength, expected);
+    assert_eq!(rec.params, budget::with_strength(&default, expected));
     let strong = embed(&mesh, b"hk0", &payload, &rec.params).unwrap();
     assert_eq!(strong.positions, rec.embedding.positions);
-    assert!(
-        rec.robustness.iter().all(|r| r.found && r.wrong <= 2),
-        "{:?}",
-        rec.robustness
-    );
+    assert!(mild_ok(&rec.robustness), "{:?}", rec.robustness);
 
     let (p, t) = common::load("bunny.obj");
     let mesh = Mesh::new(&p, &t).unwrap();
@@ -314,9 +333,12 @@ fn the_defaults_strengthen_a_mark_that_a_mild_edit_would_erase() {
         rec.embedding.positions,
         embed(&mesh, b"hk0", &payload, &default).unwrap().positions
     );
+    // The bunny is held to the default's distortion: the mild edits survive, and the check
+    // reads the others too.
     assert!(
-        rec.robustness.iter().all(|r| r.found),
+        rec.robustness[..MILD_EDITS.len()].iter().all(|r| r.found),
         "{:?}",
         rec.robustness
     );
+    assert_eq!(rec.robustness.len(), MILD_EDITS.len() + USER_EDITS.len());
 }

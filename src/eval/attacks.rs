@@ -7,7 +7,8 @@
 //! triangles unchanged.
 
 pub use super::edits::{
-    SMOOTH_LAMBDA, bounding_box, centroid, mean_centroid_distance, noise, quantize, smooth,
+    SMOOTH_LAMBDA, bounding_box, centroid, compact, mean_centroid_distance, noise, quantize,
+    simplify, smooth,
 };
 use super::edits::{rng, uniform};
 use rand_chacha::ChaCha20Rng;
@@ -169,57 +170,6 @@ fn shuffle<T>(r: &mut ChaCha20Rng, v: &mut [T]) {
     for i in (1..v.len()).rev() {
         v.swap(i, (r.next_u64() % (i as u64 + 1)) as usize);
     }
-}
-
-/// Drops unused vertices (keeping the order of the others) and renumbers the triangles.
-pub fn compact(pos: &[[f64; 3]], tris: &[[u32; 3]]) -> (Positions, Triangles) {
-    let mut map = vec![u32::MAX; pos.len()];
-    for t in tris {
-        for &i in t {
-            map[i as usize] = 0;
-        }
-    }
-    let mut out = Vec::new();
-    for (i, m) in map.iter_mut().enumerate() {
-        if *m == 0 {
-            *m = out.len() as u32;
-            out.push(pos[i]);
-        }
-    }
-    let tris = tris.iter().map(|t| t.map(|i| map[i as usize])).collect();
-    (out, tris)
-}
-
-/// Quadric edge-collapse simplification by meshoptimizer (`meshopt::simplify`), aiming at
-/// `keep` × the face count, with no error limit. Collapses move no vertex (the survivors keep
-/// their f64 positions); unused vertices are dropped afterwards.
-pub fn simplify(pos: &[[f64; 3]], tris: &[[u32; 3]], keep: f64) -> (Positions, Triangles) {
-    let target = ((keep.clamp(0.0, 1.0) * tris.len() as f64).round() as usize).max(1);
-    if target >= tris.len() {
-        return compact(pos, tris);
-    }
-    // meshoptimizer works in f32: centre and scale first so that the rounding is uniform.
-    let (lo, hi) = bounding_box(pos);
-    let c = [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k]));
-    let s = (0..3)
-        .map(|k| hi[k] - lo[k])
-        .fold(0.0, f64::max)
-        .max(1e-300);
-    let p32: Vec<[f32; 3]> = pos
-        .iter()
-        .map(|p| [0, 1, 2].map(|k| ((p[k] - c[k]) / s) as f32))
-        .collect();
-    let indices: Vec<u32> = tris.iter().flatten().copied().collect();
-    let out = meshopt::simplify_decoder(
-        &indices,
-        &p32,
-        target * 3,
-        f32::MAX,
-        meshopt::SimplifyOptions::None,
-        None,
-    );
-    let tris: Vec<[u32; 3]> = out.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-    compact(pos, &tris)
 }
 
 /// A similarity transform x ↦ s R x + t.

@@ -1,13 +1,15 @@
-//! The mild edits a mark should survive, always built (the library's own robustness check,
+//! The edits a mark should survive, always built (the library's own robustness check,
 //! `crate::embed_recommended`, reads its output after them; the bench's attacks,
-//! `eval::attacks`, re-export them): uniform noise, umbrella smoothing and coordinate
-//! quantisation of the benchmark of Wang, Lavoué, Denis, Baskurt, He (SMI 2010). Each is a
-//! pure function of its inputs and seed: the same inputs give bit-identical outputs.
+//! `eval::attacks`, re-export them): uniform noise, umbrella smoothing, coordinate
+//! quantisation and simplification of the benchmark of Wang, Lavoué, Denis, Baskurt, He
+//! (SMI 2010). Each is a pure function of its inputs and seed: the same inputs give
+//! bit-identical outputs.
 
 use rand_chacha::ChaCha20Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
 
 type Positions = Vec<[f64; 3]>;
+type Triangles = Vec<[u32; 3]>;
 
 /// λ of the benchmark's smoothing levels.
 pub const SMOOTH_LAMBDA: f64 = 0.1;
@@ -135,4 +137,55 @@ pub fn quantize(pos: &[[f64; 3]], bits: u32) -> Positions {
             o
         })
         .collect()
+}
+
+/// Drops unused vertices (keeping the order of the others) and renumbers the triangles.
+pub fn compact(pos: &[[f64; 3]], tris: &[[u32; 3]]) -> (Positions, Triangles) {
+    let mut map = vec![u32::MAX; pos.len()];
+    for t in tris {
+        for &i in t {
+            map[i as usize] = 0;
+        }
+    }
+    let mut out = Vec::new();
+    for (i, m) in map.iter_mut().enumerate() {
+        if *m == 0 {
+            *m = out.len() as u32;
+            out.push(pos[i]);
+        }
+    }
+    let tris = tris.iter().map(|t| t.map(|i| map[i as usize])).collect();
+    (out, tris)
+}
+
+/// Quadric edge-collapse simplification by meshoptimizer (`meshopt::simplify`), aiming at
+/// `keep` × the face count, with no error limit. Collapses move no vertex (the survivors keep
+/// their f64 positions); unused vertices are dropped afterwards.
+pub fn simplify(pos: &[[f64; 3]], tris: &[[u32; 3]], keep: f64) -> (Positions, Triangles) {
+    let target = ((keep.clamp(0.0, 1.0) * tris.len() as f64).round() as usize).max(1);
+    if target >= tris.len() {
+        return compact(pos, tris);
+    }
+    // meshoptimizer works in f32: centre and scale first so that the rounding is uniform.
+    let (lo, hi) = bounding_box(pos);
+    let c = [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k]));
+    let s = (0..3)
+        .map(|k| hi[k] - lo[k])
+        .fold(0.0, f64::max)
+        .max(1e-300);
+    let p32: Vec<[f32; 3]> = pos
+        .iter()
+        .map(|p| [0, 1, 2].map(|k| ((p[k] - c[k]) / s) as f32))
+        .collect();
+    let indices: Vec<u32> = tris.iter().flatten().copied().collect();
+    let out = meshopt::simplify_decoder(
+        &indices,
+        &p32,
+        target * 3,
+        f32::MAX,
+        meshopt::SimplifyOptions::None,
+        None,
+    );
+    let tris: Vec<[u32; 3]> = out.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    compact(pos, &tris)
 }

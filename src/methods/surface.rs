@@ -1423,6 +1423,7 @@ pub(crate) struct Reading {
     setting: Setting,
     bits: usize,
     decoy_power: std::cell::OnceCell<Vec<f64>>,
+    quick_power: std::cell::OnceCell<f64>,
 }
 
 pub(crate) fn reading(surface: Surface, f: &Filtered, frame: &Frame, bits: usize) -> Reading {
@@ -1430,8 +1431,13 @@ pub(crate) fn reading(surface: Surface, f: &Filtered, frame: &Frame, bits: usize
         setting: setting(surface.in_use, surface.positions, f, frame, bits),
         bits,
         decoy_power: std::cell::OnceCell::new(),
+        quick_power: std::cell::OnceCell::new(),
     }
 }
+
+/// Public waves of the quick score (`Reading::quick_power`): a sixteenth of the decoys'
+/// evaluations in the regions' layout (one pattern per region), as many in the spread one.
+const QUICK_DECOYS: usize = 8;
 
 impl Reading {
     /// mean_d C_{j,d}² of each region, on `f` (the analysis the setting was made on).
@@ -1439,6 +1445,41 @@ impl Reading {
         self.decoy_power
             .get_or_init(|| decoy_power_of(&self.setting, f, self.bits))
     }
+
+    /// The null variance of C_j pooled over the bits, from one public pattern per region
+    /// (the first decoy's) or `QUICK_DECOYS` plane waves of the spread layout: what ranks
+    /// the readings a key-only detection did not score (`quick_score`).
+    fn quick_power(&self, f: &Filtered) -> f64 {
+        *self.quick_power.get_or_init(|| {
+            let fl = &f.flavor;
+            let c = if fl.spread {
+                correlations_of(
+                    &self.setting,
+                    &decoy_waves(0, QUICK_DECOYS, fl),
+                    f.omega,
+                    &f.mass,
+                    fast_cos,
+                )
+            } else {
+                correlations_of(
+                    &self.setting,
+                    &decoy_waves(0, self.bits, fl),
+                    f.omega,
+                    &f.mass,
+                    fast_cos,
+                )
+            };
+            c.iter().map(|c| c * c).sum::<f64>() / c.len().max(1) as f64
+        })
+    }
+}
+
+/// Σ_j C_j² over M times the pooled null variance (`Reading::quick_power`): about 1 without
+/// this key's mark in this layout, far above with it; a ranking for best guesses, not a
+/// calibrated score.
+fn quick_score(c: &[f64], q: f64) -> f64 {
+    let s = c.iter().map(|c| c * c).sum::<f64>() / c.len().max(1) as f64;
+    if q > 0.0 && s.is_finite() { s / q } else { 0.0 }
 }
 
 fn decoy_power_of(setting: &Setting, f: &Filtered, bits: usize) -> Vec<f64> {
@@ -1828,12 +1869,13 @@ pub(crate) fn judged(
     let like = |r: f64| sp.embedded_like(r);
     if !common.score_negatives {
         // The check alone first (the verdict is the same under either model: only the check
-        // value decides). A reading it fails keeps the fraction of carriers where embedding
-        // puts them as its score, p_score 1: not scored.
-        let unscored = d
+        // value decides). A reading it fails gets the quick score in place of the decoys' as
+        // its score, p_score 1: not scored.
+        let mut unscored = d
             .clone()
             .judged(&Score::of(&d.ratios, like, Model::None), common.check_bits);
         if unscored.verdict != crate::verdict::Verdict::Found {
+            unscored.score = quick_score(&c, r.quick_power(f));
             return Ok(unscored);
         }
     }

@@ -994,17 +994,18 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         " (WARNING: some bits will not read back)"
                     }
                 );
+                let strengthened = checked.is_some();
                 let reads = match checked {
                     Some((reads, strength)) => {
                         if strength > 1.0 {
                             eprintln!(
-                                "note: at the method's default strength the mark did not survive every mild edit of this mesh; embedded at {strength} times it"
+                                "note: at the method's default strength the mark did not survive every edit of the check on this mesh; embedded at {strength} times it"
                             );
                         }
                         reads
                     }
                     None if mesh.vertex_count() <= spectralmark::ROBUSTNESS_CHECK_MAX_VERTICES => {
-                        spectralmark::mild_reads(
+                        spectralmark::robustness_reads(
                             &mesh,
                             &out.positions,
                             key.as_bytes(),
@@ -1024,27 +1025,66 @@ fn run(cli: Cli) -> Result<(), Fail> {
                         spectralmark::ROBUSTNESS_CHECK_MAX_VERTICES
                     );
                 } else {
-                    let cells: Vec<String> = reads
+                    let cell = |r: &spectralmark::MildRead| {
+                        format!(
+                            "{} {}/{} bits wrong{}",
+                            r.edit,
+                            r.wrong,
+                            params.bits,
+                            if r.found || params.check_bits == 0 {
+                                ""
+                            } else {
+                                " (not found)"
+                            }
+                        )
+                    };
+                    let (mild, user): (Vec<_>, Vec<_>) = reads
                         .iter()
-                        .map(|r| {
-                            format!(
-                                "{} {}/{} bits wrong{}",
-                                r.edit,
-                                r.wrong,
-                                params.bits,
-                                if r.found || params.check_bits == 0 {
-                                    ""
-                                } else {
-                                    " (not found)"
-                                }
-                            )
-                        })
-                        .collect();
+                        .partition(|r| spectralmark::MILD_EDITS.contains(&r.edit));
+                    let list = |v: &[&spectralmark::MildRead]| {
+                        v.iter().map(|r| cell(r)).collect::<Vec<_>>().join(", ")
+                    };
                     eprintln!(
-                        "robustness check (the output after mild edits, read with the key): {}",
-                        cells.join(", ")
+                        "robustness check (the output after edits, read with the key): mild: {}{}",
+                        list(&mild),
+                        if user.is_empty() {
+                            String::new()
+                        } else {
+                            format!("; at the levels users meet: {}", list(&user))
+                        }
                     );
-                    if reads.iter().any(|r| !r.found) {
+                    let lost: Vec<&str> =
+                        user.iter().filter(|r| !r.found).map(|r| r.edit).collect();
+                    if mild.iter().all(|r| r.found) && !lost.is_empty() && params.check_bits > 0 {
+                        eprintln!(
+                            "warning: on this mesh ({} vertices for {} carriers, about {} each) the mark survives the mild edits but not {}{}{}",
+                            mesh.vertex_count(),
+                            params.bits,
+                            mesh.vertex_count() / params.bits,
+                            lost.join(", "),
+                            match (
+                                strengthened,
+                                mesh.vertex_count() < spectralmark::USER_LEVEL_BELOW_VERTICES
+                            ) {
+                                (true, true) => format!(
+                                    ", at any strength up to {} times the default",
+                                    spectralmark::ROBUST_STRENGTHS
+                                        [spectralmark::ROBUST_STRENGTHS.len() - 1]
+                                ),
+                                (true, false) => format!(
+                                    " (from {} vertices up the defaults keep the default strength's distortion for these edits)",
+                                    spectralmark::USER_LEVEL_BELOW_VERTICES
+                                ),
+                                _ => String::new(),
+                            },
+                            if params.bits > spectralmark::CARRIER_COUNTS[0] {
+                                "; a payload of at most 32 bits goes into 64 carriers, which survive more"
+                            } else {
+                                ""
+                            }
+                        );
+                    }
+                    if mild.iter().any(|r| !r.found) {
                         if let Some((_, strength)) = reached.filter(|r| r.1 < 1.0) {
                             eprintln!(
                                 "warning: the mark may not survive mild edits at {:.1} % of the default strength; a larger --max-msdm2 survives more",
@@ -1156,24 +1196,9 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 // the key-only plan's readings of it, its coarse-mesh levels included, at the
                 // carriers of --bits if given.
                 let defaults_of = |m: Option<Method>| {
-                    spectralmark::key_only_plan()
+                    spectralmark::key_only_plan_of(bits)
                         .into_iter()
                         .filter(|p| m.is_none_or(|m| p.method.method() == m))
-                        .filter_map(|p| match bits {
-                            None => Some(p),
-                            // A length the defaults' counts hold: the readings at its M. A
-                            // longer one (embedded in M = L + 32 carriers): each reading of
-                            // the smallest count, at that M.
-                            Some(b) => {
-                                let m = spectralmark::carriers_for(b, p.check_bits);
-                                let smallest = spectralmark::CARRIER_COUNTS[0];
-                                if spectralmark::CARRIER_COUNTS.contains(&m) {
-                                    (p.bits == m).then_some(p)
-                                } else {
-                                    (p.bits == smallest).then_some(Params { bits: m, ..p })
-                                }
-                            }
-                        })
                         .collect::<Vec<Params>>()
                 };
                 let mut plan: Vec<Params> = if method.library_chooses() {
@@ -1302,8 +1327,16 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     println!("no watermark of this key found");
                     // The key-only readings this mesh got: the search of open meshes among them
                     // when it is open.
+                    // With --bits, the readings of that length only (what was tried).
                     let applied = if method.library_chooses() {
-                        spectralmark::key_only_plan_for(&mesh)
+                        // The search of open meshes only on an open one.
+                        let open = spectralmark::SyncSearch::WhenOpen.runs_on(&mesh);
+                        spectralmark::key_only_plan_of(bits)
+                            .into_iter()
+                            .filter(|p| {
+                                open || !matches!(p.method, MethodParams::SurfaceSync(s) if s.search == spectralmark::SyncSearch::WhenOpen)
+                            })
+                            .collect()
                     } else {
                         vec![]
                     };
