@@ -1,73 +1,70 @@
-"""Build hook: bundles the already built shared library into the wheel when one is found.
+"""Build hook: compiles the C library (the crate one directory up) and puts it into the package.
 
-Looked up, in order: $SPECTRALMARK_LIB, $CARGO_TARGET_DIR/release/libspectralmark.so, then
-<repo>/target/release/libspectralmark.so. Without one the package is pure Python and finds the
-library at run time (see spectralmark._lib). Set SPECTRALMARK_NO_BUNDLE=1 to never bundle.
+`pip install ./python` and `pip wheel ./python` run cargo through setuptools-rust, so the
+library inside the wheel is always the one built from this source, never a stale copy. The
+cargo command is the C library's own build, `cargo build --release --lib --no-default-features`
+(core only, no CLI): cargo's `--crate-type` list is the crate's own, so a library already built
+by that command in $CARGO_TARGET_DIR (default: <repo>/target) is reused as is instead of being
+compiled again. The wheel holds no Python extension (the package loads the library with
+ctypes), so it is tagged py3-none-<platform>: any Python 3 on this platform.
 """
 
 import os
-import shutil
 from pathlib import Path
 
-from setuptools import Distribution, setup
-from setuptools.command.build_py import build_py
+from setuptools import setup
+from setuptools_rust import Binding, RustExtension
+from setuptools_rust.build import build_rust
 
 HERE = Path(__file__).resolve().parent
+MANIFEST = HERE.parent / "Cargo.toml"
 LIB = "libspectralmark.so"
 
-
-def find_built_library():
-    if os.environ.get("SPECTRALMARK_NO_BUNDLE"):
-        return None
-    candidates = []
-    if os.environ.get("SPECTRALMARK_LIB"):
-        candidates.append(Path(os.environ["SPECTRALMARK_LIB"]).resolve())
-    if os.environ.get("CARGO_TARGET_DIR"):
-        candidates.append(Path(os.environ["CARGO_TARGET_DIR"]) / "release" / LIB)
-    candidates.append(HERE.parent / "target" / "release" / LIB)
-    return next((c for c in candidates if c.is_file()), None)
+if not MANIFEST.is_file():
+    raise SystemExit(
+        f"spectralmark: {MANIFEST} not found. The Python package builds the Rust library from "
+        "the repository it sits in: run `pip install ./python` (or `pip wheel ./python`) from "
+        "a clone, or install a wheel built there.")
 
 
-class BuildPyWithLibrary(build_py):
-    def run(self):
-        super().run()
-        lib = find_built_library()
-        if lib is not None:
-            dest = Path(self.build_lib) / "spectralmark" / LIB
-            dest.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(lib, dest)
-            print(f"spectralmark: bundled {lib}")
+class BuildLibrary(build_rust):
+    """setuptools-rust's build, with the library installed under its own name
+    (spectralmark/libspectralmark.so) instead of a Python extension's (it is not one)."""
+
+    def get_dylib_ext_path(self, ext, target_fname):
+        return str(Path(super().get_dylib_ext_path(ext, target_fname)).with_name(LIB))
 
 
-cmdclass = {"build_py": BuildPyWithLibrary}
+cmdclass = {"build_rust": BuildLibrary}
 
-try:  # a bundled .so makes the wheel platform specific
+try:
     try:
         from setuptools.command.bdist_wheel import bdist_wheel
     except ImportError:  # setuptools < 70.1
         from wheel.bdist_wheel import bdist_wheel
 
-    class PlatformWheel(bdist_wheel):
-        def finalize_options(self):
-            super().finalize_options()
-            if find_built_library() is not None:
-                self.root_is_pure = False
+    class LibraryWheel(bdist_wheel):
+        """Platform specific (it carries a compiled library), Python and ABI independent."""
 
         def get_tag(self):
-            python, abi, plat = super().get_tag()
-            if not self.root_is_pure:
-                python, abi = "py3", "none"  # ctypes only: any CPython 3 on this platform
-            return python, abi, plat
+            _, _, plat = super().get_tag()
+            return "py3", "none", plat
 
-    cmdclass["bdist_wheel"] = PlatformWheel
+    cmdclass["bdist_wheel"] = LibraryWheel
 except ImportError:  # pragma: no cover
     pass
 
-class MaybeBinaryDistribution(Distribution):
-    """Installs to platlib, with a platform tag, when the wheel carries the library."""
-
-    def has_ext_modules(self):
-        return find_built_library() is not None
-
-
-setup(cmdclass=cmdclass, distclass=MaybeBinaryDistribution)
+setup(
+    cmdclass=cmdclass,
+    rust_extensions=[
+        RustExtension(
+            "spectralmark.libspectralmark",
+            path=os.path.relpath(MANIFEST),
+            binding=Binding.NoBinding,
+            # The C library's build exactly: the same features and crate types as
+            # `cargo build --release --lib --no-default-features`, hence the same artifacts.
+            args=["--no-default-features", "--crate-type", "rlib,cdylib,staticlib"],
+            py_limited_api=False,
+        )
+    ],
+)
