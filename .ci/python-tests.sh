@@ -1,8 +1,12 @@
 #!/usr/bin/env bash
-# The Python package (python/): builds the C library if missing, installs the package and its
-# test dependencies into a venv inside the repository, runs pytest and the Python examples.
-# Idempotent (the venv is reused, the package reinstalled). Exits non-zero on any failure,
-# including pytest finding no tests. CARGO_TARGET_DIR is honoured (venv: $target/py-venv).
+# The Python package (python/): builds it the way a user does (pip compiles the C library
+# through setuptools-rust: no cargo step first), into fresh venvs, and runs the README's Python
+# example in each; then installs the same wheel into the test venv (cached, with the test
+# dependencies), runs pytest, the Python examples and the snippets of README.md and docs/
+# (.ci/check-snippets.py). Exits non-zero on any failure, including pytest finding no tests.
+# CARGO_TARGET_DIR is honoured (venvs: $target/py-*): the package's cargo build is the C
+# library's own (`cargo build --release --lib --no-default-features`), so a library already
+# built by cpp-tests/run.sh is reused, not compiled again.
 #
 #   bash .ci/python-tests.sh [extra pytest arguments]
 set -euo pipefail
@@ -11,19 +15,28 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 target_dir="${CARGO_TARGET_DIR:-$root/target}"
 case "$target_dir" in /*) ;; *) target_dir="$root/$target_dir" ;; esac
 export CARGO_TARGET_DIR="$target_dir"
-lib="$target_dir/release/libspectralmark.so"
 venv="$target_dir/py-venv"
 py="$venv/bin/python"
+unset SPECTRALMARK_LIB  # the packages must carry their own library
 
 step() { printf '\n==> %s [%s s]\n' "$*" "$SECONDS"; }
+scratch="$(mktemp -d)"
+trap 'rm -rf "$scratch"' EXIT
+# The README's Python example, run by the snippet checker with the given interpreter from a
+# scratch directory (nothing of the repository on sys.path), after checking that the package
+# loads the library inside itself.
+readme_example() {
+  (cd "$scratch" && "$1" - "$2" <<'PY'
+import sys, spectralmark
+lib = spectralmark.library_path()
+print("spectralmark", spectralmark.version(), "from", lib)
+assert lib.startswith(sys.argv[1]), f"{lib} is not the package's own copy (under {sys.argv[1]})"
+PY
+  )
+  "$1" "$root/.ci/check-snippets.py" --python "$1" --kinds python "$root/README.md"
+}
 
-step "C library ($lib)"
-if [ ! -f "$lib" ]; then
-  (cd "$root" && cargo build --release --lib --no-default-features)
-fi
-test -f "$lib"
-
-step "venv $venv"
+step "test venv $venv (cached: numpy, trimesh, pymeshlab, dask, pytest)"
 if [ ! -x "$py" ]; then
   python3 -m venv "$venv"
 fi
@@ -31,9 +44,27 @@ fi
 # pillow: trimesh needs it to load textured OBJ files (materials); dask[distributed]: the
 # package inside a local Dask cluster (tests/test_dask.py, examples/python/dask_batch.py)
 "$py" -m pip install --quiet numpy trimesh pillow pymeshlab pytest "dask[distributed]"
-# The package bundles the library found above (setup.py); reinstalled every run so that a
-# rebuilt library is picked up.
-SPECTRALMARK_LIB="$lib" "$py" -m pip install --quiet --force-reinstall --no-deps "$root/python"
+
+step "fresh venv: pip install ./python alone (compiles the library), then the README's example"
+rm -rf "$target_dir/py-fresh"
+python3 -m venv "$target_dir/py-fresh"
+t0=$SECONDS
+"$target_dir/py-fresh/bin/python" -m pip install --quiet "$root/python"
+echo "pip install ./python: $((SECONDS - t0)) s (cargo's part reuses $target_dir/release)"
+readme_example "$target_dir/py-fresh/bin/python" "$target_dir/py-fresh/"
+
+step "pip wheel ./python, installed into a venv outside the repository, then the README's example"
+t0=$SECONDS
+"$py" -m pip wheel --quiet --no-deps -w "$scratch/wheel" "$root/python"
+wheel="$(ls "$scratch"/wheel/spectralmark-*.whl)"
+echo "$(basename "$wheel"): $((SECONDS - t0)) s"
+case "$(basename "$wheel")" in *-py3-none-linux_*.whl) ;; *) echo "unexpected wheel tags: $wheel" >&2; exit 1 ;; esac
+python3 -m venv "$scratch/venv"
+"$scratch/venv/bin/python" -m pip install --quiet "$wheel"
+readme_example "$scratch/venv/bin/python" "$scratch/venv/"
+
+step "the same wheel into the test venv"
+"$py" -m pip install --quiet --force-reinstall --no-deps "$wheel"
 "$py" - <<'PY'
 import spectralmark, importlib.metadata as md
 print("spectralmark", spectralmark.version(), "from", spectralmark.library_path())
@@ -50,7 +81,7 @@ elif [ "$status" -ne 0 ]; then
   exit "$status"
 fi
 
-step "examples/python/embed_detect.py (the README's Python example)"
+step "examples/python/embed_detect.py (the whole Python example program)"
 "$py" "$root/examples/python/embed_detect.py"
 
 step "examples/python/pymeshlab_attacks.py"
@@ -58,5 +89,8 @@ step "examples/python/pymeshlab_attacks.py"
 
 step "examples/python/dask_batch.py (a local Dask cluster of 1, then 2 workers)"
 "$py" "$root/examples/python/dask_batch.py" --files 20
+
+step "snippets of README.md and docs/ (.ci/check-snippets.py)"
+"$py" "$root/.ci/check-snippets.py" --python "$py"
 
 step "python: all passed"

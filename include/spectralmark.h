@@ -13,8 +13,20 @@
 #include <stddef.h>
 #include <stdint.h>
 /**
- * Fills `*out` with the paper's preset, `out->struct_size` included
- * (`sm_params_default_sized` with this header's sizeof(SmParams)).
+ * The simplest calls use the library's defaults: `sm_embed(..., params = NULL, ...)` chooses
+ * the method and adds a 32-bit check value, and `sm_detect_verdict(..., params = NULL, ...)`
+ * reads it back with the key alone (`sm_detect_key` when the payload's length is known).
+ * The paper's method is one named call away: `sm_params_paper(&p)`, then `&p`.
+ */
+/**
+ * Fills `*out` with the paper's preset (Luo et al. 2009: the spectral method, 64 bits, raw
+ * mode), `out->struct_size` included (`sm_params_default_sized` with this header's
+ * sizeof(SmParams)); then change fields to name another method or its parameters.
+ */
+#define sm_params_paper(out) sm_params_default_sized((out), sizeof(SmParams))
+/**
+ * The older name of `sm_params_paper`: the same preset (not the library's defaults, which
+ * take no SmParams at all).
  */
 #define sm_params_default(out) sm_params_default_sized((out), sizeof(SmParams))
 /**
@@ -427,38 +439,6 @@ typedef struct SmParams {
 } SmParams;
 
 /**
- * What `sm_embed` did.
- */
-typedef struct SmEmbedReport {
-    /**
-     * Bits embedded (= `SmParams.bits`).
-     */
-    size_t bits;
-    /**
-     * Patches modified, one per bit.
-     */
-    size_t patches_used;
-    /**
-     * Usable patches found on the mesh: the capacity in bits.
-     */
-    size_t capacity;
-    /**
-     * Embed-analyse rounds of the closed loop that produced the output.
-     */
-    size_t iterations;
-    /**
-     * Smallest detection margin on the output (max(ratio/T, T/ratio) on the correct side of
-     * T); above 1 every bit reads back correctly from the unmodified output. +inf only when
-     * every bit's ratio is +inf (flat high bands: λ3 = 0).
-     */
-    double min_margin;
-    /**
-     * Nonzero when the last round was an exact fixed point of the loop.
-     */
-    uint8_t converged;
-} SmEmbedReport;
-
-/**
  * What `sm_detect_verdict` concluded, with the numbers behind it.
  */
 typedef struct SmDetection {
@@ -499,36 +479,36 @@ typedef struct SmDetection {
 } SmDetection;
 
 /**
- * One row of the library's table of methods (`sm_method_info`).
+ * What `sm_embed` did.
  */
-typedef struct SmMethodInfo {
+typedef struct SmEmbedReport {
     /**
-     * The method's name on the command line and in the Python package, e.g. "cho-mean": a
-     * static NUL-terminated string, never to be freed.
+     * Bits embedded (= `SmParams.bits`).
      */
-    const char *name;
+    size_t bits;
     /**
-     * Its `SmParams.method` value (an `SmMethod`).
+     * Patches modified, one per bit.
      */
-    int32_t method;
+    size_t patches_used;
     /**
-     * One line on what the method is and what it is for: static, NUL-terminated.
+     * Usable patches found on the mesh: the capacity in bits.
      */
-    const char *description;
+    size_t capacity;
     /**
-     * Nonzero when the automatic preset (`sm_params_auto`, `sm_detect_auto`'s ladder)
-     * applies to the method.
+     * Embed-analyse rounds of the closed loop that produced the output.
      */
-    uint8_t auto_preset;
+    size_t iterations;
     /**
-     * Nonzero when a bit can be spread over several carriers (`SmParams.repeats`).
+     * Smallest detection margin on the output (max(ratio/T, T/ratio) on the correct side of
+     * T); above 1 every bit reads back correctly from the unmodified output. +inf only when
+     * every bit's ratio is +inf (flat high bands: λ3 = 0).
      */
-    uint8_t repeats;
+    double min_margin;
     /**
-     * Nonzero when check bits (`SmParams.check_bits`) can follow the payload.
+     * Nonzero when the last round was an exact fixed point of the loop.
      */
-    uint8_t check_bits;
-} SmMethodInfo;
+    uint8_t converged;
+} SmEmbedReport;
 
 /**
  * Volume moments and the aligned frame of a mesh, in the mesh's units.
@@ -568,6 +548,38 @@ typedef struct SmMoments {
     enum SmMomentBasis basis;
 } SmMoments;
 
+/**
+ * One row of the library's table of methods (`sm_method_info`).
+ */
+typedef struct SmMethodInfo {
+    /**
+     * The method's name on the command line and in the Python package, e.g. "cho-mean": a
+     * static NUL-terminated string, never to be freed.
+     */
+    const char *name;
+    /**
+     * Its `SmParams.method` value (an `SmMethod`).
+     */
+    int32_t method;
+    /**
+     * One line on what the method is and what it is for: static, NUL-terminated.
+     */
+    const char *description;
+    /**
+     * Nonzero when the automatic preset (`sm_params_auto`, `sm_detect_auto`'s ladder)
+     * applies to the method.
+     */
+    uint8_t auto_preset;
+    /**
+     * Nonzero when a bit can be spread over several carriers (`SmParams.repeats`).
+     */
+    uint8_t repeats;
+    /**
+     * Nonzero when check bits (`SmParams.check_bits`) can follow the payload.
+     */
+    uint8_t check_bits;
+} SmMethodInfo;
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -586,7 +598,288 @@ const char *sm_status_message(int status);
 const char *sm_version(void);
 
 /**
- * Embeds a payload into a triangle mesh with double-precision positions.
+ * Blind detection: reads `params->bits` bits from a mesh with double-precision positions,
+ * without the original.
+ *
+ * - mesh arguments and `key` as in `sm_embed` (the mesh may have been edited, but it must
+ *   still be a solid);
+ * - `params`: the embedding parameters (e.g. `sm_params_paper`'s), required: bits
+ *   without a verdict are only meaningful for a known method (NULL: SM_ERR_NULL_POINTER; a
+ *   mark of the library's defaults is read by `sm_detect_verdict` with `params` NULL);
+ * - `bit_count`: the length, in elements, of `out_bits` and of `out_ratios`; at least
+ *   `params->bits`. Exactly `params->bits` elements are written, the rest are left alone;
+ * - `out_bits`: receives one byte per bit, 0 or 1 (with `params->check_bits` > 0: the
+ *   payload, then the check bits; `sm_detect_verdict` also checks them);
+ * - `out_ratios`: optional (may be NULL), receives per bit the patch's λ1/λ3 (with
+ *   `params->repeats` > 1 the geometric mean over the bit's patches), the soft value: the
+ *   bit is 1 when it exceeds the threshold t (before descrambling by key). t is
+ *   `params->threshold`; with `repeats` > 1 and at least 32 bits it is the mesh's own split
+ *   of the two clusters of ratios (an attack moves a cluster as a whole: Rust
+ *   `bit_threshold`), `params->threshold` when the ratios do not form two clusters;
+ * - `out_min_margin`: optional (may be NULL), receives the smallest max(ratio/t, t/ratio)
+ *   over the bits, >= 1: how close the weakest bit is to flipping (+inf when every bit's
+ *   ratio is +inf: flat high bands).
+ *
+ * Returns SM_OK, or SM_ERR_NULL_POINTER, SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH,
+ * SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE, SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME,
+ * SM_ERR_TOO_FEW_VERTICES, SM_ERR_CAPACITY, SM_ERR_EMPTY_KEY, SM_ERR_INVALID_PARAMETER,
+ * SM_ERR_EIGEN_FAILURE, SM_ERR_BUFFER_TOO_SMALL, SM_ERR_MESH_TOO_LARGE, SM_ERR_MEMORY_BUDGET,
+ * SM_ERR_PARAMS_STRUCT, SM_ERR_PANIC; on failure nothing is
+ * written. Thread safe; no memory is retained after return.
+ */
+enum SmStatus sm_detect(const double *vertex_positions,
+                        size_t vertex_count,
+                        size_t vertex_positions_stride,
+                        const uint32_t *indices,
+                        size_t triangle_count,
+                        const uint8_t *key,
+                        size_t key_length,
+                        const struct SmParams *params,
+                        size_t bit_count,
+                        uint8_t *out_bits,
+                        double *out_ratios,
+                        double *out_min_margin);
+
+/**
+ * `sm_detect` for single-precision positions (x, y, z as `float`, stride >= 12 bytes).
+ * Same arguments, statuses and guarantees as `sm_detect`.
+ */
+enum SmStatus sm_detect_f32(const float *vertex_positions,
+                            size_t vertex_count,
+                            size_t vertex_positions_stride,
+                            const uint32_t *indices,
+                            size_t triangle_count,
+                            const uint8_t *key,
+                            size_t key_length,
+                            const struct SmParams *params,
+                            size_t bit_count,
+                            uint8_t *out_bits,
+                            double *out_ratios,
+                            double *out_min_margin);
+
+/**
+ * Blind detection with a verdict: "is this my watermark?". With `params` NULL, with the key
+ * alone: the way to read a mark of `sm_embed` with `params` NULL (the library's defaults),
+ * exactly `sm_detect_key` for a payload of any length. Else reads `params->bits` bits like
+ * `sm_detect` and judges them (`SmDetection`): found when, with `params->check_bits` > 0,
+ * the check value of some payload length matches (and a calibrated score is significant);
+ * raw mode is never found.
+ *
+ * - mesh arguments and `key` as in `sm_embed`;
+ * - `params` NULL: `bit_count` is the length of `out_bits`, at least
+ *   `SM_DETECT_ANY_MAX_PAYLOAD_BITS` (64), and `out_bits` receives the payload found
+ *   (`out_detection->payload_bits` bytes, the rest left alone); `out_ratios` is not written
+ *   (key-only detection reports no soft values);
+ * - else `params`, `bit_count`, `out_bits` and `out_ratios` as in `sm_detect` (`out_bits`
+ *   receives the payload, its check bits, then the zero padding);
+ * - `out_detection`: receives the verdict, the check result, the score and the
+ *   probabilities (with `params` NULL as `sm_detect_key`'s); required.
+ *
+ * Returns the statuses of `sm_detect`; "no watermark found" is not an error (SM_OK with
+ * `verdict` = SM_VERDICT_NOT_FOUND). On failure nothing is written. Thread safe; no memory
+ * is retained after return.
+ */
+enum SmStatus sm_detect_verdict(const double *vertex_positions,
+                                size_t vertex_count,
+                                size_t vertex_positions_stride,
+                                const uint32_t *indices,
+                                size_t triangle_count,
+                                const uint8_t *key,
+                                size_t key_length,
+                                const struct SmParams *params,
+                                size_t bit_count,
+                                uint8_t *out_bits,
+                                double *out_ratios,
+                                struct SmDetection *out_detection);
+
+/**
+ * `sm_detect_verdict` for single-precision positions (x, y, z as `float`, stride >= 12
+ * bytes). Same arguments, statuses and guarantees.
+ */
+enum SmStatus sm_detect_verdict_f32(const float *vertex_positions,
+                                    size_t vertex_count,
+                                    size_t vertex_positions_stride,
+                                    const uint32_t *indices,
+                                    size_t triangle_count,
+                                    const uint8_t *key,
+                                    size_t key_length,
+                                    const struct SmParams *params,
+                                    size_t bit_count,
+                                    uint8_t *out_bits,
+                                    double *out_ratios,
+                                    struct SmDetection *out_detection);
+
+/**
+ * Blind detection with the automatic preset (`sm_params_auto`) and a verdict, without
+ * knowing the embedding's ladder level: the suspect's vertex count gives a level, which
+ * simplification or subdivision changes, so the levels next to it are read too and the one
+ * whose patches agree within each bit wins (else the suspect's own level is read).
+ *
+ * - mesh arguments, `key`, `bit_count`, `out_bits`, `out_ratios` and `out_detection` as in
+ *   `sm_detect_verdict`;
+ * - `params`: NULL for the defaults, or the base whose `bits`, `check_bits`,
+ *   `memory_budget`, method and progress callback are used (`patches`, `layers` and
+ *   `repeats` come from the ladder);
+ * - `out_used`: optional (may be NULL), receives the parameters of the level read; its
+ *   `struct_size` must be set first (by `sm_params_default`, or to sizeof(SmParams)), and
+ *   that many bytes are written.
+ *
+ * Returns the statuses of `sm_detect_verdict`, and SM_ERR_INVALID_PARAMETER for a Cho
+ * method (no ladder). On failure nothing is written. Thread safe; no memory is retained.
+ */
+enum SmStatus sm_detect_auto(const double *vertex_positions,
+                             size_t vertex_count,
+                             size_t vertex_positions_stride,
+                             const uint32_t *indices,
+                             size_t triangle_count,
+                             const uint8_t *key,
+                             size_t key_length,
+                             const struct SmParams *params,
+                             size_t bit_count,
+                             uint8_t *out_bits,
+                             double *out_ratios,
+                             struct SmDetection *out_detection,
+                             struct SmParams *out_used);
+
+/**
+ * `sm_detect_auto` for single-precision positions (x, y, z as `float`, stride >= 12
+ * bytes). Same arguments, statuses and guarantees.
+ */
+enum SmStatus sm_detect_auto_f32(const float *vertex_positions,
+                                 size_t vertex_count,
+                                 size_t vertex_positions_stride,
+                                 const uint32_t *indices,
+                                 size_t triangle_count,
+                                 const uint8_t *key,
+                                 size_t key_length,
+                                 const struct SmParams *params,
+                                 size_t bit_count,
+                                 uint8_t *out_bits,
+                                 double *out_ratios,
+                                 struct SmDetection *out_detection,
+                                 struct SmParams *out_used);
+
+/**
+ * Blind detection with only the key, the way to read a mark of `sm_embed_recommended` (and
+ * of `sm_embed` with a method at its defaults, `SM_DEFAULT_CHECK_BITS` check bits and 64, 80
+ * or 96 carriers): every method at each of those carrier counts is read, and the first
+ * reading whose 32-bit check value matches some payload length is this key's mark; on an
+ * open mesh (a cropped copy, one part) the last reading is surface-sync's search for the
+ * original's frame at 96 carriers (a 64-bit payload's), a few seconds on 35k vertices.
+ * Several readings are several chances for a wrong key, so `p_false` counts them all
+ * (1e-8 to 2e-5; `out_readings`).
+ *
+ * - mesh arguments and `key` as in `sm_embed`;
+ * - `payload_capacity`: the length of `out_payload` in bytes, at least
+ *   `SM_DETECT_ANY_MAX_PAYLOAD_BITS` (64), else SM_ERR_BUFFER_TOO_SMALL before any work;
+ * - `out_payload`: receives the payload found, one byte per bit (0 or 1), its length
+ *   `out_detection->payload_bits`; the other bytes are left alone. When not found: the best
+ *   guess (unreliable), the recommended method's reading at the carriers of a 48-bit
+ *   payload;
+ * - `out_detection`: required, receives the verdict (SM_VERDICT_FOUND: this key's mark),
+ *   `check` (1 or 0), the reading's `score` and `p_score`, `p_false` (over every reading;
+ *   1 when not found), `min_margin` and `payload_bits` (L, the length whose check value
+ *   matched; else the guess's);
+ * - `out_method`: optional (may be NULL), receives the method of that reading, an
+ *   `SmMethod` value;
+ * - `out_readings`: optional (may be NULL), receives the number of readings the search
+ *   counts in `p_false` (methods x carrier counts).
+ *
+ * The default memory budget (8 GiB) applies; there is no progress callback. Returns SM_OK
+ * ("not found" is not an error: SM_OK with SM_VERDICT_NOT_FOUND), or SM_ERR_NULL_POINTER,
+ * SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH, SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE,
+ * SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME, SM_ERR_TOO_FEW_VERTICES (no reading applies),
+ * SM_ERR_EMPTY_KEY, SM_ERR_EIGEN_FAILURE, SM_ERR_BUFFER_TOO_SMALL, SM_ERR_MESH_TOO_LARGE,
+ * SM_ERR_MEMORY_BUDGET, SM_ERR_PANIC; on failure nothing is written. Takes a dozen
+ * detections' time at most, and the search's on an open mesh without the mark (it stops
+ * at the first match). Thread safe; no memory is retained after return.
+ */
+enum SmStatus sm_detect_any(const double *vertex_positions,
+                            size_t vertex_count,
+                            size_t vertex_positions_stride,
+                            const uint32_t *indices,
+                            size_t triangle_count,
+                            const uint8_t *key,
+                            size_t key_length,
+                            size_t payload_capacity,
+                            uint8_t *out_payload,
+                            struct SmDetection *out_detection,
+                            int32_t *out_method,
+                            size_t *out_readings);
+
+/**
+ * `sm_detect_any` for single-precision positions (x, y, z as `float`, stride >= 12
+ * bytes). Same arguments, statuses and guarantees.
+ */
+enum SmStatus sm_detect_any_f32(const float *vertex_positions,
+                                size_t vertex_count,
+                                size_t vertex_positions_stride,
+                                const uint32_t *indices,
+                                size_t triangle_count,
+                                const uint8_t *key,
+                                size_t key_length,
+                                size_t payload_capacity,
+                                uint8_t *out_payload,
+                                struct SmDetection *out_detection,
+                                int32_t *out_method,
+                                size_t *out_readings);
+
+/**
+ * Blind detection with the key alone, of a payload of `payload_bits` bits when its length is
+ * known (the command line's `detect --key K --bits L`, Python's `detect(..., bits=L)`):
+ * only the readings of `sm_detect_any` that carry an L-bit payload are made (fewer chances
+ * for a wrong key: a smaller `p_false`, and less time); `payload_bits` = 0 reads every
+ * length, exactly `sm_detect_any`. A payload longer than `SM_DETECT_ANY_MAX_PAYLOAD_BITS`
+ * (64), which `sm_embed` with `params` NULL carries in L + 32 carriers, is read at that
+ * count. No method is named: a mark embedded with explicit parameters is read with them
+ * (`sm_detect_verdict`).
+ *
+ * - mesh arguments and `key` as in `sm_embed`;
+ * - `payload_bits`: the payload's length L, or 0 for any length up to 64;
+ * - `payload_capacity`: the length of `out_payload` in bytes, at least L (with L = 0: at
+ *   least `SM_DETECT_ANY_MAX_PAYLOAD_BITS`), else SM_ERR_BUFFER_TOO_SMALL before any work;
+ * - `out_payload`, `out_detection`, `out_method`, `out_readings` as in `sm_detect_any`.
+ *
+ * Returns the statuses of `sm_detect_any`; on failure nothing is written. Thread safe; no
+ * memory is retained after return.
+ */
+enum SmStatus sm_detect_key(const double *vertex_positions,
+                            size_t vertex_count,
+                            size_t vertex_positions_stride,
+                            const uint32_t *indices,
+                            size_t triangle_count,
+                            const uint8_t *key,
+                            size_t key_length,
+                            size_t payload_bits,
+                            size_t payload_capacity,
+                            uint8_t *out_payload,
+                            struct SmDetection *out_detection,
+                            int32_t *out_method,
+                            size_t *out_readings);
+
+/**
+ * `sm_detect_key` for single-precision positions (x, y, z as `float`, stride >= 12 bytes).
+ * Same arguments, statuses and guarantees.
+ */
+enum SmStatus sm_detect_key_f32(const float *vertex_positions,
+                                size_t vertex_count,
+                                size_t vertex_positions_stride,
+                                const uint32_t *indices,
+                                size_t triangle_count,
+                                const uint8_t *key,
+                                size_t key_length,
+                                size_t payload_bits,
+                                size_t payload_capacity,
+                                uint8_t *out_payload,
+                                struct SmDetection *out_detection,
+                                int32_t *out_method,
+                                size_t *out_readings);
+
+/**
+ * Embeds a payload into a triangle mesh with double-precision positions: with `params` NULL
+ * the library's defaults (it chooses the method and adds a 32-bit check value; read back
+ * with the key alone by `sm_detect_verdict` with `params` NULL), else exactly the method and
+ * parameters given (`sm_params_paper` for the paper's preset).
  *
  * - `vertex_positions`: `vertex_count` records, `vertex_positions_stride` bytes apart
  *   (>= 24, no alignment required), each starting with x, y, z as `double`, in any unit.
@@ -594,13 +887,18 @@ const char *sm_version(void);
  *   The mesh should be a solid; open meshes are closed virtually for the alignment, and a
  *   sheet falls back to surface moments (see `SmMoments.basis`).
  * - `key`: `key_length` (> 0) arbitrary secret bytes; detection needs the same key.
- * - `payload`: `payload_bits` bytes, each 0 or 1. With `params->check_bits` = c > 0,
- *   1 <= `payload_bits` <= `params->bits` - c: the check value follows the payload and
- *   zeros pad the carriers up to `params->bits` (`sm_detect_verdict` finds the payload's
- *   length itself); in raw mode (c = 0) exactly `params->bits`. Else SM_ERR_PAYLOAD_LENGTH.
- * - `params`: NULL for `sm_params_default` (the paper's preset, raw mode, 64 bits);
- *   detection needs the same parameters. Without a reason to name a method, prefer
- *   `sm_embed_recommended` (the library's defaults, read back by `sm_detect_any`).
+ * - `payload`: `payload_bits` bytes, each 0 or 1. With `params` NULL, 1 to
+ *   `SM_DETECT_ANY_MAX_PAYLOAD_BITS` (64) bits for detection with the key alone (a longer
+ *   payload is embedded, and read only as the method `sm_embed_recommended`'s `out_used`
+ *   names). With `params->check_bits` = c > 0, 1 <= `payload_bits` <= `params->bits` - c:
+ *   the check value follows the payload and zeros pad the carriers up to `params->bits`
+ *   (`sm_detect_verdict` finds the payload's length itself); in raw mode (c = 0) exactly
+ *   `params->bits`. Else SM_ERR_PAYLOAD_LENGTH.
+ * - `params`: NULL for the library's defaults: exactly `sm_embed_recommended` (the method
+ *   chosen, the output read back after mild edits and strengthened where they would erase
+ *   it; `sm_embed_recommended` also says which method and parameters it used). Else the
+ *   parameters (`sm_params_paper`: the paper's preset, raw mode, 64 bits), which detection
+ *   then needs. Library versions before ABI major 1 read NULL as the paper's preset.
  * - `out_positions`: receives the watermarked positions in the input's layout (same count
  *   and stride); only the 3 coordinates of each record are written, other bytes of the
  *   record are left alone. It may be `vertex_positions` itself (in-place embedding):
@@ -764,223 +1062,34 @@ enum SmStatus sm_embed_within_msdm2(const double *vertex_positions,
                                     struct SmParams *out_used);
 
 /**
- * Blind detection: reads `params->bits` bits from a mesh with double-precision positions,
- * without the original.
- *
- * - mesh arguments and `key` as in `sm_embed` (the mesh may have been edited, but it must
- *   still be a solid);
- * - `params`: NULL for `sm_params_default`; must equal the embedding parameters;
- * - `bit_count`: the length, in elements, of `out_bits` and of `out_ratios`; at least
- *   `params->bits`. Exactly `params->bits` elements are written, the rest are left alone;
- * - `out_bits`: receives one byte per bit, 0 or 1 (with `params->check_bits` > 0: the
- *   payload, then the check bits; `sm_detect_verdict` also checks them);
- * - `out_ratios`: optional (may be NULL), receives per bit the patch's λ1/λ3 (with
- *   `params->repeats` > 1 the geometric mean over the bit's patches), the soft value: the
- *   bit is 1 when it exceeds the threshold t (before descrambling by key). t is
- *   `params->threshold`; with `repeats` > 1 and at least 32 bits it is the mesh's own split
- *   of the two clusters of ratios (an attack moves a cluster as a whole: Rust
- *   `bit_threshold`), `params->threshold` when the ratios do not form two clusters;
- * - `out_min_margin`: optional (may be NULL), receives the smallest max(ratio/t, t/ratio)
- *   over the bits, >= 1: how close the weakest bit is to flipping (+inf when every bit's
- *   ratio is +inf: flat high bands).
+ * Volume moments and aligned frame of a triangle mesh with double-precision positions (mesh
+ * arguments as in `sm_embed`), written to `*out`: the alignment `sm_embed` and `sm_detect`
+ * use. Parts wound inside out are flipped, boundary loops are closed virtually by fans, and
+ * a mesh enclosing almost no volume gets surface moments (`out->basis`). Cheap: linear in
+ * the triangle count.
  *
  * Returns SM_OK, or SM_ERR_NULL_POINTER, SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH,
  * SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE, SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME,
- * SM_ERR_TOO_FEW_VERTICES, SM_ERR_CAPACITY, SM_ERR_EMPTY_KEY, SM_ERR_INVALID_PARAMETER,
- * SM_ERR_EIGEN_FAILURE, SM_ERR_BUFFER_TOO_SMALL, SM_ERR_MESH_TOO_LARGE, SM_ERR_MEMORY_BUDGET,
- * SM_ERR_PARAMS_STRUCT, SM_ERR_PANIC; on failure nothing is
- * written. Thread safe; no memory is retained after return.
+ * SM_ERR_MESH_TOO_LARGE, SM_ERR_MEMORY_BUDGET (the default budget), SM_ERR_PANIC; on failure
+ * `*out` is not written. Thread safe.
  */
-enum SmStatus sm_detect(const double *vertex_positions,
-                        size_t vertex_count,
-                        size_t vertex_positions_stride,
-                        const uint32_t *indices,
-                        size_t triangle_count,
-                        const uint8_t *key,
-                        size_t key_length,
-                        const struct SmParams *params,
-                        size_t bit_count,
-                        uint8_t *out_bits,
-                        double *out_ratios,
-                        double *out_min_margin);
-
-/**
- * `sm_detect` for single-precision positions (x, y, z as `float`, stride >= 12 bytes).
- * Same arguments, statuses and guarantees as `sm_detect`.
- */
-enum SmStatus sm_detect_f32(const float *vertex_positions,
-                            size_t vertex_count,
-                            size_t vertex_positions_stride,
-                            const uint32_t *indices,
-                            size_t triangle_count,
-                            const uint8_t *key,
-                            size_t key_length,
-                            const struct SmParams *params,
-                            size_t bit_count,
-                            uint8_t *out_bits,
-                            double *out_ratios,
-                            double *out_min_margin);
-
-/**
- * Blind detection with a verdict: "is this my watermark?". Reads `params->bits` bits like
- * `sm_detect` and judges them (`SmDetection`): found when, with `params->check_bits` > 0,
- * the check value of some payload length matches (and a calibrated score is significant);
- * raw mode is never found. For marks of `sm_embed_recommended`, `sm_detect_any` needs only
- * the key.
- *
- * - mesh arguments, `key`, `params`, `bit_count`, `out_bits` and `out_ratios` as in
- *   `sm_detect` (`out_bits` receives the payload, its check bits, then the zero padding);
- * - `out_detection`: receives the verdict, the check result, the score and the
- *   probabilities; required.
- *
- * Returns the statuses of `sm_detect`; "no watermark found" is not an error (SM_OK with
- * `verdict` = SM_VERDICT_NOT_FOUND). On failure nothing is written. Thread safe; no memory
- * is retained after return.
- */
-enum SmStatus sm_detect_verdict(const double *vertex_positions,
+enum SmStatus sm_volume_moments(const double *vertex_positions,
                                 size_t vertex_count,
                                 size_t vertex_positions_stride,
                                 const uint32_t *indices,
                                 size_t triangle_count,
-                                const uint8_t *key,
-                                size_t key_length,
-                                const struct SmParams *params,
-                                size_t bit_count,
-                                uint8_t *out_bits,
-                                double *out_ratios,
-                                struct SmDetection *out_detection);
+                                struct SmMoments *out);
 
 /**
- * `sm_detect_verdict` for single-precision positions (x, y, z as `float`, stride >= 12
- * bytes). Same arguments, statuses and guarantees.
+ * `sm_volume_moments` for single-precision positions (x, y, z as `float`, stride >= 12
+ * bytes); the moments are computed in double precision. Same statuses and guarantees.
  */
-enum SmStatus sm_detect_verdict_f32(const float *vertex_positions,
+enum SmStatus sm_volume_moments_f32(const float *vertex_positions,
                                     size_t vertex_count,
                                     size_t vertex_positions_stride,
                                     const uint32_t *indices,
                                     size_t triangle_count,
-                                    const uint8_t *key,
-                                    size_t key_length,
-                                    const struct SmParams *params,
-                                    size_t bit_count,
-                                    uint8_t *out_bits,
-                                    double *out_ratios,
-                                    struct SmDetection *out_detection);
-
-/**
- * Blind detection with the automatic preset (`sm_params_auto`) and a verdict, without
- * knowing the embedding's ladder level: the suspect's vertex count gives a level, which
- * simplification or subdivision changes, so the levels next to it are read too and the one
- * whose patches agree within each bit wins (else the suspect's own level is read).
- *
- * - mesh arguments, `key`, `bit_count`, `out_bits`, `out_ratios` and `out_detection` as in
- *   `sm_detect_verdict`;
- * - `params`: NULL for the defaults, or the base whose `bits`, `check_bits`,
- *   `memory_budget`, method and progress callback are used (`patches`, `layers` and
- *   `repeats` come from the ladder);
- * - `out_used`: optional (may be NULL), receives the parameters of the level read; its
- *   `struct_size` must be set first (by `sm_params_default`, or to sizeof(SmParams)), and
- *   that many bytes are written.
- *
- * Returns the statuses of `sm_detect_verdict`, and SM_ERR_INVALID_PARAMETER for a Cho
- * method (no ladder). On failure nothing is written. Thread safe; no memory is retained.
- */
-enum SmStatus sm_detect_auto(const double *vertex_positions,
-                             size_t vertex_count,
-                             size_t vertex_positions_stride,
-                             const uint32_t *indices,
-                             size_t triangle_count,
-                             const uint8_t *key,
-                             size_t key_length,
-                             const struct SmParams *params,
-                             size_t bit_count,
-                             uint8_t *out_bits,
-                             double *out_ratios,
-                             struct SmDetection *out_detection,
-                             struct SmParams *out_used);
-
-/**
- * `sm_detect_auto` for single-precision positions (x, y, z as `float`, stride >= 12
- * bytes). Same arguments, statuses and guarantees.
- */
-enum SmStatus sm_detect_auto_f32(const float *vertex_positions,
-                                 size_t vertex_count,
-                                 size_t vertex_positions_stride,
-                                 const uint32_t *indices,
-                                 size_t triangle_count,
-                                 const uint8_t *key,
-                                 size_t key_length,
-                                 const struct SmParams *params,
-                                 size_t bit_count,
-                                 uint8_t *out_bits,
-                                 double *out_ratios,
-                                 struct SmDetection *out_detection,
-                                 struct SmParams *out_used);
-
-/**
- * Blind detection with only the key, the way to read a mark of `sm_embed_recommended` (and
- * of `sm_embed` with a method at its defaults, `SM_DEFAULT_CHECK_BITS` check bits and 64, 80
- * or 96 carriers): every method at each of those carrier counts is read, and the first
- * reading whose 32-bit check value matches some payload length is this key's mark; on an
- * open mesh (a cropped copy, one part) the last reading is surface-sync's search for the
- * original's frame at 96 carriers (a 64-bit payload's), a few seconds on 35k vertices.
- * Several readings are several chances for a wrong key, so `p_false` counts them all
- * (1e-8 to 2e-5; `out_readings`).
- *
- * - mesh arguments and `key` as in `sm_embed`;
- * - `payload_capacity`: the length of `out_payload` in bytes, at least
- *   `SM_DETECT_ANY_MAX_PAYLOAD_BITS` (64), else SM_ERR_BUFFER_TOO_SMALL before any work;
- * - `out_payload`: receives the payload found, one byte per bit (0 or 1), its length
- *   `out_detection->payload_bits`; the other bytes are left alone. When not found: the best
- *   guess (unreliable), the recommended method's reading at the carriers of a 48-bit
- *   payload;
- * - `out_detection`: required, receives the verdict (SM_VERDICT_FOUND: this key's mark),
- *   `check` (1 or 0), the reading's `score` and `p_score`, `p_false` (over every reading;
- *   1 when not found), `min_margin` and `payload_bits` (L, the length whose check value
- *   matched; else the guess's);
- * - `out_method`: optional (may be NULL), receives the method of that reading, an
- *   `SmMethod` value;
- * - `out_readings`: optional (may be NULL), receives the number of readings the search
- *   counts in `p_false` (methods x carrier counts).
- *
- * The default memory budget (8 GiB) applies; there is no progress callback. Returns SM_OK
- * ("not found" is not an error: SM_OK with SM_VERDICT_NOT_FOUND), or SM_ERR_NULL_POINTER,
- * SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH, SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE,
- * SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME, SM_ERR_TOO_FEW_VERTICES (no reading applies),
- * SM_ERR_EMPTY_KEY, SM_ERR_EIGEN_FAILURE, SM_ERR_BUFFER_TOO_SMALL, SM_ERR_MESH_TOO_LARGE,
- * SM_ERR_MEMORY_BUDGET, SM_ERR_PANIC; on failure nothing is written. Takes a dozen
- * detections' time at most, and the search's on an open mesh without the mark (it stops
- * at the first match). Thread safe; no memory is retained after return.
- */
-enum SmStatus sm_detect_any(const double *vertex_positions,
-                            size_t vertex_count,
-                            size_t vertex_positions_stride,
-                            const uint32_t *indices,
-                            size_t triangle_count,
-                            const uint8_t *key,
-                            size_t key_length,
-                            size_t payload_capacity,
-                            uint8_t *out_payload,
-                            struct SmDetection *out_detection,
-                            int32_t *out_method,
-                            size_t *out_readings);
-
-/**
- * `sm_detect_any` for single-precision positions (x, y, z as `float`, stride >= 12
- * bytes). Same arguments, statuses and guarantees.
- */
-enum SmStatus sm_detect_any_f32(const float *vertex_positions,
-                                size_t vertex_count,
-                                size_t vertex_positions_stride,
-                                const uint32_t *indices,
-                                size_t triangle_count,
-                                const uint8_t *key,
-                                size_t key_length,
-                                size_t payload_capacity,
-                                uint8_t *out_payload,
-                                struct SmDetection *out_detection,
-                                int32_t *out_method,
-                                size_t *out_readings);
+                                    struct SmMoments *out);
 
 /**
  * The number of methods of this library, the rows of `sm_method_info`. Thread safe.
@@ -1023,36 +1132,6 @@ enum SmStatus sm_params_auto_sized(size_t vertex_count,
                                    size_t bits,
                                    struct SmParams *out,
                                    size_t struct_size);
-
-/**
- * Volume moments and aligned frame of a triangle mesh with double-precision positions (mesh
- * arguments as in `sm_embed`), written to `*out`: the alignment `sm_embed` and `sm_detect`
- * use. Parts wound inside out are flipped, boundary loops are closed virtually by fans, and
- * a mesh enclosing almost no volume gets surface moments (`out->basis`). Cheap: linear in
- * the triangle count.
- *
- * Returns SM_OK, or SM_ERR_NULL_POINTER, SM_ERR_BAD_COUNT, SM_ERR_EMPTY_MESH,
- * SM_ERR_INDEX_OUT_OF_RANGE, SM_ERR_NON_FINITE, SM_ERR_DEGENERATE, SM_ERR_NO_VOLUME,
- * SM_ERR_MESH_TOO_LARGE, SM_ERR_MEMORY_BUDGET (the default budget), SM_ERR_PANIC; on failure
- * `*out` is not written. Thread safe.
- */
-enum SmStatus sm_volume_moments(const double *vertex_positions,
-                                size_t vertex_count,
-                                size_t vertex_positions_stride,
-                                const uint32_t *indices,
-                                size_t triangle_count,
-                                struct SmMoments *out);
-
-/**
- * `sm_volume_moments` for single-precision positions (x, y, z as `float`, stride >= 12
- * bytes); the moments are computed in double precision. Same statuses and guarantees.
- */
-enum SmStatus sm_volume_moments_f32(const float *vertex_positions,
-                                    size_t vertex_count,
-                                    size_t vertex_positions_stride,
-                                    const uint32_t *indices,
-                                    size_t triangle_count,
-                                    struct SmMoments *out);
 
 #ifdef __cplusplus
 }  // extern "C"

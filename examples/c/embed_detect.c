@@ -1,9 +1,11 @@
 /* The C ABI in two steps, the library's defaults first:
  *
- * 1. defaults: embed a 48-bit payload with sm_embed_recommended (the library chooses the
- *    method and adds a 32-bit check value), then read it back with only the key
- *    (sm_detect_any), which reports the verdict, the method and the payload's length;
- * 2. the paper's reproduction: the spectral method at the paper's preset (sm_params_default:
+ * 1. defaults: embed a 48-bit payload with sm_embed and no parameters (params NULL: the
+ *    library chooses the method and adds a 32-bit check value), then read it back with only
+ *    the key (sm_detect_verdict, params NULL), which reports the verdict and the payload's
+ *    length; and once more knowing the length (sm_detect_key with 48 payload bits), which
+ *    also says which method the library chose;
+ * 2. the paper's reproduction: the spectral method at the paper's preset (sm_params_paper:
  *    64 bits in raw mode) with sm_embed, read back blindly with sm_detect and the same
  *    parameters (raw mode: bits, no verdict).
  *
@@ -86,38 +88,51 @@ int main(int argc, char **argv) {
     uint8_t payload48[48], found[SM_DETECT_ANY_MAX_PAYLOAD_BITS];
     for (size_t i = 0; i < 48; ++i) payload48[i] = (uint8_t)(hex48 >> (47 - i) & 1);
     double *marked = malloc(nv * 3 * sizeof *marked);
-    int32_t method = -1;
-    size_t carriers = 0;
-    SmStatus s = sm_embed_recommended(pos, nv, 3 * sizeof(double), idx, nt, (const uint8_t *)key,
-                                      strlen(key), payload48, 48, marked, NULL, &method, &carriers,
-                                      NULL);
+    const uint8_t *k = (const uint8_t *)key;
+    /* snippet: README.md C */
+    SmStatus s = sm_embed(pos, nv, 3 * sizeof(double), idx, nt, k, strlen(key), payload48, 48,
+                          NULL, marked, NULL); /* params NULL: the library's defaults */
     if (s != SM_OK) {
-        fprintf(stderr, "sm_embed_recommended: %s\n", sm_status_message(s));
+        fprintf(stderr, "sm_embed: %s\n", sm_status_message(s));
         return 1;
     }
-    printf("defaults: embedded ");
-    print_hex(payload48, 48);
-    printf(" with method %s (chosen by the library) in %zu carriers (%d check bits)\n",
-           method_name(method), carriers, SM_DEFAULT_CHECK_BITS);
-    /* Blind, with only the key: no parameters, no payload length. */
-    SmDetection d;
-    size_t readings = 0;
-    s = sm_detect_any(marked, nv, 3 * sizeof(double), idx, nt, (const uint8_t *)key, strlen(key),
-                      sizeof found, found, &d, &method, &readings);
+    SmDetection d; /* with the key alone: no parameters, no payload length */
+    s = sm_detect_verdict(marked, nv, 3 * sizeof(double), idx, nt, k, strlen(key), NULL,
+                          sizeof found, found, NULL, &d);
+    /* end snippet */
     if (s != SM_OK) {
-        fprintf(stderr, "sm_detect_any: %s\n", sm_status_message(s));
+        fprintf(stderr, "sm_detect_verdict: %s\n", sm_status_message(s));
         return 1;
     }
     int ok = d.verdict == SM_VERDICT_FOUND && d.payload_bits == 48 &&
              memcmp(found, payload48, 48) == 0;
-    printf("defaults: %s, method %s, %zu payload bits ", d.verdict == SM_VERDICT_FOUND ? "found" : "not found",
-           method_name(method), d.payload_bits);
+    printf("defaults: embedded ");
+    print_hex(payload48, 48);
+    printf("; key alone: %s, %zu payload bits ", d.verdict == SM_VERDICT_FOUND ? "found" : "not found",
+           d.payload_bits);
+    print_hex(found, d.payload_bits);
+    printf(", p_false %.1e\n", d.p_false);
+
+    /* The payload's length known: only the readings of a 48-bit payload. */
+    int32_t method = -1;
+    size_t readings = 0;
+    memset(found, 0, sizeof found);
+    s = sm_detect_key(marked, nv, 3 * sizeof(double), idx, nt, k, strlen(key), 48, sizeof found,
+                      found, &d, &method, &readings);
+    if (s != SM_OK) {
+        fprintf(stderr, "sm_detect_key: %s\n", sm_status_message(s));
+        return 1;
+    }
+    ok = ok && d.verdict == SM_VERDICT_FOUND && d.payload_bits == 48 &&
+         memcmp(found, payload48, 48) == 0;
+    printf("key alone, 48 payload bits: %s, method %s (chosen by the library), payload ",
+           d.verdict == SM_VERDICT_FOUND ? "found" : "not found", method_name(method));
     print_hex(found, d.payload_bits);
     printf(", p_false %.1e over %zu readings\n", d.p_false, readings);
 
     /* 2. The paper's reproduction: a named method and its parameters, given to both sides. */
     SmParams params;
-    sm_params_default(&params); /* the paper's preset: spectral, 64 bits, raw mode */
+    sm_params_paper(&params); /* the paper's preset: spectral, 64 bits, raw mode */
     const unsigned long long hex = 0x5a17c0ffee2009d2ull;
     uint8_t payload[64], bits[64];
     if (params.bits != 64) return 2;
@@ -137,7 +152,7 @@ int main(int argc, char **argv) {
     }
     size_t errors = 0;
     for (size_t i = 0; i < params.bits; ++i) errors += bits[i] != payload[i];
-    printf("paper (spectral, sm_params_default): embedded ");
+    printf("paper (spectral, sm_params_paper): embedded ");
     print_hex(payload, params.bits);
     printf(", read ");
     print_hex(bits, params.bits);

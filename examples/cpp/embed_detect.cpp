@@ -3,7 +3,7 @@
 // 1. defaults: sm_embed_recommended embeds a 48-bit payload in place (the library chooses the
 //    method and adds a 32-bit check value); sm_detect_any reads it back with only the key and
 //    reports the verdict, the method and the payload's length;
-// 2. the paper's reproduction: the spectral method at the paper's preset (sm_params_default,
+// 2. the paper's reproduction: the spectral method at the paper's preset (sm_params_paper,
 //    64 bits in raw mode) with sm_embed on a fresh copy, read back with sm_detect and the same
 //    parameters (raw mode: bits, no verdict).
 //
@@ -104,7 +104,7 @@ int main(int argc, char** argv) {
 
     // 2. The paper's reproduction: a named method and its parameters, given to both sides.
     SmParams params;
-    sm_params_default(&params);  // the paper's preset: spectral, 64 bits, raw mode
+    sm_params_paper(&params);  // the paper's preset: spectral, 64 bits, raw mode
     std::vector<uint8_t> payload(params.bits), bits(params.bits);
     const unsigned long long hex_payload = 0x5a17c0ffee2009d2ull;
     for (size_t i = 0; i < payload.size(); ++i) payload[i] = hex_payload >> (63 - i % 64) & 1;
@@ -123,7 +123,7 @@ int main(int argc, char** argv) {
     }
     size_t errors = 0;
     for (size_t i = 0; i < bits.size(); ++i) errors += bits[i] != payload[i];
-    std::printf("paper (spectral, sm_params_default): embedded %s, read %s (%zu bit errors; raw mode: bits, no verdict)\n",
+    std::printf("paper (spectral, sm_params_paper): embedded %s, read %s (%zu bit errors; raw mode: bits, no verdict)\n",
                 hex(payload).c_str(), hex(bits).c_str(), errors);
     return ok && errors == 0 ? 0 : 1;
 }

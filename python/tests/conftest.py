@@ -9,7 +9,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 MESHES = Path(os.environ.get("SM_MESH_DIR", REPO / "data" / "meshes"))
-FAST = {"patches": 24}
+FAST = {"method": "spectral", "patches": 24}  # the paper's method, named: parameters need one
 BITS = 16
 KEY = b"python tests key"
 PAYLOAD = "a5c3"  # 16 bits

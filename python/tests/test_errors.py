@@ -130,21 +130,34 @@ def test_unknown_method(spot):
 def test_python_level_argument_errors(spot):
     v, f = spot
     with pytest.raises(TypeError, match="unknown parameter"):
-        sm.embed(v, f, KEY, PAYLOAD, patchez=24)
+        sm.embed(v, f, KEY, PAYLOAD, patchez=24, method="spectral")
     with pytest.raises(TypeError, match="unknown parameter"):
-        sm.detect(v, f, KEY, strenght=3.0)
+        sm.detect(v, f, KEY, strenght=3.0, method="spectral")
     with pytest.raises(TypeError):
-        sm.detect(v, f, KEY, patches="24")
+        sm.detect(v, f, KEY, patches="24", method="spectral")
     with pytest.raises(TypeError):
-        sm.detect(v, f, KEY, patches=24.0)
+        sm.detect(v, f, KEY, patches=24.0, method="spectral")
     with pytest.raises(TypeError):
-        sm.detect(v, f, KEY, strength="big")
+        sm.detect(v, f, KEY, strength="big", method="spectral")
     with pytest.raises(TypeError):
-        sm.detect(v, f, KEY, patches=True)
+        sm.detect(v, f, KEY, patches=True, method="spectral")
     with pytest.raises(ValueError):
-        sm.detect(v, f, KEY, patches=-1)
+        sm.detect(v, f, KEY, patches=-1, method="spectral")
     with pytest.raises(ValueError):
         sm.detect(v, f, KEY, bits=-3)
+    with pytest.raises(ValueError, match="payload's length"):
+        sm.detect(v, f, KEY, bits=0)
+
+
+def test_parameters_without_a_method_are_refused_with_the_fix(spot):
+    # They used to select the paper's preset silently; the message names the call to make.
+    v, f = spot
+    with pytest.raises(ValueError, match=r'embed\(\.\.\., method="spectral", patches=24\)'):
+        sm.embed(v, f, KEY, PAYLOAD, patches=24)
+    with pytest.raises(ValueError, match=r'method="spectral", check_bits=32, patches=24'):
+        sm.detect(v, f, KEY, bits=16, patches=24, check_bits=32)
+    with pytest.raises(ValueError, match="without a method"):
+        sm.embed(v, f, KEY, PAYLOAD, bits=16)
     with pytest.raises(TypeError):
         sm.embed(v, f, 12345, PAYLOAD)
     with pytest.raises(TypeError):

@@ -173,5 +173,5 @@ def test_gltf_cross_loads_in_trimesh(tmp_path):
     spot, _ = read_obj(mesh_path("spot.obj"))
     assert len(world.vertices) >= len(spot)
     det = sm.detect(np.asarray(world.vertices, dtype=np.float64), np.asarray(world.faces),
-                    KEY.encode(), bits=16, patches=24)
+                    KEY.encode(), bits=16, method="spectral", patches=24)
     assert det.bit_errors(PAYLOAD) == 0

@@ -257,6 +257,15 @@ def test_defaults_key_only(rocker):
     assert d.found and d.verdict == "found" and d.check is True
     assert d.payload == payload and d.bits.shape == (48,) and d.method == "surface"
     assert 0 < d.p_false < 3e-5 and d.readings >= 12
+    # bits: the payload's length, still key-only: only the readings of a 48-bit payload
+    d48 = sm.detect(res.vertices, f, KEY, bits=48)
+    assert d48.found and d48.payload == payload and d48.method == "surface"
+    assert d48.bits.shape == (48,) and d48.readings < d.readings and d48.p_false < d.p_false
+    d48_32 = sm.detect(res.vertices.astype(np.float32), f, KEY, bits=48)
+    assert d48_32.found and d48_32.payload == payload
+    # another length has other carriers (64 bits: 96), where this mark is not
+    d64 = sm.detect(res.vertices, f, KEY, bits=64)
+    assert not d64.found and d64.p_false == 1.0
     named = sm.detect(res.vertices, f, KEY, **res.params)
     assert named.found and named.payload == payload and named.readings == 1
     assert named.check_bits.shape == (32,)  # the check value; no padding at 48 + 32 = 80

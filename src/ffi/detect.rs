@@ -62,6 +62,32 @@ pub(super) unsafe fn detect_impl<T: Coord>(
     out_detection: Option<*mut SmDetection>,
     auto: Option<*mut SmParams>,
 ) -> SmStatus {
+    // No parameters (ABI major 1; before, the paper's preset, now `sm_params_paper`): with a
+    // verdict, detection with the key alone, as `sm_detect_key` of any payload length;
+    // `sm_detect`, which gives no verdict, has nothing to read without parameters, and
+    // `sm_detect_auto` reads the automatic preset's ladder from the paper's preset as before.
+    if params.is_null() && auto.is_none() {
+        return match out_detection {
+            Some(out) => unsafe {
+                detect_key_impl(
+                    vertex_positions,
+                    vertex_count,
+                    vertex_positions_stride,
+                    indices,
+                    triangle_count,
+                    key,
+                    key_length,
+                    0,
+                    bit_count,
+                    out_bits,
+                    out,
+                    std::ptr::null_mut(),
+                    std::ptr::null_mut(),
+                )
+            },
+            None => SM_ERR_NULL_POINTER,
+        };
+    }
     guard(|| {
         let params_ptr = params;
         // Read first for the memory budget; an invalid struct is reported in its usual turn.
@@ -165,7 +191,9 @@ pub(super) unsafe fn detect_impl<T: Coord>(
 ///
 /// - mesh arguments and `key` as in `sm_embed` (the mesh may have been edited, but it must
 ///   still be a solid);
-/// - `params`: NULL for `sm_params_default`; must equal the embedding parameters;
+/// - `params`: the embedding parameters (e.g. `sm_params_paper`'s), required: bits
+///   without a verdict are only meaningful for a known method (NULL: SM_ERR_NULL_POINTER; a
+///   mark of the library's defaults is read by `sm_detect_verdict` with `params` NULL);
 /// - `bit_count`: the length, in elements, of `out_bits` and of `out_ratios`; at least
 ///   `params->bits`. Exactly `params->bits` elements are written, the rest are left alone;
 /// - `out_bits`: receives one byte per bit, 0 or 1 (with `params->check_bits` > 0: the
@@ -258,16 +286,22 @@ pub unsafe extern "C" fn sm_detect_f32(
     }
 }
 
-/// Blind detection with a verdict: "is this my watermark?". Reads `params->bits` bits like
+/// Blind detection with a verdict: "is this my watermark?". With `params` NULL, with the key
+/// alone: the way to read a mark of `sm_embed` with `params` NULL (the library's defaults),
+/// exactly `sm_detect_key` for a payload of any length. Else reads `params->bits` bits like
 /// `sm_detect` and judges them (`SmDetection`): found when, with `params->check_bits` > 0,
 /// the check value of some payload length matches (and a calibrated score is significant);
-/// raw mode is never found. For marks of `sm_embed_recommended`, `sm_detect_any` needs only
-/// the key.
+/// raw mode is never found.
 ///
-/// - mesh arguments, `key`, `params`, `bit_count`, `out_bits` and `out_ratios` as in
-///   `sm_detect` (`out_bits` receives the payload, its check bits, then the zero padding);
+/// - mesh arguments and `key` as in `sm_embed`;
+/// - `params` NULL: `bit_count` is the length of `out_bits`, at least
+///   `SM_DETECT_ANY_MAX_PAYLOAD_BITS` (64), and `out_bits` receives the payload found
+///   (`out_detection->payload_bits` bytes, the rest left alone); `out_ratios` is not written
+///   (key-only detection reports no soft values);
+/// - else `params`, `bit_count`, `out_bits` and `out_ratios` as in `sm_detect` (`out_bits`
+///   receives the payload, its check bits, then the zero padding);
 /// - `out_detection`: receives the verdict, the check result, the score and the
-///   probabilities; required.
+///   probabilities (with `params` NULL as `sm_detect_key`'s); required.
 ///
 /// Returns the statuses of `sm_detect`; "no watermark found" is not an error (SM_OK with
 /// `verdict` = SM_VERDICT_NOT_FOUND). On failure nothing is written. Thread safe; no memory
@@ -445,8 +479,28 @@ pub const SM_DEFAULT_CHECK_BITS: usize = crate::verdict::DEFAULT_CHECK_BITS;
 /// `SM_DETECT_ANY_MAX_PAYLOAD_BITS`.
 pub const SM_DETECT_ANY_MAX_PAYLOAD_BITS: usize = crate::MAX_KEY_ONLY_PAYLOAD_BITS;
 
+/// The readings of key-only detection (`key_only_plan`) that carry a payload of exactly
+/// `payload_bits` bits: those at its carrier count M = `carriers_for(payload_bits, 32)` when
+/// M is one of the defaults' (64, 80, 96); for a longer payload (embedded in M = L + 32
+/// carriers) each reading of the smallest count, at that M. The command line's
+/// `detect --key K --bits L` reads the same plan.
+fn key_only_plan_of_length(payload_bits: usize) -> Vec<Params> {
+    let smallest = crate::CARRIER_COUNTS[0];
+    crate::key_only_plan()
+        .into_iter()
+        .filter_map(|p| {
+            let m = crate::carriers_for(payload_bits, p.check_bits);
+            if crate::CARRIER_COUNTS.contains(&m) {
+                (p.bits == m).then_some(p)
+            } else {
+                (p.bits == smallest).then_some(Params { bits: m, ..p })
+            }
+        })
+        .collect()
+}
+
 #[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn detect_any_impl<T: Coord>(
+pub(super) unsafe fn detect_key_impl<T: Coord>(
     vertex_positions: *const T,
     vertex_count: usize,
     vertex_positions_stride: usize,
@@ -454,6 +508,7 @@ pub(super) unsafe fn detect_any_impl<T: Coord>(
     triangle_count: usize,
     key: *const u8,
     key_length: usize,
+    payload_bits: usize,
     payload_capacity: usize,
     out_payload: *mut u8,
     out_detection: *mut SmDetection,
@@ -476,11 +531,23 @@ pub(super) unsafe fn detect_any_impl<T: Coord>(
         if out_detection.is_null() {
             return Err(SM_ERR_NULL_POINTER);
         }
-        if payload_capacity < SM_DETECT_ANY_MAX_PAYLOAD_BITS {
+        let longest = match payload_bits {
+            0 => SM_DETECT_ANY_MAX_PAYLOAD_BITS,
+            l => l,
+        };
+        if payload_capacity < longest {
             return Err(SM_ERR_BUFFER_TOO_SMALL);
         }
         let mesh = Mesh::new(&input.positions, &input.triangles)?;
-        let k = crate::detect_any(&mesh, &key, &Control::default())?;
+        let k = match payload_bits {
+            0 => crate::detect_any(&mesh, &key, &Control::default())?,
+            l => crate::detect_plan(
+                &mesh,
+                &key,
+                &key_only_plan_of_length(l),
+                &Control::default(),
+            )?,
+        };
         let found = &k.detection;
         let payload = found.payload();
         // Every reading of the plan carries at most SM_DETECT_ANY_MAX_PAYLOAD_BITS; checked
@@ -563,7 +630,7 @@ pub unsafe extern "C" fn sm_detect_any(
     out_readings: *mut usize,
 ) -> SmStatus {
     unsafe {
-        detect_any_impl(
+        detect_key_impl(
             vertex_positions,
             vertex_count,
             vertex_positions_stride,
@@ -571,6 +638,7 @@ pub unsafe extern "C" fn sm_detect_any(
             triangle_count,
             key,
             key_length,
+            0,
             payload_capacity,
             out_payload,
             out_detection,
@@ -598,7 +666,7 @@ pub unsafe extern "C" fn sm_detect_any_f32(
     out_readings: *mut usize,
 ) -> SmStatus {
     unsafe {
-        detect_any_impl(
+        detect_key_impl(
             vertex_positions,
             vertex_count,
             vertex_positions_stride,
@@ -606,6 +674,96 @@ pub unsafe extern "C" fn sm_detect_any_f32(
             triangle_count,
             key,
             key_length,
+            0,
+            payload_capacity,
+            out_payload,
+            out_detection,
+            out_method,
+            out_readings,
+        )
+    }
+}
+
+/// Blind detection with the key alone, of a payload of `payload_bits` bits when its length is
+/// known (the command line's `detect --key K --bits L`, Python's `detect(..., bits=L)`):
+/// only the readings of `sm_detect_any` that carry an L-bit payload are made (fewer chances
+/// for a wrong key: a smaller `p_false`, and less time); `payload_bits` = 0 reads every
+/// length, exactly `sm_detect_any`. A payload longer than `SM_DETECT_ANY_MAX_PAYLOAD_BITS`
+/// (64), which `sm_embed` with `params` NULL carries in L + 32 carriers, is read at that
+/// count. No method is named: a mark embedded with explicit parameters is read with them
+/// (`sm_detect_verdict`).
+///
+/// - mesh arguments and `key` as in `sm_embed`;
+/// - `payload_bits`: the payload's length L, or 0 for any length up to 64;
+/// - `payload_capacity`: the length of `out_payload` in bytes, at least L (with L = 0: at
+///   least `SM_DETECT_ANY_MAX_PAYLOAD_BITS`), else SM_ERR_BUFFER_TOO_SMALL before any work;
+/// - `out_payload`, `out_detection`, `out_method`, `out_readings` as in `sm_detect_any`.
+///
+/// Returns the statuses of `sm_detect_any`; on failure nothing is written. Thread safe; no
+/// memory is retained after return.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_detect_key(
+    vertex_positions: *const f64,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    key: *const u8,
+    key_length: usize,
+    payload_bits: usize,
+    payload_capacity: usize,
+    out_payload: *mut u8,
+    out_detection: *mut SmDetection,
+    out_method: *mut i32,
+    out_readings: *mut usize,
+) -> SmStatus {
+    unsafe {
+        detect_key_impl(
+            vertex_positions,
+            vertex_count,
+            vertex_positions_stride,
+            indices,
+            triangle_count,
+            key,
+            key_length,
+            payload_bits,
+            payload_capacity,
+            out_payload,
+            out_detection,
+            out_method,
+            out_readings,
+        )
+    }
+}
+
+/// `sm_detect_key` for single-precision positions (x, y, z as `float`, stride >= 12 bytes).
+/// Same arguments, statuses and guarantees.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sm_detect_key_f32(
+    vertex_positions: *const f32,
+    vertex_count: usize,
+    vertex_positions_stride: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    key: *const u8,
+    key_length: usize,
+    payload_bits: usize,
+    payload_capacity: usize,
+    out_payload: *mut u8,
+    out_detection: *mut SmDetection,
+    out_method: *mut i32,
+    out_readings: *mut usize,
+) -> SmStatus {
+    unsafe {
+        detect_key_impl(
+            vertex_positions,
+            vertex_count,
+            vertex_positions_stride,
+            indices,
+            triangle_count,
+            key,
+            key_length,
+            payload_bits,
             payload_capacity,
             out_payload,
             out_detection,

@@ -51,6 +51,28 @@ pub(super) unsafe fn embed_impl<T: Coord>(
     out_positions: *mut T,
     out_report: *mut SmEmbedReport,
 ) -> SmStatus {
+    // No parameters: the library's defaults, as `sm_embed_recommended` (ABI major 1; before,
+    // NULL was the paper's preset, now `sm_params_paper`).
+    if params.is_null() {
+        return unsafe {
+            embed_recommended_impl(
+                vertex_positions,
+                vertex_count,
+                vertex_positions_stride,
+                indices,
+                triangle_count,
+                key,
+                key_length,
+                payload,
+                payload_bits,
+                out_positions,
+                out_report,
+                std::ptr::null_mut(),
+                std::ptr::null_mut(),
+                std::ptr::null_mut(),
+            )
+        };
+    }
     guard(|| {
         let params_ptr = params;
         // Read first for the memory budget; an invalid struct is reported in its usual turn.
@@ -96,7 +118,10 @@ pub(super) unsafe fn embed_impl<T: Coord>(
     })
 }
 
-/// Embeds a payload into a triangle mesh with double-precision positions.
+/// Embeds a payload into a triangle mesh with double-precision positions: with `params` NULL
+/// the library's defaults (it chooses the method and adds a 32-bit check value; read back
+/// with the key alone by `sm_detect_verdict` with `params` NULL), else exactly the method and
+/// parameters given (`sm_params_paper` for the paper's preset).
 ///
 /// - `vertex_positions`: `vertex_count` records, `vertex_positions_stride` bytes apart
 ///   (>= 24, no alignment required), each starting with x, y, z as `double`, in any unit.
@@ -104,13 +129,18 @@ pub(super) unsafe fn embed_impl<T: Coord>(
 ///   The mesh should be a solid; open meshes are closed virtually for the alignment, and a
 ///   sheet falls back to surface moments (see `SmMoments.basis`).
 /// - `key`: `key_length` (> 0) arbitrary secret bytes; detection needs the same key.
-/// - `payload`: `payload_bits` bytes, each 0 or 1. With `params->check_bits` = c > 0,
-///   1 <= `payload_bits` <= `params->bits` - c: the check value follows the payload and
-///   zeros pad the carriers up to `params->bits` (`sm_detect_verdict` finds the payload's
-///   length itself); in raw mode (c = 0) exactly `params->bits`. Else SM_ERR_PAYLOAD_LENGTH.
-/// - `params`: NULL for `sm_params_default` (the paper's preset, raw mode, 64 bits);
-///   detection needs the same parameters. Without a reason to name a method, prefer
-///   `sm_embed_recommended` (the library's defaults, read back by `sm_detect_any`).
+/// - `payload`: `payload_bits` bytes, each 0 or 1. With `params` NULL, 1 to
+///   `SM_DETECT_ANY_MAX_PAYLOAD_BITS` (64) bits for detection with the key alone (a longer
+///   payload is embedded, and read only as the method `sm_embed_recommended`'s `out_used`
+///   names). With `params->check_bits` = c > 0, 1 <= `payload_bits` <= `params->bits` - c:
+///   the check value follows the payload and zeros pad the carriers up to `params->bits`
+///   (`sm_detect_verdict` finds the payload's length itself); in raw mode (c = 0) exactly
+///   `params->bits`. Else SM_ERR_PAYLOAD_LENGTH.
+/// - `params`: NULL for the library's defaults: exactly `sm_embed_recommended` (the method
+///   chosen, the output read back after mild edits and strengthened where they would erase
+///   it; `sm_embed_recommended` also says which method and parameters it used). Else the
+///   parameters (`sm_params_paper`: the paper's preset, raw mode, 64 bits), which detection
+///   then needs. Library versions before ABI major 1 read NULL as the paper's preset.
 /// - `out_positions`: receives the watermarked positions in the input's layout (same count
 ///   and stride); only the 3 coordinates of each record are written, other bytes of the
 ///   record are left alone. It may be `vertex_positions` itself (in-place embedding):

@@ -25,10 +25,10 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 
 // One file per area: the parameter struct and its versioned layouts, embedding, detection,
 // moments.
-mod embed;
 mod detect;
-mod params;
+mod embed;
 mod moments;
+mod params;
 #[cfg(test)]
 mod tests;
 

@@ -398,7 +398,7 @@ impl SmParams {
         }
     }
 
-    fn to_params(&self) -> Result<Params, SmStatus> {
+    pub(super) fn to_params(&self) -> Result<Params, SmStatus> {
         // An int, not the enum, crosses the ABI: an out-of-range value must be an error,
         // not undefined behaviour.
         let method = Method::from_c_value(self.method).ok_or(SM_ERR_INVALID_PARAMETER)?;

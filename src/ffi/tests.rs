@@ -181,7 +181,7 @@ fn the_struct_size_is_checked_and_older_layouts_get_defaults() {
 
 #[test]
 fn the_header_constants_are_the_library_values() {
-    let header = include_str!("../include/spectralmark.h");
+    let header = include_str!("../../include/spectralmark.h");
     for (name, value) in [
         ("SM_DEFAULT_CHECK_BITS", SM_DEFAULT_CHECK_BITS),
         (
@@ -296,4 +296,193 @@ fn every_status_has_a_message() {
         let m = unsafe { std::ffi::CStr::from_ptr(sm_status_message(s)) };
         assert_ne!(m.to_str().unwrap(), "unknown status");
     }
+}
+
+/// spot (data/meshes), through tobj: positions as a flat xyz array, triangles as indices.
+fn spot() -> (Vec<f64>, Vec<u32>) {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/meshes/spot.obj");
+    let opts = tobj::LoadOptions {
+        triangulate: true,
+        single_index: false,
+        ..Default::default()
+    };
+    let (models, _) = tobj::load_obj(path, &opts).expect("spot.obj");
+    let (mut pos, mut idx) = (Vec::new(), Vec::new());
+    for m in models {
+        let base = (pos.len() / 3) as u32;
+        pos.extend(m.mesh.positions.iter().map(|&x| x as f64));
+        idx.extend(m.mesh.indices.iter().map(|&i| base + i));
+    }
+    (pos, idx)
+}
+
+#[test]
+fn explicit_parameters_keep_their_results_and_null_is_the_defaults() {
+    let (pos, idx) = spot();
+    let (nv, nt) = (pos.len() / 3, idx.len() / 3);
+    let triples: Vec<[f64; 3]> = pos.chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let tris: Vec<[u32; 3]> = idx.chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let mesh = Mesh::new(&triples, &tris).unwrap();
+    let key = b"front door";
+    let bits48: Vec<bool> = (0..48)
+        .map(|i| (0x5a17c0ffee20u64 >> (47 - i)) & 1 == 1)
+        .collect();
+    let bytes48: Vec<u8> = bits48.iter().map(|&b| b as u8).collect();
+    let flat = |p: &[[f64; 3]]| p.iter().flatten().copied().collect::<Vec<f64>>();
+    let embed = |params: *const SmParams, payload: &[u8], out: &mut Vec<f64>| unsafe {
+        sm_embed(
+            pos.as_ptr(),
+            nv,
+            24,
+            idx.as_ptr(),
+            nt,
+            key.as_ptr(),
+            key.len(),
+            payload.as_ptr(),
+            payload.len(),
+            params,
+            out.as_mut_ptr(),
+            std::ptr::null_mut(),
+        )
+    };
+
+    // Explicit parameters (the paper's preset): exactly the Rust API's embed and detect, as in
+    // ABI major 0.
+    let p = SmParams::from(&Params::default());
+    let bits64: Vec<u8> = (0..64)
+        .map(|i| ((0x5a17c0ffee2009d2u64 >> (63 - i)) & 1) as u8)
+        .collect();
+    let mut paper = vec![0.0; pos.len()];
+    assert_eq!(embed(&p, &bits64, &mut paper), SM_OK);
+    let payload64: Vec<bool> = bits64.iter().map(|&b| b == 1).collect();
+    let rust = crate::embed(&mesh, key, &payload64, &Params::default()).unwrap();
+    assert_eq!(
+        paper,
+        flat(&rust.positions),
+        "explicit parameters: the Rust API's output"
+    );
+    let mut read = [9u8; 64];
+    let status = unsafe {
+        sm_detect(
+            paper.as_ptr(),
+            nv,
+            24,
+            idx.as_ptr(),
+            nt,
+            key.as_ptr(),
+            key.len(),
+            &p,
+            64,
+            read.as_mut_ptr(),
+            std::ptr::null_mut(),
+            std::ptr::null_mut(),
+        )
+    };
+    assert_eq!(status, SM_OK);
+    assert_eq!(read.to_vec(), bits64);
+
+    // NULL: the library's defaults, exactly sm_embed_recommended's output.
+    let mut defaults = vec![0.0; pos.len()];
+    assert_eq!(embed(std::ptr::null(), &bytes48, &mut defaults), SM_OK);
+    let chosen = crate::embed_recommended(&mesh, key, &bits48, &Control::default()).unwrap();
+    assert_eq!(
+        defaults,
+        flat(&chosen.embedding.positions),
+        "NULL: sm_embed_recommended"
+    );
+    assert_ne!(defaults, paper);
+
+    let detect_key = |payload_bits: usize, capacity: usize, out: &mut [u8], d: &mut SmDetection| unsafe {
+        sm_detect_key(
+            defaults.as_ptr(),
+            nv,
+            24,
+            idx.as_ptr(),
+            nt,
+            key.as_ptr(),
+            key.len(),
+            payload_bits,
+            capacity,
+            out.as_mut_ptr(),
+            d,
+            std::ptr::null_mut(),
+            std::ptr::null_mut(),
+        )
+    };
+    let blank = SmDetection {
+        verdict: SmVerdict::SM_VERDICT_NOT_FOUND,
+        check: 7,
+        score: -1.0,
+        p_score: -1.0,
+        p_false: -1.0,
+        min_margin: -1.0,
+        payload_bits: 999,
+    };
+    // With the key alone, any length (sm_detect_verdict with NULL) and 48 bits known.
+    let mut found = [9u8; 64];
+    let mut d = blank;
+    let status = unsafe {
+        sm_detect_verdict(
+            defaults.as_ptr(),
+            nv,
+            24,
+            idx.as_ptr(),
+            nt,
+            key.as_ptr(),
+            key.len(),
+            std::ptr::null(),
+            64,
+            found.as_mut_ptr(),
+            std::ptr::null_mut(),
+            &mut d,
+        )
+    };
+    assert_eq!(status, SM_OK);
+    assert_eq!(d.verdict, SmVerdict::SM_VERDICT_FOUND);
+    assert_eq!((d.payload_bits, &found[..48]), (48, &bytes48[..]));
+    let any_p_false = d.p_false;
+    let mut found = [9u8; 64];
+    let mut d = blank;
+    assert_eq!(detect_key(48, 64, &mut found, &mut d), SM_OK);
+    assert_eq!(d.verdict, SmVerdict::SM_VERDICT_FOUND);
+    assert_eq!((d.payload_bits, &found[..48]), (48, &bytes48[..]));
+    assert!(
+        d.p_false < any_p_false,
+        "fewer readings: {} vs {any_p_false}",
+        d.p_false
+    );
+    // Another length is not this mark (64 bits live in 96 carriers, this mark in 80).
+    let mut d = blank;
+    assert_eq!(detect_key(64, 64, &mut found, &mut d), SM_OK);
+    assert_eq!(
+        (d.verdict, d.p_false),
+        (SmVerdict::SM_VERDICT_NOT_FOUND, 1.0)
+    );
+    // A buffer shorter than the length: refused before any work, nothing written.
+    let mut short = [9u8; 64];
+    let mut d = blank;
+    assert_eq!(
+        detect_key(48, 47, &mut short, &mut d),
+        SM_ERR_BUFFER_TOO_SMALL
+    );
+    assert_eq!((short, d.payload_bits, d.check), ([9u8; 64], 999, 7));
+    // sm_detect gives no verdict: without parameters it has nothing to read.
+    let status = unsafe {
+        sm_detect(
+            defaults.as_ptr(),
+            nv,
+            24,
+            idx.as_ptr(),
+            nt,
+            key.as_ptr(),
+            key.len(),
+            std::ptr::null(),
+            64,
+            short.as_mut_ptr(),
+            std::ptr::null_mut(),
+            std::ptr::null_mut(),
+        )
+    };
+    assert_eq!(status, SM_ERR_NULL_POINTER);
+    assert_eq!(short, [9u8; 64]);
 }

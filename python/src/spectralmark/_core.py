@@ -342,6 +342,22 @@ def _params(params: Dict[str, Any], bits: Optional[int] = None) -> _lib.SmParams
     return p
 
 
+def _named_only(call: str, params: Dict[str, Any]) -> str:
+    """The error for parameter keywords without a method: they once selected the paper's
+    preset silently; now a method is used only when it is named."""
+    names = ", ".join(sorted(params))
+    given = ", ".join(f"{k}={params[k]!r}" for k in sorted(params))
+    if call == "embed":
+        return (f"embed() got {names} without a method: parameters belong to a named method. "
+                f"To use them over the paper's preset, name it: "
+                f"embed(..., method=\"spectral\", {given}); or drop them for the library's "
+                "defaults, which detect() then reads with the key alone")
+    return (f"detect() got {names} without a method: parameters read a named method. Name "
+            f"the method the mark was embedded with, e.g. detect(..., method=\"spectral\", "
+            f"{given}) or detect(..., **embed_with_report(...).params); for a mark of the "
+            "library's defaults give only the key (and bits=, the payload's length, if known)")
+
+
 def _message(status: int) -> str:
     return _lib.load().sm_status_message(status).decode("utf-8", "replace")
 
@@ -411,7 +427,9 @@ def embed_with_report(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: 
     v = _vertices(vertices)
     f = _faces(faces)
     bits = payload_bits(payload)
-    library_chooses = method is None and not params
+    if method is None and params:
+        raise ValueError(_named_only("embed", params))
+    library_chooses = method is None
     if max_msdm2 is not None:
         if not library_chooses:
             raise ValueError("max_msdm2 sets the strength of the library's choice of method; "
@@ -490,11 +508,11 @@ def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
 
     To reproduce the paper, name the method: ``embed(..., method="spectral")`` is the paper's
     preset (:func:`default_params`: N = 70 patches, raw mode, as many carriers as payload
-    bits), and detection then needs ``detect(..., bits=64, method="spectral")``. Naming a
-    method, or giving any parameter keyword (then ``method`` is ``"spectral"`` unless named),
-    selects these explicit parameters over the paper's preset exactly as before: raw mode
-    unless ``check_bits`` is given, and raw mode's bits are never a verdict
-    (``Detection.verdict == "unverified"``).
+    bits), and detection then needs ``detect(..., bits=64, method="spectral")``. With a named
+    method, parameter keywords (``patches``, ``check_bits``, ...) change its values over the
+    paper's preset: raw mode unless ``check_bits`` is given, and raw mode's bits are never a
+    verdict (``Detection.verdict == "unverified"``). Parameter keywords without ``method``
+    raise ``ValueError`` (they used to select the paper's preset silently): name the method.
 
     Args:
         vertices: (n, 3) positions, ``float32`` or ``float64`` (other real dtypes are
@@ -552,22 +570,24 @@ def detect(vertices: ArrayLike, faces: ArrayLike, key: Key, bits: Optional[int] 
     """Blind detection (without the original) of this key's watermark in a possibly edited
     copy, with the library's verdict.
 
-    Defaults first: with only the key (no ``bits``, ``method`` or parameters) every method
-    is read at each carrier count of the defaults (``sm_detect_any``), which finds a mark of
-    :func:`embed` without a method, and of a method at its defaults with 32 check bits. The
-    result says which method found it (``.method``), the payload with the length found
-    (``.bits``, ``.payload``), the verdict, and ``p_false`` counted over every reading
-    (``.readings``).
+    Defaults first: with only the key every method is read at each carrier count of the
+    defaults (``sm_detect_any``), which finds a mark of :func:`embed` without a method, and of
+    a method at its defaults with 32 check bits. ``bits=L``, the payload's length when known,
+    restricts that key-only detection to the readings of an L-bit payload
+    (``sm_detect_key``; the command line's ``detect --bits L``): fewer readings, a smaller
+    ``p_false``. The result says which method found it (``.method``), the payload with its
+    length (``.bits``, ``.payload``), the verdict, and ``p_false`` counted over every reading
+    (``.readings``). No method is read unless it is named.
 
-    To reproduce the paper, name the method and the carried bits:
-    ``detect(..., bits=64, method="spectral")`` reads the paper's preset. Naming a method,
-    giving ``bits`` or any parameter keyword reads with exactly those parameters over the
-    paper's preset (``sm_detect_verdict``; ``method`` is ``"spectral"`` unless named), as
-    before: ``bits`` (default 64) and ``**params`` must equal the embedding's (for a mark of
-    the defaults: ``**embed_with_report(...).params``). With ``check_bits=c`` the carried
-    bits are ``bits`` = payload + check value + padding and ``Detection.bits`` is the
-    payload; in raw mode (``check_bits=0``, the paper's) the bits are reported with
-    ``verdict == "unverified"``, never found.
+    A named method reads exactly that method, with the parameters given over the paper's
+    preset (``sm_detect_verdict``): ``detect(..., bits=64, method="spectral")`` reads the
+    paper's. There ``bits`` (default 64) is the method's carried bits (``SmParams.bits``: the
+    payload, its check bits and padding; in raw mode the payload's length) and ``**params``
+    must equal the embedding's (for a mark of the defaults:
+    ``**embed_with_report(...).params``, which names its method). With ``check_bits=c``
+    ``Detection.bits`` is the payload; in raw mode (``check_bits=0``, the paper's) the bits
+    are reported with ``verdict == "unverified"``, never found. Parameter keywords without
+    ``method`` raise ``ValueError`` (they used to select the paper's preset silently).
 
     Arguments and exceptions as in :func:`embed`. The GIL is released during the call.
     """
@@ -576,14 +596,25 @@ def detect(vertices: ArrayLike, faces: ArrayLike, key: Key, bits: Optional[int] 
     f = _faces(faces)
     kbuf, klen = _key_buffer(key)
     d = _lib.SmDetection()
-    if method is None and bits is None and not params:
-        name = "sm_detect_any_f32" if v.dtype == np.float32 else "sm_detect_any"
-        cap = MAX_DEFAULT_PAYLOAD_BITS
+    if method is None and params:
+        raise ValueError(_named_only("detect", params))
+    if method is None:
+        length = 0 if bits is None else _size("bits", bits)
+        if bits is not None and length == 0:
+            raise ValueError("bits is the payload's length, at least 1 (or None: any length)")
+        cap = max(length, MAX_DEFAULT_PAYLOAD_BITS)
         found = np.zeros(cap, dtype=np.uint8)
         used, readings = C.c_int32(-1), C.c_size_t(0)
-        _check(_need(lib, name)(v.ctypes.data, v.shape[0], _row_stride(v), f.ctypes.data,
-                                f.shape[0], C.addressof(kbuf), klen, cap, found.ctypes.data,
-                                C.byref(d), C.byref(used), C.byref(readings)))
+        mesh = (v.ctypes.data, v.shape[0], _row_stride(v), f.ctypes.data, f.shape[0],
+                C.addressof(kbuf), klen)
+        if length == 0:  # every length: sm_detect_any, which libraries before sm_detect_key have
+            name = "sm_detect_any_f32" if v.dtype == np.float32 else "sm_detect_any"
+            _check(_need(lib, name)(*mesh, cap, found.ctypes.data, C.byref(d), C.byref(used),
+                                    C.byref(readings)))
+        else:
+            name = "sm_detect_key_f32" if v.dtype == np.float32 else "sm_detect_key"
+            _check(_need(lib, name)(*mesh, length, cap, found.ctypes.data, C.byref(d),
+                                    C.byref(used), C.byref(readings)))
         payload = found[:d.payload_bits]
         return Detection(payload, bits_to_hex(payload), np.zeros(0, dtype=np.float64),
                          d.min_margin, _verdict(d), d.score, d.p_score, d.p_false,

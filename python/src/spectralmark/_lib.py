@@ -184,6 +184,14 @@ def _declare(lib: C.CDLL) -> None:
             f.restype = C.c_int
             f.argtypes = _MESH + [_u8p, C.c_size_t, C.c_size_t, _u8p, C.POINTER(SmDetection),
                                   C.POINTER(C.c_int32), C.POINTER(C.c_size_t)]
+    # Key-only detection of a known payload length (ABI major 1).
+    for name in ("sm_detect_key", "sm_detect_key_f32"):
+        if hasattr(lib, name):
+            f = getattr(lib, name)
+            f.restype = C.c_int
+            f.argtypes = _MESH + [_u8p, C.c_size_t, C.c_size_t, C.c_size_t, _u8p,
+                                  C.POINTER(SmDetection), C.POINTER(C.c_int32),
+                                  C.POINTER(C.c_size_t)]
     for name in ("sm_volume_moments", "sm_volume_moments_f32"):
         f = getattr(lib, name)
         f.restype = C.c_int

@@ -12,7 +12,8 @@ pymeshlab, as a MeshLab filter would (the current mesh of the MeshSet, in place)
     ms.save_current_mesh("bunny-marked.obj")
     detect_meshset(ms, b"key", bits=64)
 
-Keyword parameters are those of :func:`spectralmark.embed` / :func:`spectralmark.detect`.
+Keyword parameters are those of :func:`spectralmark.embed` / :func:`spectralmark.detect`:
+``bits`` is the payload's length, and parameters need a named ``method``.
 """
 
 from __future__ import annotations
@@ -56,8 +57,8 @@ def embed_trimesh(mesh: "trimesh.Trimesh", key: Key, payload: Payload,
 def detect_trimesh(mesh: "trimesh.Trimesh", key: Key, bits: Optional[int] = None,
                    **params: Any) -> Detection:
     """Blind detection on a :class:`trimesh.Trimesh` (see :func:`spectralmark.detect`: with
-    only the key, the library's defaults are read; ``bits``, ``method`` or parameters read
-    exactly those)."""
+    only the key, the library's defaults are read, ``bits`` their payload's length if known;
+    a named ``method``, with its parameters, reads exactly that)."""
     return detect(mesh.vertices.view(np.ndarray), mesh.faces.view(np.ndarray), key, bits=bits,
                   **params)
 

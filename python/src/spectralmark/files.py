@@ -84,7 +84,9 @@ def embed_file(input: str, output: str, key: str, payload: str,
                            "pid": os.getpid()}
     try:
         v, f = read_obj(input)
-        r = embed_with_report(v, f, key.encode(), payload, method=method, **params)
+        if method is not None:
+            params = dict(params, method=method)
+        r = embed_with_report(v, f, key.encode(), payload, **params)
         write_obj(output, r.vertices, f)
         row.update(ok=True, method=r.method, min_margin=float(r.report.min_margin))
     except Exception as e:  # reported per row: the others go on
@@ -104,7 +106,9 @@ def detect_file(input: str, key: str, bits: Optional[int] = None,
                            "p_false": None, "seconds": None, "pid": os.getpid()}
     try:
         v, f = read_obj(input)
-        d = detect(v, f, key.encode(), bits, method=method, **params)
+        if method is not None:
+            params = dict(params, method=method)
+        d = detect(v, f, key.encode(), bits, **params)
         row.update(ok=True, found=bool(d.found), payload=d.payload, verdict=d.verdict,
                    method=d.method, p_false=float(d.p_false))
     except Exception as e:
