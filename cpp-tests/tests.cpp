@@ -913,7 +913,9 @@ void test_bad_inputs() {
     std::vector<uint8_t> pay40 = random_bits(40, 3);
     expect_embed("40 bits on 24 patches", embed_call(spot, pay40, &cap), SM_ERR_CAPACITY);
     expect_embed("payload 16 bits, params 64", embed_call(spot, pay16, &def), SM_ERR_PAYLOAD_LENGTH);
-    expect_embed("payload 16 bits, params NULL (64)", embed_call(spot, pay16, nullptr),
+    // params NULL: the library's defaults, which take 1 to 64 (and longer) payload bits
+    const std::vector<uint8_t> none;
+    expect_embed("payload 0 bits, params NULL (the defaults)", embed_call(spot, none, nullptr),
                  SM_ERR_PAYLOAD_LENGTH);
     e = embed_call(spot, pay16, &small);
     e.key_len = 0;

@@ -456,7 +456,10 @@ fn embed_run<T: Copy + PartialEq + std::fmt::Debug>(
     if !report_ptr.is_null() {
         // +inf is a patch whose high band is flat (λ3 = 0, ratio λ1/λ3 infinite): no NaN.
         assert!(report.min_margin >= 1.0, "{report:?}");
-        assert_eq!(report.bits, params.bits);
+        // NULL params: the library's defaults, which choose their carriers.
+        if !params_ptr.is_null() {
+            assert_eq!(report.bits, params.bits);
+        }
         assert!(report.capacity >= report.bits && report.converged <= 1);
     }
 }

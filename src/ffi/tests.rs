@@ -298,15 +298,15 @@ fn every_status_has_a_message() {
     }
 }
 
-/// spot (data/meshes), through tobj: positions as a flat xyz array, triangles as indices.
-fn spot() -> (Vec<f64>, Vec<u32>) {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/meshes/spot.obj");
+/// rocker-arm (data/meshes), through tobj: positions as a flat xyz array, triangles as indices.
+fn rocker_arm() -> (Vec<f64>, Vec<u32>) {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/meshes/rocker-arm.obj");
     let opts = tobj::LoadOptions {
         triangulate: true,
         single_index: false,
         ..Default::default()
     };
-    let (models, _) = tobj::load_obj(path, &opts).expect("spot.obj");
+    let (models, _) = tobj::load_obj(path, &opts).expect("rocker-arm.obj");
     let (mut pos, mut idx) = (Vec::new(), Vec::new());
     for m in models {
         let base = (pos.len() / 3) as u32;
@@ -318,7 +318,7 @@ fn spot() -> (Vec<f64>, Vec<u32>) {
 
 #[test]
 fn explicit_parameters_keep_their_results_and_null_is_the_defaults() {
-    let (pos, idx) = spot();
+    let (pos, idx) = rocker_arm();
     let (nv, nt) = (pos.len() / 3, idx.len() / 3);
     let triples: Vec<[f64; 3]> = pos.chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
     let tris: Vec<[u32; 3]> = idx.chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
