@@ -8,7 +8,7 @@ language that looks like a call. The markers (an HTML comment, invisible on GitH
     <!-- check: run -->            sh: each command runs in a scratch directory (with `data/`
                                    of the repository and `spectralmark` on PATH) and must exit
                                    0; the comment lines right after a command ("# ...") are the
-                                   output it claims, each to be found in what it printed
+                                   output it claims, each one a whole line of what it printed
                                    ("..." matches anything).
     <!-- check: python EXPR -->    python: runs after a prelude that imports numpy as np and
                                    spectralmark as sm and loads `vertices, faces` from
@@ -164,8 +164,9 @@ def sh_commands(text: str):
 
 
 def matches(expected: str, output: str) -> bool:
-    parts = [re.escape(p.strip()) for p in expected.split("...")]
-    return re.search(r".*?".join(parts), output) is not None
+    """Whether some whole line of the output is the claimed one ("..." matches anything)."""
+    pattern = re.compile(r".*?".join(re.escape(p.strip()) for p in expected.split("...")))
+    return any(pattern.fullmatch(line.strip()) for line in output.split("\n"))
 
 
 def scratch() -> Path:

@@ -77,9 +77,9 @@ def test_too_small_mesh():
 def test_capacity(spot):
     v, f = spot
     # 24 patches cannot carry 32 bits
-    e = lib_error(sm.CapacityError, 8, sm.embed, v, f, KEY, "01234567", patches=24)
+    e = lib_error(sm.CapacityError, 8, sm.embed, v, f, KEY, "01234567", **FAST)
     assert "SM_ERR_CAPACITY" in str(e)
-    lib_error(sm.CapacityError, 8, sm.detect, v, f, KEY, bits=32, patches=24)
+    lib_error(sm.CapacityError, 8, sm.detect, v, f, KEY, bits=32, **FAST)
 
 
 def test_payload_length(spot):
