@@ -967,7 +967,16 @@ void test_bad_inputs() {
         };
         const uint8_t* k = (const uint8_t*)kKey;
         CHECK_STATUS(det(spot, &small, 10, k, kKeyLen, false), SM_ERR_BUFFER_TOO_SMALL);
-        CHECK_STATUS(det(spot, nullptr, 63, k, kKeyLen, false), SM_ERR_BUFFER_TOO_SMALL);
+        CHECK_STATUS(det(spot, &def, 63, k, kKeyLen, false), SM_ERR_BUFFER_TOO_SMALL);
+        // sm_detect gives bits without a verdict: without parameters there is nothing to read
+        // (the key alone is sm_detect_verdict's, with params NULL).
+        CHECK_STATUS(det(spot, nullptr, 64, k, kKeyLen, false), SM_ERR_NULL_POINTER);
+        CHECK(bits.untouched());
+        SmDetection kd;
+        CHECK_STATUS(sm_detect_verdict(spot.pos.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), k,
+                                       kKeyLen, nullptr, 63, bits.data(), ratios.data(), &kd),
+                     SM_ERR_BUFFER_TOO_SMALL);
+        CHECK(bits.untouched());
         CHECK_STATUS(det(spot, &small, 16, k, kKeyLen, true), SM_ERR_NULL_POINTER);
         CHECK_STATUS(det(spot, &small, 16, k, 0, false), SM_ERR_EMPTY_KEY);
         CHECK_STATUS(det(spot, &inv, 16, k, kKeyLen, false), SM_ERR_INVALID_PARAMETER);
