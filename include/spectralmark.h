@@ -281,7 +281,9 @@ typedef int (*SmProgressFn)(void *user_data, const struct SmProgress *progress);
 
 /**
  * Parameters of the method, shared by embedding and detection: both must use the same
- * values. Obtain the paper's preset from `sm_params_default`, then change fields.
+ * values. Obtain the paper's preset from `sm_params_paper` (its older name:
+ * `sm_params_default`), then change fields; `sm_embed` without an SmParams (NULL) uses the
+ * library's defaults instead.
  *
  * Safe to grow: new fields are only ever appended, and `struct_size` tells the library
  * which layout the caller was compiled with. A program built against an older header keeps
@@ -1105,7 +1107,7 @@ size_t sm_method_count(void);
 enum SmStatus sm_method_info(size_t index, struct SmMethodInfo *out);
 
 /**
- * What the header's macro `sm_params_default(out)` calls, with
+ * What the header's macros `sm_params_paper(out)` and `sm_params_default(out)` call, with
  * `struct_size` = sizeof(SmParams) of the caller's header: fills the first `struct_size`
  * bytes of `*out` with the paper's preset (N = 70, κ = 2, M = 64, K = 15, T = 2.25, top
  * 70 %, α chosen by the key), `out->struct_size` included; nothing beyond them is written,

@@ -4,7 +4,9 @@
 use super::*;
 
 /// Parameters of the method, shared by embedding and detection: both must use the same
-/// values. Obtain the paper's preset from `sm_params_default`, then change fields.
+/// values. Obtain the paper's preset from `sm_params_paper` (its older name:
+/// `sm_params_default`), then change fields; `sm_embed` without an SmParams (NULL) uses the
+/// library's defaults instead.
 ///
 /// Safe to grow: new fields are only ever appended, and `struct_size` tells the library
 /// which layout the caller was compiled with. A program built against an older header keeps
@@ -505,7 +507,7 @@ pub(super) unsafe fn read_params(params: *const SmParams) -> Result<Params, SmSt
     }
 }
 
-/// What the header's macro `sm_params_default(out)` calls, with
+/// What the header's macros `sm_params_paper(out)` and `sm_params_default(out)` call, with
 /// `struct_size` = sizeof(SmParams) of the caller's header: fills the first `struct_size`
 /// bytes of `*out` with the paper's preset (N = 70, κ = 2, M = 64, K = 15, T = 2.25, top
 /// 70 %, α chosen by the key), `out->struct_size` included; nothing beyond them is written,
