@@ -272,6 +272,8 @@ def main() -> int:
     ap.add_argument("--kinds", default=None)
     ap.add_argument("files", nargs="*")
     a = ap.parse_args()
+    if os.sep in a.python:  # the blocks run from a scratch directory
+        a.python = os.path.abspath(a.python)
     target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
     if not target.is_absolute():
         target = ROOT / target
