@@ -913,7 +913,9 @@ void test_bad_inputs() {
     std::vector<uint8_t> pay40 = random_bits(40, 3);
     expect_embed("40 bits on 24 patches", embed_call(spot, pay40, &cap), SM_ERR_CAPACITY);
     expect_embed("payload 16 bits, params 64", embed_call(spot, pay16, &def), SM_ERR_PAYLOAD_LENGTH);
-    expect_embed("payload 16 bits, params NULL (64)", embed_call(spot, pay16, nullptr),
+    // params NULL: the library's defaults, which take 1 to 64 (and longer) payload bits
+    const std::vector<uint8_t> none;
+    expect_embed("payload 0 bits, params NULL (the defaults)", embed_call(spot, none, nullptr),
                  SM_ERR_PAYLOAD_LENGTH);
     e = embed_call(spot, pay16, &small);
     e.key_len = 0;
@@ -965,7 +967,16 @@ void test_bad_inputs() {
         };
         const uint8_t* k = (const uint8_t*)kKey;
         CHECK_STATUS(det(spot, &small, 10, k, kKeyLen, false), SM_ERR_BUFFER_TOO_SMALL);
-        CHECK_STATUS(det(spot, nullptr, 63, k, kKeyLen, false), SM_ERR_BUFFER_TOO_SMALL);
+        CHECK_STATUS(det(spot, &def, 63, k, kKeyLen, false), SM_ERR_BUFFER_TOO_SMALL);
+        // sm_detect gives bits without a verdict: without parameters there is nothing to read
+        // (the key alone is sm_detect_verdict's, with params NULL).
+        CHECK_STATUS(det(spot, nullptr, 64, k, kKeyLen, false), SM_ERR_NULL_POINTER);
+        CHECK(bits.untouched());
+        SmDetection kd;
+        CHECK_STATUS(sm_detect_verdict(spot.pos.data(), spot.nv(), 24, spot.idx.data(), spot.nt(), k,
+                                       kKeyLen, nullptr, 63, bits.data(), ratios.data(), &kd),
+                     SM_ERR_BUFFER_TOO_SMALL);
+        CHECK(bits.untouched());
         CHECK_STATUS(det(spot, &small, 16, k, kKeyLen, true), SM_ERR_NULL_POINTER);
         CHECK_STATUS(det(spot, &small, 16, k, 0, false), SM_ERR_EMPTY_KEY);
         CHECK_STATUS(det(spot, &inv, 16, k, kKeyLen, false), SM_ERR_INVALID_PARAMETER);
