@@ -479,26 +479,6 @@ pub const SM_DEFAULT_CHECK_BITS: usize = crate::verdict::DEFAULT_CHECK_BITS;
 /// `SM_DETECT_ANY_MAX_PAYLOAD_BITS`.
 pub const SM_DETECT_ANY_MAX_PAYLOAD_BITS: usize = crate::MAX_KEY_ONLY_PAYLOAD_BITS;
 
-/// The readings of key-only detection (`key_only_plan`) that carry a payload of exactly
-/// `payload_bits` bits: those at its carrier count M = `carriers_for(payload_bits, 32)` when
-/// M is one of the defaults' (64, 80, 96); for a longer payload (embedded in M = L + 32
-/// carriers) each reading of the smallest count, at that M. The command line's
-/// `detect --key K --bits L` reads the same plan.
-fn key_only_plan_of_length(payload_bits: usize) -> Vec<Params> {
-    let smallest = crate::CARRIER_COUNTS[0];
-    crate::key_only_plan()
-        .into_iter()
-        .filter_map(|p| {
-            let m = crate::carriers_for(payload_bits, p.check_bits);
-            if crate::CARRIER_COUNTS.contains(&m) {
-                (p.bits == m).then_some(p)
-            } else {
-                (p.bits == smallest).then_some(Params { bits: m, ..p })
-            }
-        })
-        .collect()
-}
-
 #[allow(clippy::too_many_arguments)]
 pub(super) unsafe fn detect_key_impl<T: Coord>(
     vertex_positions: *const T,
@@ -544,7 +524,7 @@ pub(super) unsafe fn detect_key_impl<T: Coord>(
             l => crate::detect_plan(
                 &mesh,
                 &key,
-                &key_only_plan_of_length(l),
+                &crate::key_only_plan_of(Some(l)),
                 &Control::default(),
             )?,
         };
