@@ -31,6 +31,9 @@ fi
 # pillow: trimesh needs it to load textured OBJ files (materials); dask[distributed]: the
 # package inside a local Dask cluster (tests/test_dask.py, examples/python/dask_batch.py)
 "$py" -m pip install --quiet numpy trimesh pillow pymeshlab pytest "dask[distributed]"
+# usd-core (Pixar's USD as a wheel, pxr): spectralmark.usd and tests/test_usd.py, which fail
+# rather than skip when SM_EXPECT_USD is set
+"$py" -m pip install --quiet usd-core
 # The package bundles the library found above (setup.py); reinstalled every run so that a
 # rebuilt library is picked up.
 SPECTRALMARK_LIB="$lib" "$py" -m pip install --quiet --force-reinstall --no-deps "$root/python"
@@ -42,7 +45,7 @@ PY
 
 step "pytest python/tests (the installed package, not the source tree)"
 status=0
-(cd "$root/python" && SM_EXPECT_BUNDLED=1 "$py" -m pytest -p no:cacheprovider -q "$@" tests) || status=$?
+(cd "$root/python" && SM_EXPECT_BUNDLED=1 SM_EXPECT_USD=1 "$py" -m pytest -p no:cacheprovider -q "$@" tests) || status=$?
 if [ "$status" -eq 5 ]; then
   echo "pytest collected no tests: failing" >&2
   exit 1

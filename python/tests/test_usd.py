@@ -14,7 +14,10 @@ import zipfile
 import numpy as np
 import pytest
 
-pxr = pytest.importorskip("pxr", reason="usd-core is not installed (pip install usd-core)")
+if os.environ.get("SM_EXPECT_USD"):  # .ci/python-tests.sh installs it: fail, never skip
+    import pxr  # noqa: F401
+else:
+    pxr = pytest.importorskip("pxr", reason="usd-core is not installed (pip install usd-core)")
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade, Vt  # noqa: E402
 
 import spectralmark as sm  # noqa: E402
@@ -269,15 +272,18 @@ def test_usdz_marked_members_kept_read_back_after_export(tmp_path, meshes):
     assert [m[0] for m in after] == [m[0] for m in before]
     kept = {name for name, data, _ in before} - {"geom.usdc", "scene.usda"}
     assert kept == {"looks.usda", "textures/clay.png"}
-    for (name, data, _), (_, data2, info) in zip(before, after):
+    for (name, data, old), (_, data2, info) in zip(before, after):
         assert info.compress_type == zipfile.ZIP_STORED
-        # each member's data 64-byte aligned: local header (30 bytes), name, extra field
-        assert (info.header_offset + 30 + len(info.filename.encode()) + len(info.extra)) % 64 == 0 \
-            or local_data_offset(out, info) % 64 == 0
+        assert local_data_offset(out, info) % 64 == 0, name  # the USDZ alignment
+        assert info.date_time == old.date_time, name  # each member's date kept
         if name in kept:
             assert data2 == data, name
         else:
             assert data2 != data, name
+    # the same input and key give the same bytes
+    again = tmp_path / "again.usdz"
+    usd.embed_file(str(src), str(again), KEY, PAYLOAD)
+    assert again.read_bytes() == out.read_bytes()
     # geom.usdc is still a crate file; scene.usda still text
     assert dict((n, d) for n, d, _ in after)["geom.usdc"][:8] == b"PXR-USDC"
     assert dict((n, d) for n, d, _ in after)["scene.usda"].startswith(b"#usda")
@@ -436,6 +442,10 @@ def test_cli_exit_codes_and_words(tmp_path, outside):
     assert p.returncode == 2 and "OUT" in p.stderr
     h = subprocess.run(run + ["--help"], capture_output=True, text=True)
     assert h.returncode == 0 and "exit codes" in h.stdout and "5 no watermark" in h.stdout
+    script = os.path.join(os.path.dirname(sys.executable), "spectralmark-usd")
+    if os.environ.get("SM_EXPECT_BUNDLED") or os.path.exists(script):  # the installed package
+        h2 = subprocess.run([script, "--help"], capture_output=True, text=True)
+        assert h2.returncode == 0 and h2.stdout == h.stdout
 
 
 def test_animated_points_refused_nothing_written(tmp_path):

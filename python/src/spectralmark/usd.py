@@ -59,6 +59,7 @@ import os
 import shutil
 import sys
 import tempfile
+import time
 import zipfile
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional, Sequence, Tuple
@@ -420,6 +421,10 @@ def _write_package(asset: _Asset, output: str, by_layer: Dict[str, List[Tuple[st
                 else:
                     with z.open(asset.members[name]) as src, open(disk, "wb") as dst:
                         shutil.copyfileobj(src, dst)
+                # the member's own date: usd-core's writer takes it from the file, and the same
+                # input must give the same bytes
+                when = time.mktime(tuple(asset.members[name].date_time) + (0, 0, -1))
+                os.utime(disk, (when, when))
                 files.append((disk, name))
         os.unlink(tmp)  # the writer creates its file itself
         writer = Sdf.ZipFileWriter.CreateNew(tmp)
