@@ -470,3 +470,26 @@ def test_points_in_a_sublayer_of_a_plain_file_refused(tmp_path):
     with pytest.raises(usd.UsdFileError, match="authored in 'geom.usda'"):
         usd.embed_file(str(tmp_path / "scene.usda"), str(out), KEY, "c0de")
     assert not out.exists()
+
+
+def test_bad_input_and_output_named_nothing_written(tmp_path):
+    src = tmp_path / "scene.usda"
+    small_layer(src)
+    with pytest.raises(usd.OutputError, match="no such directory"):
+        usd.embed_file(str(src), str(tmp_path / "nodir" / "o.usda"), KEY, "c0de")
+    with pytest.raises(ValueError, match="o.usdz: a plain USD file is written as .usd, .usda or .usdc$"):
+        usd.embed_file(str(src), str(tmp_path / "o.usdz"), KEY, "c0de")
+    with pytest.raises(ValueError, match="96 bits: the library's defaults carry 1 to 64"):
+        usd.embed_file(str(src), str(tmp_path / "o.usda"), KEY, "c0de" * 6)
+    (tmp_path / "fake.usda").write_text("hello\n")
+    with pytest.raises(usd.UsdFileError, match="^fake.usda: not a USD layer usd-core can read$"):
+        usd.detect_file(str(tmp_path / "fake.usda"), KEY)
+    with pytest.raises(usd.UsdFileError, match="not a USD file"):
+        usd.detect_file(str(mesh_path("spot.obj")), KEY)
+    with pytest.raises(FileNotFoundError):
+        usd.detect_file(str(tmp_path / "absent.usda"), KEY)
+    assert sorted(os.listdir(tmp_path)) == ["fake.usda", "scene.usda"]
+    run = [sys.executable, "-m", "spectralmark.usd", "embed", str(src)]
+    p = subprocess.run(run + [str(tmp_path / "nodir" / "o.usda"), "--key", "k", "--payload", "c0de"],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 1 and "no such directory to write into" in p.stderr

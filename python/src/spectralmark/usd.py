@@ -67,19 +67,21 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 try:
-    from pxr import Sdf, Usd, UsdGeom, Vt
+    from pxr import Sdf, Tf, Usd, UsdGeom, Vt
 except ImportError as e:  # pragma: no cover - exercised only without usd-core
     raise ImportError("spectralmark.usd needs usd-core: pip install usd-core") from e
 
 from . import errors as _errors
-from ._core import Detection, EmbedReport, detect, embed_with_report, payload_bits
+from ._core import (MAX_DEFAULT_PAYLOAD_BITS, Detection, EmbedReport, detect, embed_with_report,
+                    payload_bits)
 from ._usdpaths import (UnsafeAssetPathError, package_members, resolve_in_directory,
                         resolve_in_package)
 
 __all__ = ["embed_file", "detect_file", "load_meshes", "UsdFileError", "UnsafeAssetPathError",
-           "ReadBackError", "UsdEmbedResult", "main"]
+           "ReadBackError", "OutputError", "UsdEmbedResult", "main"]
 
 _DEFAULT = Usd.TimeCode.Default()
+_EXTENSIONS = (".usd", ".usda", ".usdc", ".usdz")
 
 
 class UsdFileError(ValueError):
@@ -87,9 +89,14 @@ class UsdFileError(ValueError):
     points, points authored outside the file, an unreadable layer)."""
 
 
+class OutputError(OSError):
+    """The output cannot be written where asked."""
+
+
 class ReadBackError(RuntimeError):
     """The mark did not read back from the points as they would be stored (``float3``, in
-    each mesh's local frame): nothing was written."""
+    each mesh's local frame), as :func:`detect_file` would read it (with the key alone when the
+    library chose the method): nothing was written."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -103,6 +110,8 @@ class _Asset:
         self.path = os.path.abspath(path)
         if not os.path.isfile(self.path):
             raise FileNotFoundError(f"{path}: no such file")
+        if os.path.splitext(self.path)[1].lower() not in _EXTENSIONS:
+            raise UsdFileError(f"{path}: not a USD file (.usd, .usda, .usdc or .usdz)")
         self.dir = os.path.realpath(os.path.dirname(self.path))
         self.package = self.path.lower().endswith(".usdz")
         self.members: Dict[str, zipfile.ZipInfo] = {}
@@ -189,7 +198,10 @@ def _check_layers(asset: _Asset) -> None:
         if layer is not None and layer.dirty:
             raise UsdFileError(f"{asset.relative(where)} is open in this process with unsaved "
                                "changes: save it first (the file is what is read)")
-        layer = Sdf.Layer.FindOrOpen(ident)
+        try:
+            layer = Sdf.Layer.FindOrOpen(ident)
+        except Tf.ErrorException:
+            layer = None
         if layer is None:
             raise UsdFileError(f"{asset.relative(where)}: not a USD layer usd-core can read")
         asset.checked[_layer_key(ident)] = where
@@ -206,7 +218,10 @@ def _check_layers(asset: _Asset) -> None:
 
 def _open_stage(asset: _Asset) -> "Usd.Stage":
     _check_layers(asset)
-    stage = Usd.Stage.Open(asset.root_identifier(), Usd.Stage.LoadAll)
+    try:
+        stage = Usd.Stage.Open(asset.root_identifier(), Usd.Stage.LoadAll)
+    except Tf.ErrorException:
+        stage = None
     if stage is None:
         raise UsdFileError(f"{os.path.basename(asset.path)}: usd-core cannot open the stage")
     session = stage.GetSessionLayer()
@@ -467,6 +482,8 @@ class UsdEmbedResult:
     """The layers rewritten: the file itself, or the package's member names."""
     readback: Detection
     """The mark as read back from the stored points before writing."""
+    kept: int = 0
+    """A package's members written byte for byte as they were."""
     msdm2: Optional[float] = None
     strength: Optional[float] = None
 
@@ -484,6 +501,17 @@ def embed_file(input: str, output: str, key: Any, payload: Any, *, method: Optio
     :class:`spectralmark.SpectralmarkError` subclasses (e.g. ``CapacityError``), ``OSError``;
     on any of them no output is written."""
     asset = _Asset(input)
+    out_dir = os.path.dirname(os.path.abspath(output))
+    if not os.path.isdir(out_dir):
+        raise OutputError(f"{output}: no such directory to write into")
+    want_ext = (".usdz",) if asset.package else (".usd", ".usda", ".usdc")
+    if os.path.splitext(output)[1].lower() not in want_ext:
+        raise ValueError(f"{output}: a {'.usdz package' if asset.package else 'plain USD file'}"
+                           f" is written as {want_ext[0] if len(want_ext) == 1 else '.usd, .usda or .usdc'}")
+    if method is None and not params and payload_bits(payload).size > MAX_DEFAULT_PAYLOAD_BITS:
+        raise ValueError(f"a payload of {payload_bits(payload).size} bits: the library's "
+                         f"defaults carry 1 to {MAX_DEFAULT_PAYLOAD_BITS} (name a method and its "
+                         "bits for more)")
     stage = _open_stage(asset)
     meshes = load_meshes(stage, for_embed=True)
     writable = ({_layer_key(asset.identifier(m)) for m in asset.order} if asset.package
@@ -526,21 +554,28 @@ def embed_file(input: str, output: str, key: Any, payload: Any, *, method: Optio
         if changed.any():
             by_layer.setdefault(m.layer, []).append((m.spec_path, pts))
 
-    # the mark as a reader of the output will see it: float3 points through the transforms
-    check = detect(np.concatenate(stored_world), faces, key, **r.params)
+    # the mark as a reader of the output will see it: float3 points through the transforms,
+    # read as detect_file will read it (the key alone for the library's choice)
+    stored = np.concatenate(stored_world)
+    if method is None and not params:
+        check, how = detect(stored, faces, key), "with the key alone"
+    else:
+        check, how = detect(stored, faces, key, **r.params), "with the embedding's parameters"
     want = payload_bits(payload)
     if not (check.bits.size == want.size and np.array_equal(check.bits, want)
             and check.verdict != "not found"):
-        raise ReadBackError("the mark does not read back from the points as stored (float3 in "
-                            "each mesh's frame): nothing written")
+        raise ReadBackError(f"the mark does not read back {how} from the points as they would "
+                            "be stored (float3 in each mesh's frame): nothing written")
     if not by_layer:
         raise ReadBackError("the embedding moved no stored point: nothing written")
     if asset.package:
         layers = _write_package(asset, output, by_layer)
     else:
         layers = _write_plain(asset, output, by_layer)
+    kept = len(asset.order) - len(layers) if asset.package else 0
     return UsdEmbedResult(output, r.method, r.params, r.report, tuple(m.prim_path for m in meshes),
-                          int(verts.shape[0]), moved, tuple(layers), check, r.msdm2, r.strength)
+                          int(verts.shape[0]), moved, tuple(layers), check, kept, r.msdm2,
+                          r.strength)
 
 
 def detect_file(input: str, key: Any, bits: Optional[int] = None, *, method: Optional[str] = None,
@@ -593,21 +628,24 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, metavar="{embed,detect}")
     e = sub.add_parser("embed", help="mark IN, write OUT (same kind of file)", epilog=_HELP,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    e.add_argument("input", metavar="IN")
-    e.add_argument("output", metavar="OUT")
+    e.add_argument("input", metavar="IN", help="the USD file to mark")
+    e.add_argument("output", metavar="OUT",
+                   help="where to write it: .usd/.usda/.usdc for a plain file (the extension "
+                        "chooses the format), .usdz for a package; may be IN")
     e.add_argument("--payload", required=True, help="payload as hex, 1 to 64 bits by default")
     e.add_argument("--max-msdm2", type=float, default=None,
                    help="perceptual budget (without --method and --param)")
     d = sub.add_parser("detect", help="read KEY's mark in IN", epilog=_HELP,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    d.add_argument("input", metavar="IN")
+    d.add_argument("input", metavar="IN", help="the USD file to read")
     d.add_argument("--bits", type=int, default=None,
                    help="carried bits of a named method's mark (not needed with the key alone)")
-    for s in (e, d):
+    for s, default in ((e, "the library chooses"),
+                       (d, "every method is read, at the library's defaults")):
         s.add_argument("--key", required=True, help="the secret key (UTF-8)")
         s.add_argument("--method", default=None,
-                       help="surface, spectral, cho-mean, cho-var, surface-sync (default: the "
-                            "library chooses; detect: every method is tried)")
+                       help=f"surface, spectral, cho-mean, cho-var, surface-sync (default: "
+                            f"{default})")
         s.add_argument("--param", action="append", type=_param, default=[], metavar="NAME=VALUE",
                        help="a library parameter, e.g. patches=24 or check_bits=32 (repeatable)")
         s.add_argument("--json", action="store_true", help="print one JSON object")
@@ -642,10 +680,15 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             if args.json:
                 print(json.dumps(row))
             else:
+                n = len(r.meshes)
                 print(f"embedded {r.readback.payload} ({r.readback.bits.size} bits, method "
-                      f"{r.method}) in {len(r.meshes)} meshes, {r.vertices} points "
+                      f"{r.method}) in {n} mesh{'es' if n != 1 else ''}, {r.vertices} points "
                       f"({r.moved} moved); read back from the stored points before writing")
-                print(f"wrote {r.output} (rewritten: {', '.join(r.layers)})")
+                if r.output.lower().endswith(".usdz"):
+                    print(f"wrote {r.output} (members rewritten: {', '.join(r.layers)}; "
+                          f"{r.kept} other member{'s' if r.kept != 1 else ''} byte-identical)")
+                else:
+                    print(f"wrote {r.output}")
                 if r.msdm2 is not None:
                     print(f"MSDM2 {r.msdm2:.4f} at strength {r.strength:.3f} of the default")
             return _EXIT_OK
