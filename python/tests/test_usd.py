@@ -493,3 +493,24 @@ def test_bad_input_and_output_named_nothing_written(tmp_path):
     p = subprocess.run(run + [str(tmp_path / "nodir" / "o.usda"), "--key", "k", "--payload", "c0de"],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 1 and "no such directory to write into" in p.stderr
+
+
+@pytest.mark.parametrize("crate", [True, False])
+def test_dot_usd_keeps_its_format_and_a_new_file_gets_the_usual_permissions(tmp_path, meshes, crate):
+    sv, counts, indices = meshes[1]
+    layer = tmp_path / ("spot.usdc" if crate else "spot.usda")
+    stage = Usd.Stage.CreateNew(str(layer))
+    m = UsdGeom.Mesh.Define(stage, "/Spot")
+    m.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(sv.astype(np.float32)))
+    m.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(counts.astype(np.int32)))
+    m.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(indices.astype(np.int32)))
+    stage.GetRootLayer().Save()
+    del stage, m
+    src, out = tmp_path / "spot.usd", tmp_path / "marked.usd"
+    src.write_bytes(layer.read_bytes())
+    usd.embed_file(str(src), str(out), KEY, "c0de")
+    assert out.read_bytes()[:8] == (b"PXR-USDC" if crate else b"#usda 1.")
+    assert usd.detect_file(str(out), KEY).payload == "c0de"
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~umask

@@ -380,6 +380,8 @@ def _layer_copy(ident: str, edits: List[Tuple[str, np.ndarray]]) -> Tuple["Sdf.L
     the source's format id (``usda`` / ``usdc``)."""
     src = Sdf.Layer.FindOrOpen(ident)
     fmt = src.GetFileFormat().formatId
+    if fmt == "usd":  # a .usd is text or crate: keep the one it is
+        fmt = str(Sdf.UsdFileFormat.GetUnderlyingFormatForLayer(src))
     if fmt not in ("usda", "usdc"):
         raise UsdFileError(f"a layer in format {fmt!r}: only usda and usdc layers are rewritten")
     copy = Sdf.Layer.CreateAnonymous("sm." + fmt)
@@ -393,11 +395,15 @@ def _layer_copy(ident: str, edits: List[Tuple[str, np.ndarray]]) -> Tuple["Sdf.L
 
 
 def _replace(tmp: str, output: str) -> None:
-    if os.path.exists(output):
-        try:
-            os.chmod(tmp, os.stat(output).st_mode & 0o7777)
-        except OSError:
-            pass
+    """Renames the complete ``tmp`` over ``output``, with the replaced file's permissions, or
+    for a new file those of any new file (0666 less the umask: not the temporary's 0600)."""
+    try:
+        mode = os.stat(output).st_mode & 0o7777
+    except FileNotFoundError:
+        umask = os.umask(0)
+        os.umask(umask)
+        mode = 0o666 & ~umask
+    os.chmod(tmp, mode)
     os.replace(tmp, output)
 
 
