@@ -312,9 +312,9 @@ def local_data_offset(path, info):
 # ---------------------------------------------------------------------------------------------
 # files from strangers
 
-def small_layer(path, sublayer=None, reference=None):
-    """A layer with one small mesh (a tetrahedron) and optionally a sublayer or a reference,
-    added through Sdf alone: a stage would open what they name."""
+def small_layer(path, sublayer=None, reference=None, payload=None, clip=None):
+    """A layer with one small mesh (a tetrahedron) and optionally a sublayer, a reference, a
+    payload or a value clip, added through Sdf alone: a stage would open what they name."""
     stage = Usd.Stage.CreateNew(str(path))
     m = UsdGeom.Mesh.Define(stage, "/M")
     m.CreatePointsAttr([(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)])
@@ -327,6 +327,12 @@ def small_layer(path, sublayer=None, reference=None):
         layer.subLayerPaths.append(sublayer)
     if reference is not None:
         Sdf.CreatePrimInLayer(layer, "/R").referenceList.Prepend(Sdf.Reference(reference))
+    if payload is not None:
+        Sdf.CreatePrimInLayer(layer, "/P").payloadList.Prepend(Sdf.Payload(payload))
+    if clip is not None:
+        layer.GetPrimAtPath("/M").SetInfo("clips", {"default": {
+            "assetPaths": Sdf.AssetPathArray([Sdf.AssetPath(clip)]), "primPath": "/M",
+            "active": Vt.Vec2dArray([Gf.Vec2d(0, 0)])}})
     assert layer.Save()
 
 
@@ -372,7 +378,7 @@ ESCAPES = ["../outside.usda", "..%2Foutside.usda", "%2e%2e/outside.usda", "..\\o
 
 @pytest.mark.parametrize("form", ESCAPES + ["ABSOLUTE", "file:ABSOLUTE", "link.usda",
                                             "linkdir/outside.usda"])
-@pytest.mark.parametrize("arc", ["sublayer", "reference"])
+@pytest.mark.parametrize("arc", ["sublayer", "reference", "payload", "clip"])
 def test_escaping_asset_path_refused_before_reading(tmp_path, outside, form, arc):
     asset = tmp_path / "asset"
     form = form.replace("ABSOLUTE", str(outside))

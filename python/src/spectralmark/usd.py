@@ -126,6 +126,9 @@ class _Asset:
                                    f"{root!r} is not a USD layer")
         # identifier of every layer checked, -> member name (package) or absolute path (file)
         self.checked: Dict[str, str] = {}
+        # the layers checked, held open so that the stage composes exactly these (the
+        # registry gives an open layer back) and nothing read again from disk
+        self.layers: List["Sdf.Layer"] = []
 
     def root_identifier(self) -> str:
         return self.path
@@ -205,6 +208,7 @@ def _check_layers(asset: _Asset) -> None:
         if layer is None:
             raise UsdFileError(f"{asset.relative(where)}: not a USD layer usd-core can read")
         asset.checked[_layer_key(ident)] = where
+        asset.layers.append(layer)
         names = list(layer.GetCompositionAssetDependencies()) + _clip_paths(layer)
         for name in names:
             if not name:
