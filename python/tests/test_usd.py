@@ -520,3 +520,16 @@ def test_dot_usd_keeps_its_format_and_a_new_file_gets_the_usual_permissions(tmp_
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~umask
+
+
+def test_usdz_whose_entries_disagree_with_its_directory_refused(tmp_path):
+    """usd-core reads a package's entry headers, Python's zipfile its central directory: a
+    package that names one member twice over, differently, is refused."""
+    p = tmp_path / "two-faced.usdz"
+    zip_with(p, ["scene.usda", "other.usda"])
+    data = bytearray(p.read_bytes())
+    at = data.index(b"other.usda", 30)  # the second entry's own header, not the directory's
+    data[at:at + 10] = b"x/../a.usd"
+    p.write_bytes(bytes(data))
+    with pytest.raises(usd.UsdFileError, match="entries and its central directory disagree"):
+        usd.detect_file(str(p), KEY)

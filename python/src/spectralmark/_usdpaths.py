@@ -105,7 +105,7 @@ def package_members(path: str) -> List[zipfile.ZipInfo]:
         name = info.filename
         check_syntax(name)
         if name.endswith("/"):
-            continue  # a directory entry: nothing to read
+            continue  # a directory entry: no data (not written back: usd-core's writer adds files)
         if name in seen:
             raise UnsafeAssetPathError(name, "the package holds two members of this name")
         seen.add(name)

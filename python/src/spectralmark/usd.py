@@ -120,6 +120,17 @@ class _Asset:
             infos = package_members(self.path)
             self.members = {i.filename: i for i in infos}
             self.order = [i.filename for i in infos]
+            # usd-core reads the entries' own headers, Python's zipfile the central directory:
+            # a package on which the two disagree is refused
+            try:
+                seen_by_usd = [n for n in Sdf.ZipFile.Open(self.path).GetFileNames()
+                               if not n.endswith("/")]  # directory entries hold nothing
+            except Tf.ErrorException:
+                seen_by_usd = None
+            if seen_by_usd != self.order:
+                raise UsdFileError(f"{os.path.basename(path)}: the package's entries and its "
+                                   "central directory disagree (not a USDZ usd-core reads as "
+                                   "listed)")
             root = self.order[0]
             if os.path.splitext(root)[1].lower() not in (".usd", ".usda", ".usdc"):
                 raise UsdFileError(f"{os.path.basename(path)}: the package's first member "
