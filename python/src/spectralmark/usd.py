@@ -27,7 +27,8 @@ writes it (a rewritten ``.usda`` is written by usd-core's own writer, so its com
 formatting are usd-core's, not the original's). The output is written to a temporary file
 beside it and renamed into place only when complete: an error leaves no output.
 
-- A plain file (``.usd``/``.usda``/``.usdc``) is rewritten in its own format; points must be
+- A plain file (``.usd``/``.usda``/``.usdc``) is written in the format of the output's
+  extension (``.usd``: the input's, text or crate); points must be
   authored in that file (points authored in a sublayer or referenced file are refused: mark
   that file, or package the stage as ``.usdz``). A file whose stage names other files is
   written only into the input's directory, where those relative paths still resolve.
@@ -39,7 +40,8 @@ beside it and renamed into place only when complete: an error leaves no output.
   are refused by :func:`embed_file` (marking the default value alone would leave every frame
   unmarked). :func:`detect_file` reads the default value, else the earliest sample.
 - Before the output is written the mark is read back from the stored ``float3`` points in
-  world space with the embedding's parameters; if it does not read back exactly,
+  world space as :func:`detect_file` will read it (with the key alone when the library chose
+  the method, else with the embedding's parameters); if it does not read back exactly,
   :class:`ReadBackError` and nothing is written.
 
 Files from strangers: every sublayer, reference, payload and value-clip path of every layer,
