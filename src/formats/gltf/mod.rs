@@ -1,0 +1,124 @@
+//! glTF 2.0 (Khronos, "glTF 2.0 Specification", 2021): `.gltf` (JSON with its buffers in
+//! `.bin` files or `data:` URIs) and `.glb` (the binary container: a 12-byte header, a JSON
+//! chunk, a BIN chunk). Read for the analysis and rewritten so that only the bytes of the
+//! POSITION data and the numbers of those accessors' `min`/`max` change.
+//!
+//! # What is read
+//! Every triangle primitive (`mode` 4, the default; with or without `indices`) of every mesh
+//! is one object for the analysis, as the groups of an OBJ file are: its vertices are the
+//! stored POSITION elements, one analysis vertex per distinct storage location (buffer and byte
+//! offset), so an accessor shared by several primitives, or two accessors over the same bytes,
+//! give one vertex that moves once. Copies of a point at UV or normal seams (distinct storage,
+//! equal coordinates) are separate vertices here; the library welds exact duplicates itself
+//! and moves them together (`Mesh::new`, `Topology::welded_duplicates`), so seams stay
+//! closed. Primitives of other modes (points, lines, strips, fans) are kept and ignored.
+//!
+//! # Node transforms
+//! The analysis sees the scene as it is displayed: each mesh in the world frame of its first
+//! instance, in the order: the default scene (`scene`, else scene 0), then the other scenes,
+//! each depth first through its root nodes and their children in order (matrix, or T·R·S,
+//! through the hierarchy). A mesh instanced by several nodes is analysed once, in its first
+//! instance's frame (the others show the same, moved, data); a mesh no node uses is analysed
+//! in its own frame; a storage location is analysed in the frame of the first mesh that reaches
+//! it. Moved positions go back to that frame's local coordinates by the inverse transform
+//! (refused when singular) and are stored as float32; a position the embedding did not move
+//! keeps its bytes.
+//!
+//! # Byte-exact rewrite
+//! The output has the input's bytes except: (1) the 12 bytes of each moved position; (2) the
+//! numbers of the POSITION accessors' `min` and `max` (required by the specification) of
+//! each accessor whose data changed, recomputed from the written data, each number whose float32 value changed being replaced
+//! by the shortest decimal that reads back as that float32 (`{:?}`: `0.25`, `-1.0`, `1e-7`),
+//! everything around it (spaces, other numbers, key order) kept; an absent `min`/`max` stays
+//! absent; (3) for a `data:` URI buffer, the base64 characters of the 3-byte groups that
+//! changed (when the URI contains JSON escapes, such as `\/`, the whole URI string is written
+//! anew); (4) in a `.glb`, the JSON chunk's length when the patched text is longer or shorter:
+//! padding spaces to a multiple of 4 as the specification requires, the file length in the
+//! header; (5) in a `.gltf` written beside its input under another name, the URI of each
+//! changed `.bin` buffer (see below). Unknown GLB chunks are kept in place.
+//!
+//! # Files of a `.gltf`
+//! A changed external buffer is written beside the output `.gltf` at its URI; when that is a
+//! file the input itself reads (another name in the same directory), it would change the input
+//! under it: the buffer is then named after the output (`out.bin`, `out-1.bin`, ...) and its
+//! URI in the JSON changed to that name. Files that do not change (other buffers, images) are
+//! neither copied nor written: an output in another directory needs them beside it. The
+//! buffers are written first, the `.gltf` last, each atomically (`atomic_write`), all of them
+//! complete in temporary files before the first rename. [`GltfFile::rewrite`] (one file of
+//! bytes) serves a `.glb` and a `.gltf` whose changed buffers are `data:` URIs; so does
+//! `formats::parse` (bytes, no path: the CLI's `--batch` mode), where an external buffer that
+//! holds POSITION or index data is refused. Writing another extension than the input's (`.glb`
+//! from `.gltf` too) writes the minimal file of positions and triangles ([`plain`]).
+//!
+//! # Refused, with a message
+//! Truncated or malformed GLB or JSON; indices or views outside their buffers; non-finite
+//! positions or transforms; sparse POSITION or index accessors; Draco
+//! (`KHR_draco_mesh_compression`) and meshopt (`EXT_meshopt_compression`) compression;
+//! quantised positions (`KHR_mesh_quantization`: integer components) — dequantise first; POSITION
+//! data sharing bytes with another accessor or an image; buffers by URLs other than relative
+//! paths and `data:`.
+
+mod buffers;
+mod glb;
+mod json;
+mod read;
+mod transform;
+mod write;
+
+use buffers::*;
+use glb::*;
+use json::*;
+use transform::*;
+
+pub use read::parse;
+pub use write::plain;
+
+use std::path::{Path, PathBuf};
+
+// ---------------------------------------------------------------------------------------------
+// The file.
+
+/// JSON patches: (byte range, new text), sorted and disjoint.
+type Patches = Vec<(std::ops::Range<usize>, String)>;
+
+/// A buffer view: buffer, byte offset, byte length, byte stride, and its JSON.
+type View<'a> = (usize, usize, usize, Option<usize>, &'a Node);
+
+/// One POSITION accessor: its analysis vertices in element order, and its min/max numbers.
+struct PosAccessor {
+    vertices: Vec<u32>,
+    /// Spans and float32 values of the 3 numbers of `min` and of `max`, when present.
+    bounds: [Option<[(std::ops::Range<usize>, f32); 3]>; 2],
+}
+
+/// A stored position: where its 12 bytes are, and the frame it is analysed in.
+struct Stored {
+    buffer: usize,
+    offset: usize,
+    frame: usize,
+}
+
+/// A glTF or GLB file as read, with what its rewrite needs.
+pub struct GltfFile {
+    glb: bool,
+    /// The path read from (None: parsed from bytes, no external buffers).
+    origin: Option<PathBuf>,
+    /// The whole input (GLB: for its chunks).
+    raw: Vec<u8>,
+    /// The JSON text (GLB: the JSON chunk's data, with its padding) and where it is in `raw`.
+    json: std::ops::Range<usize>,
+    buffers: Vec<Buffer>,
+    stored: Vec<Stored>,
+    /// World transform (for reading) and its inverse (for writing) of each frame.
+    frames: Vec<(Affine, Affine)>,
+    accessors: Vec<PosAccessor>,
+    /// The world positions as read (a vertex given back unchanged keeps its bytes).
+    original: Vec<[f64; 3]>,
+}
+
+/// What `parse` gives: the file, its world positions, triangles and triangle count.
+pub struct Read {
+    pub file: GltfFile,
+    pub positions: Vec<[f64; 3]>,
+    pub triangles: Vec<[u32; 3]>,
+}

@@ -1,0 +1,529 @@
+//! Reading: buffers, views and accessors checked, the triangle primitives' positions in the
+//! world frame.
+
+use super::*;
+
+use std::collections::HashMap;
+
+/// Parses a `.gltf` (`glb` false) or `.glb` read from `origin`. External buffers are read
+/// relative to its directory; without a path they are unavailable (an error if needed).
+pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, String> {
+    let base = origin.map(|p| match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    });
+    let (json, bin) = if glb {
+        let chunks = glb_chunks(bytes)?;
+        let bin = chunks
+            .get(1)
+            .filter(|(t, _)| *t == CHUNK_BIN)
+            .map(|(_, r)| r.clone());
+        (chunks[0].1.clone(), bin)
+    } else {
+        (0..bytes.len(), None)
+    };
+    let text = &bytes[json.clone()];
+    let root = parse_json(text)?;
+    if !matches!(root.v, J::Obj(_)) {
+        return Err("glTF JSON is not an object".into());
+    }
+    let version = root
+        .get("asset")
+        .and_then(|a| a.get("version"))
+        .and_then(Node::str)
+        .ok_or("glTF has no asset.version")?;
+    if !version.starts_with("2.") {
+        return Err(format!("glTF version {version}: only 2.x is read"));
+    }
+    for e in list(&root, "extensionsRequired")? {
+        if let Some(
+            name @ ("KHR_draco_mesh_compression"
+            | "EXT_meshopt_compression"
+            | "KHR_meshopt_compression"),
+        ) = e.str()
+        {
+            return Err(format!(
+                "glTF requires {name}: compressed geometry is not supported (decompress it first)"
+            ));
+        }
+    }
+
+    // Buffers.
+    let mut buffers = Vec::new();
+    for (i, b) in list(&root, "buffers")?.iter().enumerate() {
+        let len = field(b, "byteLength", None, &format!("buffer {i}"))?;
+        let (src, data) = match b.get("uri") {
+            None if glb && i == 0 => match &bin {
+                Some(r) => (Source::Bin, bytes[r.clone()].to_vec()),
+                None => (
+                    Source::Unavailable("the GLB has no BIN chunk".into()),
+                    Vec::new(),
+                ),
+            },
+            None => (Source::Unavailable("it has no URI".into()), Vec::new()),
+            Some(u) => {
+                let uri = u
+                    .str()
+                    .ok_or_else(|| format!("buffer {i}: 'uri' is not a string"))?;
+                let string = u.start..u.end;
+                if let Some(rest) = uri.strip_prefix("data:") {
+                    let comma = rest
+                        .find(',')
+                        .ok_or_else(|| format!("buffer {i}: bad data URI"))?;
+                    if !rest[..comma].ends_with(";base64") {
+                        return Err(format!("buffer {i}: a data URI that is not base64"));
+                    }
+                    let payload = &rest[comma + 1..];
+                    let data = b64_decode(payload.as_bytes())
+                        .ok_or_else(|| format!("buffer {i}: bad base64 in its data URI"))?;
+                    // The raw text between the quotes is the URI itself unless it has escapes.
+                    let inner = &text[u.start + 1..u.end - 1];
+                    let b64 =
+                        (!inner.contains(&b'\\')).then(|| u.end - 1 - payload.len()..u.end - 1);
+                    let head = format!("data:{},", &rest[..comma]);
+                    (Source::Data { b64, string, head }, data)
+                } else if has_scheme(uri) {
+                    return Err(format!(
+                        "buffer {i}: URI '{uri}' is neither a relative path nor a data: URI"
+                    ));
+                } else {
+                    let rel = percent_decode(uri)
+                        .ok_or_else(|| format!("buffer {i}: bad percent-encoding in '{uri}'"))?;
+                    match base {
+                        Some(dir) => {
+                            let path = dir.join(&rel);
+                            let data = std::fs::read(&path).map_err(|e| {
+                                format!("buffer {i}: cannot read {}: {e}", path.display())
+                            })?;
+                            (Source::File { path, rel, string }, data)
+                        }
+                        None => (
+                            Source::Unavailable(format!("it is the external file '{rel}'")),
+                            Vec::new(),
+                        ),
+                    }
+                }
+            }
+        };
+        if !matches!(src, Source::Unavailable(_)) && data.len() < len {
+            return Err(format!(
+                "buffer {i}: byteLength {len}, but only {} bytes are there",
+                data.len()
+            ));
+        }
+        buffers.push(Buffer { src, data });
+    }
+    let buffer_len: Vec<usize> = list(&root, "buffers")?
+        .iter()
+        .map(|b| b.get("byteLength").and_then(Node::index).unwrap_or(0))
+        .collect();
+
+    // Buffer views: (buffer, start, length, stride), checked against the buffer's byteLength.
+    let views: Vec<View> = list(&root, "bufferViews")?
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let what = format!("bufferView {i}");
+            let b = field(v, "buffer", None, &what)?;
+            let off = field(v, "byteOffset", Some(0), &what)?;
+            let len = field(v, "byteLength", None, &what)?;
+            let stride = v
+                .get("byteStride")
+                .map(|_| field(v, "byteStride", None, &what))
+                .transpose()?;
+            if b >= buffers.len() {
+                return Err(format!("{what}: buffer {b} does not exist"));
+            }
+            if off.checked_add(len).is_none_or(|e| e > buffer_len[b]) {
+                return Err(format!(
+                    "{what}: bytes {off}..+{len} are outside buffer {b} ({} bytes)",
+                    buffer_len[b]
+                ));
+            }
+            Ok((b, off, len, stride, v))
+        })
+        .collect::<Result<_, String>>()?;
+    let accessors = list(&root, "accessors")?;
+
+    // An accessor's elements: (buffer, byte offset of element 0, stride, count), checked to fit
+    // its view; `size` bytes per element.
+    let layout = |a: usize,
+                  size: usize,
+                  role: &str|
+     -> Result<(usize, usize, usize, usize), String> {
+        let acc = accessors
+            .get(a)
+            .ok_or_else(|| format!("{role} accessor {a} does not exist"))?;
+        let what = format!("{role} accessor {a}");
+        if acc.get("sparse").is_some() {
+            return Err(format!(
+                "{what} is sparse: sparse accessors are not supported"
+            ));
+        }
+        let count = field(acc, "count", None, &what)?;
+        let v = field(acc, "bufferView", None, &what)
+            .map_err(|_| format!("{what} has no bufferView (no stored data to move)"))?;
+        let &(b, voff, vlen, stride, view) = views
+            .get(v)
+            .ok_or_else(|| format!("{what}: bufferView {v} does not exist"))?;
+        if let Some(x) = has_extension(
+            view,
+            &["EXT_meshopt_compression", "KHR_meshopt_compression"],
+        ) {
+            return Err(format!(
+                "{what}: bufferView {v} is compressed ({x}): not supported"
+            ));
+        }
+        if let Source::Unavailable(why) = &buffers[b].src {
+            return Err(format!("{what}: its buffer {b} cannot be read ({why})"));
+        }
+        let off = field(acc, "byteOffset", Some(0), &what)?;
+        let stride = stride.unwrap_or(size);
+        if stride < size {
+            return Err(format!(
+                "{what}: byteStride {stride} is smaller than an element ({size} bytes)"
+            ));
+        }
+        let fits = count == 0
+            || (count - 1)
+                .checked_mul(stride)
+                .and_then(|x| x.checked_add(off))
+                .and_then(|x| x.checked_add(size))
+                .is_some_and(|end| end <= vlen);
+        if !fits {
+            return Err(format!(
+                "{what}: {count} elements of {size} bytes every {stride} from byte {off} do not fit \
+                 its bufferView {v} ({vlen} bytes)"
+            ));
+        }
+        Ok((b, voff + off, stride, count))
+    };
+
+    let meshes = list(&root, "meshes")?;
+    let frames_of_mesh = mesh_frames(&root, meshes.len())?;
+    let mut frames: Vec<(Affine, Affine)> = Vec::new();
+    let mut frame_index: HashMap<[u64; 12], usize> = HashMap::new();
+    let mut location: HashMap<(usize, usize), u32> = HashMap::new();
+    let mut stored: Vec<Stored> = Vec::new();
+    let mut positions: Vec<[f64; 3]> = Vec::new();
+    let mut pos_accessors: Vec<PosAccessor> = Vec::new();
+    let mut acc_slot: HashMap<usize, usize> = HashMap::new();
+    let mut triangles: Vec<[u32; 3]> = Vec::new();
+
+    for (m, mesh) in meshes.iter().enumerate() {
+        let world = frames_of_mesh[m].unwrap_or(IDENTITY);
+        if world.iter().flatten().any(|x| !x.is_finite()) {
+            return Err(format!("mesh {m}: its node transform is not finite"));
+        }
+        let key: [u64; 12] = std::array::from_fn(|k| world[k / 4][k % 4].to_bits());
+        let frame = match frame_index.get(&key) {
+            Some(&f) => f,
+            None => {
+                let inv = inverse(&world).ok_or_else(|| {
+                    format!("mesh {m}: the transform of its first node is singular (cannot write positions back)")
+                })?;
+                frames.push((world, inv));
+                frame_index.insert(key, frames.len() - 1);
+                frames.len() - 1
+            }
+        };
+        for (p, prim) in list(mesh, "primitives")?.iter().enumerate() {
+            let what = format!("mesh {m} primitive {p}");
+            if field(prim, "mode", Some(4), &what)? != 4 {
+                continue; // points, lines, strips and fans: kept as they are, not analysed
+            }
+            if let Some(x) = has_extension(prim, &["KHR_draco_mesh_compression"]) {
+                return Err(format!(
+                    "{what} is compressed ({x}): not supported (decompress it first)"
+                ));
+            }
+            let Some(pos) = prim.get("attributes").and_then(|a| a.get("POSITION")) else {
+                continue;
+            };
+            let a = pos
+                .index()
+                .ok_or_else(|| format!("{what}: POSITION is not an accessor index"))?;
+            let slot = match acc_slot.get(&a) {
+                Some(&s) => s,
+                None => {
+                    let acc = accessors
+                        .get(a)
+                        .ok_or_else(|| format!("{what}: POSITION accessor {a} does not exist"))?;
+                    if acc.get("type").and_then(Node::str) != Some("VEC3") {
+                        return Err(format!("POSITION accessor {a} is not VEC3"));
+                    }
+                    let ct = field(
+                        acc,
+                        "componentType",
+                        None,
+                        &format!("POSITION accessor {a}"),
+                    )?;
+                    if ct != 5126 {
+                        return Err(format!(
+                            "POSITION accessor {a} has componentType {ct} (integer: KHR_mesh_quantization): \
+                             quantised positions are not supported (dequantise the asset first)"
+                        ));
+                    }
+                    let (b, start, stride, count) = layout(a, 12, "POSITION")?;
+                    if positions.len() + count > crate::MAX_VERTICES {
+                        return Err(format!(
+                            "glTF has more than {} positions, the limit",
+                            crate::MAX_VERTICES
+                        ));
+                    }
+                    let mut vertices = Vec::with_capacity(count);
+                    for e in 0..count {
+                        let off = start + e * stride;
+                        let id = *location.entry((b, off)).or_insert_with(|| {
+                            let d = &buffers[b].data[off..off + 12];
+                            let local: [f64; 3] = std::array::from_fn(|k| {
+                                f32::from_le_bytes(d[4 * k..4 * k + 4].try_into().expect("4"))
+                                    as f64
+                            });
+                            positions.push(apply(&frames[frame].0, local));
+                            stored.push(Stored {
+                                buffer: b,
+                                offset: off,
+                                frame,
+                            });
+                            (positions.len() - 1) as u32
+                        });
+                        let w = positions[id as usize];
+                        if !w.iter().all(|c| c.is_finite()) {
+                            return Err(format!(
+                                "POSITION accessor {a}: element {e} is not finite (or its transform overflows)"
+                            ));
+                        }
+                        vertices.push(id);
+                    }
+                    let mut bounds = [None, None];
+                    for (k, key) in ["min", "max"].iter().enumerate() {
+                        if let Some(n) = acc.get(key) {
+                            let arr = n
+                                .arr()
+                                .filter(|a| a.len() == 3 && a.iter().all(|x| x.num().is_some()));
+                            let arr = arr.ok_or_else(|| {
+                                format!(
+                                    "POSITION accessor {a}: '{key}' is not an array of 3 numbers"
+                                )
+                            })?;
+                            bounds[k] = Some(std::array::from_fn(|c| {
+                                (
+                                    arr[c].start..arr[c].end,
+                                    arr[c].num().expect("checked") as f32,
+                                )
+                            }));
+                        }
+                    }
+                    pos_accessors.push(PosAccessor { vertices, bounds });
+                    acc_slot.insert(a, pos_accessors.len() - 1);
+                    pos_accessors.len() - 1
+                }
+            };
+            let ids = &pos_accessors[slot].vertices;
+            let n = ids.len();
+            match prim.get("indices") {
+                None => {
+                    if n % 3 != 0 {
+                        return Err(format!(
+                            "{what}: {n} vertices without indices is not a list of triangles"
+                        ));
+                    }
+                    if triangles.len() + n / 3 > crate::MAX_TRIANGLES {
+                        return Err(format!(
+                            "glTF has more than {} triangles, the limit",
+                            crate::MAX_TRIANGLES
+                        ));
+                    }
+                    triangles
+                        .extend((0..n / 3).map(|t| [ids[3 * t], ids[3 * t + 1], ids[3 * t + 2]]));
+                }
+                Some(ix) => {
+                    let ia = ix
+                        .index()
+                        .ok_or_else(|| format!("{what}: 'indices' is not an accessor index"))?;
+                    let acc = accessors
+                        .get(ia)
+                        .ok_or_else(|| format!("{what}: index accessor {ia} does not exist"))?;
+                    if acc.get("type").and_then(Node::str) != Some("SCALAR") {
+                        return Err(format!("index accessor {ia} is not SCALAR"));
+                    }
+                    let size = match field(
+                        acc,
+                        "componentType",
+                        None,
+                        &format!("index accessor {ia}"),
+                    )? {
+                        5121 => 1,
+                        5123 => 2,
+                        5125 => 4,
+                        ct => {
+                            return Err(format!(
+                                "index accessor {ia}: componentType {ct} is not an unsigned integer"
+                            ));
+                        }
+                    };
+                    let (b, start, stride, count) = layout(ia, size, "index")?;
+                    if count % 3 != 0 {
+                        return Err(format!(
+                            "{what}: {count} indices is not a list of triangles"
+                        ));
+                    }
+                    if triangles.len() + count / 3 > crate::MAX_TRIANGLES {
+                        return Err(format!(
+                            "glTF has more than {} triangles, the limit",
+                            crate::MAX_TRIANGLES
+                        ));
+                    }
+                    let d = &buffers[b].data;
+                    let read = |e: usize| -> Result<u32, String> {
+                        let at = start + e * stride;
+                        let i = match size {
+                            1 => d[at] as usize,
+                            2 => u16::from_le_bytes([d[at], d[at + 1]]) as usize,
+                            _ => u32_at(d, at) as usize,
+                        };
+                        ids.get(i).copied().ok_or_else(|| {
+                            format!("{what}: index {i} (element {e} of accessor {ia}) is out of range ({n} vertices)")
+                        })
+                    };
+                    triangles.reserve(count / 3);
+                    for t in 0..count / 3 {
+                        triangles.push([read(3 * t)?, read(3 * t + 1)?, read(3 * t + 2)?]);
+                    }
+                }
+            }
+        }
+    }
+
+    check_no_sharing(&root, &stored, &views, accessors, &pos_accessors, &acc_slot)?;
+
+    let file = GltfFile {
+        glb,
+        origin: origin.map(Path::to_path_buf),
+        raw: bytes.to_vec(),
+        json,
+        buffers,
+        stored,
+        frames,
+        accessors: pos_accessors,
+        original: positions.clone(),
+    };
+    Ok(Read {
+        file,
+        positions,
+        triangles,
+    })
+}
+
+/// Refuses POSITION data whose bytes another accessor or an image also uses, or that
+/// partially overlaps other POSITION data: rewriting the positions would change them.
+pub(super) fn check_no_sharing(
+    root: &Node,
+    stored: &[Stored],
+    views: &[View],
+    accessors: &[Node],
+    pos: &[PosAccessor],
+    acc_slot: &HashMap<usize, usize>,
+) -> Result<(), String> {
+    let _ = pos;
+    let mut starts: Vec<(usize, usize)> = stored.iter().map(|s| (s.buffer, s.offset)).collect();
+    starts.sort_unstable();
+    if let Some(w) = starts
+        .windows(2)
+        .find(|w| w[0].0 == w[1].0 && w[1].1 < w[0].1 + 12)
+    {
+        return Err(format!(
+            "POSITION data overlap in buffer {} at bytes {} and {} (neither the same vertex nor apart)",
+            w[0].0, w[0].1, w[1].1
+        ));
+    }
+    // Whether [a, a+len) in buffer b meets a stored position.
+    let hits = |b: usize, a: usize, len: usize| {
+        let k = starts.partition_point(|&s| s < (b, a));
+        let before = k > 0 && starts[k - 1].0 == b && starts[k - 1].1 + 12 > a;
+        let after = starts
+            .get(k)
+            .is_some_and(|&(sb, so)| sb == b && so < a + len);
+        before || after
+    };
+    let mut layouts = std::collections::HashSet::new();
+    for (i, acc) in accessors.iter().enumerate() {
+        if acc_slot.contains_key(&i) {
+            continue;
+        }
+        let (Some(v), Some(count)) = (
+            acc.get("bufferView").and_then(Node::index),
+            acc.get("count").and_then(Node::index),
+        ) else {
+            continue;
+        };
+        let Some(&(b, voff, vlen, stride, _)) = views.get(v) else {
+            continue;
+        };
+        let comps = match acc.get("type").and_then(Node::str) {
+            Some("SCALAR") => 1,
+            Some("VEC2") => 2,
+            Some("VEC3") => 3,
+            Some("VEC4") | Some("MAT2") => 4,
+            Some("MAT3") => 12, // column-padded to 4 bytes for 1- and 2-byte components: an upper bound
+            Some("MAT4") => 16,
+            _ => continue,
+        };
+        let csize = match acc.get("componentType").and_then(Node::index) {
+            Some(5120 | 5121) => 1,
+            Some(5122 | 5123) => 2,
+            _ => 4,
+        };
+        let size = comps * csize;
+        let stride = stride.unwrap_or(size).max(1);
+        let Some(off) = acc
+            .get("byteOffset")
+            .map_or(Some(0), Node::index)
+            .and_then(|o| o.checked_add(voff))
+        else {
+            continue;
+        };
+        // Only the elements inside the view and beside the positions of this buffer are looked
+        // at (each layout once): the others cannot touch them. A malformed accessor that no
+        // primitive reads is not this reader's to refuse otherwise.
+        if !layouts.insert((b, off, stride, size)) {
+            continue;
+        }
+        let (Some(&(_, lo)), Some(&(_, hi))) = (
+            starts.iter().find(|s| s.0 == b),
+            starts.iter().rev().find(|s| s.0 == b),
+        ) else {
+            continue;
+        };
+        let end = voff.saturating_add(vlen);
+        if off.saturating_add(size) > end {
+            continue;
+        }
+        let in_view = (end - off - size) / stride + 1;
+        let first = (lo.saturating_sub(off + size) / stride).min(count);
+        let last = count
+            .min(in_view)
+            .min((hi + 12).saturating_sub(off) / stride + 1);
+        for e in first..last {
+            if hits(b, off + e * stride, size) {
+                return Err(format!(
+                    "accessor {i} shares bytes with POSITION data (element {e}): rewriting the \
+                     positions would change it"
+                ));
+            }
+        }
+    }
+    for (i, img) in list(root, "images")?.iter().enumerate() {
+        if let Some(&(b, off, len, _, _)) = img
+            .get("bufferView")
+            .and_then(Node::index)
+            .and_then(|v| views.get(v))
+        {
+            if len > 0 && hits(b, off, len) {
+                return Err(format!("image {i} shares bytes with POSITION data"));
+            }
+        }
+    }
+    Ok(())
+}

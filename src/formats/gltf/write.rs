@@ -1,0 +1,339 @@
+//! Writing: the input's bytes with new positions and bounds, and the minimal file of another
+//! format's mesh.
+
+use super::*;
+
+/// Shortest decimal that reads back as `x` (an f32): Rust's `{:?}` (`1.0`, `0.25`, `1e-7`),
+/// valid JSON for finite values.
+pub(super) fn f32_text(x: f32) -> String {
+    format!("{x:?}")
+}
+
+impl GltfFile {
+    pub fn is_glb(&self) -> bool {
+        self.glb
+    }
+
+    /// The new buffers (only those that change) and the JSON patches: (span, text), sorted.
+    fn patched(&self, positions: &[[f64; 3]]) -> Result<(Vec<Option<Vec<u8>>>, Patches), String> {
+        if positions.len() != self.stored.len() {
+            return Err(format!(
+                "{} positions given for a glTF of {}",
+                positions.len(),
+                self.stored.len()
+            ));
+        }
+        let mut out: Vec<Option<Vec<u8>>> = vec![None; self.buffers.len()];
+        // Whether a stored position's bytes change (a move below float32 resolution does not).
+        let mut changed = vec![false; self.stored.len()];
+        for (v, (s, p)) in self.stored.iter().zip(positions).enumerate() {
+            let same = p
+                .iter()
+                .zip(&self.original[v])
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+            if same {
+                continue;
+            }
+            let local = apply(&self.frames[s.frame].1, *p).map(|c| c as f32);
+            if !local.iter().all(|c| c.is_finite()) {
+                return Err(format!("vertex {v}: its position does not fit in float32"));
+            }
+            let bytes: Vec<u8> = local.iter().flat_map(|c| c.to_le_bytes()).collect();
+            if self.buffers[s.buffer].data[s.offset..s.offset + 12] == bytes[..] {
+                continue;
+            }
+            changed[v] = true;
+            let buf = out[s.buffer].get_or_insert_with(|| self.buffers[s.buffer].data.clone());
+            for (k, c) in local.iter().enumerate() {
+                buf[s.offset + 4 * k..s.offset + 4 * k + 4].copy_from_slice(&c.to_le_bytes());
+            }
+        }
+        let data = |b: usize| out[b].as_deref().unwrap_or(&self.buffers[b].data);
+        let mut patches = Vec::new();
+        for acc in &self.accessors {
+            // An accessor whose data do not change keeps its JSON, even bounds that were wrong.
+            if acc.bounds.iter().all(Option::is_none)
+                || !acc.vertices.iter().any(|&v| changed[v as usize])
+            {
+                continue;
+            }
+            let mut lo = [f32::INFINITY; 3];
+            let mut hi = [f32::NEG_INFINITY; 3];
+            for &v in &acc.vertices {
+                let s = &self.stored[v as usize];
+                let d = &data(s.buffer)[s.offset..s.offset + 12];
+                for k in 0..3 {
+                    let c = f32::from_le_bytes(d[4 * k..4 * k + 4].try_into().expect("4"));
+                    lo[k] = lo[k].min(c);
+                    hi[k] = hi[k].max(c);
+                }
+            }
+            if acc.vertices.is_empty() {
+                continue;
+            }
+            for (bounds, new) in acc.bounds.iter().zip([lo, hi]) {
+                if let Some(b) = bounds {
+                    for ((span, old), x) in b.iter().zip(new) {
+                        if *old != x {
+                            patches.push((span.clone(), f32_text(x)));
+                        }
+                    }
+                }
+            }
+        }
+        for (b, buf) in self.buffers.iter().enumerate() {
+            let (Some(new), Source::Data { b64, string, head }) = (&out[b], &buf.src) else {
+                continue;
+            };
+            match b64 {
+                Some(r) => {
+                    // Only the groups of 3 bytes that changed: 4 characters each (the last one
+                    // as wide as it was, with or without its '=' padding).
+                    let text = &self.raw[self.json.clone()];
+                    for (g, (a, n)) in buf.data.chunks(3).zip(new.chunks(3)).enumerate() {
+                        if a != n {
+                            let at = r.start + 4 * g;
+                            let width = (r.end - at).min(4);
+                            let mut s = String::new();
+                            b64_group(n, width, &mut s);
+                            if s.as_bytes() != &text[at..at + width] {
+                                patches.push((at..at + width, s));
+                            }
+                        }
+                    }
+                }
+                None => patches.push((string.clone(), format!("\"{head}{}\"", b64_encode(new)))),
+            }
+        }
+        patches.sort_by_key(|(r, _)| r.start);
+        Ok((out, patches))
+    }
+
+    fn json_with(&self, patches: &[(std::ops::Range<usize>, String)]) -> Vec<u8> {
+        let text = &self.raw[self.json.clone()];
+        let mut j = Vec::with_capacity(text.len() + 64);
+        let mut at = 0;
+        for (r, s) in patches {
+            j.extend_from_slice(&text[at..r.start]);
+            j.extend_from_slice(s.as_bytes());
+            at = r.end;
+        }
+        j.extend_from_slice(&text[at..]);
+        j
+    }
+
+    /// The GLB with new JSON and BIN data, every other chunk as it was.
+    fn glb_with(&self, json: Vec<u8>, bin: Option<&[u8]>) -> Vec<u8> {
+        let chunks = glb_chunks(&self.raw).expect("checked on read");
+        let mut json = json;
+        if json.len() != self.json.len() && json.len() % 4 != 0 {
+            // The specification's padding: spaces to a multiple of 4. The input's trailing
+            // spaces were padding too: dropped first, so that the chunk does not keep growing.
+            while json.last() == Some(&b' ') {
+                json.pop();
+            }
+            json.resize(json.len().div_ceil(4) * 4, b' ');
+        }
+        let mut out = self.raw[..12].to_vec();
+        for (k, (ty, r)) in chunks.iter().enumerate() {
+            let data: &[u8] = match (k, bin) {
+                (0, _) => &json,
+                (1, Some(b)) if *ty == CHUNK_BIN => b,
+                _ => &self.raw[r.clone()],
+            };
+            out.extend_from_slice(&(data.len() as u32).to_le_bytes());
+            out.extend_from_slice(&ty.to_le_bytes());
+            out.extend_from_slice(data);
+        }
+        let len = out.len() as u32;
+        out[8..12].copy_from_slice(&len.to_le_bytes());
+        out
+    }
+
+    /// The file's bytes with new positions (see the module documentation). A `.gltf` whose
+    /// changed buffers are external files is refused: that takes `write`.
+    pub fn rewrite(&self, positions: &[[f64; 3]]) -> Result<Vec<u8>, String> {
+        let (out, patches) = self.patched(positions)?;
+        for (b, new) in out.iter().enumerate() {
+            if new.is_some() && matches!(self.buffers[b].src, Source::File { .. }) {
+                return Err(format!(
+                    "buffer {b} is an external file: a .gltf with external buffers is written with its files (not as one file of bytes)"
+                ));
+            }
+        }
+        let json = self.json_with(&patches);
+        Ok(if self.glb {
+            let bin = out
+                .first()
+                .and_then(|b| b.as_deref())
+                .filter(|_| matches!(self.buffers.first().map(|b| &b.src), Some(Source::Bin)));
+            self.glb_with(json, bin)
+        } else {
+            json
+        })
+    }
+
+    /// Writes the file to `path` with new positions: a `.glb` or self-contained `.gltf` as one
+    /// file, a `.gltf` with its changed `.bin` buffers beside it (see the module documentation).
+    pub fn write(&self, path: &Path, positions: &[[f64; 3]]) -> Result<(), String> {
+        let (mut out, mut patches) = self.patched(positions)?;
+        // A GLB has one buffer of its own (the BIN chunk); others are external files.
+        let bin = match self.buffers.first().map(|b| &b.src) {
+            Some(Source::Bin) => out.get_mut(0).and_then(Option::take),
+            _ => None,
+        };
+        let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
+        let canon = |p: &Path| -> Option<PathBuf> {
+            let dir = match p.parent() {
+                Some(d) if !d.as_os_str().is_empty() => d,
+                _ => Path::new("."),
+            };
+            Some(std::fs::canonicalize(dir).ok()?.join(p.file_name()?))
+        };
+        let in_place = self
+            .origin
+            .as_deref()
+            .and_then(canon)
+            .is_some_and(|a| Some(a) == canon(path));
+        let inputs: Vec<PathBuf> = self
+            .buffers
+            .iter()
+            .filter_map(|b| match &b.src {
+                Source::File { path, .. } => canon(path),
+                _ => None,
+            })
+            .collect();
+        let out_dir = match path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "out".into());
+        let mut renamed = 0;
+        for (b, new) in out.into_iter().enumerate() {
+            let (Some(new), Source::File { rel, string, .. }) = (new, &self.buffers[b].src) else {
+                continue;
+            };
+            let mut target = out_dir.join(rel);
+            let clash = |t: &Path, files: &[(PathBuf, Vec<u8>)]| {
+                let c = canon(t);
+                c.is_some()
+                    && (inputs.contains(c.as_ref().expect("some"))
+                        || files.iter().any(|(f, _)| canon(f) == c))
+            };
+            if !in_place && clash(&target, &files) {
+                // Beside the output, named after it, never a file the input reads.
+                loop {
+                    let name = if renamed == 0 {
+                        format!("{stem}.bin")
+                    } else {
+                        format!("{stem}-{renamed}.bin")
+                    };
+                    renamed += 1;
+                    target = out_dir.join(&name);
+                    if !clash(&target, &files) {
+                        patches.push((string.clone(), format!("\"{}\"", percent_encode(&name))));
+                        break;
+                    }
+                }
+            }
+            if let Some(d) = target.parent() {
+                std::fs::create_dir_all(d)
+                    .map_err(|e| format!("cannot write {}: {e}", target.display()))?;
+            }
+            files.push((target, new));
+        }
+        patches.sort_by_key(|(r, _)| r.start);
+        let json = self.json_with(&patches);
+        let main = if self.glb {
+            self.glb_with(json, bin.as_deref())
+        } else {
+            json
+        };
+        files.insert(0, (path.to_path_buf(), main));
+        // Every file is complete in its temporary file before the first rename: the buffers
+        // are renamed innermost first, the .gltf (or .glb) last.
+        fn nest(files: &[(PathBuf, Vec<u8>)]) -> std::io::Result<()> {
+            let Some(((p, b), rest)) = files.split_first() else {
+                return Ok(());
+            };
+            crate::formats::atomic::atomic_write(p, |w| {
+                w.write_all(b)?;
+                w.flush()?;
+                nest(rest)
+            })
+        }
+        nest(&files).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    }
+}
+
+/// A minimal glTF of positions (float32) and triangles (u32 indices): one buffer (the GLB BIN
+/// chunk, or a base64 data URI in a .gltf), one mesh, one node, one scene. For a mesh read from
+/// another format.
+pub fn plain(glb: bool, positions: &[[f64; 3]], triangles: &[[u32; 3]]) -> Vec<u8> {
+    let mut bin = Vec::with_capacity(12 * positions.len() + 12 * triangles.len());
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    for p in positions {
+        for k in 0..3 {
+            let c = p[k] as f32;
+            lo[k] = lo[k].min(c);
+            hi[k] = hi[k].max(c);
+            bin.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    let vlen = bin.len();
+    for t in triangles {
+        for &i in t {
+            bin.extend_from_slice(&i.to_le_bytes());
+        }
+    }
+    let ilen = bin.len() - vlen;
+    let (lo, hi) = if positions.is_empty() {
+        ([0.0; 3], [0.0; 3])
+    } else {
+        (lo, hi)
+    };
+    let v3 = |a: [f32; 3]| format!("[{},{},{}]", f32_text(a[0]), f32_text(a[1]), f32_text(a[2]));
+    let uri = if glb {
+        String::new()
+    } else {
+        format!(
+            ",\"uri\":\"data:application/octet-stream;base64,{}\"",
+            b64_encode(&bin)
+        )
+    };
+    let json = format!(
+        "{{\"asset\":{{\"version\":\"2.0\",\"generator\":\"spectralmark\"}},\"scene\":0,\"scenes\":[{{\"nodes\":[0]}}],\
+         \"nodes\":[{{\"mesh\":0}}],\"meshes\":[{{\"primitives\":[{{\"attributes\":{{\"POSITION\":0}},\"indices\":1,\"mode\":4}}]}}],\
+         \"accessors\":[{{\"bufferView\":0,\"componentType\":5126,\"count\":{},\"type\":\"VEC3\",\"min\":{},\"max\":{}}},\
+         {{\"bufferView\":1,\"componentType\":5125,\"count\":{},\"type\":\"SCALAR\"}}],\
+         \"bufferViews\":[{{\"buffer\":0,\"byteOffset\":0,\"byteLength\":{vlen},\"target\":34962}},\
+         {{\"buffer\":0,\"byteOffset\":{vlen},\"byteLength\":{ilen},\"target\":34963}}],\
+         \"buffers\":[{{\"byteLength\":{}{uri}}}]}}",
+        positions.len(),
+        v3(lo),
+        v3(hi),
+        3 * triangles.len(),
+        bin.len()
+    );
+    if !glb {
+        return json.into_bytes();
+    }
+    let mut j = json.into_bytes();
+    j.resize(j.len().div_ceil(4) * 4, b' ');
+    bin.resize(bin.len().div_ceil(4) * 4, 0);
+    let mut out = Vec::with_capacity(28 + j.len() + bin.len());
+    out.extend_from_slice(&GLB_MAGIC.to_le_bytes());
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&((28 + j.len() + bin.len()) as u32).to_le_bytes());
+    out.extend_from_slice(&(j.len() as u32).to_le_bytes());
+    out.extend_from_slice(&CHUNK_JSON.to_le_bytes());
+    out.extend_from_slice(&j);
+    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    out.extend_from_slice(&CHUNK_BIN.to_le_bytes());
+    out.extend_from_slice(&bin);
+    out
+}
