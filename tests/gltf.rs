@@ -791,7 +791,7 @@ fn bad_input_is_refused_with_no_output() {
     std::fs::remove_file(d.join("mesh.bin")).unwrap();
     let e = embed(&input, &d.join("out.gltf"));
     assert_eq!(e.status.code(), Some(3));
-    assert!(String::from_utf8_lossy(&e.stderr).contains("cannot read"));
+    assert!(String::from_utf8_lossy(&e.stderr).contains("URI \"mesh.bin\" cannot be read"));
     assert!(!d.join("out.gltf").exists() && !d.join("out.bin").exists());
 }
 

@@ -4,6 +4,7 @@
 //! `.glb`): `gltf`.
 
 mod atomic;
+pub mod confine;
 pub mod gltf;
 pub mod obj;
 mod ply;

@@ -1,9 +1,8 @@
 //! Buffers: where their bytes come from, base64 (RFC 4648, standard alphabet) and
 //! percent-encoding.
 
-use super::*;
-
 use std::fmt::Write as _;
+use std::path::PathBuf;
 
 // Buffers and base64 (RFC 4648, standard alphabet).
 
@@ -79,33 +78,6 @@ pub(super) fn b64_encode(data: &[u8]) -> String {
         b64_group(g, 4, &mut s);
     }
     s
-}
-
-/// `scheme:` at the start of a URI (RFC 3986: a letter, then letters, digits, `+-.`).
-pub(super) fn has_scheme(uri: &str) -> bool {
-    let b = uri.as_bytes();
-    let n = b
-        .iter()
-        .take_while(|c| c.is_ascii_alphanumeric() || b"+-.".contains(c))
-        .count();
-    n > 0 && b[0].is_ascii_alphabetic() && b.get(n) == Some(&b':')
-}
-
-pub(super) fn percent_decode(uri: &str) -> Option<String> {
-    let b = uri.as_bytes();
-    let mut out = Vec::with_capacity(b.len());
-    let mut i = 0;
-    while i < b.len() {
-        if b[i] == b'%' {
-            let h = std::str::from_utf8(b.get(i + 1..i + 3)?).ok()?;
-            out.push(u8::from_str_radix(h, 16).ok()?);
-            i += 3;
-        } else {
-            out.push(b[i]);
-            i += 1;
-        }
-    }
-    String::from_utf8(out).ok()
 }
 
 pub(super) fn percent_encode(name: &str) -> String {

@@ -55,70 +55,20 @@
 //! positions or transforms; sparse POSITION or index accessors; Draco
 //! (`KHR_draco_mesh_compression`) and meshopt (`EXT_meshopt_compression`) compression;
 //! quantised positions (`KHR_mesh_quantization`: integer components) — dequantise first; POSITION
-//! data sharing bytes with another accessor or an image; buffers by URLs other than relative
-//! paths and `data:`.
+//! data sharing bytes with another accessor or an image. Buffer and image URIs that leave the
+//! asset's directory (`..`, absolute, percent-encoded, backslash and drive-letter forms,
+//! schemes, symbolic links out) are refused before anything they name is opened, and a
+//! `byteLength` larger than the bytes there before they are read (`formats::confine`,
+//! docs/security.md).
 
 mod buffers;
+mod file;
 mod glb;
 mod json;
 mod read;
 mod transform;
 mod write;
 
-use buffers::*;
-use glb::*;
-use json::*;
-use transform::*;
-
+pub use file::{GltfFile, Read};
 pub use read::parse;
 pub use write::plain;
-
-use std::path::{Path, PathBuf};
-
-// ---------------------------------------------------------------------------------------------
-// The file.
-
-/// JSON patches: (byte range, new text), sorted and disjoint.
-type Patches = Vec<(std::ops::Range<usize>, String)>;
-
-/// A buffer view: buffer, byte offset, byte length, byte stride, and its JSON.
-type View<'a> = (usize, usize, usize, Option<usize>, &'a Node);
-
-/// One POSITION accessor: its analysis vertices in element order, and its min/max numbers.
-struct PosAccessor {
-    vertices: Vec<u32>,
-    /// Spans and float32 values of the 3 numbers of `min` and of `max`, when present.
-    bounds: [Option<[(std::ops::Range<usize>, f32); 3]>; 2],
-}
-
-/// A stored position: where its 12 bytes are, and the frame it is analysed in.
-struct Stored {
-    buffer: usize,
-    offset: usize,
-    frame: usize,
-}
-
-/// A glTF or GLB file as read, with what its rewrite needs.
-pub struct GltfFile {
-    glb: bool,
-    /// The path read from (None: parsed from bytes, no external buffers).
-    origin: Option<PathBuf>,
-    /// The whole input (GLB: for its chunks).
-    raw: Vec<u8>,
-    /// The JSON text (GLB: the JSON chunk's data, with its padding) and where it is in `raw`.
-    json: std::ops::Range<usize>,
-    buffers: Vec<Buffer>,
-    stored: Vec<Stored>,
-    /// World transform (for reading) and its inverse (for writing) of each frame.
-    frames: Vec<(Affine, Affine)>,
-    accessors: Vec<PosAccessor>,
-    /// The world positions as read (a vertex given back unchanged keeps its bytes).
-    original: Vec<[f64; 3]>,
-}
-
-/// What `parse` gives: the file, its world positions, triangles and triangle count.
-pub struct Read {
-    pub file: GltfFile,
-    pub positions: Vec<[f64; 3]>,
-    pub triangles: Vec<[u32; 3]>,
-}

@@ -1,7 +1,13 @@
 //! Reading: buffers, views and accessors checked, the triangle primitives' positions in the
 //! world frame.
 
-use super::*;
+use super::buffers::*;
+use super::file::*;
+use super::glb::*;
+use super::json::*;
+use super::transform::*;
+use crate::formats::confine;
+use std::path::Path;
 
 use std::collections::HashMap;
 
@@ -54,6 +60,12 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
         let len = field(b, "byteLength", None, &format!("buffer {i}"))?;
         let (src, data) = match b.get("uri") {
             None if glb && i == 0 => match &bin {
+                Some(r) if r.len() < len => {
+                    return Err(format!(
+                        "buffer {i}: byteLength {len}, but the GLB's BIN chunk has {} bytes",
+                        r.len()
+                    ));
+                }
                 Some(r) => (Source::Bin, bytes[r.clone()].to_vec()),
                 None => (
                     Source::Unavailable("the GLB has no BIN chunk".into()),
@@ -82,19 +94,38 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
                         (!inner.contains(&b'\\')).then(|| u.end - 1 - payload.len()..u.end - 1);
                     let head = format!("data:{},", &rest[..comma]);
                     (Source::Data { b64, string, head }, data)
-                } else if has_scheme(uri) {
-                    return Err(format!(
-                        "buffer {i}: URI '{uri}' is neither a relative path nor a data: URI"
-                    ));
                 } else {
-                    let rel = percent_decode(uri)
-                        .ok_or_else(|| format!("buffer {i}: bad percent-encoding in '{uri}'"))?;
+                    // Confined to the asset's directory (formats::confine): refused before
+                    // anything the URI names is opened.
+                    let refused = |e: &dyn std::fmt::Display| {
+                        format!("buffer {i}: URI {} {e}", confine::shown(uri))
+                    };
+                    let rel = confine::relative_path(uri).map_err(|e| refused(&e))?;
+                    let rel = rel.to_string_lossy().into_owned();
+                    if len > MAX_BUFFER {
+                        return Err(format!(
+                            "buffer {i}: byteLength {len} is more than {MAX_BUFFER}, the most a buffer may hold"
+                        ));
+                    }
                     match base {
                         Some(dir) => {
-                            let path = dir.join(&rel);
-                            let data = std::fs::read(&path).map_err(|e| {
-                                format!("buffer {i}: cannot read {}: {e}", path.display())
-                            })?;
+                            let (path, f, file_len) =
+                                confine::open(dir, uri).map_err(|e| refused(&e))?;
+                            if file_len < len as u64 {
+                                return Err(refused(&format_args!(
+                                    "names a file shorter than the buffer's byteLength {len}"
+                                )));
+                            }
+                            if file_len > MAX_BUFFER as u64 {
+                                return Err(refused(&format_args!(
+                                    "names a file of more than {MAX_BUFFER} bytes, the most a buffer may hold"
+                                )));
+                            }
+                            let mut data = Vec::with_capacity(file_len as usize);
+                            use std::io::Read as _;
+                            f.take(MAX_BUFFER as u64 + 1)
+                                .read_to_end(&mut data)
+                                .map_err(|e| refused(&confine::Error::Io(e)))?;
                             (Source::File { path, rel, string }, data)
                         }
                         None => (
@@ -112,6 +143,19 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
             ));
         }
         buffers.push(Buffer { src, data });
+    }
+    // Image URIs are not read, but confined all the same: a file that names something outside
+    // itself is refused whatever the tool would do with it.
+    for (i, img) in list(&root, "images")?.iter().enumerate() {
+        let Some(u) = img.get("uri") else { continue };
+        let uri = u
+            .str()
+            .ok_or_else(|| format!("image {i}: 'uri' is not a string"))?;
+        if uri.starts_with("data:") {
+            continue;
+        }
+        confine::check(base, uri)
+            .map_err(|e| format!("image {i}: URI {} {e}", confine::shown(uri)))?;
     }
     let buffer_len: Vec<usize> = list(&root, "buffers")?
         .iter()

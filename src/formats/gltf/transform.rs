@@ -1,7 +1,7 @@
 //! Affine transforms (rows of a 3×4 matrix, x' = A x + t) and the node hierarchy's world
 //! frame of each mesh.
 
-use super::*;
+use super::json::{Node, list};
 
 pub(super) type Affine = [[f64; 4]; 3];
 
@@ -180,6 +180,7 @@ pub(super) fn mesh_frames(root: &Node, meshes: usize) -> Result<Vec<Option<Affin
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::formats::gltf::json::parse_json;
 
     #[test]
     fn trs_and_inverse() {

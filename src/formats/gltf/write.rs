@@ -1,7 +1,11 @@
 //! Writing: the input's bytes with new positions and bounds, and the minimal file of another
 //! format's mesh.
 
-use super::*;
+use super::buffers::*;
+use super::file::*;
+use super::glb::*;
+use super::transform::*;
+use std::path::{Path, PathBuf};
 
 /// Shortest decimal that reads back as `x` (an f32): Rust's `{:?}` (`1.0`, `0.25`, `1e-7`),
 /// valid JSON for finite values.
