@@ -232,8 +232,9 @@ fn asset(spoil: Spoil) -> Asset {
         } else {
             n
         };
+        // u32 components: neither float32 nor a type KHR_mesh_quantization allows.
         let ct = if spoil.quantised && k == 0 {
-            5122
+            5125
         } else {
             5126
         };
@@ -762,13 +763,13 @@ fn bad_input_is_refused_with_no_output() {
             "KHR_draco_mesh_compression",
         ),
         (
-            "quantised.glb",
+            "u32-positions.glb",
             asset(Spoil {
                 quantised: true,
                 ..Default::default()
             })
             .glb(),
-            "quantised",
+            "not float32 or an integer type of KHR_mesh_quantization",
         ),
     ];
     for (name, bytes, message) in cases {

@@ -170,6 +170,25 @@ fn gltf_mesh(kind: Kind, bytes: &[u8], path: Option<&std::path::Path>) -> Result
 }
 
 impl MeshFile {
+    /// What writing does to positions when the file stores them with less precision than
+    /// the embedding's (a quantised glTF: `KHR_mesh_quantization`), in words; None when they
+    /// are written as given (to float32 or better).
+    pub fn reencoding(&self) -> Option<String> {
+        match &self.source {
+            Source::Gltf(g) => g.reencoding(),
+            _ => None,
+        }
+    }
+
+    /// The positions the written file will hold for `positions` (see `reencoding`), and how
+    /// many had a component clamped to their stored type's range.
+    pub fn as_written(&self, positions: &[[f64; 3]]) -> Result<(Vec<[f64; 3]>, usize), String> {
+        match &self.source {
+            Source::Gltf(g) => g.as_written(positions),
+            _ => Ok((positions.to_vec(), 0)),
+        }
+    }
+
     /// The file's bytes with the vertex positions replaced, everything else kept.
     pub fn rewrite(&self, positions: &[[f64; 3]]) -> Result<Vec<u8>, String> {
         match &self.source {

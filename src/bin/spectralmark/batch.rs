@@ -30,7 +30,9 @@
 //! of its key(s)). 2 also for a manifest that cannot be used at all (no such column), 3 for
 //! one that cannot be read; 130 after Ctrl-C (the rows done so far are in the report file).
 
-use super::{Fail, INPUT, INTERRUPTED, NOT_FOUND, OTHER, SIGINT_SEEN, bits_to_hex, hex_to_bits};
+use super::{
+    CAPACITY, Fail, INPUT, INTERRUPTED, NOT_FOUND, OTHER, SIGINT_SEEN, bits_to_hex, hex_to_bits,
+};
 use rayon::prelude::*;
 use sha2::{Digest, Sha256};
 use spectralmark::{Mesh, Verdict, formats};
@@ -741,6 +743,26 @@ fn embed_row(row: &Row, ctx: &Ctx) -> Result<Vec<(String, Json)>, Outcome> {
     let chosen = spectralmark::embed_recommended(&mesh, key.as_bytes(), &bits, &ctl)
         .map_err(|e| lib_error(input, e))?;
     let positions = &chosen.embedding.positions;
+    // A quantised glTF re-encodes the moved positions: the mark is read back from what the
+    // output will hold before it is written (as `embed` does).
+    if out_kind == file.kind {
+        if let Some(words) = file.reencoding() {
+            let (held, _) = file
+                .as_written(positions)
+                .map_err(|e| Outcome::Error(OTHER, e))?;
+            let m2 = Mesh::new(&held, &file.triangles).map_err(|e| lib_error(input, e))?;
+            let d = spectralmark::detect(&m2, key.as_bytes(), &chosen.params)
+                .map_err(|e| lib_error(input, e))?;
+            if d.payload() != &bits[..] || d.verdict != Verdict::Found {
+                return Err(Outcome::Error(
+                    CAPACITY,
+                    format!(
+                        "{input}: the mark does not survive the file's own re-encoding ({words}); nothing written"
+                    ),
+                ));
+            }
+        }
+    }
     let out = if out_kind == file.kind {
         file.rewrite(positions)
             .map_err(|e| Outcome::Error(OTHER, e))?

@@ -884,8 +884,60 @@ fn run(cli: Cli) -> Result<(), Fail> {
             })?;
             // Written only after a successful embedding, and not once Ctrl-C was pressed.
             not_interrupted()?;
+            // A file that stores positions with less precision (a quantised glTF) re-encodes
+            // the moved positions: that is an attack the mark must survive. Read back from the
+            // positions the file will hold, with the embedding's parameters, before writing.
+            let reencoded = match file.reencoding() {
+                None => None,
+                Some(words) => {
+                    progress.step("reading back the re-encoded positions");
+                    let (held, clamped) = file.as_written(&out.positions).map_err(fail(OTHER))?;
+                    let m2 = Mesh::new(&held, &file.triangles).map_err(lib(&output))?;
+                    let d =
+                        spectralmark::detect(&m2, key.as_bytes(), &params).map_err(lib(&output))?;
+                    let wrong = d
+                        .payload()
+                        .iter()
+                        .zip(&bits)
+                        .filter(|(a, b)| a != b)
+                        .count()
+                        + d.payload().len().abs_diff(bits.len());
+                    let checked =
+                        params.check_bits == 0 || d.verdict == spectralmark::Verdict::Found;
+                    let clamp_words = if clamped > 0 {
+                        format!(", {clamped} moved positions clamped to their integer range")
+                    } else {
+                        String::new()
+                    };
+                    if wrong > 0 || !checked {
+                        return Err(Fail {
+                            code: CAPACITY,
+                            msg: format!(
+                                "{input}: the mark does not survive the file's own re-encoding ({words}): read back from the re-encoded positions, {wrong} of {} payload bits wrong{}, smallest margin {:.3} (embedded: {:.3}){clamp_words}; nothing written (write another format, e.g. .ply, or dequantise the file first)",
+                                bits.len(),
+                                if checked {
+                                    ""
+                                } else {
+                                    ", check value not matched"
+                                },
+                                d.min_margin,
+                                out.report.min_margin
+                            ),
+                        });
+                    }
+                    Some(format!(
+                        "re-encoding: {words}; the mark read back from the re-encoded positions with 0 of {} payload bits wrong, smallest margin {:.3} (embedded: {:.3}){clamp_words}",
+                        bits.len(),
+                        d.min_margin,
+                        out.report.min_margin
+                    ))
+                }
+            };
             progress.step("writing");
             file.write(&output, &out.positions).map_err(fail(OTHER))?;
+            if let (Some(words), false) = (&reencoded, quiet) {
+                eprintln!("{words}");
+            }
             if let Some(path) = segmentation_out {
                 let an = spectralmark::analyse(
                     &mesh,

@@ -6,7 +6,7 @@
 #[derive(Debug)]
 pub(super) enum J {
     Null,
-    Bool,
+    Bool(bool),
     Num(f64),
     Str(String),
     Arr(Vec<Node>),
@@ -101,8 +101,8 @@ impl Parser<'_> {
                 J::Arr(items)
             }
             Some(b'"') => J::Str(self.string()?),
-            Some(b't') => self.word("true", J::Bool)?,
-            Some(b'f') => self.word("false", J::Bool)?,
+            Some(b't') => self.word("true", J::Bool(true))?,
+            Some(b'f') => self.word("false", J::Bool(false))?,
             Some(b'n') => self.word("null", J::Null)?,
             Some(b'-' | b'0'..=b'9') => J::Num(self.number()?),
             Some(_) => return Err(self.err("unexpected character")),

@@ -24,8 +24,19 @@
 //! (refused when singular) and are stored as float32; a position the embedding did not move
 //! keeps its bytes.
 //!
+//! # Quantised positions (`KHR_mesh_quantization`)
+//! POSITION accessors of signed or unsigned 8- or 16-bit integers, normalised or not, are read
+//! as the specification says (normalised: divided by the type's largest value, signed ones
+//! clamped at -1), then through their node transform, which carries the dequantisation scale
+//! and offset such files use. Moved positions are written back in the accessor's own type:
+//! to local coordinates by the inverse transform, rounded to the nearest integer (normalised:
+//! scaled first), clamped to the type's range; their `min`/`max`, which hold the stored
+//! integers, rewritten as integers. [`GltfFile::as_written`] gives the positions the written
+//! file will hold, so that the CLI reads the mark back from them before writing.
+//!
 //! # Byte-exact rewrite
-//! The output has the input's bytes except: (1) the 12 bytes of each moved position; (2) the
+//! The output has the input's bytes except: (1) the bytes of each moved position (12 for
+//! float32, 3 or 6 when quantised); (2) the
 //! numbers of the POSITION accessors' `min` and `max` (required by the specification) of
 //! each accessor whose data changed, recomputed from the written data, each number whose float32 value changed being replaced
 //! by the shortest decimal that reads back as that float32 (`{:?}`: `0.25`, `-1.0`, `1e-7`),
@@ -53,8 +64,7 @@
 //! # Refused, with a message
 //! Truncated or malformed GLB or JSON; indices or views outside their buffers; non-finite
 //! positions or transforms; sparse POSITION or index accessors; Draco
-//! (`KHR_draco_mesh_compression`) and meshopt (`EXT_meshopt_compression`) compression;
-//! quantised positions (`KHR_mesh_quantization`: integer components) — dequantise first; POSITION
+//! (`KHR_draco_mesh_compression`) and meshopt (`EXT_meshopt_compression`) compression; POSITION
 //! data sharing bytes with another accessor or an image. Buffer and image URIs that leave the
 //! asset's directory (`..`, absolute, percent-encoded, backslash and drive-letter forms,
 //! schemes, symbolic links out) are refused before anything they name is opened, and a

@@ -49,7 +49,7 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
         ) = e.str()
         {
             return Err(format!(
-                "glTF requires {name}: compressed geometry is not supported (decompress it first)"
+                "glTF requires {name}: this compressed geometry is not read yet (quantised KHR_mesh_quantization files are); write the asset without geometry compression first"
             ));
         }
     }
@@ -302,13 +302,14 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
                         None,
                         &format!("POSITION accessor {a}"),
                     )?;
-                    if ct != 5126 {
-                        return Err(format!(
-                            "POSITION accessor {a} has componentType {ct} (integer: KHR_mesh_quantization): \
-                             quantised positions are not supported (dequantise the asset first)"
-                        ));
-                    }
-                    let (b, start, stride, count) = layout(a, 12, "POSITION")?;
+                    let normalized =
+                        matches!(acc.get("normalized").map(|n| &n.v), Some(J::Bool(true)));
+                    let enc = Enc::of(ct, normalized).ok_or_else(|| {
+                        format!(
+                            "POSITION accessor {a} has componentType {ct}: not float32 or an integer type of KHR_mesh_quantization"
+                        )
+                    })?;
+                    let (b, start, stride, count) = layout(a, 3 * enc.width(), "POSITION")?;
                     if positions.len() + count > crate::MAX_VERTICES {
                         return Err(format!(
                             "glTF has more than {} positions, the limit",
@@ -319,19 +320,24 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
                     for e in 0..count {
                         let off = start + e * stride;
                         let id = *location.entry((b, off)).or_insert_with(|| {
-                            let d = &buffers[b].data[off..off + 12];
-                            let local: [f64; 3] = std::array::from_fn(|k| {
-                                f32::from_le_bytes(d[4 * k..4 * k + 4].try_into().expect("4"))
-                                    as f64
-                            });
+                            let w = enc.width();
+                            let d = &buffers[b].data[off..off + 3 * w];
+                            let local: [f64; 3] =
+                                std::array::from_fn(|k| enc.decode(&d[w * k..w * k + w]));
                             positions.push(apply(&frames[frame].0, local));
                             stored.push(Stored {
                                 buffer: b,
                                 offset: off,
                                 frame,
+                                enc,
                             });
                             (positions.len() - 1) as u32
                         });
+                        if stored[id as usize].enc != enc {
+                            return Err(format!(
+                                "POSITION accessor {a}: element {e} is read by another POSITION accessor as another component type"
+                            ));
+                        }
                         let w = positions[id as usize];
                         if !w.iter().all(|c| c.is_finite()) {
                             return Err(format!(
@@ -471,11 +477,19 @@ pub(super) fn check_no_sharing(
     acc_slot: &HashMap<usize, usize>,
 ) -> Result<(), String> {
     let _ = pos;
-    let mut starts: Vec<(usize, usize)> = stored.iter().map(|s| (s.buffer, s.offset)).collect();
-    starts.sort_unstable();
+    // Each stored position's bytes: 12 for float32, 3 or 6 for quantised components.
+    let mut sized: Vec<(usize, usize, usize)> = stored
+        .iter()
+        .map(|s| (s.buffer, s.offset, 3 * s.enc.width()))
+        .collect();
+    sized.sort_unstable();
+    let starts: Vec<(usize, usize)> = sized.iter().map(|s| (s.0, s.1)).collect();
+    let widest = sized.iter().map(|s| s.2).max().unwrap_or(12);
     if let Some(w) = starts
         .windows(2)
-        .find(|w| w[0].0 == w[1].0 && w[1].1 < w[0].1 + 12)
+        .zip(sized.windows(2))
+        .find(|(w, z)| w[0].0 == w[1].0 && w[1].1 < w[0].1 + z[0].2)
+        .map(|(w, _)| w)
     {
         return Err(format!(
             "POSITION data overlap in buffer {} at bytes {} and {} (neither the same vertex nor apart)",
@@ -485,7 +499,7 @@ pub(super) fn check_no_sharing(
     // Whether [a, a+len) in buffer b meets a stored position.
     let hits = |b: usize, a: usize, len: usize| {
         let k = starts.partition_point(|&s| s < (b, a));
-        let before = k > 0 && starts[k - 1].0 == b && starts[k - 1].1 + 12 > a;
+        let before = k > 0 && starts[k - 1].0 == b && starts[k - 1].1 + sized[k - 1].2 > a;
         let after = starts
             .get(k)
             .is_some_and(|&(sb, so)| sb == b && so < a + len);
@@ -548,7 +562,7 @@ pub(super) fn check_no_sharing(
         let first = (lo.saturating_sub(off + size) / stride).min(count);
         let last = count
             .min(in_view)
-            .min((hi + 12).saturating_sub(off) / stride + 1);
+            .min((hi + widest).saturating_sub(off) / stride + 1);
         for e in first..last {
             if hits(b, off + e * stride, size) {
                 return Err(format!(

@@ -7,6 +7,13 @@ use super::glb::*;
 use super::transform::*;
 use std::path::{Path, PathBuf};
 
+/// Whether an accessor's positions are stored as integers (its bounds are then integers).
+fn acc_is_int(stored: &[Stored], acc: &PosAccessor) -> bool {
+    acc.vertices
+        .first()
+        .is_some_and(|&v| stored[v as usize].enc != Enc::F32)
+}
+
 /// Shortest decimal that reads back as `x` (an f32): Rust's `{:?}` (`1.0`, `0.25`, `1e-7`),
 /// valid JSON for finite values.
 pub(super) fn f32_text(x: f32) -> String {
@@ -16,6 +23,63 @@ pub(super) fn f32_text(x: f32) -> String {
 impl GltfFile {
     pub fn is_glb(&self) -> bool {
         self.glb
+    }
+
+    /// The bytes of vertex `v` at world position `p` in its stored encoding, and whether a
+    /// component was clamped to the integer type's range.
+    fn encoded(&self, v: usize, p: &[f64; 3]) -> Result<(Vec<u8>, bool), String> {
+        let s = &self.stored[v];
+        let local = apply(&self.frames[s.frame].1, *p);
+        let mut bytes = Vec::with_capacity(12);
+        let mut clamped = false;
+        for c in local {
+            clamped |= s
+                .enc
+                .encode(c, &mut bytes)
+                .ok_or_else(|| format!("vertex {v}: its position does not fit in float32"))?;
+        }
+        Ok((bytes, clamped))
+    }
+
+    /// What writing positions does to them when the file stores them with less than float32
+    /// precision (KHR_mesh_quantization): the encodings' words, else None.
+    pub fn reencoding(&self) -> Option<String> {
+        let mut words: Vec<String> = self.stored.iter().filter_map(|s| s.enc.words()).collect();
+        words.sort();
+        words.dedup();
+        (!words.is_empty()).then(|| format!("positions stored as {}", words.join(" and ")))
+    }
+
+    /// The world positions the file holds once `positions` are written (a position that did
+    /// not change keeps its bytes, the others are re-encoded as stored), and how many of them
+    /// had a component clamped to their integer type's range.
+    pub fn as_written(&self, positions: &[[f64; 3]]) -> Result<(Vec<[f64; 3]>, usize), String> {
+        if positions.len() != self.stored.len() {
+            return Err(format!(
+                "{} positions given for a glTF of {}",
+                positions.len(),
+                self.stored.len()
+            ));
+        }
+        let mut clamped = 0;
+        let mut out = Vec::with_capacity(positions.len());
+        for (v, p) in positions.iter().enumerate() {
+            let same = p
+                .iter()
+                .zip(&self.original[v])
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+            if same {
+                out.push(*p);
+                continue;
+            }
+            let (bytes, c) = self.encoded(v, p)?;
+            clamped += c as usize;
+            let s = &self.stored[v];
+            let w = s.enc.width();
+            let local: [f64; 3] = std::array::from_fn(|k| s.enc.decode(&bytes[w * k..w * k + w]));
+            out.push(apply(&self.frames[s.frame].0, local));
+        }
+        Ok((out, clamped))
     }
 
     /// The new buffers (only those that change) and the JSON patches: (span, text), sorted.
@@ -38,19 +102,14 @@ impl GltfFile {
             if same {
                 continue;
             }
-            let local = apply(&self.frames[s.frame].1, *p).map(|c| c as f32);
-            if !local.iter().all(|c| c.is_finite()) {
-                return Err(format!("vertex {v}: its position does not fit in float32"));
-            }
-            let bytes: Vec<u8> = local.iter().flat_map(|c| c.to_le_bytes()).collect();
-            if self.buffers[s.buffer].data[s.offset..s.offset + 12] == bytes[..] {
+            let bytes = self.encoded(v, p)?.0;
+            let n = bytes.len();
+            if self.buffers[s.buffer].data[s.offset..s.offset + n] == bytes[..] {
                 continue;
             }
             changed[v] = true;
             let buf = out[s.buffer].get_or_insert_with(|| self.buffers[s.buffer].data.clone());
-            for (k, c) in local.iter().enumerate() {
-                buf[s.offset + 4 * k..s.offset + 4 * k + 4].copy_from_slice(&c.to_le_bytes());
-            }
+            buf[s.offset..s.offset + n].copy_from_slice(&bytes);
         }
         let data = |b: usize| out[b].as_deref().unwrap_or(&self.buffers[b].data);
         let mut patches = Vec::new();
@@ -65,9 +124,11 @@ impl GltfFile {
             let mut hi = [f32::NEG_INFINITY; 3];
             for &v in &acc.vertices {
                 let s = &self.stored[v as usize];
-                let d = &data(s.buffer)[s.offset..s.offset + 12];
+                let w = s.enc.width();
+                let d = &data(s.buffer)[s.offset..s.offset + 3 * w];
                 for k in 0..3 {
-                    let c = f32::from_le_bytes(d[4 * k..4 * k + 4].try_into().expect("4"));
+                    // float32, or the stored integer (what min/max hold, normalised or not).
+                    let c = s.enc.raw(&d[w * k..w * k + w]) as f32;
                     lo[k] = lo[k].min(c);
                     hi[k] = hi[k].max(c);
                 }
@@ -79,7 +140,15 @@ impl GltfFile {
                 if let Some(b) = bounds {
                     for ((span, old), x) in b.iter().zip(new) {
                         if *old != x {
-                            patches.push((span.clone(), f32_text(x)));
+                            let text = if x.fract() == 0.0
+                                && x.abs() < 1e9
+                                && acc_is_int(&self.stored, acc)
+                            {
+                                format!("{}", x as i64)
+                            } else {
+                                f32_text(x)
+                            };
+                            patches.push((span.clone(), text));
                         }
                     }
                 }
