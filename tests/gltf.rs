@@ -875,7 +875,9 @@ fn mutated_seeds_parse_or_fail_cleanly() {
             let Ok(out) = f.rewrite(&moved) else { continue };
             let g = parse(kind, &out).expect("a rewritten file parses");
             assert_eq!(g.triangles, f.triangles);
-            for (a, b) in g.positions.iter().zip(&moved) {
+            // What the file holds: float32, or a quantised file's integers (exactly those).
+            let held = f.as_written(&moved).unwrap().0;
+            for (a, b) in g.positions.iter().zip(&held) {
                 for k in 0..3 {
                     assert!(
                         (a[k] - b[k]).abs() <= 1e-5 * (1.0 + b[k].abs()),

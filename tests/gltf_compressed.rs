@@ -333,14 +333,72 @@ fn marked_then_quantized_is_found_with_the_key_alone() {
 }
 
 #[test]
-fn draco_and_meshopt_are_refused_clearly() {
+fn marked_then_meshopt_compressed_is_found_with_the_key_alone() {
+    // EXT_meshopt_compression over KHR_mesh_quantization: decoded by meshoptimizer's decoders.
+    found_with_key_alone(&fixture("spot-marked-meshopt.glb"));
+    // The unmarked one: read (not refused), and no mark of this key.
+    let o = run(&["detect", s(&fixture("spot-meshopt.glb")), "--key", KEY]);
+    assert_eq!(o.status.code(), Some(5), "{}", text(&o));
+}
+
+#[test]
+fn meshopt_decodes_to_the_positions_it_stands_for() {
+    // The meshopt file holds the quantised file's positions: gltf-transform quantises first
+    // (the same 16-bit grid and node transform), then compresses losslessly.
+    let a = spectralmark::formats::read(s(&fixture("spot-meshopt.glb"))).unwrap();
+    let b = spectralmark::formats::read(s(&fixture("spot-quantize.glb"))).unwrap();
+    let c = spectralmark::formats::read(s(&fixture("spot.glb"))).unwrap();
+    assert_eq!(a.positions.len(), 3225);
+    assert_eq!(a.triangles.len(), 5856);
+    let key = |p: &[f64; 3]| p.map(|x| (x * 1e5).round() as i64);
+    let mut pa: Vec<_> = a.positions.iter().map(key).collect();
+    let mut pb: Vec<_> = b.positions.iter().map(key).collect();
+    pa.sort_unstable();
+    pb.sort_unstable();
+    assert_eq!(pa, pb);
+    // Within 14-bit quantisation of the original (world frame): the mesh is about 2 units wide.
+    let lo = |p: &[[f64; 3]]| p.iter().fold(f64::INFINITY, |m, q| m.min(q[1]));
+    assert!((lo(&a.positions) - lo(&c.positions)).abs() < 2.0 / 16384.0 * 2.0);
+}
+
+#[test]
+fn meshopt_embedding_is_refused_before_any_work() {
+    let d = dir("meshopt-embed");
+    let out = d.join("out.glb");
+    let o = run(&[
+        "embed",
+        s(&fixture("spot-meshopt.glb")),
+        s(&out),
+        "--key",
+        KEY,
+        "--payload",
+        PAYLOAD,
+    ]);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(3), "{t}");
+    assert!(t.contains("compressed with EXT_meshopt_compression: they are read (detect works) but not yet written back"), "{t}");
+    assert!(!out.exists());
+    // Into another format it is embedded (the minimal file of positions and triangles).
+    let ply = d.join("out.ply");
+    let o = run(&[
+        "embed",
+        s(&fixture("spot-meshopt.glb")),
+        s(&ply),
+        "--key",
+        KEY,
+        "--payload",
+        PAYLOAD,
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    found_with_key_alone(&ply);
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn draco_is_refused_clearly() {
     // Not read yet: exit 3 (input), the extension named, what is read said, nothing written.
-    for (name, ext) in [
-        ("spot-draco.glb", "KHR_draco_mesh_compression"),
-        ("spot-meshopt.glb", "EXT_meshopt_compression"),
-        ("spot-marked-draco.glb", "KHR_draco_mesh_compression"),
-        ("spot-marked-meshopt.glb", "EXT_meshopt_compression"),
-    ] {
+    for name in ["spot-draco.glb", "spot-marked-draco.glb"] {
+        let ext = "KHR_draco_mesh_compression";
         let d = dir(name);
         let out = d.join("out.glb");
         for args in [

@@ -180,6 +180,15 @@ impl MeshFile {
         }
     }
 
+    /// Whether `rewrite`/`write` can give the file its new positions in its own encoding (a
+    /// meshopt-compressed glTF cannot yet): checked before embedding.
+    pub fn rewritable(&self) -> Result<(), String> {
+        match &self.source {
+            Source::Gltf(g) => g.rewritable(),
+            _ => Ok(()),
+        }
+    }
+
     /// The positions the written file will hold for `positions` (see `reencoding`), and how
     /// many had a component clamped to their stored type's range.
     pub fn as_written(&self, positions: &[[f64; 3]]) -> Result<(Vec<[f64; 3]>, usize), String> {

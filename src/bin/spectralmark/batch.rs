@@ -737,6 +737,10 @@ fn embed_row(row: &Row, ctx: &Ctx) -> Result<Vec<(String, Json)>, Outcome> {
     }
     let file = parse_mesh(&bytes, input)?;
     drop(bytes);
+    if out_kind == file.kind {
+        file.rewritable()
+            .map_err(|e| Outcome::Error(INPUT, format!("{input}: {e}")))?;
+    }
     let mesh = Mesh::new(&file.positions, &file.triangles).map_err(|e| lib_error(input, e))?;
     let cb = |_: &spectralmark::Progress| !interrupted();
     let ctl = spectralmark::Control::new(&cb);

@@ -825,6 +825,11 @@ fn run(cli: Cli) -> Result<(), Fail> {
             catch_sigint();
             progress.step("reading");
             let file = load(&input)?;
+            if formats::Kind::of(&output).ok() == Some(file.kind) {
+                file.rewritable()
+                    .map_err(|e| format!("{input}: {e}"))
+                    .map_err(fail(INPUT))?;
+            }
             let mesh = Mesh::new(&file.positions, &file.triangles).map_err(lib(&input))?;
             if !quiet {
                 for note in topology_notes(&mesh) {

@@ -25,6 +25,8 @@ pub(super) enum Source {
     /// A buffer whose bytes cannot be had (no URI in a .gltf, an external file when only bytes
     /// were given): an error only if POSITION or index data live in it.
     Unavailable(String),
+    /// The decoded bytes of a compressed view (`EXT_meshopt_compression`): read, not written.
+    Decoded,
 }
 
 pub(super) struct Buffer {

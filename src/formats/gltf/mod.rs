@@ -34,6 +34,11 @@
 //! integers, rewritten as integers. [`GltfFile::as_written`] gives the positions the written
 //! file will hold, so that the CLI reads the mark back from them before writing.
 //!
+//! # Meshopt (`EXT_meshopt_compression`)
+//! A compressed buffer view is decoded (meshoptimizer's vertex, index and filter decoders,
+//! `meshopt_view`) into a buffer of its own, and read as if the view held those bytes. Such
+//! positions are read, not written: [`GltfFile::rewritable`] refuses them before embedding.
+//!
 //! # Byte-exact rewrite
 //! The output has the input's bytes except: (1) the bytes of each moved position (12 for
 //! float32, 3 or 6 when quantised); (2) the
@@ -64,7 +69,7 @@
 //! # Refused, with a message
 //! Truncated or malformed GLB or JSON; indices or views outside their buffers; non-finite
 //! positions or transforms; sparse POSITION or index accessors; Draco
-//! (`KHR_draco_mesh_compression`) and meshopt (`EXT_meshopt_compression`) compression; POSITION
+//! (`KHR_draco_mesh_compression`) compression; writing meshopt-compressed positions; POSITION
 //! data sharing bytes with another accessor or an image. Buffer and image URIs that leave the
 //! asset's directory (`..`, absolute, percent-encoded, backslash and drive-letter forms,
 //! schemes, symbolic links out) are refused before anything they name is opened, and a
@@ -75,6 +80,7 @@ mod buffers;
 mod file;
 mod glb;
 mod json;
+mod meshopt_view;
 mod read;
 mod transform;
 mod write;

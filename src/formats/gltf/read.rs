@@ -5,6 +5,7 @@ use super::buffers::*;
 use super::file::*;
 use super::glb::*;
 use super::json::*;
+use super::meshopt_view;
 use super::transform::*;
 use crate::formats::confine;
 use std::path::Path;
@@ -42,14 +43,9 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
         return Err(format!("glTF version {version}: only 2.x is read"));
     }
     for e in list(&root, "extensionsRequired")? {
-        if let Some(
-            name @ ("KHR_draco_mesh_compression"
-            | "EXT_meshopt_compression"
-            | "KHR_meshopt_compression"),
-        ) = e.str()
-        {
+        if let Some(name @ "KHR_draco_mesh_compression") = e.str() {
             return Err(format!(
-                "glTF requires {name}: this compressed geometry is not read yet (quantised KHR_mesh_quantization files are); write the asset without geometry compression first"
+                "glTF requires {name}: this compressed geometry is not read yet (quantised KHR_mesh_quantization and meshopt EXT_meshopt_compression files are); write the asset without geometry compression first"
             ));
         }
     }
@@ -163,7 +159,7 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
         .collect();
 
     // Buffer views: (buffer, start, length, stride), checked against the buffer's byteLength.
-    let views: Vec<View> = list(&root, "bufferViews")?
+    let mut views: Vec<View> = list(&root, "bufferViews")?
         .iter()
         .enumerate()
         .map(|(i, v)| {
@@ -187,6 +183,49 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
             Ok((b, off, len, stride, v))
         })
         .collect::<Result<_, String>>()?;
+    // Compressed views (meshopt): decoded into buffers of their own, the view then pointing
+    // at the decoded bytes. Their buffer must be there and hold the compressed range.
+    let mut buffer_len = buffer_len;
+    let mut room = meshopt_view::MAX_DECODED;
+    for (i, view) in views.iter_mut().enumerate() {
+        let what = format!("bufferView {i}");
+        let Some(c) = meshopt_view::compressed(view.4, &what)? else {
+            continue;
+        };
+        let src = buffers
+            .get(c.buffer)
+            .ok_or_else(|| format!("{what}: compressed buffer {} does not exist", c.buffer))?;
+        if let Source::Unavailable(why) = &src.src {
+            return Err(format!(
+                "{what}: its compressed buffer {} cannot be read ({why})",
+                c.buffer
+            ));
+        }
+        let data = c
+            .offset
+            .checked_add(c.length)
+            .and_then(|e| {
+                src.data
+                    .get(c.offset..e)
+                    .filter(|_| e <= buffer_len[c.buffer])
+            })
+            .ok_or_else(|| {
+                format!(
+                    "{what}: compressed bytes {}..+{} are outside buffer {}",
+                    c.offset, c.length, c.buffer
+                )
+            })?;
+        let len = c.decoded_len(&what, room)?;
+        room -= len;
+        let decoded = c.decode(data, &what)?;
+        buffers.push(Buffer {
+            src: Source::Decoded,
+            data: decoded,
+        });
+        buffer_len.push(len);
+        *view = (buffers.len() - 1, 0, len, Some(c.stride), view.4);
+    }
+    let views = views;
     let accessors = list(&root, "accessors")?;
 
     // An accessor's elements: (buffer, byte offset of element 0, stride, count), checked to fit
@@ -207,17 +246,9 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
         let count = field(acc, "count", None, &what)?;
         let v = field(acc, "bufferView", None, &what)
             .map_err(|_| format!("{what} has no bufferView (no stored data to move)"))?;
-        let &(b, voff, vlen, stride, view) = views
+        let &(b, voff, vlen, stride, _) = views
             .get(v)
             .ok_or_else(|| format!("{what}: bufferView {v} does not exist"))?;
-        if let Some(x) = has_extension(
-            view,
-            &["EXT_meshopt_compression", "KHR_meshopt_compression"],
-        ) {
-            return Err(format!(
-                "{what}: bufferView {v} is compressed ({x}): not supported"
-            ));
-        }
         if let Source::Unavailable(why) = &buffers[b].src {
             return Err(format!("{what}: its buffer {b} cannot be read ({why})"));
         }

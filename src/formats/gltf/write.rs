@@ -41,6 +41,19 @@ impl GltfFile {
         Ok((bytes, clamped))
     }
 
+    /// Whether the positions can be written back in the file's own encoding: not yet when they
+    /// are meshopt-compressed (they are read, for detection).
+    pub fn rewritable(&self) -> Result<(), String> {
+        if self
+            .stored
+            .iter()
+            .any(|s| matches!(self.buffers[s.buffer].src, Source::Decoded))
+        {
+            return Err("its positions are compressed with EXT_meshopt_compression: they are read (detect works) but not yet written back; embed into another format (.ply), or into the uncompressed asset before compressing it".into());
+        }
+        Ok(())
+    }
+
     /// What writing positions does to them when the file stores them with less than float32
     /// precision (KHR_mesh_quantization): the encodings' words, else None.
     pub fn reencoding(&self) -> Option<String> {
@@ -110,6 +123,15 @@ impl GltfFile {
             changed[v] = true;
             let buf = out[s.buffer].get_or_insert_with(|| self.buffers[s.buffer].data.clone());
             buf[s.offset..s.offset + n].copy_from_slice(&bytes);
+        }
+        // Meshopt-compressed positions are not written back (yet): only a rewrite that leaves
+        // them as they are passes.
+        if out
+            .iter()
+            .zip(&self.buffers)
+            .any(|(o, b)| o.is_some() && matches!(b.src, Source::Decoded))
+        {
+            self.rewritable()?;
         }
         let data = |b: usize| out[b].as_deref().unwrap_or(&self.buffers[b].data);
         let mut patches = Vec::new();
