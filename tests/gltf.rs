@@ -232,8 +232,9 @@ fn asset(spoil: Spoil) -> Asset {
         } else {
             n
         };
+        // u32 components: neither float32 nor a type KHR_mesh_quantization allows.
         let ct = if spoil.quantised && k == 0 {
-            5122
+            5125
         } else {
             5126
         };
@@ -762,13 +763,13 @@ fn bad_input_is_refused_with_no_output() {
             "KHR_draco_mesh_compression",
         ),
         (
-            "quantised.glb",
+            "u32-positions.glb",
             asset(Spoil {
                 quantised: true,
                 ..Default::default()
             })
             .glb(),
-            "quantised",
+            "not float32 or an integer type of KHR_mesh_quantization",
         ),
     ];
     for (name, bytes, message) in cases {
@@ -791,7 +792,7 @@ fn bad_input_is_refused_with_no_output() {
     std::fs::remove_file(d.join("mesh.bin")).unwrap();
     let e = embed(&input, &d.join("out.gltf"));
     assert_eq!(e.status.code(), Some(3));
-    assert!(String::from_utf8_lossy(&e.stderr).contains("cannot read"));
+    assert!(String::from_utf8_lossy(&e.stderr).contains("URI \"mesh.bin\" cannot be read"));
     assert!(!d.join("out.gltf").exists() && !d.join("out.bin").exists());
 }
 
@@ -874,7 +875,9 @@ fn mutated_seeds_parse_or_fail_cleanly() {
             let Ok(out) = f.rewrite(&moved) else { continue };
             let g = parse(kind, &out).expect("a rewritten file parses");
             assert_eq!(g.triangles, f.triangles);
-            for (a, b) in g.positions.iter().zip(&moved) {
+            // What the file holds: float32, or a quantised file's integers (exactly those).
+            let held = f.as_written(&moved).unwrap().0;
+            for (a, b) in g.positions.iter().zip(&held) {
                 for k in 0..3 {
                     assert!(
                         (a[k] - b[k]).abs() <= 1e-5 * (1.0 + b[k].abs()),
