@@ -27,7 +27,7 @@ san="${SM_FUZZ_SANITIZER:-address}"
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
   # Slowest first, so the fast ones fill in beside it.
-  targets=(detect_perturbed ffi_embed ffi_detect parse_ply parse_stl parse_obj parse_off parse_gltf)
+  targets=(detect_perturbed ffi_embed ffi_detect parse_ply parse_stl parse_obj parse_off parse_gltf confine_uri)
 fi
 cd fuzz
 # One build directory per sanitizer: switching does not rebuild the other. Kept outside the
