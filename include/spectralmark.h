@@ -587,19 +587,6 @@ extern "C" {
 #endif // __cplusplus
 
 /**
- * A static, NUL-terminated English description of a status value; never NULL, never to be
- * freed. Takes an int rather than SmStatus so that any value, even one this version does
- * not know, is safe to pass (unknown values give "unknown status"). Thread safe.
- */
-const char *sm_status_message(int status);
-
-/**
- * The library version, a static NUL-terminated string such as "0.1.0"; never to be freed.
- * Thread safe.
- */
-const char *sm_version(void);
-
-/**
  * Blind detection: reads `params->bits` bits from a mesh with double-precision positions,
  * without the original.
  *
@@ -1134,6 +1121,19 @@ enum SmStatus sm_params_auto_sized(size_t vertex_count,
                                    size_t bits,
                                    struct SmParams *out,
                                    size_t struct_size);
+
+/**
+ * A static, NUL-terminated English description of a status value; never NULL, never to be
+ * freed. Takes an int rather than SmStatus so that any value, even one this version does
+ * not know, is safe to pass (unknown values give "unknown status"). Thread safe.
+ */
+const char *sm_status_message(int status);
+
+/**
+ * The library version, a static NUL-terminated string such as "0.1.0"; never to be freed.
+ * Thread safe.
+ */
+const char *sm_version(void);
 
 #ifdef __cplusplus
 }  // extern "C"

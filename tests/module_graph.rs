@@ -424,7 +424,7 @@ fn the_library_modules_import_each_other_without_a_cycle() {
         ("watermark", "params"),
         ("params", "methods"),
         ("error", "limits"),
-        ("ffi", "crate"),
+        ("ffi::detect", "crate"),
     ] {
         assert!(
             edges[&modp(a)].contains(&modp(b)),

@@ -1,7 +1,16 @@
 //! Detection: with the key alone (the library's defaults), as a named method, with a verdict.
 
 #[allow(unused_imports)]
-use super::*;
+use super::{params::*, status::*};
+#[allow(unused_imports)]
+use crate::{
+    AutoPreset, ChoParams, Control, Error, METHODS, Mesh, Method, MethodParams, MomentBasis,
+    Params, Progress, SpectralParams, Stage, SurfaceParams, SurfaceSyncParams, Verdict,
+};
+#[allow(unused_imports)]
+use std::ffi::{c_char, c_int, c_void};
+#[allow(unused_imports)]
+use std::panic::{AssertUnwindSafe, catch_unwind};
 
 /// The answer of `sm_detect_verdict`.
 #[allow(non_camel_case_types)]

@@ -1,7 +1,16 @@
 //! Embedding: with the library's defaults, as a named method, within a perceptual budget.
 
 #[allow(unused_imports)]
-use super::*;
+use super::{params::*, status::*};
+#[allow(unused_imports)]
+use crate::{
+    AutoPreset, ChoParams, Control, Error, METHODS, Mesh, Method, MethodParams, MomentBasis,
+    Params, Progress, SpectralParams, Stage, SurfaceParams, SurfaceSyncParams, Verdict,
+};
+#[allow(unused_imports)]
+use std::ffi::{c_char, c_int, c_void};
+#[allow(unused_imports)]
+use std::panic::{AssertUnwindSafe, catch_unwind};
 
 /// What `sm_embed` did.
 #[repr(C)]
@@ -261,7 +270,7 @@ pub(super) unsafe fn embed_recommended_impl<T: Coord>(
                 vertex_positions_stride,
                 indices,
                 triangle_count,
-                &Params::recommended(payload_bits.min(SM_DETECT_ANY_MAX_PAYLOAD_BITS)),
+                &Params::recommended(payload_bits.min(crate::MAX_KEY_ONLY_PAYLOAD_BITS)),
             )?
         };
         if out_positions.is_null() && vertex_count > 0 {
@@ -464,7 +473,7 @@ pub unsafe extern "C" fn sm_embed_within_msdm2(
                 vertex_positions_stride,
                 indices,
                 triangle_count,
-                &Params::recommended(payload_bits.min(SM_DETECT_ANY_MAX_PAYLOAD_BITS)),
+                &Params::recommended(payload_bits.min(crate::MAX_KEY_ONLY_PAYLOAD_BITS)),
             )?
         };
         if out_positions.is_null() && vertex_count > 0 {

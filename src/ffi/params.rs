@@ -1,7 +1,16 @@
 //! `SmParams`, its versioned layouts, the method table and the presets.
 
 #[allow(unused_imports)]
-use super::*;
+use super::status::*;
+#[allow(unused_imports)]
+use crate::{
+    AutoPreset, ChoParams, Control, Error, METHODS, Mesh, Method, MethodParams, MomentBasis,
+    Params, Progress, SpectralParams, Stage, SurfaceParams, SurfaceSyncParams, Verdict,
+};
+#[allow(unused_imports)]
+use std::ffi::{c_char, c_int, c_void};
+#[allow(unused_imports)]
+use std::panic::{AssertUnwindSafe, catch_unwind};
 
 /// Parameters of the method, shared by embedding and detection: both must use the same
 /// values. Obtain the paper's preset from `sm_params_paper` (its older name:

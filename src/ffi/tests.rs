@@ -1,4 +1,14 @@
-use super::*;
+#[allow(unused_imports)]
+use super::{detect::*, embed::*, moments::*, params::*, status::*};
+#[allow(unused_imports)]
+use crate::{
+    AutoPreset, ChoParams, Control, Error, METHODS, Mesh, Method, MethodParams, MomentBasis,
+    Params, Progress, SpectralParams, Stage, SurfaceParams, SurfaceSyncParams, Verdict,
+};
+#[allow(unused_imports)]
+use std::ffi::{c_char, c_int, c_void};
+#[allow(unused_imports)]
+use std::panic::{AssertUnwindSafe, catch_unwind};
 
 #[test]
 fn panics_become_a_status() {
