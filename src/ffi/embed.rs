@@ -337,11 +337,15 @@ pub(super) unsafe fn embed_recommended_impl<T: Coord>(
 /// or the statuses of `sm_embed` (SM_ERR_PAYLOAD_LENGTH for an empty payload; the first
 /// method's status when no method can carry the payload); on failure nothing is written.
 /// On meshes of up to 300,000 vertices the output is then read after three mild edits
-/// (uniform noise of 0.1 %, 9-bit quantisation, 5 smoothing iterations); when one erases the
-/// mark, the same method is embedded at 1.5, then 2 times its default strength, and the first
-/// output that survives all three is written (`out_used` has the strength used), else the
-/// default strength's. Takes as long as one `sm_embed` plus four detections when the first
-/// method carries the payload and survives, longer when it falls back or is strengthened.
+/// (uniform noise of 0.1 %, 9-bit quantisation, 5 smoothing iterations) and four at the
+/// levels users meet (noise of 0.3 %, 8-bit quantisation, 10 smoothing iterations,
+/// simplification to half the faces); when a mild one erases the mark (on a mesh of fewer
+/// than 10,000 vertices: any of them), the same method is embedded at 1.5, then 2 (on such a
+/// small mesh then 3) times its default strength, and the first output that survives them is
+/// written (`out_used` has the strength used); a small mesh then tries the surface method's
+/// longer wavelengths; else the first output that survives the mild edits, else the default
+/// strength's. Takes as long as one `sm_embed` plus eight detections when the first method
+/// carries the payload and survives, longer when it falls back or is strengthened.
 /// Thread safe; no memory is retained after return.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn sm_embed_recommended(

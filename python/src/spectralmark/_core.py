@@ -137,7 +137,7 @@ class Detection:
         p_score: modelled probability that an unmarked mesh scores at least ``score``.
         p_false: probability that a mesh without this key's watermark is reported found
             (below 2^-(check_bits-1) per reading; key-only detection sums it over every
-            reading, about 1e-8); 1 when not found.
+            reading, about 1e-5 over its 19 readings); 1 when not found.
         check: whether the check value matches, ``None`` in raw mode (``check_bits=0``).
         check_bits: the bits read after the payload (check value, then padding), ``np.uint8``;
             empty for key-only detection.
@@ -500,7 +500,9 @@ def embed(vertices: ArrayLike, faces: ArrayLike, key: Key, payload: Payload, *,
     distortion; on a mesh it cannot carry the payload on, the next of cho-mean, spectral,
     cho-var that can, its output verified to read back, and on meshes of up to 300,000
     vertices strengthened 1.5 or 2 times where noise of 0.1 %, 9-bit quantisation or 5
-    smoothing iterations would erase it), with a 32-bit check value
+    smoothing iterations would erase it, and below 10,000 vertices up to 3 times, then at a
+    longer wavelength, where noise of 0.3 %, 8-bit quantisation, 10 smoothing iterations or
+    simplification to half the faces would), with a 32-bit check value
     (:data:`DEFAULT_CHECK_BITS`) and zero padding in 64, 80 or 96 carriers (a 48-bit payload:
     80). :func:`detect` then needs only the key. The payload has 1 to 64 bits
     (:data:`MAX_DEFAULT_PAYLOAD_BITS`). :func:`embed_with_report` says which method was
