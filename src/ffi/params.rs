@@ -310,7 +310,7 @@ pub enum SmMethod {
     /// SM_ERR_INVALID_PARAMETER a mesh whose mean edge is longer than the patterns'
     /// wavelength (about 3,000 vertices or fewer at the default): raise `surface_wavelength`.
     SM_METHOD_SURFACE = 4,
-    /// Beyond the paper, the one that survives cropping (issue 23): every bit one plane wave
+    /// Beyond the paper, the one that survives cropping: every bit one plane wave
     /// of the heights over the whole surface, so that a part of it carries them all, and
     /// detection that finds the original's frame again from the mark's own spectrum when the
     /// suspect's own frame does not read (a crop, a part kept). Uses the `sync_*` fields,
