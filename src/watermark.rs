@@ -307,22 +307,23 @@ fn edit_reads(
     };
     let mut reads = Vec::new();
     for &edit in which {
-        let (q, t) = match edit {
-            "noise 0.1 %" => (edits::noise(positions, 0.001, 1), triangles.to_vec()),
-            "noise 0.3 %" => (edits::noise(positions, 0.003, 1), triangles.to_vec()),
-            "quantisation 9 bits" => (edits::quantize(positions, 9), triangles.to_vec()),
-            "quantisation 8 bits" => (edits::quantize(positions, 8), triangles.to_vec()),
-            "smoothing 5 it" => (
-                edits::smooth(positions, triangles, edits::SMOOTH_LAMBDA, 5),
-                triangles.to_vec(),
-            ),
-            "smoothing 10 it" => (
-                edits::smooth(positions, triangles, edits::SMOOTH_LAMBDA, 10),
-                triangles.to_vec(),
-            ),
-            _ => edits::simplify(positions, triangles, 0.5),
+        // The edits that keep the connectivity read the mesh's own triangles.
+        let mut simplified = None;
+        let q = match edit {
+            "noise 0.1 %" => edits::noise(positions, 0.001, 1),
+            "noise 0.3 %" => edits::noise(positions, 0.003, 1),
+            "quantisation 9 bits" => edits::quantize(positions, 9),
+            "quantisation 8 bits" => edits::quantize(positions, 8),
+            "smoothing 5 it" => edits::smooth(positions, triangles, edits::SMOOTH_LAMBDA, 5),
+            "smoothing 10 it" => edits::smooth(positions, triangles, edits::SMOOTH_LAMBDA, 10),
+            _ => {
+                let (q, t) = edits::simplify(positions, triangles, 0.5);
+                simplified = Some(t);
+                q
+            }
         };
-        let read = Mesh::new(&q, &t).and_then(|m| detect_with(&m, key, params, ctl));
+        let t = simplified.as_deref().unwrap_or(triangles);
+        let read = Mesh::new(&q, t).and_then(|m| detect_with(&m, key, params, ctl));
         let d = match read {
             Ok(d) => d,
             Err(Error::Cancelled) => return Err(Error::Cancelled),
@@ -426,9 +427,8 @@ fn strengthened(
             .filter(|r| MILD_EDITS.contains(&r.edit))
             .all(|r| r.found)
     };
-    let all = |reads: &[MildRead]| reads.iter().all(|r| r.found);
     let first = robustness_reads(mesh, &embedding.positions, key, &params, payload, ctl)?;
-    if all(&first) || (!user_level && mild(&first)) {
+    if survives_required(mesh, &first) {
         return Ok((embedding, params, first, 1.0));
     }
     let mut fallback: Option<(Embedding, Params, Vec<MildRead>, f64)> = None;
@@ -449,7 +449,7 @@ fn strengthened(
             Err(_) => continue,
         };
         let reads = robustness_reads(mesh, &e.positions, key, &p, payload, ctl)?;
-        if all(&reads) || (!user_level && mild(&reads)) {
+        if survives_required(mesh, &reads) {
             return Ok((e, p, reads, s));
         }
         if fallback.is_none() && mild(&reads) {
