@@ -636,7 +636,7 @@ fn embed_says_whether_its_output_survives_mild_edits() {
         let (mild, user) = line.split_once("; at the levels users meet: ").unwrap();
         let fails = mild.contains("(not found)");
         assert_eq!(
-            said.contains("warning: the mark may not survive mild edits of this mesh"),
+            said.contains("warning: the mark does not survive every mild edit above on this mesh"),
             fails,
             "{said}"
         );

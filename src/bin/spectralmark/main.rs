@@ -1144,14 +1144,14 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     if mild.iter().any(|r| !r.found) {
                         if let Some((_, strength)) = reached.filter(|r| r.1 < 1.0) {
                             eprintln!(
-                                "warning: the mark may not survive mild edits at {:.1} % of the default strength; a larger --max-msdm2 survives more",
+                                "warning: the mark does not survive every mild edit above at {:.1} % of the default strength; a larger --max-msdm2 survives more",
                                 100.0 * strength
                             );
                         } else if method.library_chooses()
                             || params.method.method() == spectralmark::Method::RECOMMENDED
                         {
                             eprintln!(
-                                "warning: the mark may not survive mild edits of this mesh ({} vertices for {} carriers, about {} each){}",
+                                "warning: the mark does not survive every mild edit above on this mesh ({} vertices for {} carriers, about {} each){}",
                                 mesh.vertex_count(),
                                 params.bits,
                                 mesh.vertex_count() / params.bits,
@@ -1163,7 +1163,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                             );
                         } else {
                             eprintln!(
-                                "warning: the {} method's mark may not survive mild edits of this mesh; the library's choice (no --method) is the most robust",
+                                "warning: the {} method's mark does not survive every mild edit above on this mesh; the library's choice (no --method) is the most robust",
                                 params.method.method()
                             );
                         }
