@@ -561,11 +561,13 @@ fn choose(
         return Err(Error::InvalidParameter("no method to choose from"));
     }
     let mut passed_over: Vec<(Params, Error)> = Vec::new();
-    for &method in methods {
-        // The first level whose output the check finds too fragile at every strength is kept
-        // while the longer wavelengths after it are tried; if none of them survives either, it
-        // is the answer (with the passed-over list of its own time).
-        let mut fragile: Option<Recommended> = None;
+    // The first level whose output the check finds too fragile at every strength is kept
+    // while the longer wavelengths after it, and the next surface method, are tried; if none
+    // of them survives either, it is the answer (with the passed-over list of its own time).
+    // The methods after those are weaker than either surface method everywhere on the bench,
+    // so a fragile surface mark is not traded for one of them.
+    let mut fragile: Option<Recommended> = None;
+    for (i, &method) in methods.iter().enumerate() {
         for params in variants(method, payload.len()) {
             match embed_verified(mesh, key, payload, &params, ctl) {
                 Ok(embedding) => {
@@ -605,9 +607,15 @@ fn choose(
                 Err(e) => return Err(e),
             }
         }
-        if let Some(f) = fragile {
+        let surface_next = methods
+            .get(i + 1)
+            .is_some_and(|m| matches!(m, Method::Surface | Method::SurfaceSync));
+        if let Some(f) = fragile.take_if(|_| !surface_next) {
             return Ok(f);
         }
+    }
+    if let Some(f) = fragile {
+        return Ok(f);
     }
     // The error that says most about what the mesh can do: the largest capacity a method
     // offered, else too few vertices, else the first method's.
@@ -673,16 +681,18 @@ pub fn key_only_plan() -> Vec<Params> {
             }
         }
     }
-    // Last, the search for a cropped copy's frame, at the carriers of the default 64-bit
-    // payload and only on open meshes (a cut leaves boundary edges): one search (about 5 s
-    // on a 35k-vertex crop, the spectrum included) where nothing else was found, instead of
-    // one per carrier count on every mesh without the mark (`SyncSearch::WhenOpen`).
+    // Last, the search for a cropped copy's frame, only on open meshes (a cut leaves
+    // boundary edges): one search (about 5 s on a 35k-vertex crop, the spectrum included)
+    // where nothing else was found, for the marks of every carrier count at once
+    // (`SurfaceSyncParams::search_from`), instead of one per count on every mesh without the
+    // mark (`SyncSearch::WhenOpen`).
     let m = *CARRIER_COUNTS.last().expect("three counts");
     let searched = Params::for_payload(Method::SurfaceSync, m - verdict::DEFAULT_CHECK_BITS);
     if let MethodParams::SurfaceSync(s) = searched.method {
         plan.push(Params {
             method: MethodParams::SurfaceSync(SurfaceSyncParams {
                 search: SyncSearch::WhenOpen,
+                search_from: CARRIER_COUNTS[0],
                 ..s
             }),
             ..searched
@@ -703,6 +713,20 @@ pub fn key_only_plan_of(payload_bits: Option<usize>) -> Vec<Params> {
     plan.into_iter()
         .filter_map(|p| {
             let m = crate::params::carriers_for(b, p.check_bits);
+            // The search reads every count at once: here only this one.
+            if let MethodParams::SurfaceSync(s) = p.method
+                && s.search_from > 0
+            {
+                let s = SurfaceSyncParams {
+                    search_from: 0,
+                    ..s
+                };
+                return Some(Params {
+                    bits: m,
+                    method: MethodParams::SurfaceSync(s),
+                    ..p
+                });
+            }
             let smallest = CARRIER_COUNTS[0];
             if CARRIER_COUNTS.contains(&m) {
                 (p.bits == m).then_some(p)
@@ -745,6 +769,23 @@ fn scored_lazily(params: &Params) -> bool {
     )
 }
 
+/// The parameters a found reading of `params` read its `carriers` with: the search of every
+/// carrier count at once (`SurfaceSyncParams::search_from`) reports the count it found, so
+/// that named detection with them reads that layout alone; others are `params`.
+fn read_as(params: &Params, carriers: usize) -> Params {
+    match params.method {
+        MethodParams::SurfaceSync(s) if s.search_from > 0 => Params {
+            bits: carriers,
+            method: MethodParams::SurfaceSync(SurfaceSyncParams {
+                search_from: 0,
+                ..s
+            }),
+            ..*params
+        },
+        _ => *params,
+    }
+}
+
 /// The false-alarm probability of key-only detection on `mesh`: the union over the readings
 /// of `plan` of each one's chance that a wrong key passes its check of some payload length
 /// (`verdict::p_unseal`) after each error pattern soft decoding tries (`verdict::patterns_tried`)
@@ -762,7 +803,7 @@ fn plan_p_false(mesh: &Mesh, plan: &[Params], open: bool) -> f64 {
                 MethodParams::SurfaceSync(s) => {
                     return crate::methods::surface_sync::p_false_of(
                         orientations,
-                        p.bits,
+                        &s.search_counts(p.bits),
                         p.check_bits,
                         match s.search {
                             SyncSearch::WhenOpen => open,
@@ -886,8 +927,8 @@ fn detect_any_plan(
                 d.p_false = p_false;
             }
             let k = KeyOnly {
+                params: if found { read_as(params, d.bits.len()) } else { *params },
                 detection: d,
-                params: *params,
                 readings: plan.len(),
             };
             if found {

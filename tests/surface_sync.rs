@@ -144,7 +144,12 @@ fn key_only_detection_reads_a_whole_copy_and_searches_a_crop() {
     assert!(SyncSearch::WhenOpen.runs_on(&crop));
     let c = detect_any(&crop, b"key only", &Default::default()).unwrap();
     assert_eq!(c.detection.verdict, Verdict::Found);
-    assert_eq!(c.params, *plan.last().unwrap());
+    // The plan's search, reported at the count it found.
+    let mut searched = *plan.last().unwrap();
+    if let spectralmark::MethodParams::SurfaceSync(s) = &mut searched.method {
+        s.search_from = 0;
+    }
+    assert_eq!(c.params, searched);
     assert_eq!(errors(c.detection.payload(), &payload), 0);
     // Every reading of the plan (each with at least its 1,024 error patterns at 2^-32), the
     // search's four hypotheses among them, and its 686 cloud readings.
@@ -189,4 +194,49 @@ fn bad_parameters_are_refused() {
     let d = detect(&Mesh::new(&out.positions, &t).unwrap(), b"raw", &raw).unwrap();
     assert_eq!(d.verdict, Verdict::NotFound);
     assert_eq!(errors(&d.bits, &payload), 0);
+}
+
+#[test]
+fn key_only_detection_searches_every_payload_length_the_defaults_write_at_once() {
+    // One search of a crop covers the 64, 80 and 96 carriers of 32-, 48- and 64-bit payloads
+    // (every layout begins with the shorter ones' waves): each length found with the key
+    // alone, and p_false counts the search's readings at all three counts.
+    let (p, t) = load("bunny.obj");
+    let mesh = Mesh::new(&p, &t).unwrap();
+    let plan = key_only_plan();
+    let searched = *plan.last().unwrap();
+    let counts = match searched.method {
+        spectralmark::MethodParams::SurfaceSync(s) => s.search_counts(searched.bits),
+        _ => unreachable!(),
+    };
+    assert_eq!(counts, spectralmark::CARRIER_COUNTS.to_vec());
+    let mut rng = Rng(7);
+    for (len, attack) in [(32, Attack::Crop(0.3)), (48, Attack::KeepPart)] {
+        let payload = rng.bits(len);
+        let params = Params::for_payload(Method::SurfaceSync, len);
+        let marked = embed(&mesh, b"any length", &payload, &params).unwrap();
+        let (q, u) = attack.apply(&marked.positions, &t, 51);
+        let cut = Mesh::new(&q, &u).unwrap();
+        let k = detect_any(&cut, b"any length", &Default::default()).unwrap();
+        assert_eq!(k.detection.verdict, Verdict::Found, "{len} bits, {attack}");
+        assert_eq!(k.detection.payload(), &payload[..], "{len} bits, {attack}");
+        // Found by the search, which reports the count it read.
+        assert_eq!(k.params.method.method(), Method::SurfaceSync);
+        assert_eq!(k.params.bits, spectralmark::carriers_for(len, 32));
+        // At least the search's 4 hypotheses and 686 cloud readings at each of the 3 counts.
+        let least = 3.0 * (4.0 * 1024.0 + 686.0) * 0.5f64.powi(32);
+        assert!(
+            k.detection.p_false > least && k.detection.p_false < 1e-3,
+            "{}",
+            k.detection.p_false
+        );
+        // Told the length, key-only detection searches that count only, and finds it too.
+        if len == 32 {
+            let told = spectralmark::key_only_plan_of(Some(len));
+            assert!(told.iter().all(|p| p.bits == 64));
+            let d = spectralmark::detect_plan(&cut, b"any length", &told, &Default::default())
+                .unwrap();
+            assert_eq!(d.detection.payload(), &payload[..], "{len} bits told");
+        }
+    }
 }

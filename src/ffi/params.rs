@@ -445,6 +445,7 @@ impl SmParams {
                 margin: self.sync_margin,
                 max_iterations: self.max_iterations,
                 search: crate::SyncSearch::Always,
+                search_from: 0,
             }),
         };
         Ok(Params {

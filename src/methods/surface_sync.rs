@@ -60,6 +60,12 @@ pub struct SurfaceSyncParams {
     /// default); key-only detection (`crate::detect_any`) reads the own frame at every
     /// carrier count, then searches open meshes at the default payload's count.
     pub search: SyncSearch,
+    /// The smallest carrier count the search reads: it reads the key's mark at every count
+    /// of `params::CARRIER_COUNTS` from this one up to `Params::bits`, and at `bits`, in one
+    /// search (every layout begins with the shorter ones' waves). Key-only detection's
+    /// search takes the smallest count, so that one search covers every payload length the
+    /// defaults write; 0 (the default) reads `bits` only.
+    pub search_from: usize,
 }
 
 /// When surface-sync's detection searches for the original's frame (`SurfaceSyncParams::search`).
@@ -97,11 +103,24 @@ impl Default for SurfaceSyncParams {
             margin: 3.85e-6,
             max_iterations: 8,
             search: SyncSearch::Always,
+            search_from: 0,
         }
     }
 }
 
 impl SurfaceSyncParams {
+    /// The carrier counts the search reads for marks of `bits` carriers at most
+    /// (`search_from`), ascending, `bits` last.
+    pub fn search_counts(&self, bits: usize) -> Vec<usize> {
+        let mut counts: Vec<usize> = crate::params::CARRIER_COUNTS
+            .iter()
+            .copied()
+            .filter(|&m| self.search_from > 0 && m >= self.search_from && m < bits)
+            .collect();
+        counts.push(bits);
+        counts
+    }
+
     /// The `surface` method's parameters these read the surface with.
     fn surface(&self) -> SurfaceParams {
         SurfaceParams {
@@ -147,7 +166,7 @@ impl SurfaceSyncParams {
         let own_frames = first.orientations;
         let searches = self.search.runs_on(mesh);
         if first.verdict == Verdict::Found || common.check_bits == 0 || !searches {
-            return Ok(finish(first, own_frames, common, searches));
+            return Ok(self.finish(first, own_frames, common, searches));
         }
         ctl.begin(
             Stage::Patches,
@@ -165,21 +184,42 @@ impl SurfaceSyncParams {
             )?);
         }
         let spec = spectrum.as_ref().expect("just made");
-        let search = Search::new(spec, ks, common.bits, common.check_bits, ctl)?;
+        let counts = self.search_counts(common.bits);
+        let search = Search::new(spec, ks, &counts, common.check_bits, ctl)?;
         for i in 0..search.len() {
             let h = search.refine(i);
             let a = Analysis::in_frame(mesh, &sp, &Flavor::SPREAD, h.frame, h.size)?;
-            let d = self.read_in(common, ks, &a, mesh, &a.filtered.frame)?;
-            ctl.step()?;
-            if d.verdict == Verdict::Found {
-                return Ok(finish(d, own_frames, common, searches));
+            // The longest layout first: a shorter one's check bits are payload bits of the
+            // longer, so each count reads only its own mark.
+            for &m in counts.iter().rev() {
+                let at = Common { bits: m, ..*common };
+                let d = self.read_in(&at, ks, &a, mesh, &a.filtered.frame)?;
+                if d.verdict == Verdict::Found {
+                    return Ok(self.finish(d, own_frames, common, searches));
+                }
             }
+            ctl.step()?;
         }
         // Nothing found: the best guess is the own frame's reading. The hypotheses were
         // chosen for the statistic the score measures, so theirs is no guide: after
         // quantisation to 7 bits (the bench's bunny, seeds 0 and 1) the best-scoring
         // hypothesis read 29 and 35 of the 64 payload bits wrong, the own frame 7 and 7.
-        Ok(finish(first, own_frames, common, searches))
+        Ok(self.finish(first, own_frames, common, searches))
+    }
+
+    /// The detection as reported: p_false over every reading (`p_false_of`) when found, and
+    /// the frames read.
+    fn finish(&self, mut d: Detection, own_frames: usize, common: &Common, search: bool) -> Detection {
+        if d.verdict == Verdict::Found {
+            d.p_false = p_false_of(
+                own_frames,
+                &self.search_counts(common.bits),
+                common.check_bits,
+                search,
+            );
+        }
+        d.orientations = own_frames;
+        d
     }
 }
 
@@ -192,27 +232,23 @@ impl SurfaceSyncParams {
 /// the check distances of 5,688 and 5,000 wrong-key readings on the bunny and its 30 % crop
 /// are Binomial(32, 1/2) (research/README.md, session 19, item 6).
 /// Without the search (`SyncSearch::runs_on` false) only the own frame's readings count.
-pub fn p_false_of(own_frames: usize, bits: usize, check_bits: usize, search: bool) -> f64 {
-    let p_read = crate::verdict::patterns_tried(bits, check_bits) as f64
-        * crate::verdict::p_unseal(bits, check_bits);
-    let (hypotheses, clouds) = if search {
-        (HYPOTHESES, search::CLOUD_HYPOTHESES)
-    } else {
-        (0, 0)
+/// `counts` (`SurfaceSyncParams::search_counts`, the detection's own count last): the
+/// search reads each hypothesis, and each cloud reading, at every one of them.
+pub fn p_false_of(own_frames: usize, counts: &[usize], check_bits: usize, search: bool) -> f64 {
+    let p_read = |bits: usize| {
+        crate::verdict::patterns_tried(bits, check_bits) as f64
+            * crate::verdict::p_unseal(bits, check_bits)
     };
-    let surface_readings = (own_frames + hypotheses) as f64;
-    let cloud = (clouds * CLOUD_READINGS) as f64;
-    (surface_readings * p_read + cloud * 0.5f64.powi(check_bits as i32)).min(1.0)
-}
-
-/// The detection as reported: p_false over every reading (`p_false_of`) when found, and the
-/// frames read.
-fn finish(mut d: Detection, own_frames: usize, common: &Common, search: bool) -> Detection {
-    if d.verdict == Verdict::Found {
-        d.p_false = p_false_of(own_frames, common.bits, common.check_bits, search);
+    let own = *counts.last().expect("at least one count");
+    let mut p = own_frames as f64 * p_read(own);
+    if search {
+        for &m in counts {
+            p += HYPOTHESES as f64 * p_read(m)
+                + (search::CLOUD_HYPOTHESES * CLOUD_READINGS) as f64
+                    * 0.5f64.powi(check_bits as i32);
+        }
     }
-    d.orientations = own_frames;
-    d
+    p.min(1.0)
 }
 
 /// What a plan's readings share: the mesh's own analysis at one (wavelength, filter), and
@@ -245,6 +281,9 @@ impl WatermarkMethod for SurfaceSyncParams {
         }
         if !(self.margin > 0.0 && self.margin <= 0.01) {
             return Err(bad("sync_margin must lie in (0, 0.01]"));
+        }
+        if self.search_from > common.bits {
+            return Err(bad("search_from must be at most the carriers"));
         }
         Ok(())
     }

@@ -1005,12 +1005,8 @@ fn run(cli: Cli) -> Result<(), Fail> {
                             detect_command(&method, bits.len())
                         ) + if params.method.method() != Method::SurfaceSync {
                             "; a cropped copy, or one part of the mesh, is not read: for a file that may be cut, embed with --method surface-sync"
-                        } else if params.bits == *spectralmark::CARRIER_COUNTS.last().unwrap()
-                            || !(method.library_chooses() || method.only_names_the_method())
-                        {
-                            "; it also searches a cropped copy, or one part of the mesh, for the original's frame (seconds)"
                         } else {
-                            "; a cropped copy, or one part of the mesh: add --method surface-sync (it then searches for the original's frame)"
+                            "; a cropped copy, or one part of the mesh, is read too (the key alone searches an open mesh for the original's frame: seconds)"
                         }
                     } else {
                         " in raw mode (no check value: detection can only report the bits, unverified)".to_string()
@@ -1266,33 +1262,18 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     plan
                 };
                 // surface-sync named: every carrier count in the suspect's own frame first
-                // (a whole copy), then the search for a cropped copy's frame at each count,
-                // the default payload's 96 carriers first (a search costs seconds).
+                // (a whole copy), then the search for a cropped copy's frame, on closed meshes
+                // too: the key-only plan's search of open meshes, which reads every count at
+                // once (or the one told with --bits), made on every mesh.
                 if method.method == Some(Method::SurfaceSync) {
                     use spectralmark::SyncSearch;
-                    // The key-only plan's one search on open meshes is replaced by these.
-                    plan.retain(|p| {
-                        !matches!(p.method, MethodParams::SurfaceSync(s) if s.search == SyncSearch::WhenOpen)
-                    });
-                    let searched: Vec<Params> = plan
-                        .iter()
-                        .rev()
-                        .filter_map(|p| match p.method {
-                            MethodParams::SurfaceSync(s) if s.search == SyncSearch::Never => {
-                                Some(Params {
-                                    method: MethodParams::SurfaceSync(
-                                        spectralmark::SurfaceSyncParams {
-                                            search: SyncSearch::Always,
-                                            ..s
-                                        },
-                                    ),
-                                    ..*p
-                                })
-                            }
-                            _ => None,
-                        })
-                        .collect();
-                    plan.extend(searched);
+                    for p in &mut plan {
+                        if let MethodParams::SurfaceSync(s) = &mut p.method
+                            && s.search == SyncSearch::WhenOpen
+                        {
+                            s.search = SyncSearch::Always;
+                        }
+                    }
                 }
                 spectralmark::detect_plan(&mesh, key.as_bytes(), &plan, &ctl)
             };
@@ -1418,11 +1399,11 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     if method.library_chooses() {
                         if searched_open {
                             println!(
-                                "this open mesh (a cropped copy, one part of a mesh) was searched for a surface-sync mark of a 64-bit payload; a shorter payload's is searched for with --method surface-sync (a search per carrier count, 5-20 s each on 35-50k vertices). The other methods' marks, the default's (surface) among them, are not read from a cropped copy: if this file was cut from a mesh marked with the defaults, this answer says nothing about it"
+                                "this open mesh (a cropped copy, one part of a mesh) was searched for a surface-sync mark of every payload length up to 64 bits. The other methods' marks, the default's (surface) among them, are not read from a cropped copy: if this file was cut from a mesh marked with the defaults, this answer says nothing about it"
                             );
                         } else {
                             println!(
-                                "this mesh is closed, so it was not searched for a cropped copy's frame: a closed part of a mesh marked by surface-sync (or a cut copy whose holes were filled) is searched for with --method surface-sync (a search per carrier count, 5-20 s each on 35-50k vertices)"
+                                "this mesh is closed, so it was not searched for a cropped copy's frame: a closed part of a marked mesh (or a cut copy whose holes were filled) is searched for with --method surface-sync (a search per carrier count, 5-20 s each on 35-50k vertices)"
                             );
                         }
                     }

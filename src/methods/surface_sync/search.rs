@@ -475,6 +475,10 @@ pub(crate) struct Search<'s> {
     waves: Vec<([f64; 3], f64, usize)>,
     bits: usize,
     check_bits: usize,
+    /// The carrier counts read (ascending, the last `bits`): the rotations and translations
+    /// are scored on the waves of one of them (`scored_waves`); every longer layout begins
+    /// with a shorter one's waves (`key_waves` and the scramble are prefixes of the longer).
+    counts: Vec<usize>,
     scramble: Vec<bool>,
     orients: Vec<M3>,
     hyps: Vec<Hyp>,
@@ -482,14 +486,17 @@ pub(crate) struct Search<'s> {
 
 impl<'s> Search<'s> {
     /// The rotation search and the translations (steps 2-3 of the module's list) for the
-    /// key's `bits` carriers, `check_bits` of them the check value.
+    /// key's marks of `counts` carriers (ascending), `check_bits` of them the check value:
+    /// one search for every payload length these hold.
     pub(crate) fn new(
         spec: &'s Spectrum,
         ks: &KeySchedule,
-        bits: usize,
+        counts: &[usize],
         check_bits: usize,
         ctl: &Control,
     ) -> Result<Search<'s>> {
+        let bits = *counts.last().expect("at least one count");
+        let scored = scored_waves(counts);
         let waves: Vec<([f64; 3], f64, usize)> = key_waves(ks, bits, &Flavor::SPREAD)
             .into_iter()
             .enumerate()
@@ -498,7 +505,7 @@ impl<'s> Search<'s> {
         assert!(waves.len() <= MAX_BITS, "validated by the method");
         let orients = orientations();
         let nr = spec.rhos.len();
-        let dirs: Vec<[f64; 3]> = waves.iter().map(|w| w.0).collect();
+        let dirs: Vec<[f64; 3]> = waves[..scored].iter().map(|w| w.0).collect();
         // Every wave's cell first, then the rows, so that the table's cache misses overlap;
         // 16-bit sums (at most 255 a wave, `MAX_BITS` waves) are exact.
         let score_of = |table: &[[u8; NR]], mm: M3| -> (f32, u8) {
@@ -609,7 +616,7 @@ impl<'s> Search<'s> {
         }
         let objective = |o: usize, th: [f64; 3], rho: f64| -> f64 {
             let mm = matmul(rotation(th), orients[o]);
-            waves
+            waves[..scored]
                 .iter()
                 .map(|(d, _, _)| {
                     spec.lookup(&spec.power, apply(mm, *d).map(|x| x * rho * spec.omega))
@@ -659,6 +666,7 @@ impl<'s> Search<'s> {
             waves,
             bits,
             check_bits,
+            counts: counts.to_vec(),
             orients,
             hyps: vec![],
         };
@@ -694,15 +702,16 @@ impl<'s> Search<'s> {
     /// reads at most, for p_false.
     pub(crate) fn cloud_budget(&self, i: usize) -> usize {
         if i < CLOUD_HYPOTHESES && self.hyps[i].contrast >= CLOUD_MIN {
-            CLOUD_READINGS
+            CLOUD_READINGS * self.counts.len()
         } else {
             0
         }
     }
 
-    fn wavevectors(&self, o: usize, th: [f64; 3], rho: f64) -> Vec<[f64; 3]> {
+    /// The wavevectors of the first `n` waves under a hypothesis.
+    fn wavevectors(&self, o: usize, th: [f64; 3], rho: f64, n: usize) -> Vec<[f64; 3]> {
         let mm = matmul(rotation(th), self.orients[o]);
-        self.waves
+        self.waves[..n]
             .iter()
             .map(|(d, _, _)| apply(mm, *d).map(|x| x * rho * self.spec.omega))
             .collect()
@@ -726,10 +735,10 @@ impl<'s> Search<'s> {
     }
 
     /// C_j at centre δ: each bit's waves' Re(z e^{i k·δ}), the correlation with
-    /// cos(k·(x - δ) + φ).
+    /// cos(k·(x - δ) + φ), for the bits of the waves `ks` holds.
     fn bit_correlations(&self, ks: &[[f64; 3]], z: &[(f64, f64)], dl: [f64; 3]) -> Vec<f64> {
         let mut c = vec![0.0; self.bits];
-        for (i, (_, _, j)) in self.waves.iter().enumerate() {
+        for (i, (_, _, j)) in self.waves[..ks.len()].iter().enumerate() {
             let (sn, cs) = sincos_fast(dot(ks[i], dl));
             c[*j] += z[i].0 * cs - z[i].1 * sn;
         }
@@ -771,7 +780,7 @@ impl<'s> Search<'s> {
     /// The translations of a rotation: F over the box on a grid of wl/8 within the prior,
     /// its best few local maxima (wl/2 apart), each climbed.
     fn translations(&self, o: usize, th: [f64; 3], rho: f64) -> Vec<(f64, [f64; 3])> {
-        let ks = self.wavevectors(o, th, rho);
+        let ks = self.wavevectors(o, th, rho, scored_waves(&self.counts));
         let z = self.sums(&ks);
         let wl = self.spec.wl;
         let st = wl / 8.0;
@@ -897,9 +906,10 @@ impl<'s> Search<'s> {
         best.into_iter().map(|x| x.1).collect()
     }
 
-    /// Whether the synchronisation's own reading at (wavevectors, sums, δ) passes the check
-    /// value: the signs of its C_j, unscrambled, the payload's check bits matching (one
-    /// reading, false-alarm probability 2^-c).
+    /// Whether the synchronisation's own reading at (wavevectors, sums, δ) of every wave
+    /// passes the check value at one of the counts: the signs of its first M C_j,
+    /// unscrambled, the payload's check bits matching (one reading per count, false-alarm
+    /// probability 2^-c each).
     fn passes(&self, ks: &[[f64; 3]], z: &[(f64, f64)], dl: [f64; 3]) -> bool {
         let c = self.check_bits;
         if c == 0 {
@@ -911,8 +921,10 @@ impl<'s> Search<'s> {
             .zip(&self.scramble)
             .map(|(&v, &s)| (v > 0.0) ^ s)
             .collect();
-        let l = self.bits - c;
-        crate::verdict::check_value(&carried[..l], c) == carried[l..]
+        self.counts.iter().any(|&m| {
+            let l = m - c;
+            crate::verdict::check_value(&carried[..l], c) == carried[l..m]
+        })
     }
 
     /// Hypothesis `i` refined on F (a coordinate search on rotation and size, each step's
@@ -931,7 +943,7 @@ impl<'s> Search<'s> {
         } = self.hyps[i];
         let wl = self.spec.wl;
         let near = |th: [f64; 3], rho: f64, start: [f64; 3]| -> (f64, [f64; 3]) {
-            let ks = self.wavevectors(o, th, rho);
+            let ks = self.wavevectors(o, th, rho, scored_waves(&self.counts));
             let z = self.sums(&ks);
             self.climb(
                 &ks,
@@ -964,16 +976,22 @@ impl<'s> Search<'s> {
             ht /= 2.0;
             hr /= 2.0;
         }
-        let ks0 = self.wavevectors(o, th, rho);
+        let ks0 = self.wavevectors(o, th, rho, self.bits);
         let z0 = self.sums(&ks0);
         if !self.passes(&ks0, &z0, dl) && self.cloud_budget(i) > 0 {
             let mut pts = cube([0.0; 3], CLOUD_HALF, CLOUD_STEP);
             pts.sort_by(|a, b| norm(*a).total_cmp(&norm(*b)));
             for off in &pts {
                 let t2 = [0, 1, 2].map(|k| th[k] + off[k]);
-                let ks2 = self.wavevectors(o, t2, rho);
+                let ks2 = self.wavevectors(o, t2, rho, self.bits);
                 let z2 = self.sums(&ks2);
-                let (_, d2) = self.climb(&ks2, &z2, dl, &[(wl / 16.0, wl / 80.0)]);
+                let first = scored_waves(&self.counts);
+                let (_, d2) = self.climb(
+                    &ks2[..first],
+                    &z2[..first],
+                    dl,
+                    &[(wl / 16.0, wl / 80.0)],
+                );
                 if self.passes(&ks2, &z2, d2) {
                     (th, dl) = (t2, d2);
                     break;
@@ -995,6 +1013,15 @@ impl<'s> Search<'s> {
             size: spec.size / rho,
         }
     }
+}
+
+/// The waves a search for the marks of `counts` carriers (ascending) scores its rotations and
+/// translations on: the middle count's. Scored on P waves, a mark of M carriers sums
+/// min(M, P) peaks over the noise of P, so its contrast goes as min(M, P) / √P: with 64, 80
+/// and 96 the middle count loses at most a tenth for any of them (64 lost a fifth for 96,
+/// and the bunny's part kept of a 48-bit mark, seed 51, was lost at 64 but found at 80).
+fn scored_waves(counts: &[usize]) -> usize {
+    counts[counts.len() / 2]
 }
 
 /// Vertices per block of the direct sums: each lane sums its own vertices, and the lanes are
