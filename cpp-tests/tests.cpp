@@ -1112,7 +1112,7 @@ void test_bad_inputs() {
     }
 }
 
-// The library's defaults: sm_embed_recommended chooses the method (surface on rocker-arm)
+// The library's defaults: sm_embed_recommended chooses the method (surface-sync on rocker-arm)
 // and 80 carriers for a 48-bit payload; sm_detect_any reads it back with only the key.
 void test_defaults() {
     const Buffers m = buffers_of(load("rocker-arm.obj"));
@@ -1133,8 +1133,8 @@ void test_defaults() {
                  SM_OK);
     std::printf("  sm_embed_recommended: method %d, %zu carriers, %.2f s\n", (int)method, carriers,
                 seconds_since(t0));
-    CHECK(method == SM_METHOD_SURFACE && carriers == 80 && rep.bits == 80);
-    CHECK(used.method == SM_METHOD_SURFACE && used.bits == 80 && used.check_bits == SM_DEFAULT_CHECK_BITS);
+    CHECK(method == SM_METHOD_SURFACE_SYNC && carriers == 80 && rep.bits == 80);
+    CHECK(used.method == SM_METHOD_SURFACE_SYNC && used.bits == 80 && used.check_bits == SM_DEFAULT_CHECK_BITS);
     CHECK(out != m.pos);
 
     std::vector<uint8_t> found(SM_DETECT_ANY_MAX_PAYLOAD_BITS, 0xEE);
@@ -1149,7 +1149,7 @@ void test_defaults() {
                 d.verdict == SM_VERDICT_FOUND ? "found" : "not found", (int)read_method, d.payload_bits,
                 d.p_false, readings, seconds_since(t0));
     CHECK(d.verdict == SM_VERDICT_FOUND && d.check == 1 && d.payload_bits == 48);
-    CHECK(read_method == SM_METHOD_SURFACE && readings >= 12);
+    CHECK(read_method == SM_METHOD_SURFACE_SYNC && readings >= 12);
     CHECK(d.p_false > 0 && d.p_false < 3e-5);
     CHECK(std::equal(payload.begin(), payload.end(), found.begin()));
     CHECK(std::all_of(found.begin() + 48, found.end(), [](uint8_t b) { return b == 0xEE; }));

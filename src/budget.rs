@@ -18,6 +18,7 @@
 //! inside the bracket the candidates so far leave open; at most `MAX_CANDIDATES` embeddings.
 
 use crate::error::{Error, Result};
+use crate::methods::PREFERENCE;
 use crate::eval::msdm2::msdm2;
 use crate::mesh::Mesh;
 use crate::methods::surface::MASKING_EXPONENT;
@@ -111,15 +112,60 @@ pub fn embed_within_msdm2(
             "the MSDM2 budget must be a finite number > 0",
         ));
     }
+    let first = within(mesh, key, payload, max_msdm2, &PREFERENCE, ctl);
+    // The default method's spread waves move every part of the surface: where they cannot
+    // come within the budget (fandisk, a CAD part of large flat faces, at 0.3), the methods
+    // after it, the surface method's regions first, are tried the same way.
+    match first {
+        Err(Error::PerceptualBudget { smallest, .. })
+            if PREFERENCE[0] == crate::Method::SurfaceSync =>
+        {
+            within(mesh, key, payload, max_msdm2, &PREFERENCE[1..], ctl).map_err(|e| match e {
+                Error::PerceptualBudget {
+                    budget,
+                    smallest: other,
+                } => Error::PerceptualBudget {
+                    budget,
+                    smallest: match (smallest, other) {
+                        (Some(a), Some(b)) => Some(a.min(b)),
+                        (a, b) => a.or(b),
+                    },
+                },
+                e => e,
+            })
+        }
+        r => r,
+    }
+}
+
+/// [`embed_within_msdm2`] with the choice among `methods` only.
+fn within(
+    mesh: &Mesh,
+    key: &[u8],
+    payload: &[bool],
+    max_msdm2: f64,
+    methods: &[crate::Method],
+    ctl: &Control,
+) -> Result<WithinBudget> {
     // From the default strength down (not the robustness check's stronger one).
-    let mut rec = embed_recommended_default_strength(mesh, key, payload, ctl)?;
-    // The surface method's moves masked by the roughness of the surface
+    let mut rec = embed_recommended_default_strength(mesh, key, payload, methods, ctl)?;
+    // The surface methods' moves masked by the roughness of the surface
     // (`SurfaceParams::masking`): at the same MSDM2 the masked mark is the stronger one, so
     // the budget keeps more of the strength (module comment). Detection does not depend on
     // it. Where the masked loop does not settle, the unmasked mark is searched.
+    // The candidates are read back in the output's own frame only (a whole copy: no search
+    // for a cropped copy's frame); the parameters reported keep the method's own search.
+    if let crate::MethodParams::SurfaceSync(sp) = &mut rec.params.method {
+        sp.search = crate::SyncSearch::Never;
+    }
     let mut masked = rec.params;
-    if let Some(sp) = masked.as_surface_mut() {
-        sp.masking = MASKING_EXPONENT;
+    let masking = match &mut masked.method {
+        crate::MethodParams::Surface(sp) => Some(&mut sp.masking),
+        crate::MethodParams::SurfaceSync(sp) => Some(&mut sp.masking),
+        _ => None,
+    };
+    if let Some(m) = masking {
+        *m = MASKING_EXPONENT;
         match embed_verified(mesh, key, payload, &masked, ctl) {
             Ok(e) => {
                 rec.embedding = e;
@@ -203,7 +249,7 @@ pub fn embed_within_msdm2(
     match best {
         Some((strength, embedding, m)) => Ok(WithinBudget {
             embedding,
-            params: with_strength(&base, strength),
+            params: crate::watermark::reported(&with_strength(&base, strength)),
             msdm2: m,
             strength,
             candidates,

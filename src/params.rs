@@ -49,12 +49,7 @@ impl Default for Params {
     }
 }
 
-/// Carrier counts M of the defaults (`carriers_for`): a payload is carried in the smallest
-/// that holds it and its check bits, so that detection with only the key tries these few
-/// (`crate::detect_any`) instead of every M. 64 holds the paper preset's 32-bit payloads with
-/// 32 check bits (its N = 70 patches leave about 68 usable), 80 a 48-bit payload, 96 a 64-bit
-/// one.
-pub const CARRIER_COUNTS: [usize; 3] = [64, 80, 96];
+pub use crate::verdict::CARRIER_COUNTS;
 
 /// The longest payload the defaults carry so that key-only detection (`crate::detect_any`)
 /// reads it back: the largest of `CARRIER_COUNTS` minus `verdict::DEFAULT_CHECK_BITS`, 64. A
@@ -116,8 +111,8 @@ impl Params {
     }
 
     /// What embedding uses when the caller names no method (issue 21): `method` (the default,
-    /// `Method::RECOMMENDED`, is the surface method, the most robust on the bench at the
-    /// lowest distortion) with `verdict::DEFAULT_CHECK_BITS` check bits and M =
+    /// `Method::RECOMMENDED`, is `surface-sync`, the most robust on the bench at the
+    /// lowest distortion, and the one that reads crops) with `verdict::DEFAULT_CHECK_BITS` check bits and M =
     /// `carriers_for(payload_bits, 32)`: 80 for a 48-bit payload, 96 for 64 bits.
     /// [`crate::embed_recommended`] adapts it to the mesh and falls back to other methods;
     /// [`crate::detect_any`] reads it with only the key.

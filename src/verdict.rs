@@ -104,6 +104,13 @@ pub fn check_value(payload: &[bool], c: usize) -> Vec<bool> {
 /// readings: too weak a figure to show in a dispute.
 pub const DEFAULT_CHECK_BITS: usize = 32;
 
+/// Carrier counts M of the defaults (`params::carriers_for`): a payload is carried in the
+/// smallest that holds it and its check bits, so that detection with only the key tries these
+/// few (`crate::detect_any`) instead of every M. 64 holds the paper preset's 32-bit payloads
+/// with 32 check bits (its N = 70 patches leave about 68 usable), 80 a 48-bit payload, 96 a
+/// 64-bit one.
+pub const CARRIER_COUNTS: [usize; 3] = [64, 80, 96];
+
 /// The M carried bits of a payload of L <= M - c bits (issue 21): the payload, its c check
 /// bits (`check_value`) and M - L - c zeros. L = M - c is the layout without padding that
 /// explicit parameters have always used, bit for bit; a shorter payload is carried with

@@ -535,15 +535,16 @@ pub fn embed_choosing(
     choose(mesh, key, payload, methods, ctl, true)
 }
 
-/// [`embed_recommended`] at the methods' default strength, without the robustness check
+/// [`embed_choosing`] at the methods' default strength, without the robustness check
 /// (`budget::embed_within_msdm2` turns the strength down from there).
 pub(crate) fn embed_recommended_default_strength(
     mesh: &Mesh,
     key: &[u8],
     payload: &[bool],
+    methods: &[Method],
     ctl: &Control,
 ) -> Result<Recommended> {
-    choose(mesh, key, payload, &PREFERENCE, ctl, false)
+    choose(mesh, key, payload, methods, ctl, false)
 }
 
 fn choose(
@@ -578,7 +579,7 @@ fn choose(
                     };
                     let chosen = Recommended {
                         embedding,
-                        params,
+                        params: reported(&params),
                         passed_over: passed_over.clone(),
                         robustness,
                         strength,
@@ -769,14 +770,25 @@ fn scored_lazily(params: &Params) -> bool {
     )
 }
 
-/// The parameters a found reading of `params` read its `carriers` with: the search of every
-/// carrier count at once (`SurfaceSyncParams::search_from`) reports the count it found, so
-/// that named detection with them reads that layout alone; others are `params`.
+/// The parameters a found reading of `params` read its `carriers` with (`reported`): the
+/// search of every carrier count at once (`SurfaceSyncParams::search_from`) reports the count
+/// it found, so that named detection with them reads that layout alone.
 fn read_as(params: &Params, carriers: usize) -> Params {
+    let p = reported(params);
     match params.method {
-        MethodParams::SurfaceSync(s) if s.search_from > 0 => Params {
-            bits: carriers,
+        MethodParams::SurfaceSync(s) if s.search_from > 0 => Params { bits: carriers, ..p },
+        _ => p,
+    }
+}
+
+/// The parameters a plan's reading or an embedding reports: surface-sync's with the method's
+/// own search (`SurfaceSyncParams::default`), so that detection named with them also reads a
+/// cropped copy of the mark; the search a plan makes or skips is the plan's business.
+pub(crate) fn reported(params: &Params) -> Params {
+    match params.method {
+        MethodParams::SurfaceSync(s) => Params {
             method: MethodParams::SurfaceSync(SurfaceSyncParams {
+                search: SurfaceSyncParams::default().search,
                 search_from: 0,
                 ..s
             }),

@@ -19,7 +19,7 @@ fn the_budget_is_held_and_the_payload_reads_back() {
     // it down.
     let full = spectralmark::embed_recommended(&mesh, key, &payload, &ctl).unwrap();
     let m_full = msdm2(&mesh, &Mesh::new(&full.embedding.positions, &t).unwrap()).value;
-    let budget = 0.8 * m_full;
+    let budget = 0.65 * m_full;
     let r = embed_within_msdm2(&mesh, key, &payload, budget, &ctl).unwrap();
     println!(
         "default MSDM2 {m_full:.4}; budget {budget:.4}: reached {:.4} at strength {:.3}; {:?}",
@@ -37,7 +37,10 @@ fn the_budget_is_held_and_the_payload_reads_back() {
     // The parameters reported are the method's, its moves masked (issue 22), with the
     // strength used.
     let mut masked = full.params;
-    masked.as_surface_mut().unwrap().masking = MASKING_EXPONENT;
+    match &mut masked.method {
+        MethodParams::SurfaceSync(s) => s.masking = MASKING_EXPONENT,
+        m => panic!("the default is surface-sync: {m:?}"),
+    }
     assert_eq!(r.params, with_strength(&masked, r.strength));
     // Deterministic: the same call gives the same output.
     let again = embed_within_msdm2(&mesh, key, &payload, budget, &ctl).unwrap();
@@ -84,7 +87,7 @@ fn with_strength_scales_each_method_amplitude() {
     let base = Params::recommended(64);
     let half = with_strength(&base, 0.5);
     match (base.method, half.method) {
-        (MethodParams::Surface(a), MethodParams::Surface(b)) => {
+        (MethodParams::SurfaceSync(a), MethodParams::SurfaceSync(b)) => {
             assert_eq!(b.margin, 0.5 * a.margin);
             assert_eq!((b.wavelength, b.filter), (a.wavelength, a.filter));
         }

@@ -537,7 +537,7 @@ fn a_payload_over_64_bits_is_embedded_with_the_detect_command_that_reads_it() {
     assert!(text.contains("--bits L"), "{text}");
     for extra in [
         &["--bits", "72"][..],
-        &["--method", "surface", "--bits", "72"],
+        &["--method", "surface-sync", "--bits", "72"],
     ] {
         let (code, text) = detect(extra);
         assert_eq!(code, Some(0), "{extra:?}: {text}");

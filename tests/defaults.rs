@@ -152,15 +152,18 @@ fn the_defaults_embed_with_the_surface_method_and_detection_needs_only_the_key()
 
 #[test]
 fn a_method_that_cannot_carry_the_payload_is_passed_over_and_said_so() {
-    // Spot is too coarse for the surface method's default wavelength: the next level carries
-    // it, and the choice passed over is reported with its reason.
+    // Spot is too coarse for the default method's wavelength and the surface method's
+    // default one: the surface method's next level carries it, and the choices passed over
+    // are reported with their reasons.
     let (p, t) = common::load("spot.obj");
     let mesh = Mesh::new(&p, &t).unwrap();
     let ctl = Control::default();
     let payload = bits(48, 2);
     let r = embed_recommended(&mesh, b"spot owner", &payload, &ctl).unwrap();
-    assert_eq!(r.passed_over.len(), 1);
-    assert!(r.passed_over[0].1.to_string().contains("too coarse"));
+    assert_eq!(r.passed_over.len(), 2);
+    assert_eq!(r.passed_over[0].0.method.method(), Method::SurfaceSync);
+    assert_eq!(r.passed_over[1].0.method.method(), Method::Surface);
+    assert!(r.passed_over.iter().all(|(_, e)| e.to_string().contains("too coarse")));
     let sp = r.params.as_surface().unwrap();
     assert_eq!(
         sp.wavelength,
@@ -209,11 +212,21 @@ fn the_plan_shares_the_filtered_surface_and_reads_as_each_reading_alone() {
     let r = embed_recommended(&mesh, b"shared", &payload, &ctl).unwrap();
     assert_eq!(r.params.bits, 96);
     let plan = key_only_plan();
-    let at = plan.iter().position(|q| *q == r.params).unwrap();
+    // The plan's own-frame reading of the mark: the parameters reported but for the search,
+    // which the plan makes once at its end.
+    let own_frame = |q: &Params| match (q.method, r.params.method) {
+        (spectralmark::MethodParams::SurfaceSync(a), spectralmark::MethodParams::SurfaceSync(b)) => {
+            q.bits == r.params.bits
+                && a.search == spectralmark::SyncSearch::Never
+                && spectralmark::SurfaceSyncParams { search: b.search, ..a } == b
+        }
+        _ => *q == r.params,
+    };
+    let at = plan.iter().position(own_frame).unwrap();
     assert!(
         plan[..at]
             .iter()
-            .filter(|q| q.method == r.params.method)
+            .filter(|q| q.method == plan[at].method)
             .count()
             >= 2,
         "the counts of the mark's level come one after another"

@@ -148,6 +148,7 @@ fn key_only_detection_reads_a_whole_copy_and_searches_a_crop() {
     let mut searched = *plan.last().unwrap();
     if let spectralmark::MethodParams::SurfaceSync(s) = &mut searched.method {
         s.search_from = 0;
+        s.search = SyncSearch::Always;
     }
     assert_eq!(c.params, searched);
     assert_eq!(errors(c.detection.payload(), &payload), 0);

@@ -292,11 +292,16 @@ fn the_defaults_strengthen_a_mark_that_a_mild_edit_would_erase() {
     let payload = hex(0x5a17c0d0, 32);
     let rec = embed_recommended(&mesh, b"hk0", &payload, &ctl).unwrap();
     let default = Params::recommended(32);
-    // The default strength's output reads back unattacked, and loses the mark to an edit.
+    // The default strength's output reads back unattacked, and loses the mark to an edit of
+    // the check (homer is small: the check holds it to the edits users meet too).
     let weak = embed(&mesh, b"hk0", &payload, &default).unwrap();
-    let reads =
+    let mild =
         spectralmark::mild_reads(&mesh, &weak.positions, b"hk0", &default, &payload, &ctl).unwrap();
-    assert_eq!(reads.len(), MILD_EDITS.len());
+    assert_eq!(mild.len(), MILD_EDITS.len());
+    let reads =
+        spectralmark::robustness_reads(&mesh, &weak.positions, b"hk0", &default, &payload, &ctl)
+            .unwrap();
+    assert_eq!(&reads[..MILD_EDITS.len()], &mild[..]);
     assert!(reads.iter().any(|r| !r.found), "{reads:?}");
     // So the output is the first stronger one that survives every edit of the check (homer
     // has fewer than USER_LEVEL_BELOW_VERTICES vertices: the edits users meet as well), or
@@ -312,14 +317,21 @@ fn the_defaults_strengthen_a_mark_that_a_mild_edit_would_erase() {
         ROBUST_STRENGTHS.iter().map(|&s| (s, reads_at(s))).collect();
     assert_eq!(at[0].1.len(), MILD_EDITS.len() + USER_EDITS.len());
     let mild_ok = |r: &[spectralmark::MildRead]| r[..MILD_EDITS.len()].iter().all(|r| r.found);
-    let expected = at
-        .iter()
-        .find(|(_, r)| r.iter().all(|r| r.found))
+    assert_eq!(at[0].1, reads);
+    let survives = at.iter().find(|(_, r)| r.iter().all(|r| r.found));
+    let expected = survives
         .or_else(|| at.iter().find(|(_, r)| mild_ok(r)))
         .map_or(1.0, |(s, _)| *s);
     assert!(expected > 1.0);
-    assert_eq!(rec.strength, expected);
-    assert_eq!(rec.params, budget::with_strength(&default, expected));
+    if survives.is_some() || rec.params.method.method() == default.method.method() {
+        assert_eq!(rec.strength, expected);
+        assert_eq!(rec.params, budget::with_strength(&default, expected));
+    } else {
+        // No strength of the default method survives every edit: the surface method's
+        // output, which does, is chosen instead.
+        assert_eq!(rec.params.method.method(), spectralmark::Method::Surface);
+        assert!(rec.robustness.iter().all(|r| r.found), "{:?}", rec.robustness);
+    }
     let strong = embed(&mesh, b"hk0", &payload, &rec.params).unwrap();
     assert_eq!(strong.positions, rec.embedding.positions);
     assert!(mild_ok(&rec.robustness), "{:?}", rec.robustness);

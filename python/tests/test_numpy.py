@@ -194,16 +194,16 @@ def test_gil_released_during_call(rocker):
 
 
 def test_bunny_roundtrip_defaults():
-    # the library's defaults: surface, 64 payload bits + 32 check bits in 96 carriers, read
+    # the library's defaults: surface-sync, 64 payload bits + 32 check bits in 96 carriers, read
     # back with only the key
     v, f = read_obj(mesh_path("bunny.obj"))
     payload = "0123456789abcdef"
     res = sm.embed_with_report(v, f, KEY, payload)
-    assert res.method == "surface" and res.params["bits"] == 96
+    assert res.method == "surface-sync" and res.params["bits"] == 96
     assert res.params["check_bits"] == sm.DEFAULT_CHECK_BITS
     d = sm.detect(res.vertices, f, KEY)
     assert d.found and d.payload == payload and d.bit_errors(payload) == 0
-    assert d.method == "surface" and d.readings >= 12 and d.p_false < 3e-5
+    assert d.method == "surface-sync" and d.readings >= 12 and d.p_false < 3e-5
 
 
 def test_bunny_roundtrip_paper_preset():
@@ -246,20 +246,20 @@ def test_check_bits_verdict(spot):
 
 
 def test_defaults_key_only(rocker):
-    # 48 bits with the defaults: surface in 80 carriers; key-only detection finds method and
+    # 48 bits with the defaults: surface-sync in 80 carriers; key-only detection finds method and
     # length; the parameters used read it as a named method; another key finds nothing
     v, f = rocker
     payload = "5a17c0ffee20"  # 48 bits
     res = sm.embed_with_report(v, f, KEY, payload)
-    assert res.method == "surface" and res.report.bits == 80 and res.params["bits"] == 80
+    assert res.method == "surface-sync" and res.report.bits == 80 and res.params["bits"] == 80
     assert np.array_equal(sm.embed(v, f, KEY, payload), res.vertices)
     d = sm.detect(res.vertices, f, KEY)
     assert d.found and d.verdict == "found" and d.check is True
-    assert d.payload == payload and d.bits.shape == (48,) and d.method == "surface"
+    assert d.payload == payload and d.bits.shape == (48,) and d.method == "surface-sync"
     assert 0 < d.p_false < 3e-5 and d.readings >= 12
     # bits: the payload's length, still key-only: only the readings of a 48-bit payload
     d48 = sm.detect(res.vertices, f, KEY, bits=48)
-    assert d48.found and d48.payload == payload and d48.method == "surface"
+    assert d48.found and d48.payload == payload and d48.method == "surface-sync"
     assert d48.bits.shape == (48,) and d48.readings < d.readings and d48.p_false < d.p_false
     d48_32 = sm.detect(res.vertices.astype(np.float32), f, KEY, bits=48)
     assert d48_32.found and d48_32.payload == payload
@@ -274,8 +274,8 @@ def test_defaults_key_only(rocker):
     w = sm.detect(res.vertices, f, b"another key")
     assert not w.found and w.verdict == "not found" and w.p_false == 1.0
     # a named method keeps its keywords and the paper preset's defaults
-    e = sm.embed_with_report(v, f, KEY, payload, method="surface", check_bits=32, bits=80)
-    assert e.method == "surface" and np.array_equal(e.vertices, res.vertices)
+    e = sm.embed_with_report(v, f, KEY, payload, method="surface-sync", check_bits=32, bits=80)
+    assert e.method == "surface-sync" and np.array_equal(e.vertices, res.vertices)
 
 
 def test_defaults_bad_calls(rocker):

@@ -311,8 +311,9 @@ pub(super) unsafe fn embed_recommended_impl<T: Coord>(
 
 /// Embeds a payload with the library's defaults (no `SmParams`: the library chooses), the
 /// way to embed unless a method must be reproduced. Tries the methods in the library's order
-/// of preference (SM_METHOD_SURFACE, the most robust at the lowest distortion, then
-/// SM_METHOD_CHO_MEAN, SM_METHOD_SPECTRAL, SM_METHOD_CHO_VAR), each at its defaults with
+/// of preference (SM_METHOD_SURFACE_SYNC, the most robust at the lowest distortion and the one
+/// whose marks are read from a cropped copy, then SM_METHOD_SURFACE, SM_METHOD_CHO_MEAN,
+/// SM_METHOD_SPECTRAL, SM_METHOD_CHO_VAR), each at its defaults with
 /// `SM_DEFAULT_CHECK_BITS` (32) check bits, and keeps the first whose output reads back as
 /// this key's mark with exactly this payload; a method that cannot carry the payload on this
 /// mesh (too few vertices, capacity, unstable read-back, a mesh too coarse for the surface
@@ -428,9 +429,9 @@ pub unsafe extern "C" fn sm_embed_recommended_f32(
 /// and carriers), at the strongest strength found whose output stays within `max_msdm2` of
 /// the input by the perceptual metric MSDM2 (Lavoué 2011, symmetric; 0 for no change, about
 /// 1 at most) and still reads back blindly with exactly the payload. The strength is the
-/// method's amplitude (SM_METHOD_SURFACE's margin, Cho's α, the part of the paper method's K
+/// method's amplitude (the surface methods' margin, Cho's α, the part of the paper method's K
 /// above T), turned down from its default to at least 1/64 of it; each candidate is embedded
-/// and measured in full (at most 8, after the default's choice). With SM_METHOD_SURFACE the
+/// and measured in full (at most 8, after the default's choice). With the surface methods the
 /// moves are masked by the roughness of the surface (smooth regions move least), which at
 /// the same MSDM2 leaves a stronger mark; detection does not depend on it.
 ///

@@ -446,6 +446,7 @@ impl SmParams {
                 max_iterations: self.max_iterations,
                 search: crate::SyncSearch::Always,
                 search_from: 0,
+                masking: 0.0,
             }),
         };
         Ok(Params {

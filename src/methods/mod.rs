@@ -175,20 +175,20 @@ pub const METHODS: &[MethodInfo] = &[
 /// The order in which embedding without a named method tries the methods
 /// (`crate::embed_recommended`), and key-only detection reads them (`crate::detect_any`):
 /// most robust at the lowest distortion first, by bench/results.md (bunny, horse, rocker-arm,
-/// 3 seeds, 64 bits). `surface` has the lowest BER on every attack family but cropping at
-/// MRMS 0.85e-4 (bunny: 0.010 after noise 0.5 %, 0.036 after smoothing 10 it, 0.016 at 10 %
-/// of the faces); `cho-mean` is next (0.099, 0.167, 0.411; MRMS 2.5e-4), then the paper's
-/// `spectral` (0.188, 0.349, 0.453; 1.95e-4), then `cho-var` (0.250, 0.396, 0.464). The first
-/// is `Method::RECOMMENDED`. `surface-sync` (issue 23) comes last although it reads crops
-/// where the others read nothing and is as robust as `surface` elsewhere (within 0.02 on every
-/// other bench row): it is new, its embedding costs 1.7-2.3 × `surface`'s, and key-only
-/// detection searches only open meshes, at one carrier count (`SyncSearch::WhenOpen`).
+/// 3 seeds, 64 bits). `surface-sync` is `Method::RECOMMENDED`: at its default margin its
+/// MRMS and MSDM2 are below `surface`'s (bunny 0.84e-4 / 0.120 against 0.85e-4 / 0.128), it
+/// is as robust or more on every whole-copy row (bunny after smoothing 10 it: BER 0.000
+/// against 0.036), and it alone reads crops and a part kept, its frame found again from the
+/// mark. `surface` comes next (its wavelength ladder carries coarse meshes the first does
+/// not settle on, and key-only detection still reads the marks it made), then `cho-mean`
+/// (bunny 0.099 after noise 0.5 %, 0.167 after smoothing 10 it; MRMS 2.5e-4), the paper's
+/// `spectral` (0.188, 0.349; 1.95e-4) and `cho-var` (0.250, 0.396).
 pub const PREFERENCE: [Method; 5] = [
+    Method::SurfaceSync,
     Method::Surface,
     Method::ChoMean,
     Method::Spectral,
     Method::ChoVar,
-    Method::SurfaceSync,
 ];
 
 // Every method of the table has its place in the preference.
@@ -204,7 +204,7 @@ const _: () = {
 };
 
 impl Method {
-    /// The method used when none is named (`PREFERENCE`'s first): the surface method.
+    /// The method used when none is named (`PREFERENCE`'s first): `surface-sync`.
     pub const RECOMMENDED: Method = PREFERENCE[0];
 
     /// The method's row of `METHODS`.

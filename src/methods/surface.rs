@@ -685,6 +685,19 @@ fn region_gain(m: &Measure, mask: &Masking, bits: usize) -> Vec<f64> {
         .collect()
 }
 
+/// The spread flavour's factor c with Σ m (c w) = Σ m over the whole surface: every bit's
+/// wave covers all of it and is uncorrelated with the roughness, so one factor keeps each
+/// bit's step in correlation about the unmasked one (the loop measures what is left).
+fn spread_gain(mask: &Masking) -> f64 {
+    let plain: f64 = mask.mass.iter().sum();
+    let masked: f64 = mask.mass.iter().zip(&mask.gain).map(|(m, w)| m * w).sum();
+    if plain > 0.0 && masked > 0.0 {
+        plain / masked
+    } else {
+        1.0
+    }
+}
+
 /// Region of every vertex (`u32::MAX` for vertices no face uses): M regions of equal area by
 /// the direction u / |u| of the vertex in the aligned frame. ⌈√M⌉ bands of the direction
 /// cosine along the first axis, in order, each holding its share of the area (bands of k
@@ -1711,7 +1724,13 @@ pub(crate) fn embed(
             .map(|j| intended[j] * gain[j] * sp.margin * m.size)
             .collect();
         last = Some((m.value.clone(), intended));
-        let region_gain = mask.as_ref().map(|w| region_gain(&m, w, bits));
+        let region_gain = mask.as_ref().map(|w| {
+            if fl.spread {
+                vec![spread_gain(w); bits]
+            } else {
+                region_gain(&m, w, bits)
+            }
+        });
         if let Some((px, f, _)) = &on_proxy {
             let pp = &px.positions;
             // Vertex v of cell c: the pattern at v's filtered position estimated by v's
@@ -1733,10 +1752,13 @@ pub(crate) fn embed(
                     .to_local([0, 1, 2].map(|d| x[d] + f.positions[c][d] - pp[c][d]));
                 if fl.spread {
                     // Every bit's pattern at the vertex, each by its bit's step.
-                    let e: f64 = (0..bits)
+                    let mut e: f64 = (0..bits)
                         .filter(|&j| step[j] != 0.0)
                         .map(|j| step[j] * pattern_at(&waves[j], f.omega, u, fast_cos))
                         .sum();
+                    if let (Some(w), Some(cg)) = (&mask, &region_gain) {
+                        e *= cg[0] * w.gain[c];
+                    }
                     for d in 0..3 {
                         x[d] += e * m.normal[c][d];
                     }
@@ -1761,7 +1783,10 @@ pub(crate) fn embed(
                     return;
                 }
                 let row = &g[v * bits..(v + 1) * bits];
-                let e: f64 = (0..bits).map(|j| step[j] * row[j]).sum();
+                let mut e: f64 = (0..bits).map(|j| step[j] * row[j]).sum();
+                if let (Some(w), Some(cg)) = (&mask, &region_gain) {
+                    e *= cg[0] * w.gain[v];
+                }
                 if e != 0.0 {
                     for d in 0..3 {
                         x[d] += e * m.normal[v][d];

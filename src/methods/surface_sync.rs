@@ -61,11 +61,15 @@ pub struct SurfaceSyncParams {
     /// carrier count, then searches open meshes at the default payload's count.
     pub search: SyncSearch,
     /// The smallest carrier count the search reads: it reads the key's mark at every count
-    /// of `params::CARRIER_COUNTS` from this one up to `Params::bits`, and at `bits`, in one
+    /// of `verdict::CARRIER_COUNTS` from this one up to `Params::bits`, and at `bits`, in one
     /// search (every layout begins with the shorter ones' waves). Key-only detection's
     /// search takes the smallest count, so that one search covers every payload length the
     /// defaults write; 0 (the default) reads `bits` only.
     pub search_from: usize,
+    /// Perceptual masking of the embedding's moves, as `SurfaceParams::masking` (the same
+    /// loop, every bit's moves by the same gain): 0, the default, turns it off; the
+    /// perceptual budget turns it on.
+    pub masking: f64,
 }
 
 /// When surface-sync's detection searches for the original's frame (`SurfaceSyncParams::search`).
@@ -92,18 +96,21 @@ impl SyncSearch {
 }
 
 /// The defaults of the research probe (research/README.md, sessions 15-18): filter 3 (the
-/// second order keeps 56 % of the mark), margin 3.85e-6 (MRMS 0.8-1.0e-4 of the bounding
-/// box diagonal on bunny and horse, at the 1.0e-4 budget), the `surface` method's
-/// wavelength and rounds.
+/// second order keeps 56 % of the mark), the `surface` method's wavelength and rounds, and
+/// margin 3.3e-6: the default method's distortion no higher than the `surface` method's was
+/// (64 bits, 3 keys: MRMS 0.81 / 0.81 / 1.71e-4 on bunny, horse and rocker-arm against
+/// `surface`'s 0.85 / 0.86 / 1.76e-4; MSDM2 at 3.4e-6 0.120 / 0.157 / 0.191 against 0.128 /
+/// 0.167 / 0.197). The research probe's 3.85e-6 gave 0.94 / 0.93 / 1.98e-4.
 impl Default for SurfaceSyncParams {
     fn default() -> Self {
         SurfaceSyncParams {
             wavelength: 0.015,
             filter: 3.0,
-            margin: 3.85e-6,
+            margin: 3.3e-6,
             max_iterations: 8,
             search: SyncSearch::Always,
             search_from: 0,
+            masking: 0.0,
         }
     }
 }
@@ -112,7 +119,7 @@ impl SurfaceSyncParams {
     /// The carrier counts the search reads for marks of `bits` carriers at most
     /// (`search_from`), ascending, `bits` last.
     pub fn search_counts(&self, bits: usize) -> Vec<usize> {
-        let mut counts: Vec<usize> = crate::params::CARRIER_COUNTS
+        let mut counts: Vec<usize> = crate::verdict::CARRIER_COUNTS
             .iter()
             .copied()
             .filter(|&m| self.search_from > 0 && m >= self.search_from && m < bits)
@@ -128,7 +135,7 @@ impl SurfaceSyncParams {
             filter: self.filter,
             margin: self.margin,
             max_iterations: self.max_iterations,
-            masking: 0.0,
+            masking: self.masking,
         }
     }
 
@@ -281,6 +288,9 @@ impl WatermarkMethod for SurfaceSyncParams {
         }
         if !(self.margin > 0.0 && self.margin <= 0.01) {
             return Err(bad("sync_margin must lie in (0, 0.01]"));
+        }
+        if !(self.masking >= 0.0 && self.masking <= 4.0) {
+            return Err(bad("surface-sync masking must lie in [0, 4]"));
         }
         if self.search_from > common.bits {
             return Err(bad("search_from must be at most the carriers"));

@@ -2076,6 +2076,7 @@ fn demo(path: &str, output: &str, progress: &Progress) -> Result<(), Fail> {
             iterations: 5,
         },
         Attack::Simplify(0.9),
+        Attack::Crop(0.3),
     ];
     println!();
     println!(
