@@ -27,6 +27,9 @@ pub(super) enum Source {
     Unavailable(String),
     /// The decoded bytes of a compressed view (`EXT_meshopt_compression`): read, not written.
     Decoded,
+    /// The positions of a Draco-compressed primitive (`KHR_draco_mesh_compression`), decoded
+    /// to float32 per point: written back by encoding them into the view again.
+    Draco(Box<super::draco::DracoView>),
 }
 
 pub(super) struct Buffer {

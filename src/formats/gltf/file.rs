@@ -46,6 +46,8 @@ pub struct GltfFile {
     pub(super) accessors: Vec<PosAccessor>,
     /// The world positions as read (a vertex given back unchanged keeps its bytes).
     pub(super) original: Vec<[f64; 3]>,
+    /// Where the views and buffers are, for a rewrite that changes a view's length (Draco).
+    pub(super) layout: super::relayout::Layout,
 }
 
 /// What `parse` gives: the file, its world positions, triangles and triangle count.

@@ -77,11 +77,13 @@
 //! docs/security.md).
 
 mod buffers;
+mod draco;
 mod file;
 mod glb;
 mod json;
 mod meshopt_view;
 mod read;
+mod relayout;
 mod transform;
 mod write;
 

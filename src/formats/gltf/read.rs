@@ -5,7 +5,9 @@ use super::buffers::*;
 use super::file::*;
 use super::glb::*;
 use super::json::*;
+use super::draco;
 use super::meshopt_view;
+use super::relayout::Layout;
 use super::transform::*;
 use crate::formats::confine;
 use std::path::Path;
@@ -43,10 +45,8 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
         return Err(format!("glTF version {version}: only 2.x is read"));
     }
     for e in list(&root, "extensionsRequired")? {
-        if let Some(name @ "KHR_draco_mesh_compression") = e.str() {
-            return Err(format!(
-                "glTF requires {name}: this compressed geometry is not read yet (quantised KHR_mesh_quantization and meshopt EXT_meshopt_compression files are); write the asset without geometry compression first"
-            ));
+        if e.str() == Some("KHR_draco_mesh_compression") && !draco::AVAILABLE {
+            return Err(draco::unavailable("glTF"));
         }
     }
 
@@ -227,6 +227,68 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
     }
     let views = views;
     let accessors = list(&root, "accessors")?;
+    let relayout = Layout::of(&root)?;
+    // Draco primitives decoded: by their buffer view and POSITION id, the decoded buffer and
+    // the triangles.
+    let mut draco_done: HashMap<(usize, u32), (usize, Vec<[u32; 3]>)> = HashMap::new();
+    // Draco primitives, decoded before anything else reads the buffers.
+    let mut draco_points = 0usize;
+    let mut draco_faces = 0usize;
+    for (m, mesh) in list(&root, "meshes")?.iter().enumerate() {
+        for (p, prim) in list(mesh, "primitives")?.iter().enumerate() {
+            let what = format!("mesh {m} primitive {p}");
+            if field(prim, "mode", Some(4), &what)? != 4 {
+                continue;
+            }
+            let Some((v, id)) = draco_key(prim, &what)? else {
+                continue;
+            };
+            if draco_done.contains_key(&(v, id)) {
+                continue;
+            }
+            let what = format!("{what} (KHR_draco_mesh_compression)");
+            let &(b, off, len, _, _) = views
+                .get(v)
+                .ok_or_else(|| format!("{what}: bufferView {v} does not exist"))?;
+            if let Source::Unavailable(why) = &buffers[b].src {
+                return Err(format!("{what}: its buffer {b} cannot be read ({why})"));
+            }
+            if matches!(buffers[b].src, Source::Decoded | Source::Draco(_)) {
+                return Err(format!("{what}: bufferView {v} is itself compressed"));
+            }
+            let data = &buffers[b].data[off..off + len];
+            let room = (
+                crate::MAX_VERTICES.saturating_sub(draco_points),
+                crate::MAX_TRIANGLES.saturating_sub(draco_faces),
+            );
+            let d = draco::decode(data, id, room, &what)?;
+            let coding = draco::coding(data, id, &what)?;
+            draco_points += d.positions.len();
+            draco_faces += d.faces.len();
+            let mut bytes = Vec::with_capacity(12 * d.positions.len());
+            for p in &d.positions {
+                if !p.iter().all(|c| c.is_finite()) {
+                    return Err(format!("{what}: a decoded position is not finite"));
+                }
+                for c in p {
+                    bytes.extend_from_slice(&c.to_le_bytes());
+                }
+            }
+            buffers.push(Buffer {
+                src: Source::Draco(Box::new(draco::DracoView {
+                    view: v,
+                    buffer: b,
+                    offset: off,
+                    length: len,
+                    position_id: id,
+                    points: d.positions.len(),
+                    coding,
+                })),
+                data: bytes,
+            });
+            draco_done.insert((v, id), (buffers.len() - 1, d.faces));
+        }
+    }
 
     // An accessor's elements: (buffer, byte offset of element 0, stride, count), checked to fit
     // its view; `size` bytes per element.
@@ -307,17 +369,15 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
             if field(prim, "mode", Some(4), &what)? != 4 {
                 continue; // points, lines, strips and fans: kept as they are, not analysed
             }
-            if let Some(x) = has_extension(prim, &["KHR_draco_mesh_compression"]) {
-                return Err(format!(
-                    "{what} is compressed ({x}): not supported (decompress it first)"
-                ));
-            }
             let Some(pos) = prim.get("attributes").and_then(|a| a.get("POSITION")) else {
                 continue;
             };
             let a = pos
                 .index()
                 .ok_or_else(|| format!("{what}: POSITION is not an accessor index"))?;
+            // Draco: the primitive's positions and triangles are in the extension's view,
+            // decoded above.
+            let draco_key = draco_key(prim, &what)?;
             let slot = match acc_slot.get(&a) {
                 Some(&s) => s,
                 None => {
@@ -340,7 +400,20 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
                             "POSITION accessor {a} has componentType {ct}: not float32 or an integer type of KHR_mesh_quantization"
                         )
                     })?;
-                    let (b, start, stride, count) = layout(a, 3 * enc.width(), "POSITION")?;
+                    let (b, start, stride, count) = match draco_key {
+                        Some(k) => {
+                            let b = draco_done[&k].0;
+                            let n = buffers[b].data.len() / 12;
+                            let count = field(acc, "count", None, &format!("POSITION accessor {a}"))?;
+                            if count != n || enc != Enc::F32 {
+                                return Err(format!(
+                                    "POSITION accessor {a}: count {count} and componentType {ct}, but its Draco mesh decodes to {n} float32 positions"
+                                ));
+                            }
+                            (b, 0, 12, n)
+                        }
+                        None => layout(a, 3 * enc.width(), "POSITION")?,
+                    };
                     if positions.len() + count > crate::MAX_VERTICES {
                         return Err(format!(
                             "glTF has more than {} positions, the limit",
@@ -403,6 +476,34 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
             };
             let ids = &pos_accessors[slot].vertices;
             let n = ids.len();
+            if let Some(k) = draco_key {
+                let faces = &draco_done[&k].1;
+                if let Some(ia) = prim.get("indices").and_then(Node::index) {
+                    let count = accessors
+                        .get(ia)
+                        .map(|x| field(x, "count", None, &format!("index accessor {ia}")))
+                        .transpose()?;
+                    if count != Some(3 * faces.len()) {
+                        return Err(format!(
+                            "{what}: index accessor {ia} has count {count:?}, but its Draco mesh has {} triangles",
+                            faces.len()
+                        ));
+                    }
+                }
+                if triangles.len() + faces.len() > crate::MAX_TRIANGLES {
+                    return Err(format!(
+                        "glTF has more than {} triangles, the limit",
+                        crate::MAX_TRIANGLES
+                    ));
+                }
+                if ids.len() != buffers[draco_done[&k].0].data.len() / 12 {
+                    return Err(format!(
+                        "{what}: its POSITION accessor is read by another primitive with other data"
+                    ));
+                }
+                triangles.extend(faces.iter().map(|f| f.map(|i| ids[i as usize])));
+                continue;
+            }
             match prim.get("indices") {
                 None => {
                     if n % 3 != 0 {
@@ -489,6 +590,7 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
         frames,
         accessors: pos_accessors,
         original: positions.clone(),
+        layout: relayout,
     };
     Ok(Read {
         file,
@@ -615,4 +717,28 @@ pub(super) fn check_no_sharing(
         }
     }
     Ok(())
+}
+
+/// A triangle primitive's Draco mesh: its buffer view and the Draco id of its POSITION
+/// attribute (None: not compressed, or its positions are outside the Draco mesh).
+fn draco_key(prim: &Node, what: &str) -> Result<Option<(usize, u32)>, String> {
+    let Some(ext) = prim
+        .get("extensions")
+        .and_then(|e| e.get("KHR_draco_mesh_compression"))
+    else {
+        return Ok(None);
+    };
+    let what = format!("{what} (KHR_draco_mesh_compression)");
+    if !draco::AVAILABLE {
+        return Err(draco::unavailable(&what));
+    }
+    let v = field(ext, "bufferView", None, &what)?;
+    let Some(id) = ext.get("attributes").and_then(|x| x.get("POSITION")) else {
+        return Ok(None);
+    };
+    let id = id
+        .index()
+        .filter(|&i| i <= u32::MAX as usize)
+        .ok_or_else(|| format!("{what}: attributes.POSITION is not a Draco attribute id"))?;
+    Ok(Some((v, id as u32)))
 }

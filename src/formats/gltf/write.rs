@@ -2,6 +2,7 @@
 //! format's mesh.
 
 use super::buffers::*;
+use super::draco;
 use super::file::*;
 use super::glb::*;
 use super::transform::*;
@@ -58,6 +59,10 @@ impl GltfFile {
     /// precision (KHR_mesh_quantization): the encodings' words, else None.
     pub fn reencoding(&self) -> Option<String> {
         let mut words: Vec<String> = self.stored.iter().filter_map(|s| s.enc.words()).collect();
+        words.extend(self.buffers.iter().filter_map(|b| match &b.src {
+            Source::Draco(d) => Some(d.coding.words()),
+            _ => None,
+        }));
         words.sort();
         words.dedup();
         (!words.is_empty()).then(|| format!("positions stored as {}", words.join(" and ")))
@@ -76,7 +81,25 @@ impl GltfFile {
         }
         let mut clamped = 0;
         let mut out = Vec::with_capacity(positions.len());
+        // Draco positions: what the re-encoded mesh decodes to.
+        let draco = self
+            .buffers
+            .iter()
+            .any(|b| matches!(b.src, Source::Draco(_)));
+        let written = if draco {
+            Some(self.patched(positions)?.0)
+        } else {
+            None
+        };
         for (v, p) in positions.iter().enumerate() {
+            let s = &self.stored[v];
+            if let (Some(w), Source::Draco(_)) = (&written, &self.buffers[s.buffer].src) {
+                let d = w[s.buffer].as_deref().unwrap_or(&self.buffers[s.buffer].data);
+                let local: [f64; 3] =
+                    std::array::from_fn(|k| Enc::F32.decode(&d[s.offset + 4 * k..]));
+                out.push(apply(&self.frames[s.frame].0, local));
+                continue;
+            }
             let same = p
                 .iter()
                 .zip(&self.original[v])
@@ -133,8 +156,9 @@ impl GltfFile {
         {
             self.rewritable()?;
         }
-        let data = |b: usize| out[b].as_deref().unwrap_or(&self.buffers[b].data);
         let mut patches = Vec::new();
+        self.reencode_draco(&mut out, &mut changed, &mut patches)?;
+        let data = |b: usize| out[b].as_deref().unwrap_or(&self.buffers[b].data);
         for acc in &self.accessors {
             // An accessor whose data do not change keeps its JSON, even bounds that were wrong.
             if acc.bounds.iter().all(Option::is_none)
@@ -181,7 +205,7 @@ impl GltfFile {
                 continue;
             };
             match b64 {
-                Some(r) => {
+                Some(r) if new.len() == buf.data.len() => {
                     // Only the groups of 3 bytes that changed: 4 characters each (the last one
                     // as wide as it was, with or without its '=' padding).
                     let text = &self.raw[self.json.clone()];
@@ -197,11 +221,69 @@ impl GltfFile {
                         }
                     }
                 }
-                None => patches.push((string.clone(), format!("\"{head}{}\"", b64_encode(new)))),
+                _ => patches.push((string.clone(), format!("\"{head}{}\"", b64_encode(new)))),
             }
         }
         patches.sort_by_key(|(r, _)| r.start);
         Ok((out, patches))
+    }
+
+    /// Draco: each primitive whose positions changed (`out`, float32 per point) encoded again
+    /// (`draco::encode`); its decoded buffer then holds what the new mesh decodes to, in the
+    /// input's point order, and the compressed buffer the new bytes (`relayout`).
+    fn reencode_draco(
+        &self,
+        out: &mut [Option<Vec<u8>>],
+        changed: &mut [bool],
+        patches: &mut Patches,
+    ) -> Result<(), String> {
+        let mut by_buffer: std::collections::BTreeMap<usize, Vec<(usize, Vec<u8>)>> =
+            Default::default();
+        for (b, buf) in self.buffers.iter().enumerate() {
+            let (Source::Draco(d), Some(new)) = (&buf.src, out[b].as_ref()) else {
+                continue;
+            };
+            let what = format!("bufferView {} (KHR_draco_mesh_compression)", d.view);
+            let positions: Vec<[f32; 3]> = new
+                .chunks_exact(12)
+                .map(|c| std::array::from_fn(|k| f32::from_le_bytes(c[4 * k..4 * k + 4].try_into().expect("4"))))
+                .collect();
+            let src = &self.buffers[d.buffer].data[d.offset..d.offset + d.length];
+            let (bytes, order) = draco::encode(src, d.position_id, &positions, &d.coding, &what)?;
+            let back = draco::decode(
+                &bytes,
+                d.position_id,
+                (crate::MAX_VERTICES, crate::MAX_TRIANGLES),
+                &what,
+            )?;
+            if back.positions.len() != d.points || order.len() != d.points {
+                return Err(format!("{what}: the re-encoded mesh has {} points, not {}", back.positions.len(), d.points));
+            }
+            let mut held = vec![0u8; 12 * d.points];
+            for (p, &o) in back.positions.iter().zip(&order) {
+                let o = o as usize;
+                for k in 0..3 {
+                    held[12 * o + 4 * k..12 * o + 4 * k + 4].copy_from_slice(&p[k].to_le_bytes());
+                }
+            }
+            out[b] = Some(held);
+            by_buffer.entry(d.buffer).or_default().push((d.view, bytes));
+        }
+        if by_buffer.is_empty() {
+            return Ok(());
+        }
+        for (v, s) in self.stored.iter().enumerate() {
+            if let (Source::Draco(_), Some(new)) = (&self.buffers[s.buffer].src, &out[s.buffer]) {
+                changed[v] = new[s.offset..s.offset + 12]
+                    != self.buffers[s.buffer].data[s.offset..s.offset + 12];
+            }
+        }
+        for (c, views) in by_buffer {
+            let data = out[c].as_deref().unwrap_or(&self.buffers[c].data);
+            let spliced = self.layout.splice(c, data, &views, patches)?;
+            out[c] = Some(spliced);
+        }
+        Ok(())
     }
 
     fn json_with(&self, patches: &[(std::ops::Range<usize>, String)]) -> Vec<u8> {
