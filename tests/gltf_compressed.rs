@@ -3,6 +3,9 @@
 //! (KHR_mesh_quantization) are read and written back in their own encoding: embedded by the
 //! CLI and read back with the key alone, exact payload, every byte but the positions and their
 //! accessor's min/max kept; a file marked before it was compressed is found with the key alone.
+//! Draco (KHR_draco_mesh_compression) is decoded by libdraco and written back re-encoded with
+//! the file's own quantisation: the BIN chunk relaid around the new Draco bytes, every other
+//! byte kept; meshopt (EXT_meshopt_compression) is read.
 mod common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -394,36 +397,273 @@ fn meshopt_embedding_is_refused_before_any_work() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
+/// A GLB of this JSON text and BIN chunk (both padded as the specification says).
+fn make_glb(json: &str, bin: &[u8]) -> Vec<u8> {
+    let mut j = json.as_bytes().to_vec();
+    j.resize(j.len().div_ceil(4) * 4, b' ');
+    let mut b = bin.to_vec();
+    b.resize(b.len().div_ceil(4) * 4, 0);
+    let mut out = b"glTF".to_vec();
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&((28 + j.len() + b.len()) as u32).to_le_bytes());
+    out.extend_from_slice(&(j.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&j);
+    out.extend_from_slice(&(b.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&b);
+    out
+}
+
+/// spot-draco.glb's JSON text and BIN chunk, and its two views: the PNG (0..81) and the Draco
+/// mesh (88..+22079).
+fn spot_draco() -> (String, Vec<u8>) {
+    let (_, json, bin) = glb(&fixture("spot-draco.glb"));
+    let json = String::from_utf8(json).unwrap().trim_end().to_string();
+    assert!(json.contains(r#""bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":81},{"buffer":0,"byteOffset":88,"byteLength":22079}]"#));
+    (json, bin)
+}
+
+/// The quantisation step of gltf-transform's default 14 bits over spot-draco.glb's grid (its
+/// range 1.71791, which libdraco reports).
+const DRACO_STEP: f64 = 1.71791 / 16383.0;
+
 #[test]
-fn draco_is_refused_clearly() {
-    // Not read yet: exit 3 (input), the extension named, what is read said, nothing written.
-    for name in ["spot-draco.glb", "spot-marked-draco.glb"] {
-        let ext = "KHR_draco_mesh_compression";
-        let d = dir(name);
-        let out = d.join("out.glb");
+fn draco_decodes_to_the_positions_it_stands_for() {
+    let a = spectralmark::formats::read(s(&fixture("spot-draco.glb"))).unwrap();
+    let c = spectralmark::formats::read(s(&fixture("spot.glb"))).unwrap();
+    // Draco splits 4 more seam points than the exporter had (3,229 for 3,225), the same
+    // triangles; welded (exact duplicates), both are spot's 2,930 vertices.
+    assert_eq!((a.positions.len(), a.triangles.len()), (3229, 5856));
+    assert_eq!((c.positions.len(), c.triangles.len()), (3225, 5856));
+    let welded = |p: &[[f64; 3]]| {
+        let mut k: Vec<[u64; 3]> = p.iter().map(|q| q.map(f64::to_bits)).collect();
+        k.sort_unstable();
+        k.dedup();
+        k.len()
+    };
+    assert_eq!(welded(&a.positions), 2930);
+    assert_eq!(welded(&c.positions), 2930);
+    // Each decoded position within half a quantisation step (per axis) of an original one, in
+    // the world frame (the node's translation applied to both).
+    let mut worst: f64 = 0.0;
+    for p in &a.positions {
+        let d = c
+            .positions
+            .iter()
+            .map(|q| (0..3).map(|k| (p[k] - q[k]).abs()).fold(0.0, f64::max))
+            .fold(f64::INFINITY, f64::min);
+        worst = worst.max(d);
+    }
+    assert!(worst <= DRACO_STEP / 2.0 + 1e-6, "{worst} vs step {DRACO_STEP}");
+    assert!(worst > 0.0, "no quantisation seen");
+    // The triangles are the same ones: the same area (to the quantisation).
+    let area = |r: &spectralmark::formats::MeshFile| -> f64 {
+        r.triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| r.positions[i as usize]);
+                let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+                let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+                let n = [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]];
+                0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt()
+            })
+            .sum()
+    };
+    let (aa, ac) = (area(&a), area(&c));
+    assert!((aa - ac).abs() < 1e-3 * ac, "{aa} vs {ac}");
+}
+
+#[test]
+fn marked_then_draco_compressed_is_found_with_the_key_alone() {
+    found_with_key_alone(&fixture("spot-marked-draco.glb"));
+    let o = run(&["detect", s(&fixture("spot-draco.glb")), "--key", KEY]);
+    assert_eq!(o.status.code(), Some(5), "{}", text(&o));
+}
+
+/// Embeds `input` (a Draco GLB whose BIN holds the PNG at `png` and the Draco mesh at
+/// `draco`, byte ranges) and checks the output: found with the key alone, exact payload; the
+/// JSON the same but for the Draco view's byteLength, the byteOffset of views after it, the
+/// buffer's byteLength and POSITION's min/max; every BIN byte outside the Draco view the same,
+/// moved by a multiple of 4 when after it; the new Draco mesh of the same points and triangles.
+fn draco_embed_keeps_the_rest(
+    input: &Path,
+    png: std::ops::Range<usize>,
+    draco: std::ops::Range<usize>,
+) -> String {
+    let d = input.parent().unwrap();
+    let output = d.join("marked.glb");
+    let e = run(&["embed", s(input), s(&output), "--key", KEY, "--payload", PAYLOAD]);
+    let t = text(&e);
+    assert_eq!(e.status.code(), Some(0), "{t}");
+    found_with_key_alone(&output);
+    let (da, _, ba) = glb(input);
+    let (db, _, bb) = glb(&output);
+    let views = |doc: &J| -> Vec<(usize, usize)> {
+        let J::Arr(v) = doc.get("bufferViews").unwrap() else { panic!() };
+        v.iter()
+            .map(|x| (x.get("byteOffset").map_or(0, J::n), x.get("byteLength").unwrap().n()))
+            .collect()
+    };
+    let (va, vb) = (views(&da), views(&db));
+    let dv = va.iter().position(|v| v.0 == draco.start).unwrap();
+    let pv = va.iter().position(|v| v.0 == png.start).unwrap();
+    let new_len = vb[dv].1;
+    let delta = (new_len as i64 - draco.len() as i64).rem_euclid(4);
+    let shift = new_len as i64 - draco.len() as i64 + (4 - delta) % 4;
+    assert_eq!(shift % 4, 0);
+    // The PNG's bytes, where the JSON now says they are.
+    let png_at = if png.start > draco.start { (png.start as i64 + shift) as usize } else { png.start };
+    assert_eq!(vb[pv], (png_at, png.len()));
+    assert_eq!(bb[png_at..png_at + png.len()], ba[png.clone()], "the PNG changed");
+    // Every byte outside the Draco view, before it and after it (moved).
+    assert_eq!(bb[..draco.start], ba[..draco.start]);
+    let after = (draco.end as i64 + shift) as usize;
+    let pad_old = (4 - draco.len() % 4) % 4;
+    assert_eq!(bb[after..], ba[draco.end..], "bytes after the Draco view changed");
+    let _ = pad_old;
+    assert_eq!(
+        db.get("buffers").unwrap().at(0).get("byteLength").unwrap().n() as i64,
+        da.get("buffers").unwrap().at(0).get("byteLength").unwrap().n() as i64 + shift
+    );
+    // The JSON: the same once the changed numbers are put back.
+    let mut fixed = db.clone();
+    if let J::Obj(top) = &mut fixed {
+        for (k, x) in top.iter_mut() {
+            match (k.as_str(), x) {
+                ("bufferViews", J::Arr(v)) => {
+                    for (i, view) in v.iter_mut().enumerate() {
+                        if let J::Obj(f) = view {
+                            for (k, n) in f.iter_mut() {
+                                if k == "byteOffset" {
+                                    *n = J::Num(va[i].0 as f64);
+                                }
+                                if k == "byteLength" {
+                                    *n = J::Num(va[i].1 as f64);
+                                }
+                            }
+                        }
+                    }
+                }
+                ("buffers", J::Arr(b)) => {
+                    if let J::Obj(f) = &mut b[0] {
+                        for (k, n) in f.iter_mut() {
+                            if k == "byteLength" {
+                                *n = da.get("buffers").unwrap().at(0).get("byteLength").unwrap().clone();
+                            }
+                        }
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    assert_eq!(without_bounds(&da), without_bounds(&fixed), "JSON beyond the layout and min/max changed");
+    // The output: the same points and triangles, moved by less than 1 % of the size; its
+    // bounds are those of the positions it holds.
+    let a = spectralmark::formats::read(s(input)).unwrap();
+    let b = spectralmark::formats::read(s(&output)).unwrap();
+    assert_eq!((b.positions.len(), b.triangles.len()), (3229, 5856));
+    // (Edgebreaker numbers the points anew: each output point is compared with its nearest.)
+    let nearest = |p: &[f64; 3]| {
+        a.positions
+            .iter()
+            .map(|q| (0..3).map(|k| (p[k] - q[k]).abs()).fold(0.0, f64::max))
+            .fold(f64::INFINITY, f64::min)
+    };
+    let moved = b.positions.iter().map(nearest).fold(0.0, f64::max);
+    assert!(moved > 0.0 && moved < 0.02, "{moved}");
+    let acc = db.get("accessors").unwrap().at(1);
+    let t3 = [0.25, 0.5, -0.125];
+    for (key, pick) in [("min", f64::min as fn(f64, f64) -> f64), ("max", f64::max)] {
+        for k in 0..3 {
+            let want = b.positions.iter().map(|p| p[k] - t3[k]).reduce(pick).unwrap();
+            let J::Num(got) = acc.get(key).unwrap().at(k) else { panic!() };
+            assert!((got - want).abs() < 1e-6, "{key}[{k}]: {got} vs {want}");
+        }
+    }
+    t
+}
+
+#[test]
+fn draco_is_embedded_in_its_own_encoding() {
+    let d = dir("draco-embed");
+    let input = d.join("spot-draco.glb");
+    std::fs::copy(fixture("spot-draco.glb"), &input).unwrap();
+    let t = draco_embed_keeps_the_rest(&input, 0..81, 88..88 + 22079);
+    assert!(
+        t.contains("re-encoding: positions stored as Draco (KHR_draco_mesh_compression): 14-bit positions, edgebreaker, encoder speed 5; the mark read back from the re-encoded positions with 0 of 24 payload bits wrong, smallest margin"),
+        "{t}"
+    );
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn draco_view_before_others_moves_them() {
+    // The Draco mesh first, the PNG after it: the PNG's view moves with the new length.
+    let (json, bin) = spot_draco();
+    let json = json.replace(
+        r#""bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":81},{"buffer":0,"byteOffset":88,"byteLength":22079}]"#,
+        r#""bufferViews":[{"buffer":0,"byteOffset":22080,"byteLength":81},{"buffer":0,"byteOffset":0,"byteLength":22079}]"#,
+    ).replace(r#""buffers":[{"byteLength":22167}]"#, r#""buffers":[{"byteLength":22161}]"#);
+    let mut b = bin[88..88 + 22079].to_vec();
+    b.push(0);
+    b.extend_from_slice(&bin[..81]);
+    let d = dir("draco-first");
+    let input = d.join("first.glb");
+    std::fs::write(&input, make_glb(&json, &b)).unwrap();
+    found_with_key_alone_or_none(&input);
+    draco_embed_keeps_the_rest(&input, 22080..22080 + 81, 0..22079);
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// The rearranged file reads (no mark: exit 5).
+fn found_with_key_alone_or_none(path: &Path) {
+    let o = run(&["detect", s(path), "--key", KEY]);
+    assert_eq!(o.status.code(), Some(5), "{}", text(&o));
+}
+
+#[test]
+fn corrupt_draco_is_refused_with_nothing_written() {
+    let (json, bin) = spot_draco();
+    let d = dir("draco-corrupt");
+    let cases: Vec<(&str, String, Vec<u8>)> = vec![
+        // Not a Draco stream (its "DRACO" magic overwritten).
+        ("magic", json.clone(), {
+            let mut b = bin.clone();
+            b[88..93].copy_from_slice(b"XXXXX");
+            b
+        }),
+        // Truncated: the view holds its first 300 bytes.
+        (
+            "truncated",
+            json.replace(r#""byteOffset":88,"byteLength":22079"#, r#""byteOffset":88,"byteLength":300"#),
+            bin.clone(),
+        ),
+        // The stream cut after its header.
+        (
+            "header",
+            json.replace(r#""byteOffset":88,"byteLength":22079"#, r#""byteOffset":88,"byteLength":11"#),
+            bin.clone(),
+        ),
+    ];
+    for (name, json, bin) in cases {
+        let input = d.join(format!("{name}.glb"));
+        std::fs::write(&input, make_glb(&json, &bin)).unwrap();
+        let out = d.join(format!("{name}-out.glb"));
         for args in [
-            &[
-                "embed",
-                s(&fixture(name)),
-                s(&out),
-                "--key",
-                KEY,
-                "--payload",
-                PAYLOAD,
-            ][..],
-            &["detect", s(&fixture(name)), "--key", KEY][..],
+            &["embed", s(&input), s(&out), "--key", KEY, "--payload", PAYLOAD][..],
+            &["detect", s(&input), "--key", KEY][..],
         ] {
             let o = run(args);
             let t = text(&o);
             assert_eq!(o.status.code(), Some(3), "{name}: {t}");
             assert!(
-                t.contains(&format!(
-                    "glTF requires {ext}: this compressed geometry is not read yet"
-                )),
+                t.contains("mesh 0 primitive 0 (KHR_draco_mesh_compression): libdraco cannot decode it (corrupt or truncated Draco data)"),
                 "{name}: {t}"
             );
-            assert!(!out.exists());
+            assert!(!out.exists(), "{name}");
         }
-        std::fs::remove_dir_all(&d).unwrap();
     }
+    std::fs::remove_dir_all(&d).unwrap();
 }
