@@ -667,3 +667,30 @@ fn corrupt_draco_is_refused_with_nothing_written() {
     }
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+#[test]
+fn draco_with_data_in_point_order_outside_it_is_not_renumbered() {
+    // An attribute of the primitive outside the Draco mesh follows its point order, which an
+    // edgebreaker re-encoding changes: refused before any work (exit 3), nothing written;
+    // detection reads it.
+    let (json, bin) = spot_draco();
+    let json = json.replace(
+        r#""attributes":{"POSITION":1,"NORMAL":2,"TEXCOORD_0":3},"#,
+        r#""attributes":{"POSITION":1,"NORMAL":2,"TEXCOORD_0":3,"_EXTRA":3},"#,
+    );
+    assert!(json.contains("_EXTRA"));
+    let d = dir("draco-outside");
+    let input = d.join("outside.glb");
+    std::fs::write(&input, make_glb(&json, &bin)).unwrap();
+    let out = d.join("out.glb");
+    let o = run(&["embed", s(&input), s(&out), "--key", KEY, "--payload", PAYLOAD]);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(3), "{t}");
+    assert!(
+        t.contains(r#"mesh 0 primitive 0 (KHR_draco_mesh_compression): its attributes ["_EXTRA"] are stored outside the Draco mesh: those data follow the Draco point order"#),
+        "{t}"
+    );
+    assert!(!out.exists());
+    found_with_key_alone_or_none(&input);
+    std::fs::remove_dir_all(&d).unwrap();
+}

@@ -21,6 +21,10 @@ pub(super) struct DracoView {
     pub(super) position_id: u32,
     pub(super) points: usize,
     pub(super) coding: Coding,
+    /// Why the mesh cannot be numbered anew when written (None: it can): a primitive of it
+    /// has attributes outside the Draco mesh or morph targets, whose elements follow the
+    /// point order, or its POSITION accessor has uncompressed fallback data as well.
+    pub(super) fixed_order: Option<String>,
 }
 
 /// How the positions are coded: quantisation bits (None: not quantised), the grid's origin

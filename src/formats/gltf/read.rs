@@ -243,10 +243,43 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
             let Some((v, id)) = draco_key(prim, &what)? else {
                 continue;
             };
-            if draco_done.contains_key(&(v, id)) {
+            let what = format!("{what} (KHR_draco_mesh_compression)");
+            // What ties this primitive's other data to the Draco point order.
+            let names = |n: Option<&Node>| -> Vec<String> {
+                match n.map(|n| &n.v) {
+                    Some(J::Obj(f)) => f.iter().map(|(k, _)| k.clone()).collect(),
+                    _ => Vec::new(),
+                }
+            };
+            let ext = prim
+                .get("extensions")
+                .and_then(|e| e.get("KHR_draco_mesh_compression"));
+            let inside = names(ext.and_then(|e| e.get("attributes")));
+            let outside: Vec<String> = names(prim.get("attributes"))
+                .into_iter()
+                .filter(|k| !inside.contains(k))
+                .collect();
+            let fallback = prim
+                .get("attributes")
+                .and_then(|a| a.get("POSITION"))
+                .and_then(Node::index)
+                .and_then(|a| accessors_of_root(&root, a))
+                .is_some_and(|a| a.get("bufferView").is_some());
+            let fixed = if !outside.is_empty() {
+                Some(format!("{what}: its attributes {outside:?} are stored outside the Draco mesh"))
+            } else if prim.get("targets").is_some() {
+                Some(format!("{what}: it has morph targets"))
+            } else if fallback {
+                Some(format!("{what}: its POSITION accessor has uncompressed data as well"))
+            } else {
+                None
+            };
+            if let Some(&(b, _)) = draco_done.get(&(v, id)) {
+                if let (Some(f), Source::Draco(d)) = (fixed, &mut buffers[b].src) {
+                    d.fixed_order.get_or_insert(f);
+                }
                 continue;
             }
-            let what = format!("{what} (KHR_draco_mesh_compression)");
             let &(b, off, len, _, _) = views
                 .get(v)
                 .ok_or_else(|| format!("{what}: bufferView {v} does not exist"))?;
@@ -283,6 +316,7 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
                     position_id: id,
                     points: d.positions.len(),
                     coding,
+                    fixed_order: fixed,
                 })),
                 data: bytes,
             });
@@ -741,4 +775,8 @@ fn draco_key(prim: &Node, what: &str) -> Result<Option<(usize, u32)>, String> {
         .filter(|&i| i <= u32::MAX as usize)
         .ok_or_else(|| format!("{what}: attributes.POSITION is not a Draco attribute id"))?;
     Ok(Some((v, id as u32)))
+}
+
+fn accessors_of_root(root: &Node, a: usize) -> Option<&Node> {
+    root.get("accessors").and_then(Node::arr).and_then(|x| x.get(a))
 }

@@ -43,7 +43,8 @@ impl GltfFile {
     }
 
     /// Whether the positions can be written back in the file's own encoding: not yet when they
-    /// are meshopt-compressed (they are read, for detection).
+    /// are meshopt-compressed (they are read, for detection), nor for a Draco mesh (edgebreaker)
+    /// whose primitive has data outside it that follow its point order.
     pub fn rewritable(&self) -> Result<(), String> {
         if self
             .stored
@@ -51,6 +52,19 @@ impl GltfFile {
             .any(|s| matches!(self.buffers[s.buffer].src, Source::Decoded))
         {
             return Err("its positions are compressed with EXT_meshopt_compression: they are read (detect works) but not yet written back; embed into another format (.ply), or into the uncompressed asset before compressing it".into());
+        }
+        for b in &self.buffers {
+            if let Source::Draco(d) = &b.src {
+                if !draco::AVAILABLE {
+                    return Err(draco::unavailable("glTF"));
+                }
+                // Edgebreaker numbers the points anew when it encodes them again.
+                if let (Some(why), 1) = (&d.fixed_order, d.coding.method) {
+                    return Err(format!(
+                        "{why}: those data follow the Draco point order, which re-encoding the mesh (edgebreaker) changes; embed into another format (.ply)"
+                    ));
+                }
+            }
         }
         Ok(())
     }
@@ -250,6 +264,14 @@ impl GltfFile {
                 .collect();
             let src = &self.buffers[d.buffer].data[d.offset..d.offset + d.length];
             let (bytes, order) = draco::encode(src, d.position_id, &positions, &d.coding, &what)?;
+            if let Some(why) = &d.fixed_order {
+                // Edgebreaker numbers the points anew; what else follows their order would not.
+                if order.iter().enumerate().any(|(i, &o)| o as usize != i) {
+                    return Err(format!(
+                        "{why}: its re-encoded Draco mesh numbers the points anew, which those data would not follow; embed into another format (.ply)"
+                    ));
+                }
+            }
             let back = draco::decode(
                 &bytes,
                 d.position_id,
