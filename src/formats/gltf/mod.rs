@@ -39,9 +39,23 @@
 //! `meshopt_view`) into a buffer of its own, and read as if the view held those bytes. Such
 //! positions are read, not written: [`GltfFile::rewritable`] refuses them before embedding.
 //!
+//! # Draco (`KHR_draco_mesh_compression`)
+//! A primitive's Draco mesh (its extension's buffer view) is decoded by libdraco (`draco`,
+//! through the C++ shim csrc/draco_shim.cc; built when build.rs finds libdraco) into a buffer
+//! of float32 positions, one per Draco point, the POSITION attribute being the Draco attribute
+//! whose unique id the extension's `attributes.POSITION` gives; its triangles are the Draco
+//! faces. Moved positions are encoded again (`draco::encode`: the file's quantisation bits, on
+//! its grid when they fit it, its method, every other attribute's quantisation) and the file's
+//! positions are what that mesh decodes to ([`GltfFile::as_written`]). The new stream has
+//! another length: `relayout` replaces the view's bytes and moves the views after it by a
+//! multiple of 4, rewriting their `byteOffset`, the view's and the buffer's `byteLength`.
+//! Edgebreaker numbers the points anew; a primitive with other data in point order (attributes
+//! outside the Draco mesh, morph targets, fallback data) is refused by
+//! [`GltfFile::rewritable`].
+//!
 //! # Byte-exact rewrite
 //! The output has the input's bytes except: (1) the bytes of each moved position (12 for
-//! float32, 3 or 6 when quantised); (2) the
+//! float32, 3 or 6 when quantised; a Draco mesh's view, with the layout changes above); (2) the
 //! numbers of the POSITION accessors' `min` and `max` (required by the specification) of
 //! each accessor whose data changed, recomputed from the written data, each number whose float32 value changed being replaced
 //! by the shortest decimal that reads back as that float32 (`{:?}`: `0.25`, `-1.0`, `1e-7`),
@@ -68,8 +82,9 @@
 //!
 //! # Refused, with a message
 //! Truncated or malformed GLB or JSON; indices or views outside their buffers; non-finite
-//! positions or transforms; sparse POSITION or index accessors; Draco
-//! (`KHR_draco_mesh_compression`) compression; writing meshopt-compressed positions; POSITION
+//! positions or transforms; sparse POSITION or index accessors; corrupt or truncated Draco
+//! streams, and any Draco file in a build without libdraco; writing meshopt-compressed
+//! positions; POSITION
 //! data sharing bytes with another accessor or an image. Buffer and image URIs that leave the
 //! asset's directory (`..`, absolute, percent-encoded, backslash and drive-letter forms,
 //! schemes, symbolic links out) are refused before anything they name is opened, and a
