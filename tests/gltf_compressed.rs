@@ -365,33 +365,64 @@ fn meshopt_decodes_to_the_positions_it_stands_for() {
 }
 
 #[test]
-fn meshopt_embedding_is_refused_before_any_work() {
+fn meshopt_is_embedded_in_its_own_encoding() {
+    // The POSITION stream (meshopt vertex codec over 16-bit integers) is encoded again; the
+    // other streams (indices, octahedral normals, UVs), the PNG and the JSON but min/max are
+    // kept byte for byte.
     let d = dir("meshopt-embed");
+    let input = fixture("spot-meshopt.glb");
     let out = d.join("out.glb");
-    let o = run(&[
-        "embed",
-        s(&fixture("spot-meshopt.glb")),
-        s(&out),
-        "--key",
-        KEY,
-        "--payload",
-        PAYLOAD,
-    ]);
+    let o = run(&["embed", s(&input), s(&out), "--key", KEY, "--payload", PAYLOAD]);
     let t = text(&o);
-    assert_eq!(o.status.code(), Some(3), "{t}");
-    assert!(t.contains("compressed with EXT_meshopt_compression: they are read (detect works) but not yet written back"), "{t}");
-    assert!(!out.exists());
-    // Into another format it is embedded (the minimal file of positions and triangles).
+    assert_eq!(o.status.code(), Some(0), "{t}");
+    assert!(
+        t.contains("re-encoding: positions stored as 16-bit normalised signed integers (KHR_mesh_quantization) and meshopt vertex streams (EXT_meshopt_compression, encoded again losslessly); the mark read back from the re-encoded positions with 0 of 24 payload bits wrong"),
+        "{t}"
+    );
+    found_with_key_alone(&out);
+    let (da, _, ba) = glb(&input);
+    let (db, _, bb) = glb(&out);
+    // The POSITION view's compressed range in the BIN chunk.
+    let pa = da.get("meshes").unwrap().at(0).get("primitives").unwrap().at(0)
+        .get("attributes").unwrap().get("POSITION").unwrap().n();
+    let pv = da.get("accessors").unwrap().at(pa).get("bufferView").unwrap().n();
+    let ext = |doc: &J| {
+        let e = doc.get("bufferViews").unwrap().at(pv).get("extensions").unwrap()
+            .get("EXT_meshopt_compression").unwrap().clone();
+        (e.get("byteOffset").unwrap().n(), e.get("byteLength").unwrap().n())
+    };
+    let (off, len) = ext(&da);
+    let (off_b, len_b) = ext(&db);
+    assert_eq!(off_b, off);
+    // This stream's new encoding has the same length (the codec's output depends on the
+    // values' byte patterns, here alike); the JSON is the input's but min/max.
+    assert_eq!(len_b, len);
+    assert_eq!(without_bounds(&da), without_bounds(&db), "JSON beyond min/max changed");
+    assert_eq!(ba.len(), bb.len());
+    let changed: Vec<usize> = (0..ba.len()).filter(|&i| ba[i] != bb[i]).collect();
+    assert!(!changed.is_empty());
+    assert!(
+        changed.iter().all(|&i| (off..off + len).contains(&i)),
+        "bytes outside the POSITION stream changed: {:?}",
+        changed.iter().filter(|&&i| !(off..off + len).contains(&i)).take(5).collect::<Vec<_>>()
+    );
+    // The output decodes to what the same embedding writes into the quantised file (the codec
+    // is lossless and the integers are the same), vertex for vertex.
+    let q = d.join("q.glb");
+    let o = run(&["embed", s(&fixture("spot-quantize.glb")), s(&q), "--key", KEY, "--payload", PAYLOAD]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let a = spectralmark::formats::read(s(&out)).unwrap();
+    let b = spectralmark::formats::read(s(&q)).unwrap();
+    assert_eq!(a.positions.len(), 3225);
+    let key = |p: &[f64; 3]| p.map(|x| (x * 1e5).round() as i64);
+    let mut ka: Vec<_> = a.positions.iter().map(key).collect();
+    let mut kb: Vec<_> = b.positions.iter().map(key).collect();
+    ka.sort_unstable();
+    kb.sort_unstable();
+    assert_eq!(ka, kb);
+    // Into another format it is embedded too (the minimal file of positions and triangles).
     let ply = d.join("out.ply");
-    let o = run(&[
-        "embed",
-        s(&fixture("spot-meshopt.glb")),
-        s(&ply),
-        "--key",
-        KEY,
-        "--payload",
-        PAYLOAD,
-    ]);
+    let o = run(&["embed", s(&input), s(&ply), "--key", KEY, "--payload", PAYLOAD]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     found_with_key_alone(&ply);
     std::fs::remove_dir_all(&d).unwrap();

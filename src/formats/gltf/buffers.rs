@@ -25,8 +25,9 @@ pub(super) enum Source {
     /// A buffer whose bytes cannot be had (no URI in a .gltf, an external file when only bytes
     /// were given): an error only if POSITION or index data live in it.
     Unavailable(String),
-    /// The decoded bytes of a compressed view (`EXT_meshopt_compression`): read, not written.
-    Decoded,
+    /// The decoded bytes of a compressed view (`EXT_meshopt_compression`), and the view and its
+    /// compression: written back by encoding them again.
+    Decoded(Box<(usize, super::meshopt_view::Compressed)>),
     /// The positions of a Draco-compressed primitive (`KHR_draco_mesh_compression`), decoded
     /// to float32 per point: written back by encoding them into the view again.
     Draco(Box<super::draco::DracoView>),

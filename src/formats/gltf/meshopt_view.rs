@@ -11,6 +11,7 @@ use super::json::{Node, field, has_extension};
 pub(super) const MAX_DECODED: usize = u32::MAX as usize;
 
 /// A compressed view's extension object: where its compressed bytes are and what they decode to.
+#[derive(Clone, Debug)]
 pub(super) struct Compressed {
     pub(super) buffer: usize,
     pub(super) offset: usize,
@@ -21,14 +22,14 @@ pub(super) struct Compressed {
     filter: Filter,
 }
 
-#[derive(Clone, Copy, PartialEq, Eq)]
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
 enum Mode {
     Attributes,
     Triangles,
     Indices,
 }
 
-#[derive(Clone, Copy, PartialEq, Eq)]
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
 enum Filter {
     None,
     Octahedral,
@@ -111,6 +112,61 @@ pub(super) fn compressed(view: &Node, what: &str) -> Result<Option<Compressed>, 
 }
 
 impl Compressed {
+    /// Whether moved positions in these bytes can be encoded again: a vertex stream without a
+    /// filter (what gltf-transform and gltfpack write for positions). The filters are lossy
+    /// transforms whose encoders this writer does not run.
+    pub(super) fn writable(&self) -> Result<(), String> {
+        if self.mode != Mode::Attributes || self.filter != Filter::None {
+            return Err(format!(
+                "its positions are in a meshopt stream with mode {:?} and filter {:?}: only unfiltered vertex streams are written back; embed into another format (.ply)",
+                self.mode, self.filter
+            ));
+        }
+        Ok(())
+    }
+
+    /// The vertex codec's bytes for `decoded` (count × stride bytes) in the format version of
+    /// `original` (the stream read: its first byte is 0xA0 | version), read back by the decoder
+    /// and compared before they are given.
+    pub(super) fn encode(&self, decoded: &[u8], original: &[u8], what: &str) -> Result<Vec<u8>, String> {
+        self.writable()?;
+        if decoded.len() != self.count * self.stride {
+            return Err(format!("{what}: {} bytes for {} elements of {}", decoded.len(), self.count, self.stride));
+        }
+        let version = match original.first() {
+            Some(&b) if b & 0xF0 == 0xA0 && b & 0x0F <= 1 => (b & 0x0F) as i32,
+            _ => return Err(format!("{what}: its meshopt stream has an unknown version")),
+        };
+        // SAFETY: a pure function of the counts.
+        let bound = unsafe { meshopt::ffi::meshopt_encodeVertexBufferBound(self.count, self.stride) };
+        let mut out = vec![0u8; bound];
+        // Aligned copy of the input (the encoder reads elements whole).
+        let mut words = vec![0u32; decoded.len().div_ceil(4)];
+        bytemuck_bytes(&mut words)[..decoded.len()].copy_from_slice(decoded);
+        // SAFETY: out holds `bound` bytes, the input count × stride; stride is a multiple of 4 at
+        // most 256 (checked when read), level 2 in 0..=9, version 0 or 1 (asserted by the C
+        // code: all checked here first).
+        let n = unsafe {
+            meshopt::ffi::meshopt_encodeVertexBufferLevel(
+                out.as_mut_ptr(),
+                out.len(),
+                words.as_ptr().cast(),
+                self.count,
+                self.stride,
+                2,
+                version,
+            )
+        };
+        if n == 0 {
+            return Err(format!("{what}: meshopt could not encode the vertex stream"));
+        }
+        out.truncate(n);
+        if self.decode(&out, what)? != decoded {
+            return Err(format!("{what}: the re-encoded meshopt stream does not decode to its bytes"));
+        }
+        Ok(out)
+    }
+
     /// The decoded size, refused beyond `room` bytes (what the file may still decode).
     pub(super) fn decoded_len(&self, what: &str, room: usize) -> Result<usize, String> {
         self.count

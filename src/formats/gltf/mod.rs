@@ -36,8 +36,11 @@
 //!
 //! # Meshopt (`EXT_meshopt_compression`)
 //! A compressed buffer view is decoded (meshoptimizer's vertex, index and filter decoders,
-//! `meshopt_view`) into a buffer of its own, and read as if the view held those bytes. Such
-//! positions are read, not written: [`GltfFile::rewritable`] refuses them before embedding.
+//! `meshopt_view`) into a buffer of its own, and read as if the view held those bytes. Moved
+//! positions are written into those bytes in their encoding (as above), and the stream is
+//! encoded again by meshoptimizer's vertex encoder in its own format version, read back and
+//! compared (the codec is lossless); a new length is relaid as for Draco (below). Position
+//! streams with a filter are refused by [`GltfFile::rewritable`].
 //!
 //! # Draco (`KHR_draco_mesh_compression`)
 //! A primitive's Draco mesh (its extension's buffer view) is decoded by libdraco (`draco`,
@@ -83,8 +86,8 @@
 //! # Refused, with a message
 //! Truncated or malformed GLB or JSON; indices or views outside their buffers; non-finite
 //! positions or transforms; sparse POSITION or index accessors; corrupt or truncated Draco
-//! streams, and any Draco file in a build without libdraco; writing meshopt-compressed
-//! positions; POSITION
+//! streams, and any Draco file in a build without libdraco; writing positions in filtered
+//! meshopt streams; POSITION
 //! data sharing bytes with another accessor or an image. Buffer and image URIs that leave the
 //! asset's directory (`..`, absolute, percent-encoded, backslash and drive-letter forms,
 //! schemes, symbolic links out) are refused before anything they name is opened, and a

@@ -219,7 +219,7 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
         room -= len;
         let decoded = c.decode(data, &what)?;
         buffers.push(Buffer {
-            src: Source::Decoded,
+            src: Source::Decoded(Box::new((i, c.clone()))),
             data: decoded,
         });
         buffer_len.push(len);
@@ -286,7 +286,7 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
             if let Source::Unavailable(why) = &buffers[b].src {
                 return Err(format!("{what}: its buffer {b} cannot be read ({why})"));
             }
-            if matches!(buffers[b].src, Source::Decoded | Source::Draco(_)) {
+            if matches!(buffers[b].src, Source::Decoded(_) | Source::Draco(_)) {
                 return Err(format!("{what}: bufferView {v} is itself compressed"));
             }
             let data = &buffers[b].data[off..off + len];

@@ -18,11 +18,19 @@ struct Item {
     length_span: Range<usize>,
 }
 
-/// The views, meshopt source ranges and buffer lengths of a file.
+/// The byte range a rewrite replaces: a buffer view's, or the compressed bytes its meshopt
+/// extension names (`source`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) struct Target {
+    pub(super) view: usize,
+    pub(super) source: bool,
+}
+
+/// The views, meshopt source ranges (with their view's index) and buffer lengths of a file.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Layout {
     views: Vec<Item>,
-    sources: Vec<Item>,
+    sources: Vec<(usize, Item)>,
     buffers: Vec<(usize, Range<usize>)>,
 }
 
@@ -48,7 +56,7 @@ impl Layout {
             for name in ["EXT_meshopt_compression", "KHR_meshopt_compression"] {
                 if let Some(e) = v.get("extensions").and_then(|e| e.get(name)) {
                     let what = format!("{what} ({name})");
-                    l.sources.push(item(e, &what, field(e, "buffer", None, &what)?)?);
+                    l.sources.push((i, item(e, &what, field(e, "buffer", None, &what)?)?));
                 }
             }
         }
@@ -62,34 +70,46 @@ impl Layout {
         Ok(l)
     }
 
-    /// Replaces the bytes of each view of `new` ((view, bytes), views of buffer `buffer`) in
-    /// `data` (that buffer's bytes), each zero-padded so that the bytes after it move by a
+    /// All ranges: (target, item).
+    fn all(&self) -> impl Iterator<Item = (Target, &Item)> + Clone {
+        self.views
+            .iter()
+            .enumerate()
+            .map(|(view, x)| (Target { view, source: false }, x))
+            .chain(
+                self.sources
+                    .iter()
+                    .map(|(view, x)| (Target { view: *view, source: true }, x)),
+            )
+    }
+
+    /// Replaces the bytes of each range of `new` ((target, bytes), ranges of buffer `buffer`)
+    /// in `data` (that buffer's bytes), each zero-padded so that the bytes after it move by a
     /// multiple of 4; gives the new bytes and pushes the JSON patches. Refused when another
-    /// view or meshopt source overlaps a replaced view.
+    /// view or meshopt source overlaps a replaced range.
     pub(super) fn splice(
         &self,
         buffer: usize,
         data: &[u8],
-        new: &[(usize, Vec<u8>)],
+        new: &[(Target, Vec<u8>)],
         patches: &mut Patches,
     ) -> Result<Vec<u8>, String> {
         // (start, end, bytes, padded length), by start.
         let mut parts = Vec::with_capacity(new.len());
-        for (view, bytes) in new {
+        for (target, bytes) in new {
+            let view = target.view;
             let v = self
-                .views
-                .get(*view)
-                .filter(|v| v.buffer == buffer)
-                .ok_or_else(|| format!("bufferView {view} is not in buffer {buffer}"))?;
+                .all()
+                .find(|(t, x)| t == target && x.buffer == buffer)
+                .map(|(_, x)| x)
+                .ok_or_else(|| format!("bufferView {view}: no such range in buffer {buffer}"))?;
             let (start, end) = (v.offset, v.offset + v.length);
             if end > data.len() {
                 return Err(format!("bufferView {view} is outside its buffer"));
             }
-            for (i, x) in self.views.iter().enumerate().chain(
-                self.sources.iter().enumerate().map(|(i, x)| (usize::MAX - i, x)),
-            ) {
+            for (t, x) in self.all() {
                 let (a, b) = (x.offset, x.offset + x.length);
-                if i != *view && x.buffer == buffer && a < end && b > start {
+                if t != *target && x.buffer == buffer && a < end && b > start {
                     return Err(format!(
                         "bufferView {view}: its bytes {start}..{end} overlap others (bytes {a}..{b}): its new length cannot be written"
                     ));
@@ -121,7 +141,7 @@ impl Layout {
             at = *end;
         }
         out.extend_from_slice(&data[at..]);
-        for x in self.views.iter().chain(&self.sources) {
+        for (_, x) in self.all() {
             if x.buffer != buffer {
                 continue;
             }

@@ -3,6 +3,7 @@
 
 use super::buffers::*;
 use super::draco;
+use super::relayout::Target;
 use super::file::*;
 use super::glb::*;
 use super::transform::*;
@@ -46,12 +47,10 @@ impl GltfFile {
     /// are meshopt-compressed (they are read, for detection), nor for a Draco mesh (edgebreaker)
     /// whose primitive has data outside it that follow its point order.
     pub fn rewritable(&self) -> Result<(), String> {
-        if self
-            .stored
-            .iter()
-            .any(|s| matches!(self.buffers[s.buffer].src, Source::Decoded))
-        {
-            return Err("its positions are compressed with EXT_meshopt_compression: they are read (detect works) but not yet written back; embed into another format (.ply), or into the uncompressed asset before compressing it".into());
+        for s in &self.stored {
+            if let Source::Decoded(m) = &self.buffers[s.buffer].src {
+                m.1.writable()?;
+            }
         }
         for b in &self.buffers {
             if let Source::Draco(d) = &b.src {
@@ -77,6 +76,13 @@ impl GltfFile {
             Source::Draco(d) => Some(d.coding.words()),
             _ => None,
         }));
+        if self
+            .stored
+            .iter()
+            .any(|s| matches!(self.buffers[s.buffer].src, Source::Decoded(_)))
+        {
+            words.push("meshopt vertex streams (EXT_meshopt_compression, encoded again losslessly)".into());
+        }
         words.sort();
         words.dedup();
         (!words.is_empty()).then(|| format!("positions stored as {}", words.join(" and ")))
@@ -161,17 +167,17 @@ impl GltfFile {
             let buf = out[s.buffer].get_or_insert_with(|| self.buffers[s.buffer].data.clone());
             buf[s.offset..s.offset + n].copy_from_slice(&bytes);
         }
-        // Meshopt-compressed positions are not written back (yet): only a rewrite that leaves
-        // them as they are passes.
+        // Meshopt streams with filters are not written back: only a rewrite that leaves them
+        // as they are passes.
         if out
             .iter()
             .zip(&self.buffers)
-            .any(|(o, b)| o.is_some() && matches!(b.src, Source::Decoded))
+            .any(|(o, b)| o.is_some() && matches!(b.src, Source::Decoded(_)))
         {
             self.rewritable()?;
         }
         let mut patches = Vec::new();
-        self.reencode_draco(&mut out, &mut changed, &mut patches)?;
+        self.reencode_compressed(&mut out, &mut changed, &mut patches)?;
         let data = |b: usize| out[b].as_deref().unwrap_or(&self.buffers[b].data);
         for acc in &self.accessors {
             // An accessor whose data do not change keeps its JSON, even bounds that were wrong.
@@ -242,17 +248,31 @@ impl GltfFile {
         Ok((out, patches))
     }
 
-    /// Draco: each primitive whose positions changed (`out`, float32 per point) encoded again
+    /// Meshopt: each vertex stream whose bytes changed encoded again; Draco: each primitive whose positions changed (`out`, float32 per point) encoded again
     /// (`draco::encode`); its decoded buffer then holds what the new mesh decodes to, in the
     /// input's point order, and the compressed buffer the new bytes (`relayout`).
-    fn reencode_draco(
+    fn reencode_compressed(
         &self,
         out: &mut [Option<Vec<u8>>],
         changed: &mut [bool],
         patches: &mut Patches,
     ) -> Result<(), String> {
-        let mut by_buffer: std::collections::BTreeMap<usize, Vec<(usize, Vec<u8>)>> =
+        let mut by_buffer: std::collections::BTreeMap<usize, Vec<(Target, Vec<u8>)>> =
             Default::default();
+        // Meshopt: the vertex streams encoded again (lossless: they decode to these bytes).
+        for (b, buf) in self.buffers.iter().enumerate() {
+            let (Source::Decoded(m), Some(new)) = (&buf.src, out[b].as_ref()) else {
+                continue;
+            };
+            let (view, c) = (m.0, &m.1);
+            let what = format!("bufferView {view} (meshopt)");
+            let src = &self.buffers[c.buffer].data[c.offset..c.offset + c.length];
+            let bytes = c.encode(new, src, &what)?;
+            by_buffer
+                .entry(c.buffer)
+                .or_default()
+                .push((Target { view, source: true }, bytes));
+        }
         for (b, buf) in self.buffers.iter().enumerate() {
             let (Source::Draco(d), Some(new)) = (&buf.src, out[b].as_ref()) else {
                 continue;
@@ -289,10 +309,10 @@ impl GltfFile {
                 }
             }
             out[b] = Some(held);
-            by_buffer.entry(d.buffer).or_default().push((d.view, bytes));
-        }
-        if by_buffer.is_empty() {
-            return Ok(());
+            by_buffer
+                .entry(d.buffer)
+                .or_default()
+                .push((Target { view: d.view, source: false }, bytes));
         }
         for (v, s) in self.stored.iter().enumerate() {
             if let (Source::Draco(_), Some(new)) = (&self.buffers[s.buffer].src, &out[s.buffer]) {
