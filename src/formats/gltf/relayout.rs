@@ -168,3 +168,66 @@ impl Layout {
         Ok(out)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::formats::gltf::json::parse_json;
+
+    fn apply(text: &str, patches: &mut Patches) -> String {
+        patches.sort_by_key(|p| p.0.start);
+        let mut out = String::new();
+        let mut at = 0;
+        for (r, s) in patches.iter() {
+            out.push_str(&text[at..r.start]);
+            out.push_str(s);
+            at = r.end;
+        }
+        out + &text[at..]
+    }
+
+    #[test]
+    fn a_longer_or_shorter_view_moves_the_later_ones_by_a_multiple_of_4() {
+        // View 0: bytes 0..5; view 1 (replaced): 8..18; view 2: 20..24 of buffer 0; view 3 in
+        // buffer 1; a meshopt source in buffer 0 at 24..28.
+        let text = r#"{"bufferViews":[{"buffer":0,"byteLength":5},{"buffer":0,"byteOffset":8,"byteLength":10},{"buffer":0,"byteOffset":20,"byteLength":4},{"buffer":1,"byteOffset":20,"byteLength":4,"extensions":{"EXT_meshopt_compression":{"buffer":0,"byteOffset":24,"byteLength":4}}}],"buffers":[{"byteLength":28},{"byteLength":24}]}"#;
+        let root = parse_json(text.as_bytes()).unwrap();
+        let l = Layout::of(&root).unwrap();
+        let data: Vec<u8> = (0..28).collect();
+        let t = Target { view: 1, source: false };
+        // 13 bytes for 10: padded to 14 (10 ≡ 14 mod 4), the rest moves by 4.
+        let mut p = Patches::new();
+        let out = l.splice(0, &data, &[(t, vec![99; 13])], &mut p).unwrap();
+        assert_eq!(out.len(), 32);
+        assert_eq!(&out[..8], &data[..8]);
+        assert_eq!(&out[8..21], &[99; 13]);
+        assert_eq!(out[21], 0);
+        assert_eq!(&out[22..], &data[18..]);
+        assert_eq!(
+            apply(text, &mut p),
+            r#"{"bufferViews":[{"buffer":0,"byteLength":5},{"buffer":0,"byteOffset":8,"byteLength":13},{"buffer":0,"byteOffset":24,"byteLength":4},{"buffer":1,"byteOffset":20,"byteLength":4,"extensions":{"EXT_meshopt_compression":{"buffer":0,"byteOffset":28,"byteLength":4}}}],"buffers":[{"byteLength":32},{"byteLength":24}]}"#
+        );
+        // 3 bytes: padded to 6, the rest moves back by 4.
+        let mut p = Patches::new();
+        let out = l.splice(0, &data, &[(t, vec![7; 3])], &mut p).unwrap();
+        assert_eq!(out.len(), 24);
+        assert_eq!(&out[8..14], &[7, 7, 7, 0, 0, 0]);
+        assert_eq!(&out[14..], &data[18..]);
+        assert!(apply(text, &mut p).contains(r#""byteOffset":16,"byteLength":4}"#));
+        // The meshopt source replaced: nothing after it, only lengths change.
+        let s = Target { view: 3, source: true };
+        let mut p = Patches::new();
+        let out = l.splice(0, &data, &[(s, vec![1; 8])], &mut p).unwrap();
+        assert_eq!(out.len(), 32);
+        assert_eq!(
+            apply(text, &mut p),
+            text.replace(r#""byteOffset":24,"byteLength":4"#, r#""byteOffset":24,"byteLength":8"#)
+                .replace(r#"{"byteLength":28}"#, r#"{"byteLength":32}"#)
+        );
+        // A view that overlaps the replaced one: refused.
+        let text2 = text.replace(r#""byteOffset":20,"byteLength":4},{"buffer":1"#, r#""byteOffset":16,"byteLength":4},{"buffer":1"#);
+        let l2 = Layout::of(&parse_json(text2.as_bytes()).unwrap()).unwrap();
+        let e = l2.splice(0, &data, &[(t, vec![0; 13])], &mut Patches::new()).unwrap_err();
+        assert!(e.contains("overlap"), "{e}");
+    }
+}
