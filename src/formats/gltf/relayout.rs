@@ -3,9 +3,12 @@
 //! the same amount, a multiple of 4 so that every element keeps its alignment, the view's and
 //! the buffer's `byteLength` rewritten. Every other byte of the buffer and of the JSON is kept.
 
-use super::file::Patches;
 use super::json::{Node, field, list};
 use std::ops::Range;
+
+/// JSON patches: (byte range, new text), as `file::Patches` (not imported: file.rs holds a
+/// `Layout`, and the module graph stays acyclic).
+type Patches = Vec<(Range<usize>, String)>;
 
 /// A byte range of a buffer named in the JSON: where its `byteOffset` number is (None: absent,
 /// 0) and its `byteLength` number.
