@@ -15,11 +15,14 @@ pub(super) type Patches = Vec<(std::ops::Range<usize>, String)>;
 /// A buffer view: buffer, byte offset, byte length, byte stride, and its JSON.
 pub(super) type View<'a> = (usize, usize, usize, Option<usize>, &'a Node);
 
+/// The spans and float32 values of the 3 numbers of a `min` or `max`.
+pub(super) type Bound = [(std::ops::Range<usize>, f32); 3];
+
 /// One POSITION accessor: its analysis vertices in element order, and its min/max numbers.
 pub(super) struct PosAccessor {
     pub(super) vertices: Vec<u32>,
     /// Spans and float32 values of the 3 numbers of `min` and of `max`, when present.
-    pub(super) bounds: [Option<[(std::ops::Range<usize>, f32); 3]>; 2],
+    pub(super) bounds: [Option<Bound>; 2],
 }
 
 /// A stored position: where its 12 bytes are, and the frame it is analysed in.

@@ -230,7 +230,7 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
     let relayout = Layout::of(&root)?;
     // Draco primitives decoded: by their buffer view and POSITION id, the decoded buffer and
     // the triangles.
-    let mut draco_done: HashMap<(usize, u32), (usize, Vec<[u32; 3]>)> = HashMap::new();
+    let mut draco_done: HashMap<(usize, u32), DracoDone> = HashMap::new();
     // Draco primitives, decoded before anything else reads the buffers.
     let mut draco_points = 0usize;
     let mut draco_faces = 0usize;
@@ -752,6 +752,9 @@ pub(super) fn check_no_sharing(
     }
     Ok(())
 }
+
+/// A decoded Draco mesh: its buffer of positions and its triangles.
+type DracoDone = (usize, Vec<[u32; 3]>);
 
 /// A triangle primitive's Draco mesh: its buffer view and the Draco id of its POSITION
 /// attribute (None: not compressed, or its positions are outside the Draco mesh).

@@ -22,6 +22,9 @@ pub(super) fn f32_text(x: f32) -> String {
     format!("{x:?}")
 }
 
+/// The new bytes of each buffer that changes (None: kept) and the JSON patches.
+type Patched = (Vec<Option<Vec<u8>>>, Patches);
+
 impl GltfFile {
     pub fn is_glb(&self) -> bool {
         self.glb
@@ -139,7 +142,7 @@ impl GltfFile {
     }
 
     /// The new buffers (only those that change) and the JSON patches: (span, text), sorted.
-    fn patched(&self, positions: &[[f64; 3]]) -> Result<(Vec<Option<Vec<u8>>>, Patches), String> {
+    fn patched(&self, positions: &[[f64; 3]]) -> Result<Patched, String> {
         if positions.len() != self.stored.len() {
             return Err(format!(
                 "{} positions given for a glTF of {}",
