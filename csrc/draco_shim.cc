@@ -19,6 +19,11 @@
 
 namespace {
 
+// libdraco's entropy coder sets aside a table as large as the largest symbol it encodes: a
+// mesh whose quantisation bits or integer values are wider than this is not encoded again
+// (2^20 symbols: a few MB; shipped files use at most 16 bits).
+constexpr int kMaxBits = 20;
+
 enum Code : int32_t {
   OK = 0,
   DECODE_FAILED = 1,    // libdraco refused the bytes
@@ -31,6 +36,7 @@ enum Code : int32_t {
   CONFLICT = 8,         // points sharing one stored position were given different ones
   BAD_ARGUMENT = 9,
   UNMATCHED = 10,       // the encoding's points could not be matched to the input's
+  TOO_WIDE = 11,        // values too wide to encode within the memory bound (below)
 };
 
 std::unique_ptr<draco::Mesh> decode(const uint8_t *data, size_t len, bool skip_transforms,
@@ -220,6 +226,26 @@ int32_t encode_with(const uint8_t *data, size_t len, uint32_t id, const float *p
     a->SetAttributeValue(v, x);
     set[v.value()] = 1;
   }
+  if (bits > kMaxBits) return TOO_WIDE;
+  // Attributes encoded as they are (integers without a transform): bounded the same way.
+  for (int i = 0; i < mesh->num_attributes(); ++i) {
+    const draco::PointAttribute *ai = mesh->attribute(i);
+    const draco::PointAttribute *ci = coded->GetAttributeByUniqueId(ai->unique_id());
+    if (ci == nullptr) return NO_ATTRIBUTE;
+    if (ci->GetAttributeTransformData() != nullptr || ai->data_type() == draco::DT_FLOAT32 ||
+        ai->data_type() == draco::DT_FLOAT64) {
+      continue;
+    }
+    const int n = ai->num_components();
+    if (n <= 0 || n > 16) return TOO_WIDE;
+    int64_t v[16];
+    for (uint32_t k = 0; k < ai->size(); ++k) {
+      if (!ai->ConvertValue<int64_t>(draco::AttributeValueIndex(k), n, v)) return TOO_WIDE;
+      for (int c = 0; c < n; ++c) {
+        if (v[c] > (int64_t{1} << kMaxBits) || v[c] < -(int64_t{1} << kMaxBits)) return TOO_WIDE;
+      }
+    }
+  }
   draco::ExpertEncoder encoder(*mesh);
   encoder.SetSpeedOptions(speed, speed);
   encoder.SetEncodingMethod(method == 0 ? draco::MESH_SEQUENTIAL_ENCODING
@@ -242,12 +268,14 @@ int32_t encode_with(const uint8_t *data, size_t len, uint32_t id, const float *p
     if (t->transform_type() == draco::ATTRIBUTE_QUANTIZATION_TRANSFORM) {
       draco::AttributeQuantizationTransform q;
       if (!q.InitFromAttribute(*ci)) return ENCODE_FAILED;
+      if (q.quantization_bits() > kMaxBits) return TOO_WIDE;
       encoder.SetAttributeExplicitQuantization(i, q.quantization_bits(),
                                                static_cast<int>(q.min_values().size()),
                                                q.min_values().data(), q.range());
     } else if (t->transform_type() == draco::ATTRIBUTE_OCTAHEDRON_TRANSFORM) {
       draco::AttributeOctahedronTransform o;
       if (!o.InitFromAttribute(*ci)) return ENCODE_FAILED;
+      if (o.quantization_bits() > kMaxBits) return TOO_WIDE;
       encoder.SetAttributeQuantization(i, o.quantization_bits());
     }
   }

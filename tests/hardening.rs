@@ -318,12 +318,35 @@ fn fuzz_regressions_replay_clean() {
                 "parse_ply" => harness::parse_and_rewrite(Kind::Ply, &data),
                 "parse_off" => harness::parse_and_rewrite(Kind::Off, &data),
                 "parse_stl" => harness::parse_and_rewrite(Kind::Stl, &data),
+                "decode_draco" => harness::decode_draco(&data),
                 other => panic!("unknown fuzz target directory {other}"),
             }
             replayed += 1;
         }
     }
     assert!(replayed >= 2, "{replayed} inputs");
+}
+
+/// Found by decode_draco: a Draco stream that decodes, but whose re-encoding made libdraco's
+/// entropy coder ask for a 6.9 GB table (its symbols as wide as its values). Such a mesh is
+/// now refused before the encoder runs, with a message; detection still reads it.
+#[cfg(feature = "formats")]
+#[test]
+fn a_draco_mesh_too_wide_to_encode_again_is_refused_before_the_encoder_runs() {
+    use spectralmark::formats::{Kind, parse};
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let data = std::fs::read(dir.join("tests/fuzz-regressions/decode_draco/oom-encoder-entropy-table")).unwrap();
+    let e = match parse(Kind::Glb, &harness::draco_glb(&data, 0)) {
+        Err(e) => e,
+        Ok(_) => panic!("count 0 read"),
+    };
+    let n: usize = e.split("decodes to ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    let f = parse(Kind::Glb, &harness::draco_glb(&data, n)).unwrap();
+    assert_eq!(f.positions.len(), n);
+    let moved: Vec<[f64; 3]> = f.positions.iter().map(|p| [p[0] + 1e-3, p[1], p[2]]).collect();
+    let e = f.as_written(&moved).unwrap_err();
+    assert!(e.contains("more than the re-encoding encodes"), "{e}");
+    assert!(f.rewrite(&moved).is_err());
 }
 
 /// Found by ffi_embed: Cho's closed loop returned SM_OK with min_margin 0 (bits that do not
