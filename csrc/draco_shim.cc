@@ -37,6 +37,7 @@ enum Code : int32_t {
   BAD_ARGUMENT = 9,
   UNMATCHED = 10,       // the encoding's points could not be matched to the input's
   TOO_WIDE = 11,        // values too wide to encode within the memory bound (below)
+  UNUSUAL = 12,         // a mesh libdraco's encoder does not take (see encode_with)
 };
 
 std::unique_ptr<draco::Mesh> decode(const uint8_t *data, size_t len, bool skip_transforms,
@@ -227,6 +228,32 @@ int32_t encode_with(const uint8_t *data, size_t len, uint32_t id, const float *p
     set[v.value()] = 1;
   }
   if (bits > kMaxBits) return TOO_WIDE;
+  // libdraco's encoder assumes what its own encoder makes: one POSITION attribute (edgebreaker
+  // builds the connectivity from it, and a second one crashes it), attributes of the known
+  // types, every point mapped to a value.
+  int positions_seen = 0;
+  for (int i = 0; i < mesh->num_attributes(); ++i) {
+    const draco::PointAttribute *ai = mesh->attribute(i);
+    switch (ai->attribute_type()) {
+      case draco::GeometryAttribute::POSITION:
+        ++positions_seen;
+        break;
+      case draco::GeometryAttribute::NORMAL:
+      case draco::GeometryAttribute::COLOR:
+      case draco::GeometryAttribute::TEX_COORD:
+      case draco::GeometryAttribute::GENERIC:
+        break;
+      default:
+        return UNUSUAL;
+    }
+    if (ai->size() == 0) return UNUSUAL;
+    for (uint32_t p = 0; p < mesh->num_points(); ++p) {
+      if (ai->mapped_index(draco::PointIndex(p)).value() >= ai->size()) return UNUSUAL;
+    }
+  }
+  if (positions_seen != 1 || a->attribute_type() != draco::GeometryAttribute::POSITION) {
+    return UNUSUAL;
+  }
   // Attributes encoded as they are (integers without a transform): bounded the same way.
   for (int i = 0; i < mesh->num_attributes(); ++i) {
     const draco::PointAttribute *ai = mesh->attribute(i);

@@ -110,6 +110,7 @@ fn words(code: i32) -> &'static str {
         7 => "libdraco could not encode it",
         8 => "points that share one stored Draco position were given different positions",
         10 => "the re-encoded Draco mesh's points could not be matched to the input's",
+        12 => "its Draco mesh is not one libdraco's encoder takes (not exactly one POSITION attribute, an attribute of an unknown type, or points without values)",
         11 => "its Draco attributes are quantised to more than 20 bits (or hold integers wider than 2^20), more than the re-encoding encodes",
         _ => "libdraco failed",
     }
