@@ -428,6 +428,30 @@ fn meshopt_is_embedded_in_its_own_encoding() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
+/// Whether this build reads Draco: every build but one made with `SPECTRALMARK_NO_DRACO=1`
+/// (build.rs; the tests are then run with the same variable). A build that lost libdraco
+/// otherwise fails these tests instead of skipping them. Without Draco, each Draco test checks
+/// the refusal instead: exit 3, the message, nothing written.
+fn draco_built() -> bool {
+    if std::env::var_os("SPECTRALMARK_NO_DRACO").is_some_and(|v| v == "1") {
+        let d = dir("no-draco");
+        let out = d.join("out.glb");
+        for args in [
+            &["detect", s(&fixture("spot-draco.glb")), "--key", KEY][..],
+            &["embed", s(&fixture("spot-draco.glb")), s(&out), "--key", KEY, "--payload", PAYLOAD][..],
+        ] {
+            let o = run(args);
+            let t = text(&o);
+            assert_eq!(o.status.code(), Some(3), "{t}");
+            assert!(t.contains("is compressed with KHR_draco_mesh_compression: Draco is not available in this build"), "{t}");
+            assert!(!out.exists());
+        }
+        std::fs::remove_dir_all(&d).unwrap();
+        return false;
+    }
+    true
+}
+
 /// A GLB of this JSON text and BIN chunk (both padded as the specification says).
 fn make_glb(json: &str, bin: &[u8]) -> Vec<u8> {
     let mut j = json.as_bytes().to_vec();
@@ -461,6 +485,9 @@ const DRACO_STEP: f64 = 1.71791 / 16383.0;
 
 #[test]
 fn draco_decodes_to_the_positions_it_stands_for() {
+    if !draco_built() {
+        return;
+    }
     let a = spectralmark::formats::read(s(&fixture("spot-draco.glb"))).unwrap();
     let c = spectralmark::formats::read(s(&fixture("spot.glb"))).unwrap();
     // Draco splits 4 more seam points than the exporter had (3,229 for 3,225), the same
@@ -507,6 +534,9 @@ fn draco_decodes_to_the_positions_it_stands_for() {
 
 #[test]
 fn marked_then_draco_compressed_is_found_with_the_key_alone() {
+    if !draco_built() {
+        return;
+    }
     found_with_key_alone(&fixture("spot-marked-draco.glb"));
     let o = run(&["detect", s(&fixture("spot-draco.glb")), "--key", KEY]);
     assert_eq!(o.status.code(), Some(5), "{}", text(&o));
@@ -618,6 +648,9 @@ fn draco_embed_keeps_the_rest(
 
 #[test]
 fn draco_is_embedded_in_its_own_encoding() {
+    if !draco_built() {
+        return;
+    }
     let d = dir("draco-embed");
     let input = d.join("spot-draco.glb");
     std::fs::copy(fixture("spot-draco.glb"), &input).unwrap();
@@ -631,6 +664,9 @@ fn draco_is_embedded_in_its_own_encoding() {
 
 #[test]
 fn draco_view_before_others_moves_them() {
+    if !draco_built() {
+        return;
+    }
     // The Draco mesh first, the PNG after it: the PNG's view moves with the new length.
     let (json, bin) = spot_draco();
     let json = json.replace(
@@ -656,6 +692,9 @@ fn found_with_key_alone_or_none(path: &Path) {
 
 #[test]
 fn corrupt_draco_is_refused_with_nothing_written() {
+    if !draco_built() {
+        return;
+    }
     let (json, bin) = spot_draco();
     let d = dir("draco-corrupt");
     let cases: Vec<(&str, String, Vec<u8>)> = vec![
@@ -701,6 +740,9 @@ fn corrupt_draco_is_refused_with_nothing_written() {
 
 #[test]
 fn draco_with_data_in_point_order_outside_it_is_not_renumbered() {
+    if !draco_built() {
+        return;
+    }
     // An attribute of the primitive outside the Draco mesh follows its point order, which an
     // edgebreaker re-encoding changes: refused before any work (exit 3), nothing written;
     // detection reads it.

@@ -340,6 +340,11 @@ fn a_draco_mesh_too_wide_to_encode_again_is_refused_before_the_encoder_runs() {
         Err(e) => e,
         Ok(_) => panic!("count 0 read"),
     };
+    // A build made with SPECTRALMARK_NO_DRACO=1 (build.rs) refuses every Draco file.
+    if std::env::var_os("SPECTRALMARK_NO_DRACO").is_some_and(|v| v == "1") {
+        assert!(e.contains("Draco is not available in this build"), "{e}");
+        return;
+    }
     let n: usize = e.split("decodes to ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
     let f = parse(Kind::Glb, &harness::draco_glb(&data, n)).unwrap();
     assert_eq!(f.positions.len(), n);
