@@ -1,7 +1,8 @@
 // Writes the decode_draco fuzz target's small seeds: an octahedron (6 points, 8 triangles)
 // encoded by libdraco with each method, quantised and not, with a normal attribute or not.
 //   g++ -std=c++17 fuzz/make_draco_seeds.cc -ldraco -o /tmp/seeds && /tmp/seeds fuzz/corpus/decode_draco
-// (spot.drc, the Draco stream of data/meshes/spot-draco.glb, is the large seed.)
+// (seed-spot.drc, the Draco stream of data/meshes/spot-draco.glb at bytes 1416..+22079, is the
+// large seed.)
 #include <cstdio>
 #include <fstream>
 #include <string>
@@ -34,7 +35,7 @@ int main(int argc, char **argv) {
         if (bits && normals) e.SetAttributeQuantization(draco::GeometryAttribute::NORMAL, 8);
         draco::EncoderBuffer out;
         if (!e.EncodeMeshToBuffer(*mesh, &out).ok()) return 1;
-        const std::string name = dir + "/octahedron-" + (method ? "edgebreaker" : "sequential") +
+        const std::string name = dir + "/seed-octahedron-" + (method ? "edgebreaker" : "sequential") +
                                  (bits ? "-q11" : "-float") + (normals ? "-normals" : "") + ".drc";
         std::ofstream(name, std::ios::binary).write(out.data(), out.size());
         std::printf("%s %zu bytes\n", name.c_str(), out.size());
