@@ -155,13 +155,10 @@ int32_t sm_draco_faces(const sm_draco *h, uint32_t *out, uint64_t faces) {
 }
 
 // How attribute `id` is stored: its quantisation bits (-1: not quantised), the quantisation
-// grid's origin (3 floats) and range, and the method (0 sequential, 1 edgebreaker) and
-// edgebreaker traversal (0 standard, 1 predictive, 2 valence; -1 not edgebreaker) of the mesh.
+// grid's origin (3 floats) and range, and the method of the mesh (0 sequential, 1 edgebreaker).
 int32_t sm_draco_position_coding(const uint8_t *data, size_t len, uint32_t id, int32_t *bits,
-                                 float *origin, float *range, int32_t *method,
-                                 int32_t *traversal) {
-  if (bits == nullptr || origin == nullptr || range == nullptr || method == nullptr ||
-      traversal == nullptr) {
+                                 float *origin, float *range, int32_t *method) {
+  if (bits == nullptr || origin == nullptr || range == nullptr || method == nullptr) {
     return BAD_ARGUMENT;
   }
   try {
@@ -184,7 +181,6 @@ int32_t sm_draco_position_coding(const uint8_t *data, size_t len, uint32_t id, i
     }
     // The header: "DRACO", major, minor, geometry type, method (draco/compression/config).
     *method = len > 8 ? data[8] : -1;
-    *traversal = -1;
     return OK;
   } catch (const std::bad_alloc &) {
     return OUT_OF_MEMORY;

@@ -434,7 +434,10 @@ fn meshopt_is_embedded_in_its_own_encoding() {
 /// the refusal instead: exit 3, the message, nothing written.
 fn draco_built() -> bool {
     if std::env::var_os("SPECTRALMARK_NO_DRACO").is_some_and(|v| v == "1") {
-        let d = dir("no-draco");
+        // A directory per call: the tests run in parallel.
+        static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let n = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let d = dir(&format!("no-draco-{n}"));
         let out = d.join("out.glb");
         for args in [
             &["detect", s(&fixture("spot-draco.glb")), "--key", KEY][..],

@@ -76,7 +76,6 @@ mod ffi {
             origin: *mut f32,
             range: *mut f32,
             method: *mut i32,
-            traversal: *mut i32,
         ) -> i32;
         pub fn sm_draco_encode(
             data: *const u8,
@@ -196,7 +195,7 @@ pub(super) fn decode(
 /// How attribute `id` of a Draco buffer is coded.
 #[cfg(has_draco)]
 pub(super) fn coding(data: &[u8], id: u32, what: &str) -> Result<Coding, String> {
-    let (mut bits, mut origin, mut range, mut method, mut traversal) = (0i32, [0f32; 3], 0f32, 0, 0);
+    let (mut bits, mut origin, mut range, mut method) = (0i32, [0f32; 3], 0f32, 0);
     // SAFETY: data is a live slice; every out pointer is a valid local (origin: 3 floats).
     let code = unsafe {
         ffi::sm_draco_position_coding(
@@ -207,7 +206,6 @@ pub(super) fn coding(data: &[u8], id: u32, what: &str) -> Result<Coding, String>
             origin.as_mut_ptr(),
             &mut range,
             &mut method,
-            &mut traversal,
         )
     };
     if code != 0 {
