@@ -2,6 +2,8 @@
 //! format's mesh.
 
 use super::buffers::*;
+use super::draco;
+use super::relayout::Target;
 use super::file::*;
 use super::glb::*;
 use super::transform::*;
@@ -19,6 +21,9 @@ fn acc_is_int(stored: &[Stored], acc: &PosAccessor) -> bool {
 pub(super) fn f32_text(x: f32) -> String {
     format!("{x:?}")
 }
+
+/// The new bytes of each buffer that changes (None: kept) and the JSON patches.
+type Patched = (Vec<Option<Vec<u8>>>, Patches);
 
 impl GltfFile {
     pub fn is_glb(&self) -> bool {
@@ -42,14 +47,26 @@ impl GltfFile {
     }
 
     /// Whether the positions can be written back in the file's own encoding: not yet when they
-    /// are meshopt-compressed (they are read, for detection).
+    /// are meshopt-compressed (they are read, for detection), nor for a Draco mesh (edgebreaker)
+    /// whose primitive has data outside it that follow its point order.
     pub fn rewritable(&self) -> Result<(), String> {
-        if self
-            .stored
-            .iter()
-            .any(|s| matches!(self.buffers[s.buffer].src, Source::Decoded))
-        {
-            return Err("its positions are compressed with EXT_meshopt_compression: they are read (detect works) but not yet written back; embed into another format (.ply), or into the uncompressed asset before compressing it".into());
+        for s in &self.stored {
+            if let Source::Decoded(m) = &self.buffers[s.buffer].src {
+                m.1.writable()?;
+            }
+        }
+        for b in &self.buffers {
+            if let Source::Draco(d) = &b.src {
+                if !draco::AVAILABLE {
+                    return Err(draco::unavailable("glTF"));
+                }
+                // Edgebreaker numbers the points anew when it encodes them again.
+                if let (Some(why), 1) = (&d.fixed_order, d.coding.method) {
+                    return Err(format!(
+                        "{why}: those data follow the Draco point order, which re-encoding the mesh (edgebreaker) changes; embed into another format (.ply)"
+                    ));
+                }
+            }
         }
         Ok(())
     }
@@ -58,6 +75,17 @@ impl GltfFile {
     /// precision (KHR_mesh_quantization): the encodings' words, else None.
     pub fn reencoding(&self) -> Option<String> {
         let mut words: Vec<String> = self.stored.iter().filter_map(|s| s.enc.words()).collect();
+        words.extend(self.buffers.iter().filter_map(|b| match &b.src {
+            Source::Draco(d) => Some(d.coding.words()),
+            _ => None,
+        }));
+        if self
+            .stored
+            .iter()
+            .any(|s| matches!(self.buffers[s.buffer].src, Source::Decoded(_)))
+        {
+            words.push("meshopt vertex streams (EXT_meshopt_compression, encoded again losslessly)".into());
+        }
         words.sort();
         words.dedup();
         (!words.is_empty()).then(|| format!("positions stored as {}", words.join(" and ")))
@@ -76,7 +104,25 @@ impl GltfFile {
         }
         let mut clamped = 0;
         let mut out = Vec::with_capacity(positions.len());
+        // Draco positions: what the re-encoded mesh decodes to.
+        let draco = self
+            .buffers
+            .iter()
+            .any(|b| matches!(b.src, Source::Draco(_)));
+        let written = if draco {
+            Some(self.patched(positions)?.0)
+        } else {
+            None
+        };
         for (v, p) in positions.iter().enumerate() {
+            let s = &self.stored[v];
+            if let (Some(w), Source::Draco(_)) = (&written, &self.buffers[s.buffer].src) {
+                let d = w[s.buffer].as_deref().unwrap_or(&self.buffers[s.buffer].data);
+                let local: [f64; 3] =
+                    std::array::from_fn(|k| Enc::F32.decode(&d[s.offset + 4 * k..]));
+                out.push(apply(&self.frames[s.frame].0, local));
+                continue;
+            }
             let same = p
                 .iter()
                 .zip(&self.original[v])
@@ -96,7 +142,7 @@ impl GltfFile {
     }
 
     /// The new buffers (only those that change) and the JSON patches: (span, text), sorted.
-    fn patched(&self, positions: &[[f64; 3]]) -> Result<(Vec<Option<Vec<u8>>>, Patches), String> {
+    fn patched(&self, positions: &[[f64; 3]]) -> Result<Patched, String> {
         if positions.len() != self.stored.len() {
             return Err(format!(
                 "{} positions given for a glTF of {}",
@@ -124,17 +170,18 @@ impl GltfFile {
             let buf = out[s.buffer].get_or_insert_with(|| self.buffers[s.buffer].data.clone());
             buf[s.offset..s.offset + n].copy_from_slice(&bytes);
         }
-        // Meshopt-compressed positions are not written back (yet): only a rewrite that leaves
-        // them as they are passes.
+        // Meshopt streams with filters are not written back: only a rewrite that leaves them
+        // as they are passes.
         if out
             .iter()
             .zip(&self.buffers)
-            .any(|(o, b)| o.is_some() && matches!(b.src, Source::Decoded))
+            .any(|(o, b)| o.is_some() && matches!(b.src, Source::Decoded(_)))
         {
             self.rewritable()?;
         }
-        let data = |b: usize| out[b].as_deref().unwrap_or(&self.buffers[b].data);
         let mut patches = Vec::new();
+        self.reencode_compressed(&mut out, &mut changed, &mut patches)?;
+        let data = |b: usize| out[b].as_deref().unwrap_or(&self.buffers[b].data);
         for acc in &self.accessors {
             // An accessor whose data do not change keeps its JSON, even bounds that were wrong.
             if acc.bounds.iter().all(Option::is_none)
@@ -181,7 +228,7 @@ impl GltfFile {
                 continue;
             };
             match b64 {
-                Some(r) => {
+                Some(r) if new.len() == buf.data.len() => {
                     // Only the groups of 3 bytes that changed: 4 characters each (the last one
                     // as wide as it was, with or without its '=' padding).
                     let text = &self.raw[self.json.clone()];
@@ -197,11 +244,91 @@ impl GltfFile {
                         }
                     }
                 }
-                None => patches.push((string.clone(), format!("\"{head}{}\"", b64_encode(new)))),
+                _ => patches.push((string.clone(), format!("\"{head}{}\"", b64_encode(new)))),
             }
         }
         patches.sort_by_key(|(r, _)| r.start);
         Ok((out, patches))
+    }
+
+    /// Meshopt: each vertex stream whose bytes changed encoded again; Draco: each primitive whose positions changed (`out`, float32 per point) encoded again
+    /// (`draco::encode`); its decoded buffer then holds what the new mesh decodes to, in the
+    /// input's point order, and the compressed buffer the new bytes (`relayout`).
+    fn reencode_compressed(
+        &self,
+        out: &mut [Option<Vec<u8>>],
+        changed: &mut [bool],
+        patches: &mut Patches,
+    ) -> Result<(), String> {
+        let mut by_buffer: std::collections::BTreeMap<usize, Vec<(Target, Vec<u8>)>> =
+            Default::default();
+        // Meshopt: the vertex streams encoded again (lossless: they decode to these bytes).
+        for (b, buf) in self.buffers.iter().enumerate() {
+            let (Source::Decoded(m), Some(new)) = (&buf.src, out[b].as_ref()) else {
+                continue;
+            };
+            let (view, c) = (m.0, &m.1);
+            let what = format!("bufferView {view} (meshopt)");
+            let src = &self.buffers[c.buffer].data[c.offset..c.offset + c.length];
+            let bytes = c.encode(new, src, &what)?;
+            by_buffer
+                .entry(c.buffer)
+                .or_default()
+                .push((Target { view, source: true }, bytes));
+        }
+        for (b, buf) in self.buffers.iter().enumerate() {
+            let (Source::Draco(d), Some(new)) = (&buf.src, out[b].as_ref()) else {
+                continue;
+            };
+            let what = format!("bufferView {} (KHR_draco_mesh_compression)", d.view);
+            let positions: Vec<[f32; 3]> = new
+                .chunks_exact(12)
+                .map(|c| std::array::from_fn(|k| f32::from_le_bytes(c[4 * k..4 * k + 4].try_into().expect("4"))))
+                .collect();
+            let src = &self.buffers[d.buffer].data[d.offset..d.offset + d.length];
+            let (bytes, order) = draco::encode(src, d.position_id, &positions, &d.coding, &what)?;
+            if let Some(why) = &d.fixed_order {
+                // Edgebreaker numbers the points anew; what else follows their order would not.
+                if order.iter().enumerate().any(|(i, &o)| o as usize != i) {
+                    return Err(format!(
+                        "{why}: its re-encoded Draco mesh numbers the points anew, which those data would not follow; embed into another format (.ply)"
+                    ));
+                }
+            }
+            let back = draco::decode(
+                &bytes,
+                d.position_id,
+                (crate::MAX_VERTICES, crate::MAX_TRIANGLES),
+                &what,
+            )?;
+            if back.positions.len() != d.points || order.len() != d.points {
+                return Err(format!("{what}: the re-encoded mesh has {} points, not {}", back.positions.len(), d.points));
+            }
+            let mut held = vec![0u8; 12 * d.points];
+            for (p, &o) in back.positions.iter().zip(&order) {
+                let o = o as usize;
+                for k in 0..3 {
+                    held[12 * o + 4 * k..12 * o + 4 * k + 4].copy_from_slice(&p[k].to_le_bytes());
+                }
+            }
+            out[b] = Some(held);
+            by_buffer
+                .entry(d.buffer)
+                .or_default()
+                .push((Target { view: d.view, source: false }, bytes));
+        }
+        for (v, s) in self.stored.iter().enumerate() {
+            if let (Source::Draco(_), Some(new)) = (&self.buffers[s.buffer].src, &out[s.buffer]) {
+                changed[v] = new[s.offset..s.offset + 12]
+                    != self.buffers[s.buffer].data[s.offset..s.offset + 12];
+            }
+        }
+        for (c, views) in by_buffer {
+            let data = out[c].as_deref().unwrap_or(&self.buffers[c].data);
+            let spliced = self.layout.splice(c, data, &views, patches)?;
+            out[c] = Some(spliced);
+        }
+        Ok(())
     }
 
     fn json_with(&self, patches: &[(std::ops::Range<usize>, String)]) -> Vec<u8> {
