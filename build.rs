@@ -49,7 +49,10 @@ fn draco() {
         );
         return;
     };
-    println!("cargo:rerun-if-changed={}", include.join("draco/draco_features.h").display());
+    println!(
+        "cargo:rerun-if-changed={}",
+        include.join("draco/draco_features.h").display()
+    );
     let mut build = cc::Build::new();
     build
         .cpp(true)
@@ -58,11 +61,16 @@ fn draco() {
         .include(&include)
         .warnings(false);
     if let Err(e) = build.try_compile("spectralmark_draco") {
-        println!("cargo:warning=the Draco shim did not compile ({e}): Draco glTF files will not be read");
+        println!(
+            "cargo:warning=the Draco shim did not compile ({e}): Draco glTF files will not be read"
+        );
         return;
     }
     if let Some(dir) = std::env::var_os("DRACO_LIB_DIR") {
-        println!("cargo:rustc-link-search=native={}", std::path::Path::new(&dir).display());
+        println!(
+            "cargo:rustc-link-search=native={}",
+            std::path::Path::new(&dir).display()
+        );
     }
     println!("cargo:rustc-link-lib=dylib=draco");
     println!("cargo:rustc-cfg=has_draco");

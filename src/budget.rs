@@ -18,9 +18,9 @@
 //! inside the bracket the candidates so far leave open; at most `MAX_CANDIDATES` embeddings.
 
 use crate::error::{Error, Result};
-use crate::methods::PREFERENCE;
 use crate::eval::msdm2::msdm2;
 use crate::mesh::Mesh;
+use crate::methods::PREFERENCE;
 use crate::methods::surface::MASKING_EXPONENT;
 use crate::params::Params;
 use crate::progress::Control;

@@ -776,7 +776,10 @@ fn scored_lazily(params: &Params) -> bool {
 fn read_as(params: &Params, carriers: usize) -> Params {
     let p = reported(params);
     match params.method {
-        MethodParams::SurfaceSync(s) if s.search_from > 0 => Params { bits: carriers, ..p },
+        MethodParams::SurfaceSync(s) if s.search_from > 0 => Params {
+            bits: carriers,
+            ..p
+        },
         _ => p,
     }
 }
@@ -939,7 +942,11 @@ fn detect_any_plan(
                 d.p_false = p_false;
             }
             let k = KeyOnly {
-                params: if found { read_as(params, d.bits.len()) } else { *params },
+                params: if found {
+                    read_as(params, d.bits.len())
+                } else {
+                    *params
+                },
                 detection: d,
                 readings: plan.len(),
             };

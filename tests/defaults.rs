@@ -163,7 +163,11 @@ fn a_method_that_cannot_carry_the_payload_is_passed_over_and_said_so() {
     assert_eq!(r.passed_over.len(), 2);
     assert_eq!(r.passed_over[0].0.method.method(), Method::SurfaceSync);
     assert_eq!(r.passed_over[1].0.method.method(), Method::Surface);
-    assert!(r.passed_over.iter().all(|(_, e)| e.to_string().contains("too coarse")));
+    assert!(
+        r.passed_over
+            .iter()
+            .all(|(_, e)| e.to_string().contains("too coarse"))
+    );
     let sp = r.params.as_surface().unwrap();
     assert_eq!(
         sp.wavelength,
@@ -215,10 +219,16 @@ fn the_plan_shares_the_filtered_surface_and_reads_as_each_reading_alone() {
     // The plan's own-frame reading of the mark: the parameters reported but for the search,
     // which the plan makes once at its end.
     let own_frame = |q: &Params| match (q.method, r.params.method) {
-        (spectralmark::MethodParams::SurfaceSync(a), spectralmark::MethodParams::SurfaceSync(b)) => {
+        (
+            spectralmark::MethodParams::SurfaceSync(a),
+            spectralmark::MethodParams::SurfaceSync(b),
+        ) => {
             q.bits == r.params.bits
                 && a.search == spectralmark::SyncSearch::Never
-                && spectralmark::SurfaceSyncParams { search: b.search, ..a } == b
+                && spectralmark::SurfaceSyncParams {
+                    search: b.search,
+                    ..a
+                } == b
         }
         _ => *q == r.params,
     };

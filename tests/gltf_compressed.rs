@@ -372,7 +372,15 @@ fn meshopt_is_embedded_in_its_own_encoding() {
     let d = dir("meshopt-embed");
     let input = fixture("spot-meshopt.glb");
     let out = d.join("out.glb");
-    let o = run(&["embed", s(&input), s(&out), "--key", KEY, "--payload", PAYLOAD]);
+    let o = run(&[
+        "embed",
+        s(&input),
+        s(&out),
+        "--key",
+        KEY,
+        "--payload",
+        PAYLOAD,
+    ]);
     let t = text(&o);
     assert_eq!(o.status.code(), Some(0), "{t}");
     assert!(
@@ -383,13 +391,39 @@ fn meshopt_is_embedded_in_its_own_encoding() {
     let (da, _, ba) = glb(&input);
     let (db, _, bb) = glb(&out);
     // The POSITION view's compressed range in the BIN chunk.
-    let pa = da.get("meshes").unwrap().at(0).get("primitives").unwrap().at(0)
-        .get("attributes").unwrap().get("POSITION").unwrap().n();
-    let pv = da.get("accessors").unwrap().at(pa).get("bufferView").unwrap().n();
+    let pa = da
+        .get("meshes")
+        .unwrap()
+        .at(0)
+        .get("primitives")
+        .unwrap()
+        .at(0)
+        .get("attributes")
+        .unwrap()
+        .get("POSITION")
+        .unwrap()
+        .n();
+    let pv = da
+        .get("accessors")
+        .unwrap()
+        .at(pa)
+        .get("bufferView")
+        .unwrap()
+        .n();
     let ext = |doc: &J| {
-        let e = doc.get("bufferViews").unwrap().at(pv).get("extensions").unwrap()
-            .get("EXT_meshopt_compression").unwrap().clone();
-        (e.get("byteOffset").unwrap().n(), e.get("byteLength").unwrap().n())
+        let e = doc
+            .get("bufferViews")
+            .unwrap()
+            .at(pv)
+            .get("extensions")
+            .unwrap()
+            .get("EXT_meshopt_compression")
+            .unwrap()
+            .clone();
+        (
+            e.get("byteOffset").unwrap().n(),
+            e.get("byteLength").unwrap().n(),
+        )
     };
     let (off, len) = ext(&da);
     let (off_b, len_b) = ext(&db);
@@ -397,19 +431,35 @@ fn meshopt_is_embedded_in_its_own_encoding() {
     // This stream's new encoding has the same length (the codec's output depends on the
     // values' byte patterns, here alike); the JSON is the input's but min/max.
     assert_eq!(len_b, len);
-    assert_eq!(without_bounds(&da), without_bounds(&db), "JSON beyond min/max changed");
+    assert_eq!(
+        without_bounds(&da),
+        without_bounds(&db),
+        "JSON beyond min/max changed"
+    );
     assert_eq!(ba.len(), bb.len());
     let changed: Vec<usize> = (0..ba.len()).filter(|&i| ba[i] != bb[i]).collect();
     assert!(!changed.is_empty());
     assert!(
         changed.iter().all(|&i| (off..off + len).contains(&i)),
         "bytes outside the POSITION stream changed: {:?}",
-        changed.iter().filter(|&&i| !(off..off + len).contains(&i)).take(5).collect::<Vec<_>>()
+        changed
+            .iter()
+            .filter(|&&i| !(off..off + len).contains(&i))
+            .take(5)
+            .collect::<Vec<_>>()
     );
     // The output decodes to what the same embedding writes into the quantised file (the codec
     // is lossless and the integers are the same), vertex for vertex.
     let q = d.join("q.glb");
-    let o = run(&["embed", s(&fixture("spot-quantize.glb")), s(&q), "--key", KEY, "--payload", PAYLOAD]);
+    let o = run(&[
+        "embed",
+        s(&fixture("spot-quantize.glb")),
+        s(&q),
+        "--key",
+        KEY,
+        "--payload",
+        PAYLOAD,
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     let a = spectralmark::formats::read(s(&out)).unwrap();
     let b = spectralmark::formats::read(s(&q)).unwrap();
@@ -422,7 +472,15 @@ fn meshopt_is_embedded_in_its_own_encoding() {
     assert_eq!(ka, kb);
     // Into another format it is embedded too (the minimal file of positions and triangles).
     let ply = d.join("out.ply");
-    let o = run(&["embed", s(&input), s(&ply), "--key", KEY, "--payload", PAYLOAD]);
+    let o = run(&[
+        "embed",
+        s(&input),
+        s(&ply),
+        "--key",
+        KEY,
+        "--payload",
+        PAYLOAD,
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     found_with_key_alone(&ply);
     std::fs::remove_dir_all(&d).unwrap();
@@ -441,7 +499,15 @@ fn draco_built() -> bool {
         let out = d.join("out.glb");
         for args in [
             &["detect", s(&fixture("spot-draco.glb")), "--key", KEY][..],
-            &["embed", s(&fixture("spot-draco.glb")), s(&out), "--key", KEY, "--payload", PAYLOAD][..],
+            &[
+                "embed",
+                s(&fixture("spot-draco.glb")),
+                s(&out),
+                "--key",
+                KEY,
+                "--payload",
+                PAYLOAD,
+            ][..],
         ] {
             let o = run(args);
             let t = text(&o);
@@ -516,7 +582,10 @@ fn draco_decodes_to_the_positions_it_stands_for() {
             .fold(f64::INFINITY, f64::min);
         worst = worst.max(d);
     }
-    assert!(worst <= DRACO_STEP / 2.0 + 1e-6, "{worst} vs step {DRACO_STEP}");
+    assert!(
+        worst <= DRACO_STEP / 2.0 + 1e-6,
+        "{worst} vs step {DRACO_STEP}"
+    );
     assert!(worst > 0.0, "no quantisation seen");
     // The triangles are the same ones: the same area (to the quantisation).
     let area = |r: &spectralmark::formats::MeshFile| -> f64 {
@@ -526,7 +595,11 @@ fn draco_decodes_to_the_positions_it_stands_for() {
                 let [a, b, c] = t.map(|i| r.positions[i as usize]);
                 let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
                 let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-                let n = [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]];
+                let n = [
+                    u[1] * v[2] - u[2] * v[1],
+                    u[2] * v[0] - u[0] * v[2],
+                    u[0] * v[1] - u[1] * v[0],
+                ];
                 0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt()
             })
             .sum()
@@ -557,16 +630,31 @@ fn draco_embed_keeps_the_rest(
 ) -> String {
     let d = input.parent().unwrap();
     let output = d.join("marked.glb");
-    let e = run(&["embed", s(input), s(&output), "--key", KEY, "--payload", PAYLOAD]);
+    let e = run(&[
+        "embed",
+        s(input),
+        s(&output),
+        "--key",
+        KEY,
+        "--payload",
+        PAYLOAD,
+    ]);
     let t = text(&e);
     assert_eq!(e.status.code(), Some(0), "{t}");
     found_with_key_alone(&output);
     let (da, _, ba) = glb(input);
     let (db, _, bb) = glb(&output);
     let views = |doc: &J| -> Vec<(usize, usize)> {
-        let J::Arr(v) = doc.get("bufferViews").unwrap() else { panic!() };
+        let J::Arr(v) = doc.get("bufferViews").unwrap() else {
+            panic!()
+        };
         v.iter()
-            .map(|x| (x.get("byteOffset").map_or(0, J::n), x.get("byteLength").unwrap().n()))
+            .map(|x| {
+                (
+                    x.get("byteOffset").map_or(0, J::n),
+                    x.get("byteLength").unwrap().n(),
+                )
+            })
             .collect()
     };
     let (va, vb) = (views(&da), views(&db));
@@ -577,18 +665,41 @@ fn draco_embed_keeps_the_rest(
     let shift = new_len as i64 - draco.len() as i64 + (4 - delta) % 4;
     assert_eq!(shift % 4, 0);
     // The PNG's bytes, where the JSON now says they are.
-    let png_at = if png.start > draco.start { (png.start as i64 + shift) as usize } else { png.start };
+    let png_at = if png.start > draco.start {
+        (png.start as i64 + shift) as usize
+    } else {
+        png.start
+    };
     assert_eq!(vb[pv], (png_at, png.len()));
-    assert_eq!(bb[png_at..png_at + png.len()], ba[png.clone()], "the PNG changed");
+    assert_eq!(
+        bb[png_at..png_at + png.len()],
+        ba[png.clone()],
+        "the PNG changed"
+    );
     // Every byte outside the Draco view, before it and after it (moved).
     assert_eq!(bb[..draco.start], ba[..draco.start]);
     let after = (draco.end as i64 + shift) as usize;
     let pad_old = (4 - draco.len() % 4) % 4;
-    assert_eq!(bb[after..], ba[draco.end..], "bytes after the Draco view changed");
+    assert_eq!(
+        bb[after..],
+        ba[draco.end..],
+        "bytes after the Draco view changed"
+    );
     let _ = pad_old;
     assert_eq!(
-        db.get("buffers").unwrap().at(0).get("byteLength").unwrap().n() as i64,
-        da.get("buffers").unwrap().at(0).get("byteLength").unwrap().n() as i64 + shift
+        db.get("buffers")
+            .unwrap()
+            .at(0)
+            .get("byteLength")
+            .unwrap()
+            .n() as i64,
+        da.get("buffers")
+            .unwrap()
+            .at(0)
+            .get("byteLength")
+            .unwrap()
+            .n() as i64
+            + shift
     );
     // The JSON: the same once the changed numbers are put back.
     let mut fixed = db.clone();
@@ -613,7 +724,13 @@ fn draco_embed_keeps_the_rest(
                     if let J::Obj(f) = &mut b[0] {
                         for (k, n) in f.iter_mut() {
                             if k == "byteLength" {
-                                *n = da.get("buffers").unwrap().at(0).get("byteLength").unwrap().clone();
+                                *n = da
+                                    .get("buffers")
+                                    .unwrap()
+                                    .at(0)
+                                    .get("byteLength")
+                                    .unwrap()
+                                    .clone();
                             }
                         }
                     }
@@ -622,7 +739,11 @@ fn draco_embed_keeps_the_rest(
             }
         }
     }
-    assert_eq!(without_bounds(&da), without_bounds(&fixed), "JSON beyond the layout and min/max changed");
+    assert_eq!(
+        without_bounds(&da),
+        without_bounds(&fixed),
+        "JSON beyond the layout and min/max changed"
+    );
     // The output: the same points and triangles, moved by less than 1 % of the size; its
     // bounds are those of the positions it holds.
     let a = spectralmark::formats::read(s(input)).unwrap();
@@ -641,8 +762,15 @@ fn draco_embed_keeps_the_rest(
     let t3 = [0.25, 0.5, -0.125];
     for (key, pick) in [("min", f64::min as fn(f64, f64) -> f64), ("max", f64::max)] {
         for k in 0..3 {
-            let want = b.positions.iter().map(|p| p[k] - t3[k]).reduce(pick).unwrap();
-            let J::Num(got) = acc.get(key).unwrap().at(k) else { panic!() };
+            let want = b
+                .positions
+                .iter()
+                .map(|p| p[k] - t3[k])
+                .reduce(pick)
+                .unwrap();
+            let J::Num(got) = acc.get(key).unwrap().at(k) else {
+                panic!()
+            };
             assert!((got - want).abs() < 1e-6, "{key}[{k}]: {got} vs {want}");
         }
     }
@@ -710,13 +838,19 @@ fn corrupt_draco_is_refused_with_nothing_written() {
         // Truncated: the view holds its first 300 bytes.
         (
             "truncated",
-            json.replace(r#""byteOffset":88,"byteLength":22079"#, r#""byteOffset":88,"byteLength":300"#),
+            json.replace(
+                r#""byteOffset":88,"byteLength":22079"#,
+                r#""byteOffset":88,"byteLength":300"#,
+            ),
             bin.clone(),
         ),
         // The stream cut after its header.
         (
             "header",
-            json.replace(r#""byteOffset":88,"byteLength":22079"#, r#""byteOffset":88,"byteLength":11"#),
+            json.replace(
+                r#""byteOffset":88,"byteLength":22079"#,
+                r#""byteOffset":88,"byteLength":11"#,
+            ),
             bin.clone(),
         ),
     ];
@@ -725,7 +859,15 @@ fn corrupt_draco_is_refused_with_nothing_written() {
         std::fs::write(&input, make_glb(&json, &bin)).unwrap();
         let out = d.join(format!("{name}-out.glb"));
         for args in [
-            &["embed", s(&input), s(&out), "--key", KEY, "--payload", PAYLOAD][..],
+            &[
+                "embed",
+                s(&input),
+                s(&out),
+                "--key",
+                KEY,
+                "--payload",
+                PAYLOAD,
+            ][..],
             &["detect", s(&input), "--key", KEY][..],
         ] {
             let o = run(args);
@@ -759,7 +901,15 @@ fn draco_with_data_in_point_order_outside_it_is_not_renumbered() {
     let input = d.join("outside.glb");
     std::fs::write(&input, make_glb(&json, &bin)).unwrap();
     let out = d.join("out.glb");
-    let o = run(&["embed", s(&input), s(&out), "--key", KEY, "--payload", PAYLOAD]);
+    let o = run(&[
+        "embed",
+        s(&input),
+        s(&out),
+        "--key",
+        KEY,
+        "--payload",
+        PAYLOAD,
+    ]);
     let t = text(&o);
     assert_eq!(o.status.code(), Some(3), "{t}");
     assert!(

@@ -335,7 +335,9 @@ fn fuzz_regressions_replay_clean() {
 fn a_draco_mesh_too_wide_to_encode_again_is_refused_before_the_encoder_runs() {
     use spectralmark::formats::{Kind, parse};
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let data = std::fs::read(dir.join("tests/fuzz-regressions/decode_draco/oom-encoder-entropy-table")).unwrap();
+    let data =
+        std::fs::read(dir.join("tests/fuzz-regressions/decode_draco/oom-encoder-entropy-table"))
+            .unwrap();
     let e = match parse(Kind::Glb, &harness::draco_glb(&data, 0)) {
         Err(e) => e,
         Ok(_) => panic!("count 0 read"),
@@ -345,10 +347,22 @@ fn a_draco_mesh_too_wide_to_encode_again_is_refused_before_the_encoder_runs() {
         assert!(e.contains("Draco is not available in this build"), "{e}");
         return;
     }
-    let n: usize = e.split("decodes to ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    let n: usize = e
+        .split("decodes to ")
+        .nth(1)
+        .unwrap()
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
     let f = parse(Kind::Glb, &harness::draco_glb(&data, n)).unwrap();
     assert_eq!(f.positions.len(), n);
-    let moved: Vec<[f64; 3]> = f.positions.iter().map(|p| [p[0] + 1e-3, p[1], p[2]]).collect();
+    let moved: Vec<[f64; 3]> = f
+        .positions
+        .iter()
+        .map(|p| [p[0] + 1e-3, p[1], p[2]])
+        .collect();
     let e = f.as_written(&moved).unwrap_err();
     assert!(e.contains("more than the re-encoding encodes"), "{e}");
     assert!(f.rewrite(&moved).is_err());

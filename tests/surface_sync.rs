@@ -235,8 +235,8 @@ fn key_only_detection_searches_every_payload_length_the_defaults_write_at_once()
         if len == 32 {
             let told = spectralmark::key_only_plan_of(Some(len));
             assert!(told.iter().all(|p| p.bits == 64));
-            let d = spectralmark::detect_plan(&cut, b"any length", &told, &Default::default())
-                .unwrap();
+            let d =
+                spectralmark::detect_plan(&cut, b"any length", &told, &Default::default()).unwrap();
             assert_eq!(d.detection.payload(), &payload[..], "{len} bits told");
         }
     }

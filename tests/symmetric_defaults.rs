@@ -330,7 +330,11 @@ fn the_defaults_strengthen_a_mark_that_a_mild_edit_would_erase() {
         // No strength of the default method survives every edit: the surface method's
         // output, which does, is chosen instead.
         assert_eq!(rec.params.method.method(), spectralmark::Method::Surface);
-        assert!(rec.robustness.iter().all(|r| r.found), "{:?}", rec.robustness);
+        assert!(
+            rec.robustness.iter().all(|r| r.found),
+            "{:?}",
+            rec.robustness
+        );
     }
     let strong = embed(&mesh, b"hk0", &payload, &rec.params).unwrap();
     assert_eq!(strong.positions, rec.embedding.positions);

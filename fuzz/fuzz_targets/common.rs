@@ -875,5 +875,8 @@ pub fn decode_draco(data: &[u8]) {
         return;
     };
     let again = parse(Kind::Glb, &out).expect("the rewritten file reads");
-    assert_eq!((again.positions.len(), again.triangles.len()), (points, faces));
+    assert_eq!(
+        (again.positions.len(), again.triangles.len()),
+        (points, faces)
+    );
 }

@@ -216,7 +216,13 @@ impl SurfaceSyncParams {
 
     /// The detection as reported: p_false over every reading (`p_false_of`) when found, and
     /// the frames read.
-    fn finish(&self, mut d: Detection, own_frames: usize, common: &Common, search: bool) -> Detection {
+    fn finish(
+        &self,
+        mut d: Detection,
+        own_frames: usize,
+        common: &Common,
+        search: bool,
+    ) -> Detection {
         if d.verdict == Verdict::Found {
             d.p_false = p_false_of(
                 own_frames,

@@ -102,15 +102,21 @@ fn words(code: i32) -> &'static str {
     match code {
         1 => "libdraco cannot decode it (corrupt or truncated Draco data)",
         2 => "it is not a Draco triangle mesh",
-        3 => "its Draco mesh has no 3-component float attribute of the POSITION id the extension gives",
+        3 => {
+            "its Draco mesh has no 3-component float attribute of the POSITION id the extension gives"
+        }
         4 => "its Draco mesh does not have the size expected",
         5 => "libdraco failed (an exception)",
         6 => "libdraco ran out of memory",
         7 => "libdraco could not encode it",
         8 => "points that share one stored Draco position were given different positions",
         10 => "the re-encoded Draco mesh's points could not be matched to the input's",
-        12 => "its Draco mesh is not one libdraco's encoder takes (not exactly one POSITION attribute, an attribute of an unknown type, or points without values)",
-        11 => "its Draco attributes are quantised to more than 20 bits (or hold integers wider than 2^20), more than the re-encoding encodes",
+        12 => {
+            "its Draco mesh is not one libdraco's encoder takes (not exactly one POSITION attribute, an attribute of an unknown type, or points without values)"
+        }
+        11 => {
+            "its Draco attributes are quantised to more than 20 bits (or hold integers wider than 2^20), more than the re-encoding encodes"
+        }
         _ => "libdraco failed",
     }
 }
@@ -214,7 +220,11 @@ pub(super) fn coding(data: &[u8], id: u32, what: &str) -> Result<Coding, String>
     let ok = |x: f32| x.is_finite();
     Ok(Coding {
         bits: (1..=30).contains(&bits).then_some(bits as u32),
-        origin: if origin.iter().all(|&x| ok(x)) { origin } else { [0.0; 3] },
+        origin: if origin.iter().all(|&x| ok(x)) {
+            origin
+        } else {
+            [0.0; 3]
+        },
         range: if ok(range) && range > 0.0 { range } else { 0.0 },
         method,
     })
@@ -288,7 +298,11 @@ pub(super) fn encode(
 impl Coding {
     /// Words for the CLI.
     pub(super) fn words(&self) -> String {
-        let method = if self.method == 0 { "sequential" } else { "edgebreaker" };
+        let method = if self.method == 0 {
+            "sequential"
+        } else {
+            "edgebreaker"
+        };
         match self.bits {
             Some(b) => format!(
                 "Draco (KHR_draco_mesh_compression): {b}-bit positions, {method}, encoder speed {SPEED}"

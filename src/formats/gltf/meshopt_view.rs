@@ -128,17 +128,28 @@ impl Compressed {
     /// The vertex codec's bytes for `decoded` (count × stride bytes) in the format version of
     /// `original` (the stream read: its first byte is 0xA0 | version), read back by the decoder
     /// and compared before they are given.
-    pub(super) fn encode(&self, decoded: &[u8], original: &[u8], what: &str) -> Result<Vec<u8>, String> {
+    pub(super) fn encode(
+        &self,
+        decoded: &[u8],
+        original: &[u8],
+        what: &str,
+    ) -> Result<Vec<u8>, String> {
         self.writable()?;
         if decoded.len() != self.count * self.stride {
-            return Err(format!("{what}: {} bytes for {} elements of {}", decoded.len(), self.count, self.stride));
+            return Err(format!(
+                "{what}: {} bytes for {} elements of {}",
+                decoded.len(),
+                self.count,
+                self.stride
+            ));
         }
         let version = match original.first() {
             Some(&b) if b & 0xF0 == 0xA0 && b & 0x0F <= 1 => (b & 0x0F) as i32,
             _ => return Err(format!("{what}: its meshopt stream has an unknown version")),
         };
         // SAFETY: a pure function of the counts.
-        let bound = unsafe { meshopt::ffi::meshopt_encodeVertexBufferBound(self.count, self.stride) };
+        let bound =
+            unsafe { meshopt::ffi::meshopt_encodeVertexBufferBound(self.count, self.stride) };
         let mut out = vec![0u8; bound];
         // Aligned copy of the input (the encoder reads elements whole).
         let mut words = vec![0u32; decoded.len().div_ceil(4)];
@@ -158,11 +169,15 @@ impl Compressed {
             )
         };
         if n == 0 {
-            return Err(format!("{what}: meshopt could not encode the vertex stream"));
+            return Err(format!(
+                "{what}: meshopt could not encode the vertex stream"
+            ));
         }
         out.truncate(n);
         if self.decode(&out, what)? != decoded {
-            return Err(format!("{what}: the re-encoded meshopt stream does not decode to its bytes"));
+            return Err(format!(
+                "{what}: the re-encoded meshopt stream does not decode to its bytes"
+            ));
         }
         Ok(out)
     }

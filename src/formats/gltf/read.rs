@@ -2,10 +2,10 @@
 //! world frame.
 
 use super::buffers::*;
+use super::draco;
 use super::file::*;
 use super::glb::*;
 use super::json::*;
-use super::draco;
 use super::meshopt_view;
 use super::relayout::Layout;
 use super::transform::*;
@@ -266,11 +266,15 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
                 .and_then(|a| accessors_of_root(&root, a))
                 .is_some_and(|a| a.get("bufferView").is_some());
             let fixed = if !outside.is_empty() {
-                Some(format!("{what}: its attributes {outside:?} are stored outside the Draco mesh"))
+                Some(format!(
+                    "{what}: its attributes {outside:?} are stored outside the Draco mesh"
+                ))
             } else if prim.get("targets").is_some() {
                 Some(format!("{what}: it has morph targets"))
             } else if fallback {
-                Some(format!("{what}: its POSITION accessor has uncompressed data as well"))
+                Some(format!(
+                    "{what}: its POSITION accessor has uncompressed data as well"
+                ))
             } else {
                 None
             };
@@ -438,7 +442,8 @@ pub fn parse(bytes: &[u8], glb: bool, origin: Option<&Path>) -> Result<Read, Str
                         Some(k) => {
                             let b = draco_done[&k].0;
                             let n = buffers[b].data.len() / 12;
-                            let count = field(acc, "count", None, &format!("POSITION accessor {a}"))?;
+                            let count =
+                                field(acc, "count", None, &format!("POSITION accessor {a}"))?;
                             if count != n || enc != Enc::F32 {
                                 return Err(format!(
                                     "POSITION accessor {a}: count {count} and componentType {ct}, but its Draco mesh decodes to {n} float32 positions"
@@ -781,5 +786,7 @@ fn draco_key(prim: &Node, what: &str) -> Result<Option<(usize, u32)>, String> {
 }
 
 fn accessors_of_root(root: &Node, a: usize) -> Option<&Node> {
-    root.get("accessors").and_then(Node::arr).and_then(|x| x.get(a))
+    root.get("accessors")
+        .and_then(Node::arr)
+        .and_then(|x| x.get(a))
 }

@@ -55,11 +55,13 @@ impl Layout {
         let mut l = Layout::default();
         for (i, v) in list(root, "bufferViews")?.iter().enumerate() {
             let what = format!("bufferView {i}");
-            l.views.push(item(v, &what, field(v, "buffer", None, &what)?)?);
+            l.views
+                .push(item(v, &what, field(v, "buffer", None, &what)?)?);
             for name in ["EXT_meshopt_compression", "KHR_meshopt_compression"] {
                 if let Some(e) = v.get("extensions").and_then(|e| e.get(name)) {
                     let what = format!("{what} ({name})");
-                    l.sources.push((i, item(e, &what, field(e, "buffer", None, &what)?)?));
+                    l.sources
+                        .push((i, item(e, &what, field(e, "buffer", None, &what)?)?));
                 }
             }
         }
@@ -67,8 +69,10 @@ impl Layout {
             let n = b
                 .get("byteLength")
                 .ok_or_else(|| format!("buffer {i} has no byteLength"))?;
-            l.buffers
-                .push((field(b, "byteLength", None, &format!("buffer {i}"))?, n.start..n.end));
+            l.buffers.push((
+                field(b, "byteLength", None, &format!("buffer {i}"))?,
+                n.start..n.end,
+            ));
         }
         Ok(l)
     }
@@ -78,12 +82,24 @@ impl Layout {
         self.views
             .iter()
             .enumerate()
-            .map(|(view, x)| (Target { view, source: false }, x))
-            .chain(
-                self.sources
-                    .iter()
-                    .map(|(view, x)| (Target { view: *view, source: true }, x)),
-            )
+            .map(|(view, x)| {
+                (
+                    Target {
+                        view,
+                        source: false,
+                    },
+                    x,
+                )
+            })
+            .chain(self.sources.iter().map(|(view, x)| {
+                (
+                    Target {
+                        view: *view,
+                        source: true,
+                    },
+                    x,
+                )
+            }))
     }
 
     /// Replaces the bytes of each range of `new` ((target, bytes), ranges of buffer `buffer`)
@@ -164,7 +180,9 @@ impl Layout {
                 .ok_or_else(|| format!("buffer {buffer} does not exist"))?;
             let new_len = *len as i64 + delta;
             if new_len < 0 || new_len as u64 > u32::MAX as u64 {
-                return Err(format!("buffer {buffer}: its new length {new_len} does not fit"));
+                return Err(format!(
+                    "buffer {buffer}: its new length {new_len} does not fit"
+                ));
             }
             patches.push((span.clone(), new_len.to_string()));
         }
@@ -197,7 +215,10 @@ mod tests {
         let root = parse_json(text.as_bytes()).unwrap();
         let l = Layout::of(&root).unwrap();
         let data: Vec<u8> = (0..28).collect();
-        let t = Target { view: 1, source: false };
+        let t = Target {
+            view: 1,
+            source: false,
+        };
         // 13 bytes for 10: padded to 14 (10 ≡ 14 mod 4), the rest moves by 4.
         let mut p = Patches::new();
         let out = l.splice(0, &data, &[(t, vec![99; 13])], &mut p).unwrap();
@@ -218,19 +239,30 @@ mod tests {
         assert_eq!(&out[14..], &data[18..]);
         assert!(apply(text, &mut p).contains(r#""byteOffset":16,"byteLength":4}"#));
         // The meshopt source replaced: nothing after it, only lengths change.
-        let s = Target { view: 3, source: true };
+        let s = Target {
+            view: 3,
+            source: true,
+        };
         let mut p = Patches::new();
         let out = l.splice(0, &data, &[(s, vec![1; 8])], &mut p).unwrap();
         assert_eq!(out.len(), 32);
         assert_eq!(
             apply(text, &mut p),
-            text.replace(r#""byteOffset":24,"byteLength":4"#, r#""byteOffset":24,"byteLength":8"#)
-                .replace(r#"{"byteLength":28}"#, r#"{"byteLength":32}"#)
+            text.replace(
+                r#""byteOffset":24,"byteLength":4"#,
+                r#""byteOffset":24,"byteLength":8"#
+            )
+            .replace(r#"{"byteLength":28}"#, r#"{"byteLength":32}"#)
         );
         // A view that overlaps the replaced one: refused.
-        let text2 = text.replace(r#""byteOffset":20,"byteLength":4},{"buffer":1"#, r#""byteOffset":16,"byteLength":4},{"buffer":1"#);
+        let text2 = text.replace(
+            r#""byteOffset":20,"byteLength":4},{"buffer":1"#,
+            r#""byteOffset":16,"byteLength":4},{"buffer":1"#,
+        );
         let l2 = Layout::of(&parse_json(text2.as_bytes()).unwrap()).unwrap();
-        let e = l2.splice(0, &data, &[(t, vec![0; 13])], &mut Patches::new()).unwrap_err();
+        let e = l2
+            .splice(0, &data, &[(t, vec![0; 13])], &mut Patches::new())
+            .unwrap_err();
         assert!(e.contains("overlap"), "{e}");
     }
 }

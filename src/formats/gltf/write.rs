@@ -3,9 +3,9 @@
 
 use super::buffers::*;
 use super::draco;
-use super::relayout::Target;
 use super::file::*;
 use super::glb::*;
+use super::relayout::Target;
 use super::transform::*;
 use std::path::{Path, PathBuf};
 
@@ -84,7 +84,9 @@ impl GltfFile {
             .iter()
             .any(|s| matches!(self.buffers[s.buffer].src, Source::Decoded(_)))
         {
-            words.push("meshopt vertex streams (EXT_meshopt_compression, encoded again losslessly)".into());
+            words.push(
+                "meshopt vertex streams (EXT_meshopt_compression, encoded again losslessly)".into(),
+            );
         }
         words.sort();
         words.dedup();
@@ -117,7 +119,9 @@ impl GltfFile {
         for (v, p) in positions.iter().enumerate() {
             let s = &self.stored[v];
             if let (Some(w), Source::Draco(_)) = (&written, &self.buffers[s.buffer].src) {
-                let d = w[s.buffer].as_deref().unwrap_or(&self.buffers[s.buffer].data);
+                let d = w[s.buffer]
+                    .as_deref()
+                    .unwrap_or(&self.buffers[s.buffer].data);
                 let local: [f64; 3] =
                     std::array::from_fn(|k| Enc::F32.decode(&d[s.offset + 4 * k..]));
                 out.push(apply(&self.frames[s.frame].0, local));
@@ -283,7 +287,11 @@ impl GltfFile {
             let what = format!("bufferView {} (KHR_draco_mesh_compression)", d.view);
             let positions: Vec<[f32; 3]> = new
                 .chunks_exact(12)
-                .map(|c| std::array::from_fn(|k| f32::from_le_bytes(c[4 * k..4 * k + 4].try_into().expect("4"))))
+                .map(|c| {
+                    std::array::from_fn(|k| {
+                        f32::from_le_bytes(c[4 * k..4 * k + 4].try_into().expect("4"))
+                    })
+                })
                 .collect();
             let src = &self.buffers[d.buffer].data[d.offset..d.offset + d.length];
             let (bytes, order) = draco::encode(src, d.position_id, &positions, &d.coding, &what)?;
@@ -302,7 +310,11 @@ impl GltfFile {
                 &what,
             )?;
             if back.positions.len() != d.points || order.len() != d.points {
-                return Err(format!("{what}: the re-encoded mesh has {} points, not {}", back.positions.len(), d.points));
+                return Err(format!(
+                    "{what}: the re-encoded mesh has {} points, not {}",
+                    back.positions.len(),
+                    d.points
+                ));
             }
             let mut held = vec![0u8; 12 * d.points];
             for (p, &o) in back.positions.iter().zip(&order) {
@@ -312,10 +324,13 @@ impl GltfFile {
                 }
             }
             out[b] = Some(held);
-            by_buffer
-                .entry(d.buffer)
-                .or_default()
-                .push((Target { view: d.view, source: false }, bytes));
+            by_buffer.entry(d.buffer).or_default().push((
+                Target {
+                    view: d.view,
+                    source: false,
+                },
+                bytes,
+            ));
         }
         for (v, s) in self.stored.iter().enumerate() {
             if let (Source::Draco(_), Some(new)) = (&self.buffers[s.buffer].src, &out[s.buffer]) {

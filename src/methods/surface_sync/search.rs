@@ -986,12 +986,8 @@ impl<'s> Search<'s> {
                 let ks2 = self.wavevectors(o, t2, rho, self.bits);
                 let z2 = self.sums(&ks2);
                 let first = scored_waves(&self.counts);
-                let (_, d2) = self.climb(
-                    &ks2[..first],
-                    &z2[..first],
-                    dl,
-                    &[(wl / 16.0, wl / 80.0)],
-                );
+                let (_, d2) =
+                    self.climb(&ks2[..first], &z2[..first], dl, &[(wl / 16.0, wl / 80.0)]);
                 if self.passes(&ks2, &z2, d2) {
                     (th, dl) = (t2, d2);
                     break;
