@@ -1,4 +1,8 @@
-//! scratch: the defaults, key alone, on crops.
+//! The defaults (`embed_recommended`) on crops, read with the key alone (`detect_any`): per
+//! mesh, KEYS keys of an L-bit payload, cropped 10 / 30 / 50 %, one part kept, cropped 30 %
+//! and simplified to half; prints the method, strength, MRMS and embedding time of the last
+//! key and "found / keys" per crop. Copy to examples/ and run as
+//! `crop_defaults_probe MESH[,MESH...] KEYS L`.
 use spectralmark::eval::attacks::Attack;
 use spectralmark::eval::metrics::mrms;
 use spectralmark::{Control, Mesh, Verdict, detect_any, embed_recommended, formats};
