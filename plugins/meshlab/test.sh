@@ -155,7 +155,7 @@ detect_params "$key" 0
 script "$work/detect.mlx" "Watermark: detect" "${params[@]}"
 server -i "$work/marked.ply" -s "$work/detect.mlx" -l "$work/detect.log"
 grep 'spectralmark detect' "$work/detect.log"
-grep -q "spectralmark detect: watermark found: this key's mark, method surface, 48 payload bits" "$work/detect.log"
+grep -q "spectralmark detect: watermark found: this key's mark, method surface-sync, 48 payload bits" "$work/detect.log"
 grep -q "spectralmark detect: payload $payload\$" "$work/detect.log"
 grep -Eq 'spectralmark detect: p_false [0-9.e+-]+ \(19 readings' "$work/detect.log"
 detect_params "another key" 0
