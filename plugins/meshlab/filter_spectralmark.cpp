@@ -266,9 +266,10 @@ void FilterSpectralMarkPlugin::initParameterSet(QAction *action, MeshModel &, Ri
 			: "Default: every method is read and the one that found the mark is reported. "
 			  "Naming one reads that one only."));
 	par.addParam(RichFloat(kParamStrength, 0.0f, "Strength",
-		"0: the method's default. The spectral method's K (default 15) or the surface method's "
-		"margin over the object's size (default 3.2e-5); the Cho methods have a fixed one. "
-		"Setting it without a method uses the surface method, as the command line does."));
+		"0: the method's default. The spectral method's K (default 15) or the surface methods' "
+		"margin over the object's size (default 3.3e-6 for surface-sync, 3.2e-5 for surface); "
+		"the Cho methods have a fixed one. Setting it without a method uses surface-sync, the "
+		"default, as the command line does."));
 }
 
 bool FilterSpectralMarkPlugin::fail(const QString &msg)
@@ -294,7 +295,8 @@ bool FilterSpectralMarkPlugin::applyFilter(QAction *action, MeshDocument &md,
 namespace {
 
 // The method the parameters name (index into library_methods() + 1; 0 = none), the
-// surface method when only a strength is set (the CLI's Method::RECOMMENDED), or -1.
+// default method, surface-sync, when only a strength is set (the CLI's Method::RECOMMENDED),
+// or -1.
 int32_t chosen_method(const RichParameterList &par)
 {
 	int choice = par.getEnum(kParamMethod);
@@ -302,7 +304,7 @@ int32_t chosen_method(const RichParameterList &par)
 	if (choice > 0 && size_t(choice) <= methods.size())
 		return methods[size_t(choice) - 1].method;
 	if (par.getFloat(kParamStrength) != 0.0f)
-		return SM_METHOD_SURFACE;
+		return SM_METHOD_SURFACE_SYNC;
 	return -1;
 }
 

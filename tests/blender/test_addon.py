@@ -170,10 +170,10 @@ def main():
               f"detect (evaluated={evaluated}): {s.result}")
     s.use_evaluated = False
     # A named method: read through SmParams with the progress callback (the Esc path).
-    s.method = "surface"
+    s.method = "surface-sync"
     result, err = run_op(bpy.ops.object.spectralmark_detect)
-    check(result == {"FINISHED"} and "method surface" in s.result and PAYLOAD in s.result,
-          f"detect (method surface, with progress): {s.result}")
+    check(result == {"FINISHED"} and "method surface-sync" in s.result and PAYLOAD in s.result,
+          f"detect (method surface-sync, with progress): {s.result}")
     s.method = "DEFAULT"
     s.key = "another key"
     run_op(bpy.ops.object.spectralmark_detect)

@@ -95,7 +95,8 @@ class SpectralMarkSettings(bpy.types.PropertyGroup):
     strength: bpy.props.FloatProperty(
         name="Strength", default=0.0, min=0.0, precision=6,
         description="0: the method's default. The spectral method's K (15) or the surface "
-        "method's margin over the object's size (3.2e-5); without a method: surface")
+        "methods' margin over the object's size (surface 3.2e-5, surface-sync 3.3e-6); "
+        "without a method: surface-sync's")
     use_evaluated: bpy.props.BoolProperty(
         name="Evaluated mesh", default=False,
         description="Detect on the mesh with its modifiers applied (as exported or rendered)")

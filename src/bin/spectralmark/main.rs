@@ -162,8 +162,8 @@ struct MethodArgs {
     /// Layers κ (eq. 7) of the paper preset (default 2).
     #[arg(long)]
     layers: Option<usize>,
-    /// Embedding strength K (eq. 18), or the surface method's margin over the object's size
-    /// (default: the method's, 15 for spectral, 3.2e-5 for surface).
+    /// Embedding strength K (eq. 18), or the surface methods' margin over the object's size
+    /// (default: the method's, 15 for spectral, 3.3e-6 for surface-sync, 3.2e-5 for surface).
     #[arg(long)]
     strength: Option<f64>,
     /// Detection threshold T (eq. 21); the surface method has none (its threshold is 0).
