@@ -1004,7 +1004,13 @@ fn run(cli: Cli) -> Result<(), Fail> {
                             params.bits,
                             detect_command(&method, bits.len())
                         ) + if params.method.method() != Method::SurfaceSync {
-                            "; a cropped copy, or one part of the mesh, is not read: for a file that may be cut, embed with --method surface-sync"
+                            if method.library_chooses() {
+                                "; a cropped copy, or one part of the mesh, is not read: surface-sync, the default that reads them, cannot carry this payload on this mesh (above)"
+                            } else {
+                                "; a cropped copy, or one part of the mesh, is not read: for a file that may be cut, embed with the defaults (surface-sync)"
+                            }
+                        } else if mesh.vertex_count() < spectralmark::USER_LEVEL_BELOW_VERTICES {
+                            "; a cropped copy, or one part of the mesh, is searched for with the key alone, but below 10,000 vertices the search may miss it (measured: a 6,000-vertex mesh, crops found for 1 key of 2)"
                         } else {
                             "; a cropped copy, or one part of the mesh, is read too (the key alone searches an open mesh for the original's frame: seconds)"
                         }
@@ -1347,7 +1353,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                             || (method.library_chooses()
                                 && spectralmark::SyncSearch::WhenOpen.runs_on(&mesh))
                         {
-                            "; each search reads up to 4 hypotheses of the original's frame and 686 rotations near them, all counted"
+                            "; each search reads up to 4 hypotheses of the original's frame and 686 rotations near them, at each carrier count, all counted"
                         } else {
                             ""
                         }
